@@ -1,0 +1,1 @@
+"""Numba kernels of the DEM engine: arrays and scalars in, no Python objects, cache=True."""

@@ -1,0 +1,108 @@
+"""Stateless contact-law kernels: one expression per model, shared by every caller.
+
+Conventions (shared by grain–grain and grain–wall contacts)
+-----------------------------------------------------------
+* ``n`` is the unit normal pointing from the partner (grain j, or the wall) to grain i.
+* ``xi`` is the overlap, m (``xi = R_i + R_j - |x_i - x_j|`` or ``R_i - dist(x_i, wall)``).
+* ``vc`` is the velocity of grain i's surface relative to the partner's surface at the contact
+  point, m s-1: ``vc = v_i - v_j - (R_i w_i + R_j w_j) x n`` (wall: ``v_j = w_j = 0``).
+* The forces returned act on grain i; the partner gets the opposite force.
+
+Model index of the parameter array ``mp`` (see :meth:`sim.ContactModel.as_array`):
+``[E_eff_pair, E_eff_wall, A, kt, gamma_t, mu_s, mu_d, max_overlap]``.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+MP_E_PAIR, MP_E_WALL, MP_A, MP_KT, MP_GT, MP_MUS, MP_MUD, MP_MAXOV = range(8)
+
+#: contact-slot state codes (int8)
+NO_CONTACT = 0
+STICKING = 1
+SLIDING = 2
+
+
+@njit(cache=True, inline="always")
+def normal_force(E_eff, sqrt_R_eff, xi, xi_dot, A):
+    """Viscoelastic Hertz normal force magnitude (paper eqs. 2–3), N.
+
+    ``f_n = max(0, E_eff * sqrt(R_eff) * sqrt(xi) * (xi + A * dxi/dt))``
+
+    Parameters: E_eff in Pa, sqrt_R_eff in m^0.5, xi in m (> 0), xi_dot in m s-1, A in s.
+    """
+    f = E_eff * sqrt_R_eff * math.sqrt(xi) * (xi + A * xi_dot)
+    return f if f > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always")
+def tangential_force(nx, ny, nz, vcx, vcy, vcz, zx, zy, zz, state, fn, dt,
+                     kt, gamma_t, mu_s, mu_d):
+    """Cundall–Strack spring with history, following Luding (paper eqs. 4–6).
+
+    The stored spring ``zeta`` is first turned into the current tangent plane (its length
+    kept), then integrated with the tangential velocity ``v_t = vc - n (n . vc)``:
+    ``zeta <- zeta + v_t dt``. The trial force is ``f0 = -kt zeta - gamma_t v_t``.
+
+    Regime logic (hysteretic, documented in the README): a sticking contact slips when
+    ``|f0| > mu_s f_n``; a sliding contact keeps sliding while ``|f0| > mu_d f_n`` and sticks
+    again otherwise. While sliding the force is ``mu_d f_n f0/|f0|`` and the spring is rescaled
+    to match it, ``zeta = -(F_t + gamma_t v_t)/kt``. Re-testing a sliding contact against
+    ``mu_s`` would make the force saw-tooth between mu_d and mu_s.
+
+    Returns
+    -------
+    (ftx, fty, ftz, zx, zy, zz, new_state)
+        The tangential force on grain i (N), the new spring (m) and the slot state.
+    """
+    # tangential relative velocity
+    vn = vcx * nx + vcy * ny + vcz * nz
+    vtx = vcx - vn * nx
+    vty = vcy - vn * ny
+    vtz = vcz - vn * nz
+    # turn the old spring into the tangent plane, keeping its length
+    zn = zx * nx + zy * ny + zz * nz
+    z2 = zx * zx + zy * zy + zz * zz
+    px = zx - zn * nx
+    py = zy - zn * ny
+    pz = zz - zn * nz
+    p2 = px * px + py * py + pz * pz
+    if p2 > 0.0:
+        s = math.sqrt(z2 / p2)
+        px *= s
+        py *= s
+        pz *= s
+    # integrate the spring
+    px += vtx * dt
+    py += vty * dt
+    pz += vtz * dt
+    f0x = -kt * px - gamma_t * vtx
+    f0y = -kt * py - gamma_t * vty
+    f0z = -kt * pz - gamma_t * vtz
+    f0 = math.sqrt(f0x * f0x + f0y * f0y + f0z * f0z)
+    mu = mu_d if state == SLIDING else mu_s
+    if f0 > mu * fn:
+        # dynamic regime: |F_t| = mu_d f_n along f0, spring rescaled to match it
+        if f0 > 0.0:
+            s = mu_d * fn / f0
+        else:
+            s = 0.0
+        ftx = f0x * s
+        fty = f0y * s
+        ftz = f0z * s
+        if kt > 0.0:
+            px = -(ftx + gamma_t * vtx) / kt
+            py = -(fty + gamma_t * vty) / kt
+            pz = -(ftz + gamma_t * vtz) / kt
+        else:
+            px = 0.0
+            py = 0.0
+            pz = 0.0
+        return ftx, fty, ftz, px, py, pz, SLIDING
+    if kt == 0.0:
+        px = 0.0
+        py = 0.0
+        pz = 0.0
+    return f0x, f0y, f0z, px, py, pz, STICKING

@@ -1,0 +1,187 @@
+"""Force and torque accumulation over the half list and the walls (one step's worth).
+
+Equations (paper eqs. 2–6, conventions of :mod:`sim.kernels.contact`): for a pair (i, j) with
+``n = (x_i - x_j)/|x_i - x_j|``, overlap ``xi = R_i + R_j - |x_i - x_j|``, ``R_eff = R_i R_j /
+(R_i + R_j)``, ``dxi/dt = -(v_i - v_j) . n`` and contact-point velocity
+``vc = v_i - v_j - (R_i w_i + R_j w_j) x n``:
+
+* grain i gets ``F = f_n n + F_t``, grain j gets ``-F``;
+* torques ``tau_i = -R_i n x F_t`` and ``tau_j = -R_j n x F_t``.
+
+Grain–wall contacts use the same expressions with the wall as a body of infinite mass at
+rest, ``R_eff = R_i`` and ``E_eff`` of the wall.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .contact import (normal_force, tangential_force, MP_E_PAIR, MP_E_WALL, MP_A, MP_KT,
+                      MP_GT, MP_MUS, MP_MUD, MP_MAXOV, NO_CONTACT)
+from .neighbors import (ST_CODE, ST_I, ST_J, ST_WALL, ST_PAIR_CONTACTS, ST_WALL_CONTACTS,
+                        ERR_OVERLAP, ERR_WALL_OVERLAP, OK)
+from .wallgeom import wall_distance
+
+
+@njit(cache=True)
+def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst,
+                   wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau, status, errval):
+    """Accumulate contact forces ``f`` (N) and torques ``tau`` (N m), both (N, 3), and advance
+    every contact spring by one step ``dt`` (s).
+
+    ``vel * vscale`` and ``omega * vscale`` are the velocities (m s-1, rad s-1): Gear passes its
+    scaled derivatives with ``vscale = 1/dt``, Verlet its velocities with ``vscale = 1``.
+    Returns ``OK`` or an error code (``status``/``errval`` name the grains and the overlap).
+    """
+    n = gp.shape[0]
+    E_pair = mp[MP_E_PAIR]
+    E_wall = mp[MP_E_WALL]
+    A = mp[MP_A]
+    kt = mp[MP_KT]
+    gt = mp[MP_GT]
+    mus = mp[MP_MUS]
+    mud = mp[MP_MUD]
+    maxov = mp[MP_MAXOV]
+    nw = wkind.shape[0]
+    for i in range(n):
+        f[i, 0] = 0.0
+        f[i, 1] = 0.0
+        f[i, 2] = 0.0
+        tau[i, 0] = 0.0
+        tau[i, 1] = 0.0
+        tau[i, 2] = 0.0
+    n_pair = 0
+    n_wall = 0
+    for i in range(n):
+        xi_ = pos[i, 0]
+        yi = pos[i, 1]
+        zi = pos[i, 2]
+        ri = gp[i, 0]
+        vix = vel[i, 0] * vscale
+        viy = vel[i, 1] * vscale
+        viz = vel[i, 2] * vscale
+        wix = omega[i, 0] * vscale
+        wiy = omega[i, 1] * vscale
+        wiz = omega[i, 2] * vscale
+        fxi = 0.0
+        fyi = 0.0
+        fzi = 0.0
+        txi = 0.0
+        tyi = 0.0
+        tzi = 0.0
+        for k in range(nbc[i]):
+            j = nb[i, k]
+            dx = xi_ - pos[j, 0]
+            dy = yi - pos[j, 1]
+            dz = zi - pos[j, 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            rj = gp[j, 0]
+            rs = ri + rj
+            if d2 >= rs * rs:
+                if hst[i, k] != NO_CONTACT:
+                    hst[i, k] = NO_CONTACT
+                    hist[i, k, 0] = 0.0
+                    hist[i, k, 1] = 0.0
+                    hist[i, k, 2] = 0.0
+                continue
+            d = math.sqrt(d2)
+            nx = dx / d
+            ny = dy / d
+            nz = dz / d
+            ov = rs - d
+            reff = ri * rj / rs
+            if ov > maxov * reff:
+                status[ST_CODE] = ERR_OVERLAP
+                status[ST_I] = i
+                status[ST_J] = j
+                errval[0] = ov
+                errval[1] = reff
+                return ERR_OVERLAP
+            n_pair += 1
+            # relative velocity at the contact point
+            wx = ri * wix + rj * omega[j, 0] * vscale
+            wy = ri * wiy + rj * omega[j, 1] * vscale
+            wz = ri * wiz + rj * omega[j, 2] * vscale
+            vrx = vix - vel[j, 0] * vscale
+            vry = viy - vel[j, 1] * vscale
+            vrz = viz - vel[j, 2] * vscale
+            vcx = vrx - (wy * nz - wz * ny)
+            vcy = vry - (wz * nx - wx * nz)
+            vcz = vrz - (wx * ny - wy * nx)
+            xi_dot = -(vrx * nx + vry * ny + vrz * nz)
+            fn = normal_force(E_pair, math.sqrt(reff), ov, xi_dot, A)
+            ftx, fty, ftz, zx, zy, zz, st = tangential_force(
+                nx, ny, nz, vcx, vcy, vcz, hist[i, k, 0], hist[i, k, 1], hist[i, k, 2],
+                hst[i, k], fn, dt, kt, gt, mus, mud)
+            hist[i, k, 0] = zx
+            hist[i, k, 1] = zy
+            hist[i, k, 2] = zz
+            hst[i, k] = st
+            fx = fn * nx + ftx
+            fy = fn * ny + fty
+            fz = fn * nz + ftz
+            fxi += fx
+            fyi += fy
+            fzi += fz
+            f[j, 0] -= fx
+            f[j, 1] -= fy
+            f[j, 2] -= fz
+            # n x F_t
+            cx = ny * ftz - nz * fty
+            cy = nz * ftx - nx * ftz
+            cz = nx * fty - ny * ftx
+            txi -= ri * cx
+            tyi -= ri * cy
+            tzi -= ri * cz
+            tau[j, 0] -= rj * cx
+            tau[j, 1] -= rj * cy
+            tau[j, 2] -= rj * cz
+        # walls
+        for w in range(nw):
+            if wnear[i, w] == 0:
+                continue
+            dist, nx, ny, nz = wall_distance(wkind, wpar, w, xi_, yi, zi)
+            ov = ri - dist
+            if ov <= 0.0:
+                if wst[i, w] != NO_CONTACT:
+                    wst[i, w] = NO_CONTACT
+                    whist[i, w, 0] = 0.0
+                    whist[i, w, 1] = 0.0
+                    whist[i, w, 2] = 0.0
+                continue
+            if ov > maxov * ri:
+                status[ST_CODE] = ERR_WALL_OVERLAP
+                status[ST_I] = i
+                status[ST_WALL] = w
+                errval[0] = ov
+                errval[1] = ri
+                return ERR_WALL_OVERLAP
+            n_wall += 1
+            vcx = vix - ri * (wiy * nz - wiz * ny)
+            vcy = viy - ri * (wiz * nx - wix * nz)
+            vcz = viz - ri * (wix * ny - wiy * nx)
+            xi_dot = -(vix * nx + viy * ny + viz * nz)
+            fn = normal_force(E_wall, math.sqrt(ri), ov, xi_dot, A)
+            ftx, fty, ftz, zx, zy, zz, st = tangential_force(
+                nx, ny, nz, vcx, vcy, vcz, whist[i, w, 0], whist[i, w, 1], whist[i, w, 2],
+                wst[i, w], fn, dt, kt, gt, mus, mud)
+            whist[i, w, 0] = zx
+            whist[i, w, 1] = zy
+            whist[i, w, 2] = zz
+            wst[i, w] = st
+            fxi += fn * nx + ftx
+            fyi += fn * ny + fty
+            fzi += fn * nz + ftz
+            txi -= ri * (ny * ftz - nz * fty)
+            tyi -= ri * (nz * ftx - nx * ftz)
+            tzi -= ri * (nx * fty - ny * ftx)
+        f[i, 0] += fxi
+        f[i, 1] += fyi
+        f[i, 2] += fzi
+        tau[i, 0] += txi
+        tau[i, 1] += tyi
+        tau[i, 2] += tzi
+    status[ST_PAIR_CONTACTS] = n_pair
+    status[ST_WALL_CONTACTS] = n_wall
+    return OK

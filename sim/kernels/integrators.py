@@ -1,0 +1,141 @@
+"""Time integrators: the 5-value Gear predictor–corrector (the paper's default) and velocity
+Verlet (an option with a wider stability region for the dashpot).
+
+Gear state, scaled (Allen & Tildesley): ``q[k] = dt^k/k! d^k x/dt^k`` for k = 0..4, shape
+(5, N, 3). Rotation uses the same scheme on a rotation vector whose derivative is the angular
+velocity, so ``rq[1] = dt * omega`` (the rotation vector itself, ``rq[0]``, has no physical use
+for spheres and is only integrated for uniformity).
+
+Predictor (Taylor / Pascal triangle)::
+
+    q0 += q1 + q2 + q3 + q4;  q1 += 2 q2 + 3 q3 + 4 q4;  q2 += 3 q3 + 6 q4;  q3 += 4 q4
+
+Corrector with ``Delta = dt^2/2 * a(x_pred, v_pred) - q2_pred``: ``q[k] += c[k] * Delta`` with
+``c = (c0, 3/4, 1, 1/2, 1/12)``; ``c0 = 19/90`` by default (recommended for velocity-dependent
+forces), ``19/120`` in Allen & Tildesley's table for position-only forces.
+
+Verlet state: ``q[0] = x``, ``q[1] = v``, ``q[2] = a`` (shape (3, N, 3)); kick–drift–kick with the
+contact forces evaluated from x(t+dt) and the half-step velocity (as LAMMPS fix nve/sphere).
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+
+@njit(cache=True)
+def gear_predict(q):
+    """Gear predictor on a (5, N, 3) scaled state, in place."""
+    n = q.shape[1]
+    for i in range(n):
+        for c in range(3):
+            q1 = q[1, i, c]
+            q2 = q[2, i, c]
+            q3 = q[3, i, c]
+            q4 = q[4, i, c]
+            q[0, i, c] += q1 + q2 + q3 + q4
+            q[1, i, c] = q1 + 2.0 * q2 + 3.0 * q3 + 4.0 * q4
+            q[2, i, c] = q2 + 3.0 * q3 + 6.0 * q4
+            q[3, i, c] = q3 + 4.0 * q4
+
+
+@njit(cache=True)
+def gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track):
+    """Gear corrector for translation (a = f/m + g) and rotation (dw/dt = tau/I), in place.
+
+    ``track`` (4,) receives [max squared displacement since ``xref`` (m2), max squared speed
+    (m2 s-2), index of a non-finite grain or -1, 0]. Returns the non-finite index or -1.
+    """
+    n = gp.shape[0]
+    h = 0.5 * dt * dt
+    c0 = gc[0]
+    c1 = gc[1]
+    c3 = gc[3]
+    c4 = gc[4]
+    d2max = 0.0
+    v2max = 0.0
+    bad = -1
+    for i in range(n):
+        im = gp[i, 1]
+        ii = gp[i, 2]
+        d2 = 0.0
+        v2 = 0.0
+        for c in range(3):
+            delta = h * (f[i, c] * im + grav[c]) - tq[2, i, c]
+            x = tq[0, i, c] + c0 * delta
+            tq[0, i, c] = x
+            tq[1, i, c] += c1 * delta
+            tq[2, i, c] += delta
+            tq[3, i, c] += c3 * delta
+            tq[4, i, c] += c4 * delta
+            dr = h * tau[i, c] * ii - rq[2, i, c]
+            rq[0, i, c] += c0 * dr
+            rq[1, i, c] += c1 * dr
+            rq[2, i, c] += dr
+            rq[3, i, c] += c3 * dr
+            rq[4, i, c] += c4 * dr
+            e = x - xref[i, c]
+            d2 += e * e
+            v2 += tq[1, i, c] * tq[1, i, c]
+        if not (math.isfinite(d2) and math.isfinite(v2)) and bad < 0:
+            bad = i
+        if d2 > d2max:
+            d2max = d2
+        if v2 > v2max:
+            v2max = v2
+    track[0] = d2max
+    track[1] = v2max / (dt * dt)
+    track[2] = bad
+    return bad
+
+
+@njit(cache=True)
+def verlet_first_half(tq, rq, dt):
+    """Kick by half a step and drift: v += a dt/2, w += dw/dt dt/2, x += v dt (in place)."""
+    n = tq.shape[1]
+    hd = 0.5 * dt
+    for i in range(n):
+        for c in range(3):
+            v = tq[1, i, c] + hd * tq[2, i, c]
+            tq[1, i, c] = v
+            tq[0, i, c] += dt * v
+            rq[1, i, c] += hd * rq[2, i, c]
+            rq[0, i, c] += dt * rq[1, i, c]
+
+
+@njit(cache=True)
+def verlet_second_half(tq, rq, f, tau, gp, grav, dt, xref, track):
+    """New accelerations from the forces and the second half kick (in place); ``track`` as in
+    :func:`gear_correct`. Returns the index of a non-finite grain or -1."""
+    n = gp.shape[0]
+    hd = 0.5 * dt
+    d2max = 0.0
+    v2max = 0.0
+    bad = -1
+    for i in range(n):
+        im = gp[i, 1]
+        ii = gp[i, 2]
+        d2 = 0.0
+        v2 = 0.0
+        for c in range(3):
+            a = f[i, c] * im + grav[c]
+            tq[2, i, c] = a
+            v = tq[1, i, c] + hd * a
+            tq[1, i, c] = v
+            al = tau[i, c] * ii
+            rq[2, i, c] = al
+            rq[1, i, c] += hd * al
+            e = tq[0, i, c] - xref[i, c]
+            d2 += e * e
+            v2 += v * v
+        if not (math.isfinite(d2) and math.isfinite(v2)) and bad < 0:
+            bad = i
+        if d2 > d2max:
+            d2max = d2
+        if v2 > v2max:
+            v2max = v2
+    track[0] = d2max
+    track[1] = v2max
+    track[2] = bad
+    return bad

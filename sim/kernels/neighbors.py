@@ -1,0 +1,342 @@
+"""Neighbour search in O(N): cell list, spatial sorting and a Verlet half list with a skin.
+
+The half list holds, for each grain i, the grains j > i whose centres are closer than
+``R_i + R_j + skin``; it is valid while no grain has moved more than ``skin/2`` since it was
+built. Every rebuild also sorts the grains by cell (memory locality): all per-grain arrays are
+permuted and the contact histories are carried over to the new slots, so a contact keeps its
+spring through any number of rebuilds.
+
+Fixed-size arrays never drop anything: when the list (``nb``, K slots per grain) or the
+contact buffer (``cb_*``) is too small, the kernel stops before writing past the end, sets
+``status[ST_CODE]`` and the size it needs, and Python grows the array and resumes.
+
+Status array layout (int64): see the ``ST_*`` indices below.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .wallgeom import wall_distance, PLANE
+
+# status indices
+ST_CODE, ST_STEP, ST_I, ST_J, ST_NEED_K, ST_NEED_M, ST_REBUILDS, ST_BUFFERED, \
+    ST_PAIR_CONTACTS, ST_WALL_CONTACTS, ST_WALL = range(11)
+STATUS_SIZE = 16
+
+# status codes
+OK = 0
+OVERFLOW_NEIGHBORS = 1
+OVERFLOW_BUFFER = 2
+ERR_NAN = 10
+ERR_OVERLAP = 11
+ERR_LOST_CONTACT = 12
+ERR_WALL_OVERLAP = 13
+
+
+@njit(cache=True)
+def max_cells_grid(pos, n, cutoff, max_cells, grid):
+    """Fill ``grid = [x0, y0, z0, cell, nx, ny, nz]`` for the bounding box of ``pos[:n]``.
+
+    Cells are cubes of side ``>= cutoff`` (m); the side grows when the box would need more than
+    ``max_cells`` cells, which keeps memory bounded when a few grains fly far away.
+    """
+    lo0 = hi0 = pos[0, 0]
+    lo1 = hi1 = pos[0, 1]
+    lo2 = hi2 = pos[0, 2]
+    for i in range(1, n):
+        x = pos[i, 0]
+        y = pos[i, 1]
+        z = pos[i, 2]
+        lo0 = min(lo0, x)
+        hi0 = max(hi0, x)
+        lo1 = min(lo1, y)
+        hi1 = max(hi1, y)
+        lo2 = min(lo2, z)
+        hi2 = max(hi2, z)
+    cell = cutoff
+    while True:
+        nx = int((hi0 - lo0) / cell) + 1
+        ny = int((hi1 - lo1) / cell) + 1
+        nz = int((hi2 - lo2) / cell) + 1
+        if nx * ny * nz <= max_cells:
+            break
+        cell *= 1.26
+    grid[0] = lo0
+    grid[1] = lo1
+    grid[2] = lo2
+    grid[3] = cell
+    grid[4] = nx
+    grid[5] = ny
+    grid[6] = nz
+
+
+@njit(cache=True, inline="always")
+def _cell_index(x, y, z, grid):
+    cell = grid[3]
+    cx = int((x - grid[0]) / cell)
+    cy = int((y - grid[1]) / cell)
+    cz = int((z - grid[2]) / cell)
+    return (cz * int(grid[5]) + cy) * int(grid[4]) + cx
+
+
+@njit(cache=True)
+def _permute_rows(a, order, scratch):
+    """a[p, :] <- a[order[p], :] for a 2-D float array (scratch has at least as many columns)."""
+    n, m = a.shape
+    for p in range(n):
+        q = order[p]
+        for c in range(m):
+            scratch[p, c] = a[q, c]
+    for p in range(n):
+        for c in range(m):
+            a[p, c] = scratch[p, c]
+
+
+@njit(cache=True)
+def _permute_int(a, order, iscratch):
+    n = a.shape[0]
+    for p in range(n):
+        iscratch[p] = a[order[p]]
+    for p in range(n):
+        a[p] = iscratch[p]
+
+
+@njit(cache=True)
+def _permute_int_rows(a, order, iscratch):
+    n, m = a.shape
+    for c in range(m):
+        for p in range(n):
+            iscratch[p] = a[order[p], c]
+        for p in range(n):
+            a[p, c] = iscratch[p]
+
+
+@njit(cache=True)
+def prepare_rebuild(tq, rq, gp, ids, whist, wst, nb, nbc, hist, hst,
+                    cutoff, max_cells, grid, cell_start, cell_of, order, new_of_old,
+                    scratch, iscratch, cb_i, cb_j, cb_z, cb_s, status):
+    """First half of a rebuild: buffer the live contacts, sort the grains by cell, permute.
+
+    Parameters
+    ----------
+    tq, rq : (V, N, 3) float64
+        Translational and rotational integrator state (all V values are permuted).
+    gp : (N, 3) float64
+        Per-grain constants [radius m, 1/mass kg-1, 1/inertia kg-1 m-2].
+    ids : (N,) int64
+        Original index of the grain in each slot.
+    whist : (N, W, 3) float64, wst : (N, W) int8
+        Grain–wall springs and states.
+    nb, nbc, hist, hst : the current half list (N, K) int32, counts (N,) int32, springs
+        (N, K, 3) float64 and states (N, K) int8.
+    cutoff : float
+        Smallest cell side, m (``2 R_max + skin``).
+    grid : (7,) float64, cell_start : (C + 2,) int64, cell_of, order, new_of_old : (N,) int64
+        Work arrays; ``grid`` and ``cell_of`` describe the cells after return.
+    cb_i, cb_j : (M,) int64, cb_z : (M, 3), cb_s : (M,) int8
+        Contact buffer; after return it holds the live contacts in the *new* numbering.
+
+    Returns
+    -------
+    int
+        ``OK`` or ``OVERFLOW_BUFFER`` (nothing was changed then; ``status[ST_NEED_M]`` says
+        how many contacts must fit).
+    """
+    n = gp.shape[0]
+    # 1. buffer the live contacts (old numbering)
+    m = 0
+    cap = cb_i.shape[0]
+    for i in range(n):
+        for k in range(nbc[i]):
+            if hst[i, k] != 0:
+                m += 1
+    if m > cap:
+        status[ST_CODE] = OVERFLOW_BUFFER
+        status[ST_NEED_M] = m
+        return OVERFLOW_BUFFER
+    m = 0
+    for i in range(n):
+        for k in range(nbc[i]):
+            if hst[i, k] != 0:
+                cb_i[m] = i
+                cb_j[m] = nb[i, k]
+                cb_z[m, 0] = hist[i, k, 0]
+                cb_z[m, 1] = hist[i, k, 1]
+                cb_z[m, 2] = hist[i, k, 2]
+                cb_s[m] = hst[i, k]
+                m += 1
+    status[ST_BUFFERED] = m
+    # 2. cells of the current positions, counting sort
+    pos = tq[0]
+    max_cells_grid(pos, n, cutoff, max_cells, grid)
+    ncell = int(grid[4]) * int(grid[5]) * int(grid[6])
+    # after this block the grains of cell c are the slots cell_start[c+1]:cell_start[c+2]
+    for c in range(ncell + 2):
+        cell_start[c] = 0
+    for i in range(n):
+        c = _cell_index(pos[i, 0], pos[i, 1], pos[i, 2], grid)
+        cell_of[i] = c
+        cell_start[c + 1] += 1
+    for c in range(1, ncell + 1):
+        cell_start[c] += cell_start[c - 1]          # cell_start[c+1] = end of cell c
+    for i in range(n - 1, -1, -1):                  # stable within a cell
+        c = cell_of[i]
+        cell_start[c + 1] -= 1                      # ends up at the start of cell c
+        order[cell_start[c + 1]] = i                # slot <- old index
+    cell_start[ncell + 1] = n
+    for p in range(n):
+        new_of_old[order[p]] = p
+    # 3. permute every per-grain array
+    nv = tq.shape[0]
+    for v in range(nv):
+        _permute_rows(tq[v], order, scratch)
+        _permute_rows(rq[v], order, scratch)
+    _permute_rows(gp, order, scratch)
+    nw = whist.shape[1]
+    for w in range(nw):
+        _permute_rows(whist[:, w, :], order, scratch)
+    _permute_int_rows(wst, order, iscratch)
+    _permute_int(ids, order, iscratch)
+    _permute_int(cell_of, order, iscratch)
+    # 4. renumber the buffered contacts
+    for q in range(m):
+        a = new_of_old[cb_i[q]]
+        b = new_of_old[cb_j[q]]
+        cb_i[q] = a
+        cb_j[q] = b
+    status[ST_REBUILDS] += 1
+    return OK
+
+
+@njit(cache=True)
+def build_and_scatter(tq, gp, skin, grid, cell_start, cell_of, nb, nbc, hist, hst,
+                      wkind, wpar, wact, wnear, wst, xref,
+                      cb_i, cb_j, cb_z, cb_s, status):
+    """Second half of a rebuild: build the half list on the sorted grains, restore histories.
+
+    Grains in a cell are contiguous after :func:`prepare_rebuild`, so each cell is the slot
+    range ``cell_start[c+1]:cell_start[c+2]``. A pair (p, q > p) enters row p when
+    ``|x_p - x_q| < R_p + R_q + skin``. Grain–wall candidates (``wnear``) are those within
+    ``R + skin`` of an active wall.
+
+    Returns ``OK``, ``OVERFLOW_NEIGHBORS`` (``status[ST_NEED_K]`` = the longest row; call
+    again with a larger ``nb``) or ``ERR_LOST_CONTACT`` (a live contact found no slot: a bug
+    guard that cannot trigger while the list covers the cutoff).
+    """
+    n = gp.shape[0]
+    kmax = nb.shape[1]
+    pos = tq[0]
+    gx = int(grid[4])
+    gy = int(grid[5])
+    gz = int(grid[6])
+    cell = grid[3]
+    longest = 0
+    for p in range(n):
+        xp = pos[p, 0]
+        yp = pos[p, 1]
+        zp = pos[p, 2]
+        rp = gp[p, 0]
+        cx = int((xp - grid[0]) / cell)
+        cy = int((yp - grid[1]) / cell)
+        cz = int((zp - grid[2]) / cell)
+        cnt = 0
+        for dz in range(-1, 2):
+            z2 = cz + dz
+            if z2 < 0 or z2 >= gz:
+                continue
+            for dy in range(-1, 2):
+                y2 = cy + dy
+                if y2 < 0 or y2 >= gy:
+                    continue
+                for dx in range(-1, 2):
+                    x2 = cx + dx
+                    if x2 < 0 or x2 >= gx:
+                        continue
+                    c = (z2 * gy + y2) * gx + x2
+                    for q in range(max(cell_start[c + 1], p + 1), cell_start[c + 2]):
+                        ddx = xp - pos[q, 0]
+                        ddy = yp - pos[q, 1]
+                        ddz = zp - pos[q, 2]
+                        rc = rp + gp[q, 0] + skin
+                        if ddx * ddx + ddy * ddy + ddz * ddz < rc * rc:
+                            if cnt < kmax:
+                                nb[p, cnt] = q
+                                hst[p, cnt] = 0
+                                hist[p, cnt, 0] = 0.0
+                                hist[p, cnt, 1] = 0.0
+                                hist[p, cnt, 2] = 0.0
+                            cnt += 1
+        if cnt > longest:
+            longest = cnt
+        nbc[p] = min(cnt, kmax)
+    if longest > kmax:
+        status[ST_CODE] = OVERFLOW_NEIGHBORS
+        status[ST_NEED_K] = longest
+        return OVERFLOW_NEIGHBORS
+    # restore the springs of the live contacts
+    m = status[ST_BUFFERED]
+    for q in range(m):
+        a = cb_i[q]
+        b = cb_j[q]
+        lo = min(a, b)
+        hi = max(a, b)
+        found = False
+        for k in range(nbc[lo]):
+            if nb[lo, k] == hi:
+                s = 1.0 if a == lo else -1.0  # the spring of (i, j) is minus that of (j, i)
+                hist[lo, k, 0] = s * cb_z[q, 0]
+                hist[lo, k, 1] = s * cb_z[q, 1]
+                hist[lo, k, 2] = s * cb_z[q, 2]
+                hst[lo, k] = cb_s[q]
+                found = True
+                break
+        if not found:
+            ddx = pos[lo, 0] - pos[hi, 0]
+            ddy = pos[lo, 1] - pos[hi, 1]
+            ddz = pos[lo, 2] - pos[hi, 2]
+            rc = gp[lo, 0] + gp[hi, 0]
+            if ddx * ddx + ddy * ddy + ddz * ddz < rc * rc:
+                status[ST_CODE] = ERR_LOST_CONTACT
+                status[ST_I] = lo
+                status[ST_J] = hi
+                return ERR_LOST_CONTACT
+    status[ST_BUFFERED] = 0
+    # wall candidates and displacement reference
+    nw = wkind.shape[0]
+    for p in range(n):
+        for w in range(nw):
+            near = 0
+            if wact[w] != 0:
+                d, _, _, _ = wall_distance(wkind, wpar, w, pos[p, 0], pos[p, 1], pos[p, 2])
+                if d < gp[p, 0] + skin or wst[p, w] != 0:
+                    near = 1
+            wnear[p, w] = near
+        xref[p, 0] = pos[p, 0]
+        xref[p, 1] = pos[p, 1]
+        xref[p, 2] = pos[p, 2]
+    status[ST_CODE] = OK
+    return OK
+
+
+@njit(cache=True)
+def brute_force_contacts(pos, radius):
+    """All overlapping pairs (i < j) by an O(N^2) search: (P, 2) int64. A test reference."""
+    n = pos.shape[0]
+    out = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            d2 = 0.0
+            for c in range(3):
+                d = pos[i, c] - pos[j, c]
+                d2 += d * d
+            rs = radius[i] + radius[j]
+            if d2 < rs * rs:
+                out.append((i, j))
+    res = np.empty((len(out), 2), dtype=np.int64)
+    for k in range(len(out)):
+        res[k, 0] = out[k][0]
+        res[k, 1] = out[k][1]
+    return res

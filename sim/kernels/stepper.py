@@ -1,0 +1,79 @@
+"""The step loop: no Python between steps.
+
+One call advances up to ``n_steps`` and returns the number of steps completed. It stops early
+(returning fewer) when a fixed-size array must grow (``status[ST_CODE]`` is an OVERFLOW code:
+Python grows it and calls again) or when the run went wrong (an ERR code: Python raises a
+SimulationError that names the step, the grains and the values).
+
+The neighbour list is rebuilt at the start of a step when a grain may have moved more than
+half the skin by the end of it: ``sqrt(max |x - x_ref|^2) + 2 v_max dt > skin/2``.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .forces import compute_forces
+from .integrators import gear_correct, gear_predict, verlet_first_half, verlet_second_half
+from .neighbors import (build_and_scatter, prepare_rebuild, ERR_NAN, OK, ST_CODE, ST_I,
+                        ST_STEP)
+
+GEAR = 0
+VERLET = 1
+
+
+@njit(cache=True)
+def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
+              nb, nbc, hist, hst, wkind, wpar, wact, wnear, whist, wst,
+              mp, grav, skin, cutoff, max_cells, grid, cell_start, cell_of, order, new_of_old,
+              scratch, iscratch, cb_i, cb_j, cb_z, cb_s, status, errval, track,
+              force_rebuild, rebuild_every_step):
+    """Advance the state by up to ``n_steps`` steps of ``dt`` (s) with ``method`` (GEAR or
+    VERLET). Array arguments are described in :mod:`sim.kernels.neighbors`,
+    :mod:`sim.kernels.forces` and :mod:`sim.kernels.integrators`; all are updated in place."""
+    status[ST_CODE] = OK
+    for s in range(n_steps):
+        need = force_rebuild or rebuild_every_step
+        if not need:
+            need = math.sqrt(track[0]) + 2.0 * math.sqrt(track[1]) * dt > 0.5 * skin
+        if need:
+            code = prepare_rebuild(tq, rq, gp, ids, whist, wst, nb, nbc, hist, hst, cutoff,
+                                   max_cells, grid, cell_start, cell_of, order, new_of_old,
+                                   scratch, iscratch, cb_i, cb_j, cb_z, cb_s, status)
+            if code != OK:
+                status[ST_STEP] = s
+                return s
+            code = build_and_scatter(tq, gp, skin, grid, cell_start, cell_of, nb, nbc, hist,
+                                     hst, wkind, wpar, wact, wnear, wst, xref,
+                                     cb_i, cb_j, cb_z, cb_s, status)
+            if code != OK:
+                status[ST_STEP] = s
+                return s
+            track[0] = 0.0
+            force_rebuild = False
+        if method == GEAR:
+            gear_predict(tq)
+            gear_predict(rq)
+            code = compute_forces(tq[0], tq[1], rq[1], 1.0 / dt, gp, nb, nbc, hist, hst,
+                                  wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
+                                  status, errval)
+            if code != OK:
+                status[ST_STEP] = s
+                return s
+            bad = gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track)
+        else:
+            verlet_first_half(tq, rq, dt)
+            code = compute_forces(tq[0], tq[1], rq[1], 1.0, gp, nb, nbc, hist, hst,
+                                  wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
+                                  status, errval)
+            if code != OK:
+                status[ST_STEP] = s
+                return s
+            bad = verlet_second_half(tq, rq, f, tau, gp, grav, dt, xref, track)
+        if bad >= 0:
+            status[ST_CODE] = ERR_NAN
+            status[ST_I] = bad
+            status[ST_STEP] = s
+            return s
+    return n_steps
