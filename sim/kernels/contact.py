@@ -5,7 +5,8 @@ Conventions (shared by grain–grain and grain–wall contacts)
 * ``n`` is the unit normal pointing from the partner (grain j, or the wall) to grain i.
 * ``xi`` is the overlap, m (``xi = R_i + R_j - |x_i - x_j|`` or ``R_i - dist(x_i, wall)``).
 * ``vc`` is the velocity of grain i's surface relative to the partner's surface at the contact
-  point, m s-1: ``vc = v_i - v_j - (R_i w_i + R_j w_j) x n`` (wall: ``v_j = w_j = 0``).
+  point, m s-1: ``vc = v_i - v_j - (a_i w_i + a_j w_j) x n`` with the lever arms a (m) from the
+  centres to the contact point (wall: ``v_j = w_j = 0``); see :mod:`sim.kernels.forces`.
 * The forces returned act on grain i; the partner gets the opposite force.
 
 Model index of the parameter array ``mp`` (see :meth:`sim.ContactModel.as_array`):

@@ -2,14 +2,17 @@
 
 Equations (paper eqs. 2–6, conventions of :mod:`sim.kernels.contact`): for a pair (i, j) with
 ``n = (x_i - x_j)/|x_i - x_j|``, overlap ``xi = R_i + R_j - |x_i - x_j|``, ``R_eff = R_i R_j /
-(R_i + R_j)``, ``dxi/dt = -(v_i - v_j) . n`` and contact-point velocity
-``vc = v_i - v_j - (R_i w_i + R_j w_j) x n``:
+(R_i + R_j)``, ``dxi/dt = -(v_i - v_j) . n``, lever arms to the contact point (the middle of
+the overlap) ``a_i = R_i - xi/2``, ``a_j = R_j - xi/2`` and contact-point velocity
+``vc = v_i - v_j - (a_i w_i + a_j w_j) x n``:
 
 * grain i gets ``F = f_n n + F_t``, grain j gets ``-F``;
-* torques ``tau_i = -R_i n x F_t`` and ``tau_j = -R_j n x F_t``.
+* torques ``tau_i = -a_i n x F_t`` and ``tau_j = -a_j n x F_t``.
 
-Grain–wall contacts use the same expressions with the wall as a body of infinite mass at
-rest, ``R_eff = R_i`` and ``E_eff`` of the wall.
+Because ``a_i + a_j = |x_i - x_j|`` both forces act at the same point, so angular momentum is
+conserved exactly. Grain–wall contacts use the same expressions with the wall as a body of
+infinite mass at rest, ``R_eff = R_i``, ``E_eff`` of the wall and the lever arm ``a = R_i - xi``
+(the contact point lies on the wall surface).
 """
 from __future__ import annotations
 
@@ -100,9 +103,11 @@ def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst,
                 return ERR_OVERLAP
             n_pair += 1
             # relative velocity at the contact point
-            wx = ri * wix + rj * omega[j, 0] * vscale
-            wy = ri * wiy + rj * omega[j, 1] * vscale
-            wz = ri * wiz + rj * omega[j, 2] * vscale
+            ai = ri - 0.5 * ov
+            aj = rj - 0.5 * ov
+            wx = ai * wix + aj * omega[j, 0] * vscale
+            wy = ai * wiy + aj * omega[j, 1] * vscale
+            wz = ai * wiz + aj * omega[j, 2] * vscale
             vrx = vix - vel[j, 0] * vscale
             vry = viy - vel[j, 1] * vscale
             vrz = viz - vel[j, 2] * vscale
@@ -131,12 +136,12 @@ def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst,
             cx = ny * ftz - nz * fty
             cy = nz * ftx - nx * ftz
             cz = nx * fty - ny * ftx
-            txi -= ri * cx
-            tyi -= ri * cy
-            tzi -= ri * cz
-            tau[j, 0] -= rj * cx
-            tau[j, 1] -= rj * cy
-            tau[j, 2] -= rj * cz
+            txi -= ai * cx
+            tyi -= ai * cy
+            tzi -= ai * cz
+            tau[j, 0] -= aj * cx
+            tau[j, 1] -= aj * cy
+            tau[j, 2] -= aj * cz
         # walls
         for w in range(nw):
             if wnear[i, w] == 0:
@@ -158,9 +163,10 @@ def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst,
                 errval[1] = ri
                 return ERR_WALL_OVERLAP
             n_wall += 1
-            vcx = vix - ri * (wiy * nz - wiz * ny)
-            vcy = viy - ri * (wiz * nx - wix * nz)
-            vcz = viz - ri * (wix * ny - wiy * nx)
+            ai = dist
+            vcx = vix - ai * (wiy * nz - wiz * ny)
+            vcy = viy - ai * (wiz * nx - wix * nz)
+            vcz = viz - ai * (wix * ny - wiy * nx)
             xi_dot = -(vix * nx + viy * ny + viz * nz)
             fn = normal_force(E_wall, math.sqrt(ri), ov, xi_dot, A)
             ftx, fty, ftz, zx, zy, zz, st = tangential_force(
@@ -173,9 +179,9 @@ def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst,
             fxi += fn * nx + ftx
             fyi += fn * ny + fty
             fzi += fn * nz + ftz
-            txi -= ri * (ny * ftz - nz * fty)
-            tyi -= ri * (nz * ftx - nx * ftz)
-            tzi -= ri * (nx * fty - ny * ftx)
+            txi -= ai * (ny * ftz - nz * fty)
+            tyi -= ai * (nz * ftx - nx * ftz)
+            tzi -= ai * (nx * fty - ny * ftx)
         f[i, 0] += fxi
         f[i, 1] += fyi
         f[i, 2] += fzi

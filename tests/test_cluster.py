@@ -1,0 +1,160 @@
+"""Many-grain checks: momentum conservation, the neighbour search against an O(N^2) search at
+every step, history carried across rebuilds, array growth, and the run guards."""
+import numpy as np
+import pytest
+
+import sim
+from sim.kernels.neighbors import brute_force_contacts
+
+R = 0.005
+
+
+def dense_cluster(n_side=7, spacing=2.02, p=0.05, seed=0, speed=0.2):
+    """A cubic block of polydisperse grains with small overlaps and random velocities."""
+    rng = np.random.default_rng(seed)
+    g = np.arange(n_side) * spacing * R
+    pos = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    pos += rng.uniform(-0.03 * R, 0.03 * R, pos.shape)
+    rad = R * rng.uniform(1 - p, 1 + p, len(pos))
+    vel = rng.normal(0.0, speed, pos.shape)
+    omg = rng.normal(0.0, speed / R, pos.shape)
+    return pos, rad, vel, omg
+
+
+def _sorted_pairs(pairs):
+    pairs = np.asarray(pairs).reshape(-1, 2)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+def _linear_momentum(s):
+    return (s.mass[:, None] * s.velocity).sum(axis=0)
+
+
+def _angular_momentum(s):
+    m = s.mass
+    inertia = 0.4 * m * s.radius ** 2
+    return (np.cross(s.position, m[:, None] * s.velocity).sum(axis=0)
+            + (inertia[:, None] * s.angular_velocity).sum(axis=0))
+
+
+@pytest.mark.parametrize("integrator", ["gear4", "verlet"])
+def test_momentum_conserved_without_walls_and_gravity(integrator):
+    pos, rad, vel, omg = dense_cluster()
+    model = sim.ContactModel(max_overlap=0.5)
+    s = sim.Simulation(pos, rad, model, velocity=vel, angular_velocity=omg, gravity=(0, 0, 0),
+                       dt=1e-6, integrator=integrator)
+    p0, l0 = _linear_momentum(s), _angular_momentum(s)
+    scale_p = np.sum(s.mass * np.linalg.norm(s.velocity, axis=1))
+    s.run(3000)
+    assert s.n_contacts[0] > len(pos)            # a dense cluster: many live contacts
+    assert np.allclose(_linear_momentum(s), p0, atol=1e-12 * scale_p)
+    scale_l = scale_p * 10 * R * 7
+    assert np.allclose(_angular_momentum(s), l0, atol=1e-9 * scale_l)
+
+
+def test_neighbour_search_finds_exactly_the_brute_force_contacts_every_step():
+    """Verlet evaluates the forces at the positions it reports, so s.contacts() must equal an
+    O(N^2) search on s.position after every step; the list starts too small and must grow."""
+    pos, rad, vel, omg = dense_cluster(speed=2.0)
+    s = sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
+                       angular_velocity=omg, gravity=(0, 0, 0), dt=2e-6, integrator="verlet",
+                       skin=0.1 * R)
+    s._alloc_neighbors(1)            # force the overflow/growth path
+    s._needs_rebuild = True
+    n_checked = 0
+    for _ in range(300):
+        s.run(1)
+        ref = _sorted_pairs(brute_force_contacts(s.position, s.radius))
+        got = s.contacts()
+        assert got.shape == ref.shape and np.array_equal(got, ref)
+        n_checked += len(ref)
+    assert s.nb.shape[1] > 1
+    assert s.status[6] > 3            # several rebuilds happened (ST_REBUILDS)
+    assert n_checked > 300 * len(pos)
+
+
+def test_gear_contacts_match_brute_force_on_predicted_positions():
+    pos, rad, vel, omg = dense_cluster(speed=2.0, seed=3)
+    s = sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
+                       angular_velocity=omg, gravity=(0, 0, 0), dt=1e-6, skin=0.1 * R)
+    for _ in range(100):
+        q = s.tq
+        predicted = np.empty_like(q[0])
+        predicted[s.ids] = q[0] + q[1] + q[2] + q[3] + q[4]     # Gear predictor
+        s.run(1)
+        ref = _sorted_pairs(brute_force_contacts(predicted, s.radius))
+        assert np.array_equal(s.contacts(), ref)
+
+
+def _settling_pile(rebuild_every_step, integrator="gear4"):
+    pos, rad, vel, omg = dense_cluster(n_side=6, spacing=2.3, speed=0.05, seed=1)
+    pos[:, 2] += 1.2 * R
+    s = sim.Simulation(pos, rad, sim.ContactModel(), velocity=vel, angular_velocity=omg,
+                       walls=[sim.Plane()], gravity=(0, 0, -10.0), dt=1e-6,
+                       integrator=integrator, rebuild_every_step=rebuild_every_step,
+                       skin=0.1 * R)
+    return s
+
+
+@pytest.mark.parametrize("integrator", ["gear4", "verlet"])
+def test_rebuild_every_step_gives_the_same_trajectory(integrator):
+    a = _settling_pile(False, integrator)
+    b = _settling_pile(True, integrator)
+    for _ in range(12):
+        a.run(2500)
+        b.run(2500)
+    sliding = int((a.hst == 2).sum())
+    assert a.n_contacts[0] > 50 and a.n_contacts[1] > 10       # friction history in play
+    assert sliding + int((a.hst == 1).sum()) > 50
+    assert 3 < a.status[6] < b.status[6]                       # rebuild counts
+    assert np.allclose(a.position, b.position, rtol=0, atol=1e-12)
+    assert np.allclose(a.velocity, b.velocity, rtol=0, atol=1e-9)
+    assert np.allclose(a.angular_velocity, b.angular_velocity, rtol=0, atol=1e-6)
+
+
+def test_dropping_history_at_rebuild_would_be_detected():
+    """The equivalence test above must be able to fail: clearing the springs at one rebuild
+    changes the trajectory by far more than its tolerance."""
+    a = _settling_pile(False)
+    b = _settling_pile(False)
+    a.run(10000)
+    b.run(10000)
+    b.hist[...] = 0.0
+    b.hst[...] = 0
+    a.run(10000)
+    b.run(10000)
+    assert np.max(np.abs(a.position - b.position)) > 1e-9
+
+
+def test_overlap_guard_names_grains_and_step():
+    with pytest.raises(sim.SimulationError) as err:
+        sim.Simulation([[0, 0, 0], [1.4 * R, 0, 0]], [R, R], sim.ContactModel(),
+                       gravity=(0, 0, 0))
+    assert "grains 0 and 1" in str(err.value) and "R_eff" in str(err.value)
+    # a fast grain driven through a wall
+    s = sim.Simulation([[0, 0, R * 1.01]], [R], sim.ContactModel(A=0.0),
+                       velocity=[[0, 0, -40.0]], walls=[sim.Plane()], gravity=(0, 0, 0))
+    with pytest.raises(sim.SimulationError) as err:
+        s.run(2000)
+    assert "wall 0" in str(err.value) and err.value.step is not None and err.value.step > 0
+
+
+def test_nan_guard():
+    s = sim.Simulation([[0, 0, 0], [2.1 * R, 0, 0]], [R, R], sim.ContactModel(),
+                       gravity=(0, 0, 0))
+    s.tq[1, 0, 0] = np.nan
+    with pytest.raises(sim.SimulationError, match="non-finite"):
+        s.run(10)
+
+
+def test_input_validation():
+    with pytest.raises(ValueError, match="radius"):
+        sim.Simulation([[0, 0, 0]], [-1.0])
+    with pytest.raises(ValueError, match="dt"):
+        sim.Simulation([[0, 0, 0]], [R], dt=0.0)
+    with pytest.raises(ValueError, match="integrator"):
+        sim.Simulation([[0, 0, 0]], [R], integrator="rk4")
+    with pytest.raises(ValueError, match="mu_d"):
+        sim.ContactModel(mu_s=0.5, mu_d=0.6)
+    with pytest.raises(ValueError, match="alpha"):
+        sim.Cone(alpha_deg=95.0)
