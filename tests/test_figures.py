@@ -1,0 +1,141 @@
+"""Tests of workflow.figures on small synthetic cubes."""
+
+import numpy as np
+import pytest
+from matplotlib import image
+
+from synthetic import make_raw
+from workflow import analysis, figures
+
+R = 0.005
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def cube(**kw):
+    kw.setdefault("n_r", 10)
+    kw.setdefault("n_z", 20)
+    kw.setdefault("duration", 2.0)
+    kw.setdefault("noise", 0.05)
+    kw.setdefault("flow", lambda D, a: analysis.beverloo_rate(D * R, 0.6, 1.4) + 0 * a)
+    kw.setdefault("field_speed", lambda r, z, D, a: 0.01 * (D / 8) ** 2.5
+                  * ((r ** 2 + z ** 2) / 0.01) ** -1.0)
+    return make_raw(**kw)
+
+
+def check_png(path, min_bytes=8000):
+    data = path.read_bytes()
+    assert data[:8] == PNG_SIGNATURE, path
+    assert len(data) > min_bytes, (path, len(data))
+    pixels = image.imread(path)
+    assert pixels.std() > 0.05, f"{path} looks blank"
+    return pixels
+
+
+def test_make_figures_writes_the_four_pngs(tmp_path):
+    ds = cube(D=[6.0, 8.0, 16.0, 24.0], alpha=[45.0, 60.0])
+    paths = figures.make_figures(ds, tmp_path / "figs")
+    assert [p.name for p in paths] == ["figure2.png", "figure3.png", "figure4.png",
+                                       "flow_rate.png"]
+    for p in paths:
+        assert p.exists()
+        check_png(p)
+    # 200 dpi: figure 3 is two journal columns (6.8 in) wide, give or take the layout
+    width = image.imread(paths[1]).shape[1]
+    assert abs(width - 6.8 * figures.DPI) < 0.05 * 6.8 * figures.DPI
+    leftovers = [p for p in (tmp_path / "figs").iterdir() if p.suffix != ".png"
+                 or p.name.startswith(".")]
+    assert leftovers == []
+
+
+def test_degenerate_grid_one_D_one_alpha(tmp_path):
+    ds = cube(D=[8.0], alpha=[60.0])
+    paths = figures.make_figures(ds, tmp_path)
+    assert {p.name for p in paths} == {"figure2.png", "figure3.png", "figure4.png",
+                                       "flow_rate.png"}
+    for p in paths:
+        check_png(p)
+    data, _, notes = figures.figure_data(ds)
+    fig = figures.figure_flow_rate(data, notes)
+    assert "needs ≥ 3 D" in fig._suptitle.get_text()
+
+
+def test_single_task_without_grid_dims(tmp_path):
+    ds = cube().isel(D=0, alpha=0, drop=True)
+    ds.attrs.update({"hopper.D": 8.0, "hopper.alpha": 45.0})
+    data, edges, _ = figures.figure_data(ds)
+    assert data["v_center"].dims[:2] == ("D", "alpha")
+    assert data["alpha"].values.tolist() == [45.0] and data["D"].values.tolist() == [8.0]
+    paths = figures.make_figures(ds, tmp_path)
+    assert len(paths) == 4
+
+
+def test_figure2_panels_and_cone_wall():
+    ds = cube(D=[6.0, 8.0, 16.0, 24.0], alpha=[60.0])
+    data, edges, notes = figures.figure_data(ds)
+    fig = figures.figure_field(data, edges, 60.0, [8.0, 16.0, 24.0], notes)
+    panels = [ax for ax in fig.axes if ax.get_title().startswith("D = ")]
+    assert [ax.get_title() for ax in panels] == ["D = 8R", "D = 16R", "D = 24R"]
+    for ax in panels:
+        slopes = []
+        for line in ax.get_lines():
+            x, y = line.get_xdata(), line.get_ydata()
+            slopes.append((y[-1] - y[0]) / (x[-1] - x[0]))
+        assert np.allclose(sorted(slopes), [-np.tan(np.deg2rad(60)), np.tan(np.deg2rad(60))])
+    colorbar = [ax for ax in fig.axes if "m s" in ax.get_ylabel() and ax not in panels]
+    assert colorbar, "shared colour bar with units"
+
+
+def test_field_diameters_fall_back_to_the_grid():
+    assert figures._field_diameters(np.array([6.0, 8.0, 16.0, 24.0]), None) == [8.0, 16.0, 24.0]
+    assert figures._field_diameters(np.array([6.0, 12.0]), None) == [6.0, 12.0]
+    assert figures._field_diameters(np.array([5.0, 6.0, 7.0, 9.0, 10.0]), None) == [5.0, 7.0,
+                                                                                   10.0]
+    assert figures._nearest(np.array([45.0, 75.0]), None, 60.0) in (45.0, 75.0)
+    assert figures._nearest(np.array([45.0, 75.0]), 70.0, 60.0) == 75.0
+
+
+def test_profiles_skip_missing_points_and_label_axes():
+    ds = cube(D=[6.0, 8.0, 12.0], alpha=[60.0])
+    ds["center_n"].loc[dict(D=12.0)] = 0.0  # the D = 12 task failed
+    data, _, notes = figures.figure_data(ds)
+    d_values = list(figures._with_data(data, "v_center", "D", {"alpha": 60.0}))
+    assert d_values == [6.0, 8.0]
+    fig = figures.figure_profiles(data, "D", d_values, {"alpha": 60.0}, notes)
+    ax_a, ax_b = fig.axes[:2]
+    assert ax_a.get_xscale() == "log" and ax_a.get_yscale() == "log"
+    assert "m s" in ax_a.get_ylabel() and "(m)" in ax_a.get_xlabel()
+    styles = [line.get_linestyle() for line in ax_a.get_lines()]
+    assert styles == ["-", "--", "-", "--"]  # centre solid, wall dashed, per D
+    labels = [t.get_text() for t in ax_b.get_legend().get_texts()]
+    assert len(labels) == 2 and labels[0].startswith("D = 6R") and "I_{MF}" in labels[0]
+
+
+def test_extra_dims_are_reduced_and_said(tmp_path):
+    ds = cube(D=[8.0, 16.0], alpha=[60.0], extra={"replica": [0, 1], "contact.mu_s": [0.4, 0.8]})
+    data, _, notes = figures.figure_data(ds)
+    assert "replica" not in data.dims and "contact.mu_s" not in data.dims
+    assert any("2 replicas pooled" in n for n in notes)
+    assert any("contact.mu_s = 0.4 (first of 2)" in n for n in notes)
+    paths = figures.make_figures(ds, tmp_path)
+    assert len(paths) == 4
+
+
+def test_font_sizes_are_at_least_8pt():
+    ds = cube(D=[8.0, 16.0], alpha=[45.0, 60.0])
+    data, edges, notes = figures.figure_data(ds)
+    with figures._style():
+        fig = figures.figure_profiles(data, "alpha", [45.0, 60.0], {"D": 8.0}, notes)
+        sizes = [t.get_fontsize() for ax in fig.axes
+                 for t in [ax.xaxis.label, ax.yaxis.label, *ax.get_xticklabels(),
+                           *ax.get_legend().get_texts()]]
+    assert min(sizes) >= 8
+
+
+@pytest.mark.parametrize("missing", ["speed_field", "flow_rate"])
+def test_figures_without_a_part_are_skipped(tmp_path, missing):
+    ds = analysis.derive(cube(D=[8.0, 16.0], alpha=[60.0]))
+    raw = [v for v in ds.data_vars if "_sum_" in v or v.endswith("_n") or v == "discharged_mass"]
+    stored = ds.drop_vars(raw + [missing])
+    names = {p.name for p in figures.make_figures(stored, tmp_path)}
+    gone = "figure2.png" if missing == "speed_field" else "flow_rate.png"
+    assert gone not in names and "figure3.png" in names

@@ -1,0 +1,208 @@
+"""Tables of a study: exponents, I_MF with the regime, flow rates, Beverloo fits.
+
+:func:`write_tables` writes each table as CSV (plain ``value`` and ``value_err`` columns,
+full precision) and Markdown (values in the paper's notation ``1.868(3)``), atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from . import analysis
+
+__all__ = ["write_tables", "table_rows"]
+
+_REGIME = {1: "mass flow", 0: "funnel flow", -1: "undetermined"}
+_UNITS = {"D": "R", "alpha": "deg", "fit_rho_min": "m", "fit_rho_max": "m",
+          "flow_rate": "kg/s"}
+
+
+def _prepared(cube: xr.Dataset) -> xr.Dataset:
+    """The cube with derived variables (recomputed from raw sums when present)."""
+    if analysis.has_raw(cube, "center") or "I_MF" not in cube:
+        return analysis.derive(cube)
+    return cube
+
+
+def _grid_points(ds: xr.Dataset, dims: list[str]):
+    """Yield (labels dict, isel dict) for every point of the grid `dims`."""
+    values = [ds[d].values if d in ds.coords else np.arange(ds.sizes[d]) for d in dims]
+    for idx in itertools.product(*[range(len(v)) for v in values]):
+        labels = {d: _plain(values[i][j]) for i, (d, j) in enumerate(zip(dims, idx))}
+        yield labels, dict(zip(dims, idx))
+
+
+def _plain(x):
+    """numpy scalar -> Python scalar (float, int or str)."""
+    return x.item() if hasattr(x, "item") else x
+
+
+def table_rows(ds: xr.Dataset, variables: list[str], dims: list[str] | None = None
+               ) -> list[dict]:
+    """One dict per grid point: grid labels then `variables` (Python scalars).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Variables with (a subset of) the grid dimensions.
+    variables : list of str
+        Names to read; missing ones are skipped.
+    dims : list of str, optional
+        Grid dimensions to iterate (default: all grid dims of the variables).
+    """
+    present = [v for v in variables if v in ds]
+    if dims is None:
+        dims = [d for d in analysis.grid_dims(ds[present]) if d in ds.dims] if present else []
+    rows = []
+    for labels, where in _grid_points(ds, dims):
+        row = dict(labels)
+        for v in present:
+            da = ds[v].isel({k: i for k, i in where.items() if k in ds[v].dims})
+            row[v] = _plain(da.values[()]) if da.ndim == 0 else _plain(da.values.ravel()[0])
+        rows.append(row)
+    return rows
+
+
+def _header(name: str) -> str:
+    unit = _UNITS.get(name)
+    return f"{name} ({unit})" if unit else name
+
+
+def _markdown(title: str, note: str, rows: list[dict], columns: list[tuple]) -> str:
+    """Markdown table; `columns` are (header, function(row) -> str)."""
+    lines = [f"# {title}", "", note, "", "| " + " | ".join(h for h, _ in columns) + " |",
+             "|" + "|".join("---" for _ in columns) + "|"]
+    lines += ["| " + " | ".join(fn(r) for _, fn in columns) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _csv(rows: list[dict]) -> str:
+    if not rows:
+        return ""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    for r in rows:
+        writer.writerow({k: _csv_value(v) for k, v in r.items()})
+    return buf.getvalue()
+
+
+def _csv_value(v):
+    """Floats with 12 significant digits, NaN as an empty field."""
+    if isinstance(v, float):
+        return "" if np.isnan(v) else f"{v:.12g}"
+    return v
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    """Write `text` to a temporary file beside `path`, then rename it onto `path`."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _label_columns(dims: list[str]) -> list[tuple]:
+    return [(_header(d), lambda r, d=d: f"{r[d]:g}" if isinstance(r[d], float) else str(r[d]))
+            for d in dims]
+
+
+def _pair(name: str, header: str | None = None) -> tuple:
+    return (header or name, lambda r: analysis.format_value_err(r[name], r[f"{name}_err"]))
+
+
+def _window_columns() -> list[tuple]:
+    return [(_header(n), lambda r, n=n: f"{r[n]:.3f}") for n in ("fit_rho_min", "fit_rho_max")]
+
+
+def exponents_table(ds: xr.Dataset) -> tuple[list[dict], str]:
+    """Rows and Markdown of the power-law exponents (v ~ rho^-n)."""
+    names = ["fit_rho_min", "fit_rho_max", "exponent_center", "exponent_center_err",
+             "exponent_wall", "exponent_wall_err"]
+    dims = analysis.grid_dims(ds[["exponent_center"]])
+    rows = table_rows(ds, names, dims)
+    cols = _label_columns(dims) + _window_columns() + [
+        _pair("exponent_center", "n centre"), _pair("exponent_wall", "n wall")]
+    note = ("Exponents n of v ~ rho^-n from weighted least squares on log v over the window "
+            "[fit_rho_min, fit_rho_max]; incompressible flow gives n = 2.")
+    return rows, _markdown("Power-law exponents of the velocity profiles", note, rows, cols)
+
+
+def imf_table(ds: xr.Dataset) -> tuple[list[dict], str]:
+    """Rows and Markdown of the classic mass flow index with its regime label."""
+    dims = analysis.grid_dims(ds[["I_MF"]])
+    rows = table_rows(ds, ["fit_rho_min", "fit_rho_max", "I_MF", "I_MF_err", "mass_flow"], dims)
+    for r in rows:
+        r["regime"] = _REGIME.get(int(r.pop("mass_flow", -1)), "undetermined")
+    cols = _label_columns(dims) + _window_columns() + [
+        _pair("I_MF"), ("regime", lambda r: r["regime"])]
+    note = ("I_MF = <v_wall>/<v_center>, means over the rho bins of the window; mass flow if "
+            f"I_MF >= {analysis.MASS_FLOW_THRESHOLD}, funnel flow otherwise.")
+    return rows, _markdown("Mass flow index", note, rows, cols)
+
+
+def flow_rate_table(ds: xr.Dataset) -> tuple[list[dict], str]:
+    """Rows and Markdown of the mass flow rates (kg/s)."""
+    dims = analysis.grid_dims(ds[["flow_rate"]])
+    rows = table_rows(ds, ["flow_rate", "flow_rate_err"], dims)
+    cols = _label_columns(dims) + [_pair("flow_rate", _header("flow_rate"))]
+    note = ("Slope of the discharged mass vs time over the averaging window; error by batch "
+            "means of the slope over consecutive blocks of the series.")
+    return rows, _markdown("Mass flow rate", note, rows, cols)
+
+
+def beverloo_table(ds: xr.Dataset) -> tuple[list[dict], str]:
+    """Rows and Markdown of the Beverloo fits (one per grid point other than D)."""
+    fit = analysis.beverloo_fit(ds)
+    dims = list(fit["beverloo_C"].dims)
+    names = ["beverloo_C", "beverloo_C_err", "beverloo_k", "beverloo_k_err", "beverloo_n",
+             "beverloo_note"]
+    rows = table_rows(fit, names, dims)
+    cols = _label_columns(dims) + [_pair("beverloo_C", "C"), _pair("beverloo_k", "k"),
+                                   ("D values", lambda r: str(r["beverloo_n"])),
+                                   ("note", lambda r: str(r["beverloo_note"]))]
+    note = ("W = C rho_b sqrt(g) (D - k d)^(5/2), rho_b = 0.6 x grain density, g = 10 m/s2, "
+            "d = 2R; weighted by flow_rate_err.")
+    return rows, _markdown("Beverloo fit of the flow rate", note, rows, cols)
+
+
+def write_tables(cube: xr.Dataset, tables_dir) -> dict[str, str]:
+    """Write exponents, imf, flow_rate and beverloo tables as ``.csv`` and ``.md``.
+
+    Parameters
+    ----------
+    cube : xarray.Dataset
+        The study cube (raw sums, or derived variables).
+    tables_dir : str or pathlib.Path
+        Folder, created if needed.  Each file is written atomically.
+
+    Returns
+    -------
+    dict of str to str
+        Table name (``"exponents"``, ``"imf"``, ``"flow_rate"``, ``"beverloo"``) -> Markdown.
+    """
+    out = Path(tables_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    ds = _prepared(cube)
+    texts = {}
+    for name, build in (("exponents", exponents_table), ("imf", imf_table),
+                        ("flow_rate", flow_rate_table), ("beverloo", beverloo_table)):
+        rows, md = build(ds)
+        _atomic_write(out / f"{name}.csv", _csv(rows))
+        _atomic_write(out / f"{name}.md", md)
+        texts[name] = md
+    return texts
