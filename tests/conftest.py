@@ -1,0 +1,77 @@
+"""Shared fixtures of the workflow tests.
+
+tests/ and the repository root go on sys.path and on PYTHONPATH, so that dask worker
+processes (spawned, or started as `dask worker` subprocesses) can import ``workflow`` and the
+fake task functions of tests/fake_task.py.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TESTS = ROOT / "tests"
+for _p in (str(ROOT), str(TESTS)):
+    if _p not in sys.path:
+        sys.path.insert(0, _p)
+_old = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+os.environ["PYTHONPATH"] = os.pathsep.join(
+    [str(TESTS), str(ROOT)] + [p for p in _old if p not in (str(TESTS), str(ROOT))])
+
+
+@pytest.fixture(scope="session")
+def dask_client():
+    """One LocalCluster (2 processes x 1 thread) shared by the execution tests."""
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                           dashboard_address=":0", silence_logs=logging.CRITICAL)
+    client = Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        cluster.close()
+
+
+TINY = """
+name = "{name}"
+seed = 7
+{top}
+
+[grid]
+D = [6, 8]
+alpha = [60, 75]
+{grid}
+
+[grains]
+count = {count}
+
+[protocol]
+settle_time = 0.02
+duration = 0.05
+reinsert_interval = 0.01
+sample_interval = 0.005
+average_start = 0.01
+
+[execution]
+workers = 2
+retries = {retries}
+checkpoint_interval = 5.0
+"""
+
+
+@pytest.fixture
+def make_study(tmp_path):
+    """make_study(name="t", count=200, retries=1, grid="", top="") -> path of a tiny study."""
+    def make(name: str = "t", count: int = 200, retries: int = 1, grid: str = "",
+             top: str = "", text: str | None = None) -> Path:
+        p = tmp_path / f"{name}.toml"
+        p.write_text(text if text is not None else
+                     TINY.format(name=name, count=count, retries=retries, grid=grid, top=top))
+        return p
+    return make

@@ -1,0 +1,275 @@
+"""Study files: parsing, every rejection with its message, grid expansion, hashing, docs."""
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from workflow import schema
+from workflow.cli import main
+from workflow.study import (StudyError, derive_seed, load_study, param_hash, parse_study,
+                            write_resolved, TASK_PARAMETERS)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _load_text(tmp_path: Path, text: str, fname: str = "s.toml"):
+    p = tmp_path / fname
+    p.write_text(text)
+    return p, load_study(p)
+
+
+def _reject(tmp_path: Path, text: str, fname: str = "s.toml") -> tuple[Path, str]:
+    p = tmp_path / fname
+    p.write_text(text)
+    with pytest.raises(StudyError) as ei:
+        load_study(p)
+    return p, str(ei.value)
+
+
+# ------------------------------------------------------------------------------ the studies
+def test_paper_study_is_exactly_the_paper():
+    s = load_study(ROOT / "studies" / "paper.toml")
+    assert s.name == "paper"
+    assert s.grid == {"hopper.D": [6.0, 8.0, 12.0, 16.0, 24.0],
+                      "hopper.alpha": [45.0, 60.0, 75.0]}
+    tasks = s.tasks()
+    assert len(tasks) == 15
+    p = tasks[0].params
+    assert p["grains.count"] == 20000 and p["protocol.dt"] == 1e-6
+    assert p["protocol.integrator"] == "gear4" and p["protocol.duration"] == 10.0
+    assert p["protocol.settle_time"] == 0.5 and p["grains.radius"] == 0.005
+    assert p["contact.mu_s"] == 0.8 and p["contact.mu_d"] == 0.6 and p["contact.E"] == 1e8
+    assert s.dims == ["D", "alpha"]
+
+
+def test_demo_and_tiny_studies_load():
+    demo = load_study(ROOT / "studies" / "demo.toml")
+    assert len(demo.tasks()) == 15 and demo.dims == ["D", "alpha"]
+    assert demo.base["grains.count"] < 20000
+    tiny = load_study(ROOT / "studies" / "tiny.toml")
+    assert len(tiny.tasks()) == 4
+
+
+def test_defaults_fill_everything(tmp_path):
+    _, s = _load_text(tmp_path, "", fname="my-study.toml")
+    assert s.name == "my-study" and s.seed == 1 and s.replicas == 1 and s.dims == []
+    (t,) = s.tasks()
+    for f in schema.FIELDS:
+        if f.is_task_parameter:
+            assert t.params[f.name] == f.default
+    assert set(t.params) == set(TASK_PARAMETERS) | {"seed"}
+    assert t.name.startswith("task-")
+    assert s.execution == {"workers": 2, "threads_per_task": 1, "scheduler": "",
+                           "checkpoint_interval": 600.0, "retries": 1}
+
+
+def test_schema_fields_are_exactly_the_dataset_table():
+    text = (ROOT / "docs" / "dataset.md").read_text()
+    table = text.split("## Task parameters", 1)[1].split("\n## ", 1)[0]
+    keys = set(re.findall(r"^\| `([a-z_.A-Z]+)` \|", table, flags=re.M))
+    task_fields = {f.name for f in schema.FIELDS if f.is_task_parameter}
+    assert keys == task_fields | {"seed"}
+    exe = [f.key for f in schema.FIELDS if f.section == "execution"]
+    assert exe == ["workers", "threads_per_task", "scheduler", "checkpoint_interval", "retries"]
+    assert [f.name for f in schema.FIELDS if not f.section] == list(schema.TOP_LEVEL)
+    for f in schema.FIELDS:
+        assert f.unit and f.doc and f.check.text
+
+
+# ------------------------------------------------------------------------------ rejections
+REJECTIONS = [
+    # (study text, field, part of the message)
+    ("sed = 3", "sed", "unknown field (expected one of: name, description, seed, replicas"),
+    ("sed = 3", "sed", "did you mean 'seed'?"),
+    ("[grains]\ncout = 100", "grains.cout", "did you mean 'count'?"),
+    ("[grain]\ncount = 100", "grain", "did you mean 'grains'?"),
+    ("mu_s = 0.5", "mu_s", "did you mean [contact] mu_s?"),
+    ('[grains]\ncount = "many"', "grains.count", "expected an integer (≥ 10), got string 'many'"),
+    ("[grains]\ncount = 1500.0", "grains.count", "expected an integer (≥ 10), got float 1500.0"),
+    ("[grains]\ncount = 5", "grains.count", "expected ≥ 10, got 5"),
+    ("[contact]\nE = true", "contact.E", "expected a number (> 0), got boolean true"),
+    ("[contact]\nE = inf", "contact.E", "expected a finite number"),
+    ("grains = 5", "grains", "expected a table [grains], got int 5"),
+    ("[hopper]\nalpha = 90", "hopper.alpha", "expected 0 < α < 90 degree, got 90.0"),
+    ("[hopper]\nalpha = 0", "hopper.alpha", "expected 0 < α < 90 degree, got 0.0"),
+    ("[grid]\nalpha = [45, 95]", "grid.alpha[1]", "expected 0 < α < 90 degree, got 95.0"),
+    ("[hopper]\nD = 2", "hopper.D", "expected an orifice wider than the largest grain, "
+                                    "D > 2·(1+p) = 2.1 R, got 2.0"),
+    ("[grid]\nD = [2, 8]", "grid.D", "at D = 2.0: expected an orifice wider than the largest"),
+    ("[grains]\npolydispersity = 0.2\n[grid]\nD = [2.3, 8]", "grid.D", "D > 2·(1+p) = 2.4 R"),
+    ("[grains]\nradius = 0", "grains.radius", "expected > 0 m, got 0.0"),
+    ("[grains]\nradius = -0.005", "grains.radius", "expected > 0 m, got -0.005"),
+    ("[contact]\nmu_s = 0.5\nmu_d = 0.6", "contact.mu_d", "expected mu_d ≤ mu_s = 0.5, got 0.6"),
+    ('[grid]\n"contact.mu_s" = [0.4, 0.8]', "grid.contact.mu_s",
+     "at contact.mu_s = 0.4: expected mu_d ≤ mu_s = 0.4, got 0.6"),
+    ("[protocol]\ndt = 0", "protocol.dt", "expected > 0 s, got 0.0"),
+    ("[protocol]\ndt = -1e-6", "protocol.dt", "expected > 0 s, got -1e-06"),
+    ('[protocol]\nintegrator = "euler"', "protocol.integrator",
+     'expected one of "gear4", "verlet", got \'euler\''),
+    ("[protocol]\nlattice_spacing = 2.0", "protocol.lattice_spacing",
+     "expected lattice_spacing ≥ 2·(1+p)·1.05 = 2.205 R"),
+    ("[protocol]\nduration = 1.0\naverage_start = 1.0", "protocol.average_start",
+     "expected average_start < duration = 1.0 s, got 1.0"),
+    ("[protocol]\nduration = 0.5\nsample_interval = 0.6\naverage_start = 0.1",
+     "protocol.sample_interval", "expected sample_interval ≤ duration = 0.5 s, got 0.6"),
+    ("[grid]\nD = []", "grid.D", "expected a non-empty array of values, got []"),
+    ("[grid]\nD = [8, 12, 8]", "grid.D", "expected distinct values, got duplicates: 8.0"),
+    ("[grid]\nD = [8, 8.0]", "grid.D", "expected distinct values, got duplicates: 8.0"),
+    ("[grid]\nD = 8", "grid.D", "expected an array of values, e.g. D = [8.0], got int 8"),
+    ('[grid]\n"contact.mu" = [0.4]', "grid.contact.mu", "did you mean 'contact.mu_s'?"),
+    ('[grid]\n"execution.workers" = [1, 2]', "grid.execution.workers",
+     "cannot be swept (only task parameters can)"),
+    ("[hopper]\nD = 8\n[grid]\nD = [6, 8]", "grid.D",
+     "hopper.D is set both in [hopper] and in [grid]"),
+    ('[grid]\nD = [6]\n"hopper.D" = [8]', "grid.hopper.D", "swept twice"),
+    ('name = "../evil"', "name", "expected a safe folder name"),
+    ('name = "two words"', "name", "expected a safe folder name"),
+    ("replicas = 0", "replicas", "expected ≥ 1, got 0"),
+    ("seed = -1", "seed", "expected ≥ 0, got -1"),
+    ('[execution]\nscheduler = "not an address"', "execution.scheduler",
+     "expected empty (start a local cluster), a scheduler address"),
+    ("[execution]\nretries = -1", "execution.retries", "expected ≥ 0, got -1"),
+]
+
+
+@pytest.mark.parametrize("text,field,message", REJECTIONS)
+def test_rejections_name_file_field_and_expectation(tmp_path, text, field, message):
+    p, err = _reject(tmp_path, text)
+    line = next((ln for ln in err.splitlines() if ln.startswith(f"{p}: {field}: ")), None)
+    assert line is not None, err
+    assert message in line, err
+
+
+def test_every_problem_is_reported_at_once(tmp_path):
+    _, err = _reject(tmp_path, "[grains]\ncount = 1\nradius = 0\n[contact]\nE = -1")
+    assert len(err.splitlines()) == 3
+
+
+def test_missing_and_unparsable_files(tmp_path):
+    with pytest.raises(StudyError, match=r"nope\.toml: no such file"):
+        load_study(tmp_path / "nope.toml")
+    p, err = _reject(tmp_path, "name = \n[grid")
+    assert err.startswith(f"{p}: not valid TOML:") and "line 1" in err
+    with pytest.raises(StudyError, match="is a directory"):
+        load_study(tmp_path)
+    _, err = _reject(tmp_path, "", fname="bad name.toml")
+    assert "name: not given, and the file name 'bad name'" in err
+
+
+def test_cli_reports_user_errors_without_traceback(tmp_path, capsys):
+    p = tmp_path / "bad.toml"
+    p.write_text("[grains]\ncount = 'x'\n")
+    assert main(["plan", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"hopper: error: {p}: grains.count: expected an integer")
+    assert "Traceback" not in err
+    assert main(["run", str(tmp_path / "missing.toml")]) == 2
+    assert "missing.toml: no such file" in capsys.readouterr().err
+
+
+def test_cli_process_exit_status(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text("[hopper]\nalpha = 95\n")
+    proc = subprocess.run([sys.executable, "-m", "workflow.cli", "plan", str(p)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert f"hopper: error: {p}: hopper.alpha: expected 0 < α < 90 degree" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+# ------------------------------------------------------------------------------ grid
+def test_grid_is_a_cartesian_product_in_order(tmp_path):
+    _, s = _load_text(tmp_path, "[grid]\nD = [6, 8, 12]\nalpha = [45, 60]\n")
+    ts = s.tasks()
+    assert [(t.coords["D"], t.coords["alpha"]) for t in ts] == \
+        [(d, a) for d in (6.0, 8.0, 12.0) for a in (45.0, 60.0)]
+    assert all(t.params["hopper.D"] == t.coords["D"] for t in ts)
+    assert ts[0].name.startswith("D6_alpha45-") and ts[-1].name.startswith("D12_alpha60-")
+    assert len({t.name for t in ts}) == 6 and len({t.params["seed"] for t in ts}) == 6
+
+
+def test_grid_dotted_keys_quoted_or_nested(tmp_path):
+    _, a = _load_text(tmp_path, '[grid]\nD = [8]\n"contact.mu_s" = [0.7, 0.9]\n')
+    _, b = _load_text(tmp_path, "[grid]\nD = [8]\ncontact.mu_s = [0.7, 0.9]\n", "b.toml")
+    assert a.dims == b.dims == ["D", "contact.mu_s"]
+    assert [t.params["contact.mu_s"] for t in a.tasks()] == [0.7, 0.9]
+    assert a.tasks()[1].name.startswith("D8_mu_s0.9-")
+    assert [t.params for t in a.tasks()] == [t.params for t in b.tasks()]
+    _, c = _load_text(tmp_path, '[grid]\n"protocol.integrator" = ["gear4", "verlet"]\n', "c.toml")
+    assert [t.params["protocol.integrator"] for t in c.tasks()] == ["gear4", "verlet"]
+
+
+def test_replicas_add_a_dimension_with_independent_seeds(tmp_path):
+    _, s = _load_text(tmp_path, "replicas = 3\n[grid]\nD = [6, 8]\n")
+    assert s.dims == ["D", "replica"] and s.coords["replica"] == [0, 1, 2]
+    ts = s.tasks()
+    assert len(ts) == 6
+    assert [t.coords["replica"] for t in ts] == [0, 1, 2, 0, 1, 2]
+    assert ts[1].name.startswith("D6_rep1-")
+    assert len({t.params["seed"] for t in ts}) == 6
+    # apart from the seed, replicas share their parameters
+    strip = [{k: v for k, v in t.params.items() if k != "seed"} for t in ts[:3]]
+    assert strip[0] == strip[1] == strip[2]
+
+
+# ------------------------------------------------------------------------------ hashing, seeds
+def test_task_names_and_seeds_are_stable(tmp_path):
+    _, s = _load_text(tmp_path, "seed = 1\n[grid]\nD = [8]\nalpha = [60]\n")
+    (t,) = s.tasks()
+    # frozen values: a change here silently invalidates every finished study
+    assert t.params["seed"] == derive_seed(1, t.params)
+    assert t.name == f"D8_alpha60-{param_hash(t.params)[:8]}"
+    assert t.name == "D8_alpha60-f1059fff", t.name
+    assert t.params["seed"] == 341439868, t.params["seed"]
+
+
+def test_hash_ignores_spelling_and_execution_but_not_physics(tmp_path):
+    base = "[grid]\nD = [8]\nalpha = [60]\n[grains]\ncount = 500\n"
+    name = lambda text, f: _load_text(tmp_path, text, f)[1].tasks()[0].hash  # noqa: E731
+    ref = name(base, "a.toml")
+    assert name("[grains]\ncount = 500\n[grid]\nalpha = [60.0]\nD = [8.0]\n", "b.toml") == ref
+    assert name(base + "[execution]\nworkers = 7\nretries = 3\n", "c.toml") == ref
+    assert name(base + "[contact]\nmu_s = 0.8\n", "d.toml") == ref        # the default value
+    assert name(base.replace("500", "501"), "e.toml") != ref
+    assert name(base + "[contact]\nmu_s = 0.9\n", "f.toml") != ref
+    assert name("seed = 2\n" + base, "g.toml") != ref                     # another master seed
+
+
+def test_resolved_manifest_round_trips(tmp_path):
+    _, s = _load_text(tmp_path, 'description = "x \\"q\\""\nreplicas = 2\n[grid]\nD = [6, 8]\n'
+                                '"contact.mu_s" = [0.7, 0.9]\n[protocol]\ndt = 2e-6\n'
+                                '[execution]\nworkers = 3\n')
+    out = write_resolved(s, tmp_path / "out" / "study.toml")
+    text = out.read_text()
+    assert "[bins]" in text and "blocks = 10" in text and "# D: swept in [grid]" in text
+    again = load_study(out)
+    assert again.name == s.name and again.description == s.description
+    assert [t.params for t in again.tasks()] == [t.params for t in s.tasks()]
+    assert [t.name for t in again.tasks()] == [t.name for t in s.tasks()]
+    assert again.execution == s.execution
+    assert not list(out.parent.glob("*.tmp"))
+
+
+def test_parse_study_accepts_a_dict():
+    s = parse_study({"name": "x", "grid": {"alpha": [45, 60]}})
+    assert [t.coords for t in s.tasks()] == [{"alpha": 45.0}, {"alpha": 60.0}]
+
+
+# ------------------------------------------------------------------------------ docs
+def test_docs_contain_exactly_the_schema_rendering():
+    rendering = schema.render_markdown()
+    for f in schema.FIELDS:
+        assert f.key in rendering and f.unit in rendering
+    checked = 0
+    for doc in (ROOT / "docs" / "study-fields.md", ROOT / "README.md"):
+        if doc == ROOT / "README.md" and (not doc.exists()
+                                          or schema.BEGIN_MARKER not in doc.read_text()):
+            continue
+        assert schema.between_markers(doc.read_text()) == rendering, (
+            f"{doc} is out of date: run `python -m workflow.schema {doc}`")
+        checked += 1
+    assert checked >= 1

@@ -1,0 +1,208 @@
+"""The ``hopper`` command line.
+
+    hopper run STUDY.toml [--output DIR] [--workers N] [--scheduler ADDRESS] [--force]
+    hopper plan STUDY.toml [--output DIR]          tasks, their state, estimated cost
+    hopper analyze STUDY.toml [--output DIR]       tables from the cube
+    hopper plot STUDY.toml [--output DIR]          figures from the cube
+    hopper bench [--grains N] [--json]             engine throughput on the standard hopper case
+
+User errors (a bad study file, an unreachable scheduler, a missing cube) print
+``hopper: error: <file>: <field>: <what was expected>`` and exit with status 2, without a
+traceback.  Failed tasks make ``hopper run`` exit with status 1 after the summary; an
+interrupted run exits with 130 (run the same command again to continue).  Set
+``HOPPER_DEBUG=1`` to see tracebacks of unexpected errors.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+from pathlib import Path
+
+from .study import StudyError, load_study
+
+__all__ = ["main", "build_parser"]
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    ap = argparse.ArgumentParser(
+        prog="hopper",
+        description="DEM parameter studies of granular discharge through conical hoppers.",
+        epilog="Study-file fields: docs/study-fields.md. Execution on clusters: "
+               "docs/execution.md.")
+    ap.add_argument("--version", action="version", version=f"hopperflow {__version__}")
+    sub = ap.add_subparsers(dest="verb", metavar="VERB", required=True)
+
+    def study_cmd(name: str, help_: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_, description=help_)
+        p.add_argument("study", metavar="STUDY.toml", help="the study file")
+        p.add_argument("--output", metavar="DIR", default="outputs",
+                       help="output root; the study writes under DIR/<name>/ (default: outputs)")
+        return p
+
+    p = study_cmd("run", "run the study's tasks (skipping finished ones), then merge the cube, "
+                         "write the tables and draw the figures")
+    p.add_argument("--workers", type=_positive_int, metavar="N",
+                   help="local worker processes (default: [execution] workers)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="address (tcp://host:port) or scheduler file of a running dask "
+                        "scheduler (default: [execution] scheduler, else a local cluster)")
+    p.add_argument("--force", action="store_true",
+                   help="rerun tasks whose output already exists")
+    p.set_defaults(func=_cmd_run)
+
+    p = study_cmd("plan", "list the tasks with their state (done / partial / pending / "
+                          "failed) and estimated cost")
+    p.add_argument("--workers", type=_positive_int, metavar="N",
+                   help="workers assumed for the wall-time estimate")
+    p.set_defaults(func=_cmd_plan)
+
+    p = study_cmd("analyze", "write and print the tables (exponents, I_MF, flow rates) from "
+                             "the cube")
+    p.set_defaults(func=_cmd_analyze)
+
+    p = study_cmd("plot", "draw the figures from the cube")
+    p.set_defaults(func=_cmd_plot)
+
+    p = sub.add_parser("bench", help="engine throughput on the standard hopper case",
+                       description="engine throughput on the standard hopper case")
+    p.add_argument("--grains", type=_positive_int, metavar="N", help="number of grains")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=None)
+    return ap
+
+
+# ------------------------------------------------------------------------------ helpers
+def _import(module: str, what: str):
+    try:
+        return importlib.import_module(module)
+    except ImportError as e:
+        raise StudyError(module, None, f"{what} is not available ({e})") from None
+
+
+def _cube(study, output: str):
+    """The study's cube: cube.nc if it exists, else merged now from the task files."""
+    from .cube import build_cube, cube_path, open_cube
+
+    path = cube_path(study, output)
+    if path.exists():
+        return open_cube(path)
+    print(f"[hopper] {path} does not exist; merging the task outputs", file=sys.stderr)
+    return build_cube(study, output)
+
+
+def _tables(cube, sdir: Path) -> None:
+    tables = _import("workflow.tables", "writing tables (workflow.tables.write_tables)")
+    texts = tables.write_tables(cube, sdir / "tables")
+    for name, text in texts.items():
+        print(f"\n## {name}\n\n{text.rstrip()}")
+    print(f"\n[hopper] tables written to {sdir / 'tables'}")
+
+
+def _figures(cube, sdir: Path) -> None:
+    figures = _import("workflow.figures", "drawing figures (workflow.figures.make_figures)")
+    paths = figures.make_figures(cube, sdir / "figures")
+    for p in paths or []:
+        print(f"[hopper] figure {p}")
+
+
+# ------------------------------------------------------------------------------ verbs
+def _cmd_plan(args) -> int:
+    from .execute import format_plan
+
+    study = load_study(args.study)
+    print(format_plan(study, args.output, args.workers))
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from .cube import build_cube
+    from .execute import run_study
+
+    study = load_study(args.study)
+    result = run_study(study, args.output, workers=args.workers, scheduler=args.scheduler,
+                       force=args.force)
+    print(result.summary())
+    status = result.exit_code
+    if not any(r.state in ("done", "skipped") for r in result.records):
+        print("[hopper] no task finished; no cube to merge", file=sys.stderr)
+        return status or 1
+    sdir = result.study_dir
+    cube = build_cube(study, args.output)
+    done = int(cube["task_done"].sum())
+    print(f"[hopper] cube {sdir / 'cube.nc'} ({done} of {int(cube['task_done'].size)} "
+          "tasks)")
+    for step in (_tables, _figures):
+        try:
+            step(cube, sdir)
+        except StudyError:
+            raise
+        except Exception as e:   # a post-processing bug must not hide the run's summary
+            if os.environ.get("HOPPER_DEBUG"):
+                raise
+            print(f"hopper: error: {step.__name__.strip('_')}: {type(e).__name__}: {e}",
+                  file=sys.stderr)
+            status = status or 1
+    return status
+
+
+def _cmd_analyze(args) -> int:
+    study = load_study(args.study)
+    _tables(_cube(study, args.output), Path(args.output) / study.name)
+    return 0
+
+
+def _cmd_plot(args) -> int:
+    study = load_study(args.study)
+    _figures(_cube(study, args.output), Path(args.output) / study.name)
+    return 0
+
+
+def _cmd_bench(argv: list[str]) -> int:
+    bench = _import("workflow.bench", "the benchmark (workflow.bench.main)")
+    rc = bench.main(argv)
+    return int(rc or 0)
+
+
+# ------------------------------------------------------------------------------ main
+def main(argv: list[str] | None = None) -> int:
+    from .execute import Interrupted
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    try:
+        if argv and argv[0] == "bench":
+            parser.parse_args(argv)          # validates the flags, handles --help
+            return _cmd_bench(argv[1:])
+        args = parser.parse_args(argv)
+        return args.func(args)
+    except StudyError as e:
+        for line in e.lines():
+            print(f"hopper: error: {line}", file=sys.stderr)
+        return 2
+    except (Interrupted, KeyboardInterrupt):
+        print("hopper: interrupted; run the same command again to continue", file=sys.stderr)
+        return 130
+    except Exception as e:
+        if os.environ.get("HOPPER_DEBUG"):
+            raise
+        print(f"hopper: error: {type(e).__name__}: {e} (set HOPPER_DEBUG=1 for the traceback)",
+              file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":   # python -m workflow.cli
+    sys.exit(main())

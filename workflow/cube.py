@@ -1,0 +1,216 @@
+"""Merge the per-task datasets of a study into one labelled cube, ``<output>/<study>/cube.nc``.
+
+Each task file carries its swept parameters as length-1 dimension coordinates (``D``,
+``alpha``, dotted names, ``replica``), so :func:`xarray.combine_by_coords` lays the tasks out
+on the grid.  A partial study merges what exists: missing tasks become NaN and the integer
+variable ``task_done`` (over the grid dimensions) says which points are real.  Then
+:func:`workflow.analysis.derive` adds the user-facing variables, and the cube is written
+atomically (temporary name in the same folder, then ``os.replace``).  Opening it needs only
+xarray: ``xarray.open_dataset("outputs/paper/cube.nc")``.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .study import Study, StudyError, Task
+
+__all__ = ["CubeError", "build_cube", "cube_path", "load_task_dataset", "merge_tasks",
+           "open_cube", "GRID_COORD_ATTRS"]
+
+GRID_COORD_ATTRS = {
+    "D": {"long_name": "orifice diameter in units of the mean grain radius R", "units": "1"},
+    "alpha": {"long_name": "wall angle from the horizontal", "units": "degree"},
+    "replica": {"long_name": "replica (independent seed) index", "units": "1"},
+}
+
+
+class CubeError(StudyError):
+    """The cube cannot be built (no outputs yet, a task file that does not fit, ...)."""
+
+
+def cube_path(study: Study, output: str | os.PathLike = "outputs") -> Path:
+    return Path(output) / study.name / "cube.nc"
+
+
+def _bounds_names(ds: xr.Dataset) -> list[str]:
+    names = {v for v in ds.data_vars if str(v).endswith("_bnds")}
+    names |= {ds[c].attrs["bounds"] for c in ds.variables if "bounds" in ds[c].attrs}
+    return sorted(n for n in names if n in ds.data_vars)
+
+
+def _same(a, b) -> bool:
+    if isinstance(b, str) or isinstance(a, str):
+        return str(a) == str(b)
+    try:
+        return bool(np.isclose(float(a), float(b), rtol=1e-9, atol=0.0))
+    except (TypeError, ValueError):
+        return a == b
+
+
+def load_task_dataset(path: str | os.PathLike, task: Task, dims: list[str]) -> xr.Dataset:
+    """Load one task file into memory with every grid dimension as a length-1 dimension on
+    every (non-bounds) data variable, grid dimensions first."""
+    path = Path(path)
+    try:
+        ds = xr.load_dataset(path)
+    except Exception as e:  # unreadable file: name it
+        raise CubeError(str(path), None, f"cannot be read as NetCDF ({type(e).__name__}: {e}); "
+                        "delete it to rerun the task") from None
+    for v in ds.variables.values():
+        v.encoding = {}
+    ds = ds.set_coords(_bounds_names(ds))
+    for dim in dims:
+        val = task.coords[dim]
+        if dim in ds.dims:
+            have = ds[dim].values
+            if have.size != 1 or not _same(have.ravel()[0], val):
+                raise CubeError(str(path), dim, f"expected the coordinate {dim} = {val!r} of task "
+                                f"{task.name}, the file has {have.tolist()!r}")
+        elif dim in ds.coords:
+            if not _same(ds[dim].values.ravel()[0], val):
+                raise CubeError(str(path), dim, f"expected {dim} = {val!r}, the file has "
+                                f"{ds[dim].values.tolist()!r}")
+            ds = ds.expand_dims(dim)
+        else:
+            ds = ds.expand_dims({dim: [val]})
+        for k, a in GRID_COORD_ATTRS.get(dim, {}).items():
+            ds[dim].attrs.setdefault(k, a)
+    for name in list(ds.data_vars):
+        var = ds[name]
+        missing = [d for d in dims if d not in var.dims]
+        if missing:
+            var = var.expand_dims({d: ds[d].values for d in missing})
+        ds[name] = var.transpose(*dims, *[d for d in var.dims if d not in dims])
+    return ds
+
+
+def _placeholder(template: xr.Dataset, task: Task, dims: list[str]) -> xr.Dataset:
+    """A dataset shaped like ``template`` at ``task``'s grid point, every data variable NaN."""
+    out = {}
+    for name, var in template.data_vars.items():
+        if var.dtype.kind in "fc":
+            out[name] = xr.full_like(var, np.nan)
+        elif var.dtype.kind in "iub":
+            out[name] = xr.full_like(var, np.nan, dtype=float)
+        else:
+            out[name] = xr.full_like(var, "", dtype=object) if var.dtype.kind in "OSU" else var
+    ph = xr.Dataset(out, coords=template.coords, attrs={})
+    return ph.assign_coords({d: [task.coords[d]] for d in dims})
+
+
+def merge_tasks(study: Study, output: str | os.PathLike = "outputs") -> xr.Dataset:
+    """Combine the existing task files of ``study`` into a raw cube (no derived variables)."""
+    sdir = Path(output) / study.name
+    dims = study.dims
+    tasks = study.tasks()
+    loaded: dict[str, xr.Dataset] = {}
+    for t in tasks:
+        p = sdir / "tasks" / f"{t.name}.nc"
+        if p.exists():
+            loaded[t.name] = load_task_dataset(p, t, dims)
+    if not loaded:
+        raise CubeError(str(sdir / "tasks"), None, f"no task outputs of study {study.name!r} "
+                        f"yet (0 of {len(tasks)} done); expected at least one — run "
+                        f"`hopper run {study.path}` first")
+    template = next(iter(loaded.values()))
+    parts = [loaded[t.name] if t.name in loaded else _placeholder(template, t, dims)
+             for t in tasks]
+    if len(parts) == 1:
+        cube = parts[0]
+    else:
+        try:
+            cube = xr.combine_by_coords(parts, data_vars="all", coords="different",
+                                        compat="no_conflicts", join="outer",
+                                        combine_attrs="drop_conflicts")
+        except (ValueError, TypeError) as e:
+            raise CubeError(str(sdir / "tasks"), None, "the task files do not combine into one "
+                            f"cube ({type(e).__name__}: {e})") from None
+    cube = cube.reset_coords([c for c in _bounds_names(template.reset_coords())
+                              if c in cube.coords])
+
+    # which grid points are real, and which task made them
+    shape = [cube.sizes[d] for d in dims]
+    done = np.zeros(shape, dtype=np.int8)
+    names = np.full(shape, "", dtype=object)
+    for t in tasks:
+        idx = []
+        for d in dims:
+            vals = cube[d].values
+            v = t.coords[d]
+            if vals.dtype.kind in "iuf":
+                idx.append(int(np.argmin(np.abs(vals.astype(float) - float(v)))))
+            else:
+                idx.append(int(np.nonzero(vals.astype(str) == str(v))[0][0]))
+        done[tuple(idx)] = 1 if t.name in loaded else 0
+        names[tuple(idx)] = t.name
+    coords = {d: cube[d] for d in dims}
+    cube["task_done"] = xr.DataArray(done, dims=dims, coords=coords, attrs={
+        "long_name": "1 where the task's output exists, 0 where it is missing (NaN)",
+        "units": "1", "flag_values": np.array([0, 1], dtype=np.int8),
+        "flag_meanings": "missing done"})
+    cube["task_name"] = xr.DataArray(names.astype(str), dims=dims, coords=coords,
+                                     attrs={"long_name": "task name (tasks/<task_name>.nc)"})
+
+    for k in list(cube.attrs):   # per-task attributes that survived a partial merge
+        if k in study.grid or k in ("seed", "history", "hopper.task", "task"):
+            del cube.attrs[k]
+    from . import __version__
+    n_done = len(loaded)
+    stamp = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    cube.attrs.update({
+        "Conventions": "CF-1.10",
+        "title": f"hopperflow study {study.name}: merged cube",
+        "hopper_study": study.name,
+        "description": study.description,
+        "hopper_tasks_done": n_done,
+        "hopper_tasks_total": len(tasks),
+        "history": f"{stamp}: merged {n_done} of {len(tasks)} tasks with hopperflow "
+                   f"{__version__} (workflow.cube)",
+    })
+    cube.attrs.setdefault("source", f"hopperflow {__version__}")
+    return cube
+
+
+def _derive(cube: xr.Dataset) -> xr.Dataset:
+    try:
+        from .analysis import derive
+    except ImportError as e:
+        raise CubeError("workflow.analysis", None, f"derive() is not available ({e}); cannot "
+                        "add the user-facing variables (use derive=False for the raw cube)"
+                        ) from None
+    return derive(cube)
+
+
+def build_cube(study: Study, output: str | os.PathLike = "outputs", *, derive: bool = True,
+               write: bool = True) -> xr.Dataset:
+    """Merge the task files, add the derived variables, write ``cube.nc`` atomically."""
+    cube = merge_tasks(study, output)
+    if derive:
+        cube = _derive(cube)
+    if write:
+        path = cube_path(study, output)
+        fd, tmp = tempfile.mkstemp(prefix=".cube.nc.", suffix=".tmp", dir=path.parent)
+        os.close(fd)
+        try:
+            cube.to_netcdf(tmp)
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+    return cube
+
+
+def open_cube(path: str | os.PathLike) -> xr.Dataset:
+    """Load a cube written by :func:`build_cube` (plain xarray; nothing else needed)."""
+    path = Path(path)
+    if not path.exists():
+        raise CubeError(str(path), None, "no cube yet; expected `hopper run STUDY` to have "
+                        "written it")
+    return xr.load_dataset(path)

@@ -1,0 +1,665 @@
+"""Run the tasks of a study on dask.distributed: skip what is done, retry and record failures,
+show progress fed from the workers, end with a summary.
+
+>>> from workflow.study import load_study
+>>> result = run_study(load_study("studies/tiny.toml"), "outputs")
+>>> print(result.summary()); result.exit_code
+
+Layout under ``<output>/<study>/``: ``study.toml`` (the resolved manifest), and in ``tasks/``
+per task ``<task>.nc`` (written by the task function, atomically), ``<task>.ckpt`` (its
+checkpoint while it runs) and ``<task>.failed.json`` (why it failed, written here).
+
+The task function (default :func:`workflow.task.run_task`, imported lazily; or the
+``module:function`` named by the environment variable ``HOPPER_TASK_FUNCTION``) is called on a
+worker as ``task_fn(params, task_dir, name, progress=cb, checkpoint_interval=s, threads=n)``
+(plus ``coords={dim: value}`` when it accepts that keyword).  ``cb(dict)`` forwards the dict to
+the client as a dask worker event on a topic private to this run; the client's handler feeds
+the progress display (and an optional ``on_event`` hook).
+"""
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import importlib
+import inspect
+import json
+import logging
+import math
+import os
+import sys
+import tempfile
+import threading
+import time
+import traceback
+import uuid
+from pathlib import Path
+from typing import Any, Callable, TextIO
+
+from .study import Study, StudyError, Task, write_resolved
+
+__all__ = [
+    "DEFAULT_THROUGHPUT", "RunResult", "TaskRecord", "PlanRow", "Interrupted", "run_study",
+    "plan", "format_plan", "task_state", "task_paths", "read_throughput",
+    "resolve_task_function", "open_client", "study_dir",
+]
+
+CONNECT_TIMEOUT = "20s"       # how long to try reaching an existing scheduler
+DEFAULT_THROUGHPUT = 4e6      # particle-steps per second per task, when nothing was measured
+_THROUGHPUT_KEYS = ("particle_steps_per_s", "particle_steps_per_second", "throughput")
+log = logging.getLogger("hopperflow")
+
+
+class Interrupted(Exception):
+    """``hopper run`` was interrupted; checkpoints are kept and a rerun continues."""
+
+
+# ------------------------------------------------------------------------------ paths, state
+def study_dir(study: Study, output: str | os.PathLike = "outputs") -> Path:
+    return Path(output) / study.name
+
+
+def task_paths(sdir: Path, name: str) -> dict[str, Path]:
+    tdir = Path(sdir) / "tasks"
+    return {"nc": tdir / f"{name}.nc", "ckpt": tdir / f"{name}.ckpt",
+            "failed": tdir / f"{name}.failed.json"}
+
+
+def task_state(sdir: Path, name: str) -> str:
+    """``done`` (output exists), ``failed`` (failure record), ``partial`` (checkpoint exists)
+    or ``pending``."""
+    p = task_paths(sdir, name)
+    if p["nc"].exists():
+        return "done"
+    if p["failed"].exists():
+        return "failed"
+    if p["ckpt"].exists():
+        return "partial"
+    return "pending"
+
+
+def _read_failure(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+# ------------------------------------------------------------------------------ plan
+def read_throughput(output: str | os.PathLike = "outputs") -> tuple[float, str]:
+    """Particle-steps per second for cost estimates, and where the number came from.
+
+    Read from ``<output>/.bench.json`` (key ``particle_steps_per_s``; also accepted:
+    ``particle_steps_per_second``, ``throughput``), else :data:`DEFAULT_THROUGHPUT`.
+    """
+    path = Path(output) / ".bench.json"
+    if path.exists():
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            for k in _THROUGHPUT_KEYS:
+                v = data.get(k) if isinstance(data, dict) else None
+                if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
+                    return float(v), f"measured, from {path}"
+        except (OSError, ValueError):
+            pass
+        return DEFAULT_THROUGHPUT, (f"default; {path} has no usable "
+                                    f"'{_THROUGHPUT_KEYS[0]}' — run `hopper bench`")
+    return DEFAULT_THROUGHPUT, "default; run `hopper bench` to measure this machine"
+
+
+@dataclasses.dataclass
+class PlanRow:
+    task: Task
+    state: str
+    particle_steps: float
+    wall_s: float
+    note: str = ""
+
+
+def plan(study: Study, output: str | os.PathLike = "outputs") -> tuple[list[PlanRow], float, str]:
+    """Every task with its state and cost: ``(rows, throughput, throughput_source)``."""
+    sdir = study_dir(study, output)
+    rate, source = read_throughput(output)
+    rows = []
+    for t in study.tasks():
+        st = task_state(sdir, t.name)
+        note = ""
+        paths = task_paths(sdir, t.name)
+        if st == "failed":
+            note = _read_failure(paths["failed"]).get("reason", "")
+            if paths["ckpt"].exists():
+                note = "checkpoint kept; " + note
+        elif st == "partial":
+            note = "resumes from its checkpoint"
+        cost = t.cost()
+        rows.append(PlanRow(t, st, cost, cost / rate, note))
+    return rows, rate, source
+
+
+def _fmt_s(s: float | None) -> str:
+    if s is None or not math.isfinite(s):
+        return "?"
+    s = max(0.0, s)
+    if s < 60:
+        return f"{s:.1f} s"
+    if s < 3600:
+        return f"{int(s // 60)}m{int(s % 60):02d}s"
+    if s < 86400 * 2:
+        return f"{int(s // 3600)}h{int(s % 3600 // 60):02d}m"
+    return f"{s / 86400:.1f} d"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    w = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)]
+    line = lambda cells: "  ".join(c.ljust(w[i]) for i, c in enumerate(cells)).rstrip()  # noqa: E731
+    return "\n".join([line(header), line(["-" * x for x in w])] + [line(r) for r in rows])
+
+
+def format_plan(study: Study, output: str | os.PathLike = "outputs",
+                workers: int | None = None) -> str:
+    rows, rate, source = plan(study, output)
+    workers = workers or study.execution["workers"]
+    counts = {s: sum(r.state == s for r in rows) for s in ("done", "partial", "pending", "failed")}
+    head = (f"study {study.name}: {len(rows)} tasks over {' x '.join(study.dims) or 'no grid'} "
+            f"({', '.join(f'{n} {s}' for s, n in counts.items())}) -> {study_dir(study, output)}\n"
+            f"throughput: {rate:.3g} particle-steps/s per task ({source})\n")
+    body = _table(["task", "state", "grains", "particle-steps", "est. wall", "note"],
+                  [[r.task.name, r.state, str(r.task.params["grains.count"]),
+                    f"{r.particle_steps:.3g}", _fmt_s(r.wall_s), r.note] for r in rows])
+    todo = [r for r in rows if r.state != "done"]
+    tot_steps = sum(r.particle_steps for r in todo)
+    tot_wall = sum(r.wall_s for r in todo)
+    tail = (f"\nto run: {len(todo)} tasks, {tot_steps:.3g} particle-steps, {_fmt_s(tot_wall)} "
+            f"of task time, about {_fmt_s(tot_wall / max(1, min(workers, len(todo) or 1)))} "
+            f"on {workers} worker{'s' * (workers != 1)} (partial tasks counted in full)")
+    return head + body + tail
+
+
+# ------------------------------------------------------------------------------ task function
+def resolve_task_function(task_fn: Callable | str | None = None) -> Callable:
+    """The task function: given, a ``"module:function"`` string, ``$HOPPER_TASK_FUNCTION``,
+    or :func:`workflow.task.run_task`."""
+    if callable(task_fn):
+        return task_fn
+    spec = task_fn or os.environ.get("HOPPER_TASK_FUNCTION") or "workflow.task:run_task"
+    mod, _, attr = spec.partition(":")
+    try:
+        fn = getattr(importlib.import_module(mod), attr or "run_task")
+    except (ImportError, AttributeError) as e:
+        raise StudyError("task function", spec, f"cannot be imported ({type(e).__name__}: "
+                         f"{e}); expected 'module:function'") from None
+    return fn
+
+
+def _accepts(fn: Callable, kw: str) -> bool:
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return False
+    return kw in sig.parameters or any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())
+
+
+def _plain(v: Any) -> Any:
+    """A msgpack-friendly copy of a progress value."""
+    if v is None or isinstance(v, (bool, int, float, str)):
+        return v
+    if hasattr(v, "item") and callable(v.item):
+        try:
+            return v.item()
+        except (TypeError, ValueError):
+            pass
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    return str(v)
+
+
+def _execute_task(task_fn: Callable, params: dict, task_dir: str, name: str, topic: str,
+                  checkpoint_interval: float, threads: int, coords: dict | None) -> dict:
+    """Runs on a dask worker: call the task function with a progress callback that forwards
+    every message to the client as a worker event."""
+    try:
+        from distributed import get_worker
+        worker = get_worker()
+        address = worker.address
+    except (ImportError, ValueError):   # not on a worker (direct call): progress goes nowhere
+        worker, address = None, "local"
+    t0 = time.time()
+    total = float(params.get("protocol.settle_time", 0.0)) + float(params.get("protocol.duration", 0.0))
+
+    def progress(msg: dict) -> None:
+        try:
+            m = {str(k): _plain(v) for k, v in dict(msg).items()}
+            m.setdefault("task", name)
+            m["worker"] = address
+            m["sent"] = time.time()
+            if worker is not None:
+                worker.log_event(topic, m)
+        except Exception:   # progress must never break a simulation
+            pass
+
+    progress({"phase": "started", "sim_time": 0.0, "total_time": total, "wall_s": 0.0})
+    kwargs = dict(progress=progress, checkpoint_interval=checkpoint_interval, threads=threads)
+    if coords is not None:
+        kwargs["coords"] = coords
+    path = task_fn(params, Path(task_dir), name, **kwargs)
+    wall = time.time() - t0
+    progress({"phase": "finished", "sim_time": total, "total_time": total, "wall_s": wall})
+    return {"path": str(path) if path is not None else None, "wall_s": wall, "worker": address}
+
+
+# ------------------------------------------------------------------------------ progress
+class ProgressBoard:
+    """The study-wide progress display: tasks done, simulated time per running task, ETA."""
+
+    def __init__(self, n_total: int, n_skipped: int, slots: int, stream: TextIO | None,
+                 interval: float | None = None, tty: bool | None = None):
+        self.n_total, self.n_skipped, self.slots = n_total, n_skipped, max(1, slots)
+        self.stream = stream
+        self.tty = (stream is not None and hasattr(stream, "isatty") and stream.isatty()) \
+            if tty is None else tty
+        self.interval = interval if interval is not None else (1.0 if self.tty else 30.0)
+        self.lock = threading.Lock()
+        self.running: dict[str, dict] = {}     # task -> {"first": msg, "last": msg}
+        self.walls: list[float] = []           # full wall times of tasks finished this run
+        self.n_done = self.n_failed = 0
+        self.n_left = n_total - n_skipped       # tasks of this run not finished yet
+        self.messages = 0
+        self._last_render = 0.0
+        self._drawn = False
+
+    # called from the client's event-loop thread
+    def on_message(self, msg: dict) -> None:
+        name = msg.get("task")
+        if not name:
+            return
+        with self.lock:
+            self.messages += 1
+            if msg.get("phase") == "finished":
+                self.running.pop(name, None)
+                return
+            ent = self.running.setdefault(name, {"first": msg, "last": msg})
+            if ent["first"].get("sim_time") in (None, 0.0) or msg.get("phase") == "started":
+                ent["first"] = msg
+            ent["last"] = msg
+
+    def attempt_failed(self, name: str) -> None:
+        with self.lock:
+            self.running.pop(name, None)
+
+    def finished(self, name: str, ok: bool, wall: float | None) -> None:
+        with self.lock:
+            self.running.pop(name, None)
+            self.n_left -= 1
+            if ok:
+                self.n_done += 1
+                if wall:
+                    self.walls.append(wall)
+            else:
+                self.n_failed += 1
+
+    @staticmethod
+    def _remaining(ent: dict) -> tuple[float | None, float | None]:
+        """(remaining wall s, full-task wall s) estimated from a running task's messages."""
+        a, b = ent["first"], ent["last"]
+        try:
+            ds = float(b["sim_time"]) - float(a["sim_time"])
+            dw = float(b["wall_s"]) - float(a["wall_s"])
+            total = float(b["total_time"])
+            if ds <= 0 or dw <= 0:
+                return None, None
+            rate = ds / dw
+            return (total - float(b["sim_time"])) / rate, total / rate
+        except (KeyError, TypeError, ValueError):
+            return None, None
+
+    def eta(self) -> float | None:
+        with self.lock:
+            est = [self._remaining(e) for e in self.running.values()]
+            fulls = [f for _, f in est if f] + self.walls
+            per_task = sum(fulls) / len(fulls) if fulls else None
+            remaining = 0.0
+            for rem, _ in est:
+                if rem is None:
+                    if per_task is None:
+                        return None
+                    rem = per_task / 2
+                remaining += rem
+            queued = max(0, self.n_left - len(self.running))
+            if queued:
+                if per_task is None:
+                    return None
+                remaining += queued * per_task
+            return remaining / self.slots
+
+    def line(self) -> str:
+        eta = self.eta()
+        with self.lock:
+            parts = [f"{self.n_done + self.n_skipped}/{self.n_total} done"]
+            if self.n_skipped:
+                parts[0] += f" ({self.n_skipped} skipped)"
+            if self.n_failed:
+                parts.append(f"{self.n_failed} failed")
+            parts.append(f"{len(self.running)} running")
+            run = []
+            for name, ent in sorted(self.running.items()):
+                m = ent["last"]
+                st, tt = m.get("sim_time"), m.get("total_time")
+                short = name.rsplit("-", 1)[0]
+                if isinstance(st, (int, float)) and isinstance(tt, (int, float)):
+                    run.append(f"{short} {m.get('phase', '')} {st:.3g}/{tt:.3g} s".replace("  ", " "))
+                else:
+                    run.append(f"{short} {m.get('phase', '')}".strip())
+        text = "[hopper] " + ", ".join(parts)
+        if run:
+            text += " | " + "; ".join(run)
+        return text + f" | ETA {_fmt_s(eta)}"
+
+    def render(self, force: bool = False) -> None:
+        if self.stream is None:
+            return
+        now = time.monotonic()
+        if not force and now - self._last_render < self.interval:
+            return
+        self._last_render = now
+        text = self.line()
+        if self.tty:
+            self.stream.write("\r\033[K" + text)
+            self._drawn = True
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def say(self, text: str) -> None:
+        """Print a line without garbling the live display."""
+        if self.stream is None:
+            return
+        if self.tty and self._drawn:
+            self.stream.write("\r\033[K")
+        self.stream.write(text + "\n")
+        self.stream.flush()
+        if self.tty and self._drawn:
+            self._last_render = 0.0
+
+    def close(self) -> None:
+        if self.stream is not None and self.tty and self._drawn:
+            self.stream.write("\r\033[K" + self.line() + "\n")
+            self.stream.flush()
+
+
+# ------------------------------------------------------------------------------ results
+@dataclasses.dataclass
+class TaskRecord:
+    name: str
+    coords: dict
+    state: str                 # "done" (ran now), "skipped" (output existed), "failed"
+    attempts: int = 0
+    wall_s: float | None = None
+    reason: str = ""
+    worker: str = ""
+
+
+@dataclasses.dataclass
+class RunResult:
+    study: Study
+    study_dir: Path
+    records: list[TaskRecord]
+    events: int = 0            # progress messages received from the workers
+
+    @property
+    def failed(self) -> list[TaskRecord]:
+        return [r for r in self.records if r.state == "failed"]
+
+    @property
+    def ran(self) -> list[TaskRecord]:
+        return [r for r in self.records if r.state == "done"]
+
+    @property
+    def skipped(self) -> list[TaskRecord]:
+        return [r for r in self.records if r.state == "skipped"]
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+    @property
+    def exit_code(self) -> int:
+        return 0 if self.ok else 1
+
+    def summary(self) -> str:
+        rows = [[r.name, r.state, str(r.attempts), _fmt_s(r.wall_s) if r.wall_s else "",
+                 r.reason[:100]] for r in self.records]
+        head = (f"study {self.study.name}: {len(self.ran)} ran, {len(self.skipped)} skipped "
+                f"(already done), {len(self.failed)} failed — {self.study_dir}")
+        text = head + "\n" + _table(["task", "state", "attempts", "wall", "reason"], rows)
+        if self.failed:
+            text += (f"\n{len(self.failed)} task(s) failed; reasons in "
+                     f"{self.study_dir / 'tasks'}/<task>.failed.json. Fix the cause and run the "
+                     "same command again: finished tasks are kept, checkpoints resume.")
+        return text
+
+
+# ------------------------------------------------------------------------------ client
+def open_client(scheduler: str = "", workers: int = 2, *, source: str = "--scheduler"):
+    """A dask Client: to ``scheduler`` (address or scheduler-file path) if given, else to a new
+    LocalCluster of ``workers`` processes x 1 thread.  Returns ``(client, cluster_or_None)``."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            if scheduler.endswith(".json") or os.path.isfile(scheduler):
+                if not os.path.isfile(scheduler):
+                    raise OSError(f"scheduler file {scheduler} does not exist")
+                client = Client(scheduler_file=scheduler, timeout=CONNECT_TIMEOUT)
+            else:
+                client = Client(scheduler, timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError, ValueError) as e:
+            raise StudyError(source, None, f"cannot connect to the dask scheduler "
+                             f"{scheduler!r} ({type(e).__name__}: {e}); expected the address "
+                             "of a running scheduler, e.g. tcp://host:8786") from None
+        return client, None
+    try:
+        import bokeh  # noqa: F401
+        has_dashboard = True
+    except ImportError:
+        has_dashboard = False
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address=":0", silence_logs=logging.CRITICAL)
+    cluster._hopper_dashboard = has_dashboard
+    return Client(cluster), cluster
+
+
+# ------------------------------------------------------------------------------ run
+def _reason(exc: BaseException | None) -> str:
+    if exc is None:
+        return "unknown error"
+    name = type(exc).__name__
+    if name == "KilledWorker":
+        return (f"the worker process died while running this task ({exc}); a crash, the "
+                "memory limit or a killed process — rerun to resume from the checkpoint")
+    if name == "CancelledError":
+        return "cancelled (the scheduler lost the task)"
+    text = str(exc).strip().splitlines()
+    return f"{name}: {text[0] if text else ''}".rstrip(": ")
+
+
+def run_study(study: Study, output: str | os.PathLike = "outputs", *,
+              workers: int | None = None, scheduler: str | None = None, force: bool = False,
+              task_fn: Callable | str | None = None, client=None,
+              on_event: Callable[[dict], None] | None = None,
+              stream: TextIO | None = sys.stderr, display_interval: float | None = None,
+              poll: float = 0.1) -> RunResult:
+    """Run every task of ``study`` that is not done; return a :class:`RunResult`.
+
+    ``workers``/``scheduler`` override ``[execution]``; ``client`` (an existing
+    ``distributed.Client``) overrides both.  ``force`` reruns done tasks too (their outputs are
+    replaced atomically when the new run finishes; checkpoints and failure records are
+    cleared first).  ``on_event(msg)`` is called, in the client's event thread, with every
+    progress message a task sends.  ``stream`` receives the progress display and notes
+    (``None``: silent).
+    """
+    ex = study.execution
+    sdir = study_dir(study, output)
+    tdir = (sdir / "tasks").resolve()
+    tdir.mkdir(parents=True, exist_ok=True)
+    write_resolved(study, sdir / "study.toml")
+
+    tasks = study.tasks()
+    records: dict[str, TaskRecord] = {}
+    todo: list[Task] = []
+    for t in tasks:
+        p = task_paths(sdir, t.name)
+        if p["nc"].exists() and not force:
+            records[t.name] = TaskRecord(t.name, t.coords, "skipped")
+        else:
+            if force:
+                for k in ("ckpt", "failed"):
+                    p[k].unlink(missing_ok=True)
+            todo.append(t)
+
+    result = RunResult(study, sdir, [])
+    if not todo:
+        result.records = [records[t.name] for t in tasks]
+        if stream is not None:
+            stream.write(f"[hopper] all {len(tasks)} tasks of {study.name} are done; nothing to "
+                         "run (--force reruns them)\n")
+        return result
+
+    fn = resolve_task_function(task_fn)
+    pass_coords = _accepts(fn, "coords")
+    own_client = client is None
+    cluster = None
+    if own_client:
+        addr = scheduler if scheduler is not None else ex["scheduler"]
+        src = "--scheduler" if scheduler else f"{study.path}: execution.scheduler"
+        client, cluster = open_client(addr, workers or ex["workers"], source=src)
+    topic = f"hopper-progress-{uuid.uuid4().hex[:12]}"
+    try:
+        slots = sum(client.nthreads().values()) or 1
+    except Exception:
+        slots = 1
+    board = ProgressBoard(len(tasks), len(tasks) - len(todo), slots, stream, display_interval)
+
+    def handler(event: Any) -> None:
+        msg = event[1] if isinstance(event, tuple) and len(event) == 2 else event
+        if not isinstance(msg, dict):
+            return
+        board.on_message(msg)
+        if on_event is not None:
+            try:
+                on_event(msg)
+            except Exception:
+                log.exception("on_event hook failed")
+
+    client.subscribe_topic(topic, handler)
+    attempts: dict[str, list[dict]] = {t.name: [] for t in todo}
+    pending: dict[Any, Task] = {}
+
+    def submit(t: Task) -> None:
+        n = len(attempts[t.name]) + 1
+        fut = client.submit(_execute_task, fn, t.params, str(tdir), t.name, topic,
+                            float(ex["checkpoint_interval"]), int(ex["threads_per_task"]),
+                            dict(t.coords) if pass_coords else None,
+                            key=f"hopper-{t.name}-a{n}-{uuid.uuid4().hex[:8]}", pure=False)
+        pending[fut] = t
+
+    try:
+        where = "a local cluster" if cluster is not None else \
+            f"the scheduler {getattr(client.scheduler, 'address', '?')}"
+        dash = None
+        if cluster is not None:
+            if getattr(cluster, "_hopper_dashboard", False):
+                dash = cluster.dashboard_link
+        board.say(f"[hopper] {study.name}: {len(todo)} of {len(tasks)} tasks to run on {where}"
+                  f" with {slots} worker thread{'s' * (slots != 1)}"
+                  + (f"; dashboard {dash}" if dash else ""))
+        for t in todo:
+            submit(t)
+        while pending:
+            done_now = [f for f in list(pending) if f.done()]
+            for fut in done_now:
+                t = pending.pop(fut)
+                p = task_paths(sdir, t.name)
+                if fut.status == "finished":
+                    res = fut.result()
+                    if not p["nc"].exists():
+                        err: dict = {"error": "the task function returned but wrote no "
+                                              f"output {p['nc'].name}", "traceback": ""}
+                    else:
+                        p["failed"].unlink(missing_ok=True)
+                        records[t.name] = TaskRecord(t.name, t.coords, "done",
+                                                     len(attempts[t.name]) + 1, res["wall_s"],
+                                                     worker=res.get("worker", ""))
+                        board.finished(t.name, True, res["wall_s"])
+                        board.say(f"[hopper] done {t.name} in {_fmt_s(res['wall_s'])}")
+                        continue
+                else:
+                    try:
+                        exc = fut.exception()
+                    except BaseException as e:   # cancelled futures raise here
+                        exc = e
+                    try:
+                        tb = "".join(traceback.format_tb(fut.traceback())) if \
+                            fut.status == "error" else ""
+                    except Exception:
+                        tb = ""
+                    err = {"error": _reason(exc), "traceback": tb,
+                           "exception": f"{type(exc).__name__}: {exc}"}
+                err.update(attempt=len(attempts[t.name]) + 1, time=_now())
+                attempts[t.name].append(err)
+                board.attempt_failed(t.name)
+                if len(attempts[t.name]) <= int(ex["retries"]):
+                    board.say(f"[hopper] {t.name} attempt {err['attempt']} failed: "
+                              f"{err['error']} — retrying")
+                    submit(t)
+                    continue
+                board.finished(t.name, False, None)
+                record = {"task": t.name, "state": "failed", "reason": err["error"],
+                          "attempts": attempts[t.name], "coords": t.coords,
+                          "params": t.params, "recorded": _now()}
+                _atomic_write_text(p["failed"], json.dumps(record, indent=2, default=str) + "\n")
+                records[t.name] = TaskRecord(t.name, t.coords, "failed", len(attempts[t.name]),
+                                             reason=err["error"])
+                board.say(f"[hopper] FAILED {t.name} after {len(attempts[t.name])} "
+                          f"attempt(s): {err['error']}")
+            board.render()
+            if pending:
+                time.sleep(poll)
+        board.close()
+    except KeyboardInterrupt:
+        for fut in list(pending):
+            fut.cancel()
+        board.say("[hopper] interrupted; finished tasks and checkpoints are kept — run the "
+                  "same command again to continue")
+        raise Interrupted(study.name) from None
+    finally:
+        result.events = board.messages
+        try:
+            client.unsubscribe_topic(topic)
+        except Exception:
+            pass
+        if own_client:
+            try:
+                client.close()
+            finally:
+                if cluster is not None:
+                    cluster.close()
+    result.records = [records[t.name] for t in tasks]
+    return result

@@ -1,0 +1,364 @@
+"""The study-file schema: every field with its type, default, unit, check and meaning.
+
+One table drives everything: validation of study files (:mod:`workflow.study`), the resolved
+manifest written next to the outputs, and the field reference in the documentation
+(:func:`render_markdown`, kept in the README between ``<!-- schema:begin -->`` and
+``<!-- schema:end -->``).
+
+Field names are dotted: ``"grains.count"`` lives in the ``[grains]`` table of the study file;
+top-level fields (``name``, ``description``, ``seed``, ``replicas``) have no dot.  The
+task-parameter fields (sections grains, hopper, contact, protocol, bins) are exactly the table
+of ``docs/dataset.md``; ``[execution]`` fields steer how tasks run and never enter a task's
+parameters or its hash.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from typing import Any, Callable
+
+__all__ = [
+    "Check", "Field", "FIELDS", "FIELD_BY_NAME", "SECTIONS", "TASK_SECTIONS", "TOP_LEVEL",
+    "GRID_SHORTHANDS", "CROSS_CHECKS", "field", "check_value", "cross_check",
+    "render_markdown", "BEGIN_MARKER", "END_MARKER", "replace_between_markers",
+]
+
+BEGIN_MARKER = "<!-- schema:begin -->"
+END_MARKER = "<!-- schema:end -->"
+
+
+# --------------------------------------------------------------------------------- checks
+@dataclass(frozen=True)
+class Check:
+    """A value check: ``test(value) -> bool`` and the human text of what is expected."""
+
+    text: str
+    test: Callable[[Any], bool]
+
+    def __call__(self, value: Any) -> bool:
+        return bool(self.test(value))
+
+
+def _num(text: str, test: Callable[[float], bool]) -> Check:
+    return Check(text, test)
+
+
+POSITIVE = _num("> 0", lambda v: v > 0)
+NON_NEGATIVE = _num("≥ 0", lambda v: v >= 0)
+ANY_TEXT = Check("any text", lambda v: True)
+
+_SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
+SAFE_NAME = Check(
+    "a safe folder name: letters, digits, '.', '_', '-', starting with a letter or digit, "
+    "at most 100 characters",
+    lambda v: bool(_SAFE_NAME.match(v)),
+)
+
+
+def _scheduler_ok(v: str) -> bool:
+    if v == "":
+        return True
+    if any(c.isspace() for c in v):
+        return False
+    return ":" in v or v.endswith(".json")
+
+
+SCHEDULER = Check(
+    'empty (start a local cluster), a scheduler address such as "tcp://10.0.0.5:8786", '
+    "or the path of a scheduler file (*.json)",
+    _scheduler_ok,
+)
+
+
+def one_of(*choices: str) -> Check:
+    return Check("one of " + ", ".join(f'"{c}"' for c in choices), lambda v: v in choices)
+
+
+# --------------------------------------------------------------------------------- fields
+@dataclass(frozen=True)
+class Field:
+    """One study-file field.
+
+    name     dotted key (``section.key``) or a top-level key
+    type     ``int``, ``float`` or ``str`` (ints are accepted for floats; bools never)
+    default  the value used when the field is absent (``None``: derived, see doc)
+    unit     the unit of the value *in the study file* (UDUNITS-like, or R for mean radii)
+    check    the value check (cross-field rules live in :data:`CROSS_CHECKS`)
+    doc      one-line meaning
+    """
+
+    name: str
+    type: type
+    default: Any
+    unit: str
+    check: Check
+    doc: str
+    default_text: str | None = None   # how the default reads in the docs, when not the value
+
+    @property
+    def section(self) -> str:
+        return self.name.split(".", 1)[0] if "." in self.name else ""
+
+    @property
+    def key(self) -> str:
+        return self.name.split(".", 1)[1] if "." in self.name else self.name
+
+    @property
+    def is_task_parameter(self) -> bool:
+        return self.section in TASK_SECTIONS
+
+    @property
+    def type_name(self) -> str:
+        return {int: "integer", float: "number", str: "string"}[self.type]
+
+
+TASK_SECTIONS = ("grains", "hopper", "contact", "protocol", "bins")
+SECTIONS = TASK_SECTIONS + ("execution",)
+TOP_LEVEL = ("name", "description", "seed", "replicas")
+
+# [grid] shorthands: the short key in the study file -> the dotted field, and the cube dim name
+GRID_SHORTHANDS = {"D": "hopper.D", "alpha": "hopper.alpha"}
+
+F = Field
+FIELDS: tuple[Field, ...] = (
+    # top level
+    F("name", str, None, "—", SAFE_NAME,
+      "study name; outputs go to <output>/<name>/", default_text="the file name without .toml"),
+    F("description", str, "", "—", ANY_TEXT, "free text, copied into the cube's attributes"),
+    F("seed", int, 1, "1", NON_NEGATIVE,
+      "master seed; every task derives its own seed from it and the task's parameters"),
+    F("replicas", int, 1, "1", _num("≥ 1", lambda v: v >= 1),
+      "independent seeds per grid point; > 1 adds a cube dimension `replica`"),
+    # grains
+    F("grains.count", int, 20000, "1", _num("≥ 10", lambda v: v >= 10),
+      "number of grains in the hopper"),
+    F("grains.radius", float, 0.005, "m", POSITIVE, "mean grain radius R"),
+    F("grains.polydispersity", float, 0.05, "1", _num("0 ≤ p < 0.5", lambda v: 0 <= v < 0.5),
+      "p: radii uniform in R·[1−p, 1+p]"),
+    F("grains.density", float, 8000.0, "kg m-3", POSITIVE, "grain material density"),
+    # hopper
+    F("hopper.D", float, 8.0, "R", POSITIVE,
+      "orifice diameter in mean radii; must exceed 2·(1+p) (wider than the largest grain); "
+      "`D` in [grid]"),
+    F("hopper.alpha", float, 60.0, "degree", _num("0 < α < 90", lambda v: 0 < v < 90),
+      "wall angle from the horizontal; `alpha` in [grid]"),
+    # contact
+    F("contact.E", float, 1e8, "Pa", POSITIVE, "Young's modulus of grains and walls"),
+    F("contact.A", float, 0.01, "s", NON_NEGATIVE, "dissipative constant of the normal force"),
+    F("contact.kt", float, 100.0, "N m-1", NON_NEGATIVE, "tangential spring stiffness k_t"),
+    F("contact.gamma_t", float, 0.1, "kg s-1", NON_NEGATIVE, "tangential damping γ_t"),
+    F("contact.mu_s", float, 0.8, "1", NON_NEGATIVE, "static friction coefficient μ_s"),
+    F("contact.mu_d", float, 0.6, "1", NON_NEGATIVE,
+      "dynamic friction coefficient μ_d; must not exceed μ_s"),
+    # protocol
+    F("protocol.dt", float, 1e-6, "s", POSITIVE, "integration time step"),
+    F("protocol.integrator", str, "gear4", "—", one_of("gear4", "verlet"),
+      "time integrator (gear4: fourth-order Gear predictor–corrector)"),
+    F("protocol.lattice_spacing", float, 3.5, "R", POSITIVE,
+      "spacing of the initial cubic lattice; at least 2·(1+p)·1.05"),
+    F("protocol.settle_time", float, 0.5, "s", NON_NEGATIVE,
+      "settling time with the orifice closed"),
+    F("protocol.duration", float, 10.0, "s", POSITIVE, "flow time after the orifice opens"),
+    F("protocol.reinsert_interval", float, 0.1, "s", POSITIVE,
+      "period of reinserting discharged grains on top of the material"),
+    F("protocol.sample_interval", float, 0.005, "s", POSITIVE,
+      "period of the snapshots that feed the averages; at most `duration`"),
+    F("protocol.average_start", float, 1.0, "s", NON_NEGATIVE,
+      "start of the averaging window, after opening; less than `duration`"),
+    # bins
+    F("bins.cell_size", float, 2.0, "R", POSITIVE, "cell size of the meridional (r, z) field grid"),
+    F("bins.radial_bin", float, 2.0, "R", POSITIVE, "bin width along ρ (distance from the vertex)"),
+    F("bins.band_width", float, 2.0, "R", POSITIVE,
+      "width of the centre and wall bands of the profiles"),
+    F("bins.blocks", int, 10, "1", _num("≥ 2", lambda v: v >= 2),
+      "time blocks of the averaging window (batch-means errors)"),
+    # execution (not task parameters; never hashed)
+    F("execution.workers", int, 2, "1", _num("≥ 1", lambda v: v >= 1),
+      "worker processes of the local cluster (1 thread each); `--workers` overrides"),
+    F("execution.threads_per_task", int, 1, "1", _num("≥ 1", lambda v: v >= 1),
+      "threads the engine may use inside one task"),
+    F("execution.scheduler", str, "", "—", SCHEDULER,
+      "address of an existing dask scheduler (or scheduler file); `--scheduler` overrides"),
+    F("execution.checkpoint_interval", float, 600.0, "s", POSITIVE,
+      "wall time between checkpoints of a running task"),
+    F("execution.retries", int, 1, "1", NON_NEGATIVE,
+      "extra attempts for a failed task before it is recorded as failed"),
+)
+del F
+
+FIELD_BY_NAME: dict[str, Field] = {f.name: f for f in FIELDS}
+
+
+def field(name: str) -> Field:
+    return FIELD_BY_NAME[name]
+
+
+# --------------------------------------------------------------------------------- checks
+def _describe(value: Any) -> str:
+    if isinstance(value, bool):
+        return f"boolean {str(value).lower()}"
+    if isinstance(value, str):
+        return f"string {value!r}"
+    if isinstance(value, (int, float)):
+        return f"{type(value).__name__} {value!r}"
+    if isinstance(value, list):
+        return "an array"
+    if isinstance(value, dict):
+        return "a table"
+    return f"{type(value).__name__} {value!r}"
+
+
+def check_value(f: Field, value: Any) -> tuple[Any, str | None]:
+    """Type-check, normalise and check one value of field ``f``.
+
+    Returns ``(normalised value, None)`` or ``(None, "expected ..., got ...")``.
+    """
+    if f.type is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            return None, f"expected an integer ({f.check.text}), got {_describe(value)}"
+    elif f.type is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return None, f"expected a number ({f.check.text}), got {_describe(value)}"
+        value = float(value)
+        if not math.isfinite(value):
+            return None, f"expected a finite number ({f.check.text}), got {value!r}"
+    elif f.type is str:
+        if not isinstance(value, str):
+            return None, f"expected a string ({f.check.text}), got {_describe(value)}"
+    if not f.check(value):
+        unit = "" if f.unit in ("1", "—") else f" {f.unit}"
+        return None, f"expected {f.check.text}{unit}, got {value!r}"
+    return value, None
+
+
+# Cross-field rules on a resolved flat parameter dict: (fields involved, the rule's function).
+# Each function returns None or (field to blame, "expected ..." message).
+def _rule_mu(p: dict) -> tuple[str, str] | None:
+    if p["contact.mu_d"] > p["contact.mu_s"]:
+        return ("contact.mu_d",
+                f"expected mu_d ≤ mu_s = {p['contact.mu_s']!r}, got {p['contact.mu_d']!r}")
+    return None
+
+
+def _rule_orifice(p: dict) -> tuple[str, str] | None:
+    lim = 2.0 * (1.0 + p["grains.polydispersity"])
+    if not p["hopper.D"] > lim:
+        return ("hopper.D",
+                f"expected an orifice wider than the largest grain, D > 2·(1+p) = {lim:.6g} R, "
+                f"got {p['hopper.D']!r}")
+    return None
+
+
+def _rule_lattice(p: dict) -> tuple[str, str] | None:
+    lim = 2.0 * (1.0 + p["grains.polydispersity"]) * 1.05
+    if not p["protocol.lattice_spacing"] >= lim:
+        return ("protocol.lattice_spacing",
+                f"expected lattice_spacing ≥ 2·(1+p)·1.05 = {lim:.6g} R (grains must not "
+                f"overlap at the start), got {p['protocol.lattice_spacing']!r}")
+    return None
+
+
+def _rule_average(p: dict) -> tuple[str, str] | None:
+    if not p["protocol.average_start"] < p["protocol.duration"]:
+        return ("protocol.average_start",
+                f"expected average_start < duration = {p['protocol.duration']!r} s, "
+                f"got {p['protocol.average_start']!r}")
+    return None
+
+
+def _rule_sample(p: dict) -> tuple[str, str] | None:
+    if not p["protocol.sample_interval"] <= p["protocol.duration"]:
+        return ("protocol.sample_interval",
+                f"expected sample_interval ≤ duration = {p['protocol.duration']!r} s, "
+                f"got {p['protocol.sample_interval']!r}")
+    return None
+
+
+CROSS_CHECKS: tuple[tuple[tuple[str, ...], Callable[[dict], tuple[str, str] | None]], ...] = (
+    (("contact.mu_s", "contact.mu_d"), _rule_mu),
+    (("hopper.D", "grains.polydispersity"), _rule_orifice),
+    (("protocol.lattice_spacing", "grains.polydispersity"), _rule_lattice),
+    (("protocol.average_start", "protocol.duration"), _rule_average),
+    (("protocol.sample_interval", "protocol.duration"), _rule_sample),
+)
+
+
+def cross_check(params: dict) -> list[tuple[tuple[str, ...], str, str]]:
+    """All cross-field violations of a flat parameter dict: ``[(fields, blamed, message)]``."""
+    out = []
+    for fields, rule in CROSS_CHECKS:
+        res = rule(params)
+        if res is not None:
+            out.append((fields, res[0], res[1]))
+    return out
+
+
+# --------------------------------------------------------------------------------- docs
+def _fmt_default(f: Field) -> str:
+    if f.default_text is not None:
+        return f.default_text
+    v = f.default
+    if isinstance(v, str):
+        return f'`"{v}"`'
+    if isinstance(v, float):
+        return f"`{v!r}`"
+    return f"`{v}`"
+
+
+def render_markdown() -> str:
+    """The study-file field reference as a Markdown table (one row per field, schema order)."""
+    lines = [
+        "| field | type | default | unit | check | meaning |",
+        "|---|---|---|---|---|---|",
+    ]
+    for f in FIELDS:
+        shown = f"`{f.name}`" if not f.section else f"`[{f.section}]` `{f.key}`"
+        check = f.check.text.replace("|", "\\|")
+        lines.append(f"| {shown} | {f.type_name} | {_fmt_default(f)} | {f.unit} | {check} | "
+                     f"{f.doc.replace('|', chr(92) + '|')} |")
+    lines.append(
+        "| `[grid]` `KEY = [v1, v2, ...]` | array | (none: one task) | unit of KEY | each value "
+        "as for KEY; non-empty, no duplicates | Cartesian product; `D`, `alpha` or the dotted "
+        "name of any task parameter (e.g. `\"contact.mu_s\"`); each key becomes a cube "
+        "dimension |")
+    return "\n".join(lines) + "\n"
+
+
+def replace_between_markers(text: str, rendering: str | None = None) -> str:
+    """Return ``text`` with the part between the schema markers replaced by the rendering."""
+    rendering = render_markdown() if rendering is None else rendering
+    b = text.index(BEGIN_MARKER) + len(BEGIN_MARKER)
+    e = text.index(END_MARKER, b)
+    return text[:b] + "\n" + rendering + text[e:]
+
+
+def between_markers(text: str) -> str:
+    """The text between the schema markers, without the newline after the begin marker."""
+    b = text.index(BEGIN_MARKER) + len(BEGIN_MARKER)
+    e = text.index(END_MARKER, b)
+    inner = text[b:e]
+    return inner[1:] if inner.startswith("\n") else inner
+
+
+def _main(argv: list[str] | None = None) -> int:
+    import argparse
+    import pathlib
+
+    ap = argparse.ArgumentParser(
+        prog="python -m workflow.schema",
+        description="print the study-field table, or rewrite it between the schema markers "
+                    "of the given Markdown files")
+    ap.add_argument("files", nargs="*", type=pathlib.Path)
+    args = ap.parse_args(argv)
+    if not args.files:
+        print(render_markdown(), end="")
+        return 0
+    for p in args.files:
+        p.write_text(replace_between_markers(p.read_text(encoding="utf-8")), encoding="utf-8")
+        print(f"updated {p}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main())

@@ -1,0 +1,429 @@
+"""Study manifests: load, validate and resolve a TOML study file; expand it into tasks.
+
+>>> study = load_study("studies/paper.toml")          # raises StudyError on any user error
+>>> [t.name for t in study.tasks()][:2]
+['D6_alpha45-…', 'D6_alpha60-…']
+
+Everything that can be wrong with a study file is found here, before anything runs: a missing
+or unparsable file, unknown keys (with a did-you-mean), wrong types, non-physical values,
+cross-field rules, a bad grid.  :class:`StudyError` carries every problem as
+``(file, field, what was expected)``; the CLI prints them and exits with status 2.
+
+A task is a pure function of its parameters: the flat dotted-key dict of ``docs/dataset.md``
+with every default resolved and its own ``seed``.  The seed is derived reproducibly from the
+master seed, the task's other parameters and its replica index (numpy ``SeedSequence``); the
+task name is ``D8_alpha60-<first 8 hex digits of sha256(canonical JSON of the parameters)>``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+import itertools
+import json
+import os
+import re
+import tempfile
+from pathlib import Path
+from typing import Any, Iterable
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover
+    import tomli as tomllib  # type: ignore[no-redef]
+
+import numpy as np
+
+from . import schema
+from .schema import FIELD_BY_NAME, FIELDS, GRID_SHORTHANDS, SECTIONS, TASK_SECTIONS, TOP_LEVEL
+
+__all__ = [
+    "StudyError", "Study", "Task", "load_study", "parse_study", "canonical_json", "param_hash",
+    "derive_seed", "task_name", "dim_name", "write_resolved", "TASK_PARAMETERS",
+]
+
+#: the task-parameter fields, in schema order (the keys of a task's params, plus "seed")
+TASK_PARAMETERS: tuple[str, ...] = tuple(f.name for f in FIELDS if f.is_task_parameter)
+_DIM_OF_FIELD = {v: k for k, v in GRID_SHORTHANDS.items()}
+
+
+class StudyError(Exception):
+    """A user error in a study file: one or more ``(file, field, message)`` problems."""
+
+    def __init__(self, file: str | os.PathLike, field: str | None = None,
+                 message: str = "", problems: Iterable[tuple[str, str | None, str]] = ()):
+        self.problems: list[tuple[str, str | None, str]] = list(problems)
+        if message:
+            self.problems.insert(0, (str(file), field, message))
+        super().__init__(str(self))
+
+    @staticmethod
+    def _line(file: str, field: str | None, message: str) -> str:
+        return f"{file}: {field}: {message}" if field else f"{file}: {message}"
+
+    def lines(self) -> list[str]:
+        return [self._line(*p) for p in self.problems]
+
+    def __str__(self) -> str:
+        return "\n".join(self.lines())
+
+
+# ----------------------------------------------------------------------------- hashing, seeds
+def canonical_json(params: dict) -> str:
+    """Canonical JSON of a parameter dict: sorted keys, no whitespace, no NaN."""
+    return json.dumps(params, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
+                      allow_nan=False)
+
+
+def param_hash(params: dict) -> str:
+    """Full sha256 hex digest of the canonical JSON of ``params``."""
+    return hashlib.sha256(canonical_json(params).encode("utf-8")).hexdigest()
+
+
+def derive_seed(master_seed: int, params: dict, replica: int = 0) -> int:
+    """A task's seed (0 <= seed < 2**32) from the master seed, its parameters and replica.
+
+    ``params`` must not contain ``seed``.  Reproducible across platforms and runs; different
+    parameters or replicas give independent streams (numpy SeedSequence hashing).
+    """
+    if "seed" in params:
+        params = {k: v for k, v in params.items() if k != "seed"}
+    words = np.frombuffer(hashlib.sha256(canonical_json(params).encode()).digest(), dtype="<u4")
+    ss = np.random.SeedSequence([int(master_seed), int(replica), *(int(w) for w in words)])
+    return int(ss.generate_state(1, dtype=np.uint32)[0])
+
+
+def dim_name(field_name: str) -> str:
+    """Cube dimension of a swept field: ``D``, ``alpha``, else the dotted name itself."""
+    return _DIM_OF_FIELD.get(field_name, field_name)
+
+
+def _fmt_value(v: Any) -> str:
+    if isinstance(v, float) and v.is_integer() and abs(v) < 1e15:
+        s = str(int(v))
+    elif isinstance(v, float):
+        s = repr(v)
+    else:
+        s = str(v)
+    return re.sub(r"[^A-Za-z0-9.+-]", "-", s)
+
+
+def task_name(coords: dict[str, Any], params: dict) -> str:
+    """``D8_alpha60-3f2a91c0``: the swept coordinates, then 8 hex digits of the params hash."""
+    parts = []
+    for dim, value in coords.items():
+        if dim == "replica":
+            parts.append(f"rep{int(value)}")
+        else:
+            parts.append(dim.rsplit(".", 1)[-1] + _fmt_value(value))
+    stem = "_".join(parts) if parts else "task"
+    return f"{stem}-{param_hash(params)[:8]}"
+
+
+# ----------------------------------------------------------------------------- data classes
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """One simulation: its name, full parameters (with ``seed``) and cube coordinates."""
+
+    name: str
+    params: dict
+    coords: dict           # dim name -> value, in grid order (plus "replica" if replicas > 1)
+    replica: int = 0
+
+    @property
+    def hash(self) -> str:
+        return param_hash(self.params)
+
+    def cost(self) -> float:
+        """Particle-steps: count * (settle_time + duration) / dt."""
+        p = self.params
+        return p["grains.count"] * (p["protocol.settle_time"] + p["protocol.duration"]) \
+            / p["protocol.dt"]
+
+
+@dataclasses.dataclass
+class Study:
+    """A validated study with every default resolved."""
+
+    path: Path
+    name: str
+    description: str
+    seed: int
+    replicas: int
+    base: dict             # task parameters (dotted keys) not swept, every default resolved
+    grid: dict             # dotted field name -> list of values (study-file order)
+    execution: dict        # workers, threads_per_task, scheduler, checkpoint_interval, retries
+
+    @property
+    def dims(self) -> list[str]:
+        """Cube dimensions of the grid, in order (``replica`` last when replicas > 1)."""
+        d = [dim_name(k) for k in self.grid]
+        return d + (["replica"] if self.replicas > 1 else [])
+
+    @property
+    def coords(self) -> dict[str, list]:
+        """Dimension name -> coordinate values."""
+        c = {dim_name(k): list(v) for k, v in self.grid.items()}
+        if self.replicas > 1:
+            c["replica"] = list(range(self.replicas))
+        return c
+
+    def tasks(self) -> list[Task]:
+        """Expand the grid (Cartesian product, replicas innermost) into tasks."""
+        keys = list(self.grid)
+        out = []
+        for combo in itertools.product(*(self.grid[k] for k in keys)):
+            point = dict(zip(keys, combo))
+            for rep in range(self.replicas):
+                params = {k: point.get(k, self.base.get(k)) for k in TASK_PARAMETERS}
+                params["seed"] = derive_seed(self.seed, params, rep)
+                coords = {dim_name(k): v for k, v in point.items()}
+                if self.replicas > 1:
+                    coords["replica"] = rep
+                out.append(Task(task_name(coords, params), params, coords, rep))
+        return out
+
+    def resolved(self) -> dict:
+        """The manifest as a nested dict, every default filled in (grid keys only in [grid])."""
+        d: dict[str, Any] = {"name": self.name, "description": self.description,
+                             "seed": self.seed, "replicas": self.replicas}
+        d["grid"] = {dim_name(k): list(v) for k, v in self.grid.items()}
+        for sec in SECTIONS:
+            d[sec] = {}
+        for f in FIELDS:
+            if not f.section or f.name in self.grid:
+                continue
+            src = self.execution if f.section == "execution" else self.base
+            d[f.section][f.key] = src[f.key if f.section == "execution" else f.name]
+        return d
+
+    def to_toml(self) -> str:
+        """The resolved manifest as TOML text; loading it gives back the same study."""
+        d = self.resolved()
+        out = ["# hopperflow study manifest as run: every default resolved",
+               f"# source: {self.path}", ""]
+        for k in TOP_LEVEL:
+            out.append(f"{_toml_key(k)} = {_toml_value(d[k])}")
+        out += ["", "[grid]"]
+        for k, v in d["grid"].items():
+            out.append(f"{_toml_key(k)} = {_toml_value(v)}")
+        for sec in SECTIONS:
+            out += ["", f"[{sec}]"]
+            for f in FIELDS:
+                if f.section != sec:
+                    continue
+                if f.name in self.grid:
+                    out.append(f"# {f.key}: swept in [grid]")
+                else:
+                    unit = "" if f.unit in ("1", "—") else f"   # {f.unit}"
+                    out.append(f"{_toml_key(f.key)} = {_toml_value(d[sec][f.key])}{unit}")
+        return "\n".join(out) + "\n"
+
+
+def _toml_key(k: str) -> str:
+    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else json.dumps(k, ensure_ascii=False)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def write_resolved(study: Study, path: str | os.PathLike) -> Path:
+    """Write the resolved manifest atomically (temporary file in the same folder, rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(study.to_toml())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+# ----------------------------------------------------------------------------- loading
+def load_study(path: str | os.PathLike) -> Study:
+    """Read and validate a study file; raise :class:`StudyError` on any problem."""
+    path = Path(path)
+    file = str(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise StudyError(file, None, "no such file (expected a TOML study file)") from None
+    except IsADirectoryError:
+        raise StudyError(file, None, "is a directory (expected a TOML study file)") from None
+    except OSError as e:
+        raise StudyError(file, None, f"cannot read the file: {e.strerror or e}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise StudyError(file, None, f"not UTF-8 text (at byte {e.start}); expected a TOML "
+                                     "study file") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise StudyError(file, None, f"not valid TOML: {e}") from None
+    return parse_study(data, path)
+
+
+def _suggest(word: str, candidates: Iterable[str]) -> str:
+    m = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.6)
+    return f"; did you mean {m[0]!r}?" if m else ""
+
+
+def _flatten(table: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in table.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def parse_study(data: dict, path: str | os.PathLike = "<study>") -> Study:
+    """Validate a parsed TOML document and resolve it into a :class:`Study`."""
+    path = Path(path)
+    file = str(path)
+    problems: list[tuple[str, str | None, str]] = []
+
+    def bad(fld: str | None, msg: str) -> None:
+        problems.append((file, fld, msg))
+
+    top_allowed = list(TOP_LEVEL) + list(SECTIONS) + ["grid"]
+    all_dotted = [f.name for f in FIELDS if f.section]
+    values: dict[str, Any] = {}      # dotted/top-level field name -> normalised value
+    grid_raw: dict[str, Any] = {}
+
+    for key, val in data.items():
+        if key not in top_allowed:
+            hint = _suggest(key, top_allowed)
+            if not hint and key in {f.key for f in FIELDS if f.section}:
+                owner = next(f.section for f in FIELDS if f.key == key and f.section)
+                hint = f"; did you mean [{owner}] {key}?"
+            bad(key, "unknown field (expected one of: " + ", ".join(top_allowed) + ")" + hint)
+        elif key in SECTIONS or key == "grid":
+            if not isinstance(val, dict):
+                bad(key, f"expected a table [{key}], got {schema._describe(val)}")
+            elif key == "grid":
+                grid_raw = val
+            else:
+                sec_fields = [f.key for f in FIELDS if f.section == key]
+                for k, v in val.items():
+                    name = f"{key}.{k}"
+                    if k not in sec_fields:
+                        hint = _suggest(k, sec_fields) or _suggest(name, all_dotted)
+                        bad(name, f"unknown field in [{key}] (expected one of: "
+                                  + ", ".join(sec_fields) + ")" + hint)
+                        continue
+                    norm, err = schema.check_value(FIELD_BY_NAME[name], v)
+                    if err:
+                        bad(name, err)
+                    else:
+                        values[name] = norm
+        else:
+            norm, err = schema.check_value(FIELD_BY_NAME[key], val)
+            if err:
+                bad(key, err)
+            else:
+                values[key] = norm
+
+    if "name" not in values and not any(p[1] == "name" for p in problems):
+        stem = path.stem
+        if schema.SAFE_NAME(stem):
+            values["name"] = stem
+        else:
+            bad("name", f"not given, and the file name {stem!r} is not {schema.SAFE_NAME.text}; "
+                        "set name = \"...\"")
+
+    # ---- grid
+    grid: dict[str, list] = {}
+    for gkey, gval in _flatten(grid_raw).items():
+        label = f"grid.{gkey}"
+        fname = GRID_SHORTHANDS.get(gkey, gkey)
+        f = FIELD_BY_NAME.get(fname)
+        if f is None or not f.is_task_parameter:
+            choices = list(GRID_SHORTHANDS) + list(TASK_PARAMETERS)
+            why = ("cannot be swept (only task parameters can)" if f is not None
+                   else "unknown parameter")
+            bad(label, f"{why}; expected D, alpha or the dotted name of a task parameter such "
+                       f"as \"contact.mu_s\"" + _suggest(gkey, choices))
+            continue
+        if fname in grid:
+            bad(label, f"{fname} is swept twice in [grid] (as {dim_name(fname)} and {fname})")
+            continue
+        if fname in values:
+            bad(label, f"{fname} is set both in [{f.section}] and in [grid]; expected it in "
+                       "one place")
+            continue
+        if not isinstance(gval, list):
+            bad(label, f"expected an array of values, e.g. {gkey} = [{_toml_value(f.default)}"
+                       f"], got {schema._describe(gval)}")
+            continue
+        if not gval:
+            bad(label, "expected a non-empty array of values, got []")
+            continue
+        normed, ok = [], True
+        for i, v in enumerate(gval):
+            norm, err = schema.check_value(f, v)
+            if err:
+                bad(f"{label}[{i}]", err)
+                ok = False
+            else:
+                normed.append(norm)
+        if not ok:
+            continue
+        dups = sorted({repr(v) for v in normed if normed.count(v) > 1})
+        if dups:
+            bad(label, "expected distinct values, got duplicates: " + ", ".join(dups))
+            continue
+        grid[fname] = normed
+
+    # ---- resolve defaults
+    def get(name: str) -> Any:
+        return values.get(name, FIELD_BY_NAME[name].default)
+
+    base = {k: get(k) for k in TASK_PARAMETERS if k not in grid}
+    execution = {f.key: get(f.name) for f in FIELDS if f.section == "execution"}
+
+    # ---- cross-field rules, on the scalar fields and on every grid point
+    if not problems:
+        seen: set[tuple[str, str]] = set()
+        keys = list(grid)
+        for combo in itertools.product(*(grid[k] for k in keys)):
+            point = dict(zip(keys, combo))
+            params = {**base, **point}
+            for fields, blamed, msg in schema.cross_check(params):
+                swept = [k for k in fields if k in grid]
+                if not swept:
+                    where, text = blamed, msg
+                else:
+                    tgt = blamed if blamed in grid else swept[0]
+                    where = f"grid.{dim_name(tgt)}"
+                    at = ", ".join(f"{dim_name(k)} = {_toml_value(point[k])}" for k in swept)
+                    text = f"at {at}: {msg}"
+                if (where, text) not in seen:
+                    seen.add((where, text))
+                    bad(where, text)
+            if len(seen) >= 20:
+                break
+
+    if problems:
+        raise StudyError(file, problems=problems)
+    return Study(path=path, name=values["name"], description=get("description"),
+                 seed=get("seed"), replicas=get("replicas"), base=base, grid=grid,
+                 execution=execution)
