@@ -184,8 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     try:
-        if argv and argv[0] == "bench":
-            parser.parse_args(argv)          # validates the flags, handles --help
+        if argv and argv[0] == "bench":      # workflow.bench parses its own flags
             return _cmd_bench(argv[1:])
         args = parser.parse_args(argv)
         return args.func(args)
