@@ -27,13 +27,14 @@ def expected_value(params: dict) -> float:
 def make_dataset(params: dict, coords: dict | None, extra_attrs: dict | None = None
                  ) -> xr.Dataset:
     R = params["grains.radius"]
-    rho = R * (1.0 + 2.0 * np.arange(N_RHO))
+    n_rho = N_RHO + (int(params["hopper.D"]) // 2) % 3    # the bin grid depends on the geometry
+    rho = R * (1.0 + 2.0 * np.arange(n_rho))
     r = R * (1.0 + 2.0 * np.arange(N_R))
     z = R * (1.0 + 2.0 * np.arange(N_Z))
     t = np.linspace(0.0, params["protocol.duration"], N_T)
     v = expected_value(params)
-    n = np.full((N_BLOCK, N_RHO), 10, dtype=np.int64)
-    sv = np.zeros((N_BLOCK, N_RHO, 3))
+    n = np.full((N_BLOCK, n_rho), 10, dtype=np.int64)
+    sv = np.zeros((N_BLOCK, n_rho, 3))
     sv[..., 0] = v
     data = {
         "center_n": (("block", "rho"), n, {"units": "1"}),

@@ -46,6 +46,14 @@ def test_partial_study_merges_into_a_cube_with_missing_marked(tmp_path, make_stu
         else:
             assert float(v.isel(block=0, rho=0, component=0)) == fake_task.expected_value(t.params)
     assert cube["rho_bnds"].dims == ("rho", "nv")          # bounds are not spread over the grid
+    # the bin grids differ (D = 6: 4 rho bins, D = 8: 5): the cube has the union, and a
+    # finished task has zero samples (not NaN) in the bins it does not have
+    assert cube["center_n"].dims == ("D", "alpha", "block", "rho")
+    assert cube["field_sum_v"].dims == ("D", "alpha", "block", "r", "z", "component")
+    assert cube.sizes["rho"] == 5 and not np.isnan(cube["rho_bnds"]).any()
+    assert cube["rho_bnds"].values[-1].tolist() == pytest.approx([0.04, 0.05])
+    assert (cube["center_n"].sel(D=6.0).isel(rho=-1) == 0).all()
+    assert (cube["center_n"].sel(D=8.0, alpha=75.0) == 10).all()
     assert cube.attrs["hopper_tasks_done"] == 3 and cube.attrs["hopper_tasks_total"] == 4
     assert cube.attrs["grains.count"] == 200 and "hopper.D" not in cube.attrs
     assert cube.attrs["Conventions"] == "CF-1.10"

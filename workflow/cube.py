@@ -90,6 +90,21 @@ def load_task_dataset(path: str | os.PathLike, task: Task, dims: list[str]) -> x
     return ds
 
 
+def _merge_bounds(cube: xr.Dataset, arrays: list[xr.DataArray]) -> xr.DataArray:
+    """Bounds (x, nv) over the cube's coordinate x, from the tasks' own bounds."""
+    first = arrays[0]
+    dim = next(d for d in first.dims if d in cube.indexes)
+    other = [d for d in first.dims if d != dim]
+    values = np.full((cube.sizes[dim],) + tuple(first.sizes[d] for d in other), np.nan)
+    index = cube.indexes[dim]
+    for a in arrays:
+        a = a.transpose(dim, *other)
+        pos = index.get_indexer(a[dim].values)
+        ok = pos >= 0
+        values[pos[ok]] = a.values[ok]
+    return xr.DataArray(values, dims=(dim, *other), attrs=dict(first.attrs))
+
+
 def _placeholder(template: xr.Dataset, task: Task, dims: list[str]) -> xr.Dataset:
     """A dataset shaped like ``template`` at ``task``'s grid point, every data variable NaN."""
     out = {}
@@ -118,21 +133,34 @@ def merge_tasks(study: Study, output: str | os.PathLike = "outputs") -> xr.Datas
         raise CubeError(str(sdir / "tasks"), None, f"no task outputs of study {study.name!r} "
                         f"yet (0 of {len(tasks)} done); expected at least one — run "
                         f"`hopper run {study.path}` first")
+    # bin bounds are per bin, not per task: set them aside, merge them over the union of bins
+    bounds: dict[str, list[xr.DataArray]] = {}
+    for name, ds in loaded.items():
+        names = _bounds_names(ds.reset_coords())
+        for b in names:
+            bounds.setdefault(b, []).append(ds[b])
+        loaded[name] = ds.drop_vars(names)
     template = next(iter(loaded.values()))
+    dtypes = {k: v.dtype for k, v in template.data_vars.items()}
     parts = [loaded[t.name] if t.name in loaded else _placeholder(template, t, dims)
              for t in tasks]
     if len(parts) == 1:
         cube = parts[0]
     else:
         try:
+            # bin grids may differ between tasks (they follow the geometry): first bring every
+            # task onto the union of bins, so that only the grid dimensions differ
+            parts = list(xr.align(*parts, join="outer", exclude=dims))
             cube = xr.combine_by_coords(parts, data_vars="all", coords="different",
                                         compat="no_conflicts", join="outer",
                                         combine_attrs="drop_conflicts")
         except (ValueError, TypeError) as e:
             raise CubeError(str(sdir / "tasks"), None, "the task files do not combine into one "
                             f"cube ({type(e).__name__}: {e})") from None
-    cube = cube.reset_coords([c for c in _bounds_names(template.reset_coords())
-                              if c in cube.coords])
+    for name, var in template.data_vars.items():     # grid dims first, then the task's order
+        cube[name] = cube[name].transpose(*dims, *[d for d in var.dims if d not in dims])
+    for b, arrays in bounds.items():
+        cube[b] = _merge_bounds(cube, arrays)
 
     # which grid points are real, and which task made them
     shape = [cube.sizes[d] for d in dims]
@@ -150,6 +178,14 @@ def merge_tasks(study: Study, output: str | os.PathLike = "outputs") -> xr.Datas
         done[tuple(idx)] = 1 if t.name in loaded else 0
         names[tuple(idx)] = t.name
     coords = {d: cube[d] for d in dims}
+    # sums and counts of a finished task are 0 in bins outside its own bin grid (a grid that
+    # depends on the geometry); NaN stays only where the whole task is missing
+    done_da = xr.DataArray(done.astype(bool), dims=dims, coords=coords)
+    for name in list(cube.data_vars):
+        if name.endswith(("_n", "_sum_v", "_sum_v2")) and cube[name].dtype.kind == "f":
+            cube[name] = cube[name].where(~(done_da & cube[name].isnull()), 0.0)
+            if done.all() and dtypes.get(name, np.dtype(float)).kind in "iu":
+                cube[name] = cube[name].astype(dtypes[name])
     cube["task_done"] = xr.DataArray(done, dims=dims, coords=coords, attrs={
         "long_name": "1 where the task's output exists, 0 where it is missing (NaN)",
         "units": "1", "flag_values": np.array([0, 1], dtype=np.int8),
