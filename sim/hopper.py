@@ -1,0 +1,580 @@
+"""The paper's experiment: fill a conical hopper, settle, open, discharge with reinsertion,
+and accumulate binned velocity fields and the discharged mass (paper, section 2).
+
+One :class:`HopperRun` is one task: a pure function of its :class:`HopperConfig` (seed
+included). It checkpoints its whole state atomically at a wall-clock interval and resumes
+from the checkpoint bit for bit. It knows nothing of studies, dask or NetCDF: the result is a
+:class:`HopperResult` of plain arrays.
+
+Timeline (steps of ``dt``)::
+
+    0 ........ settle ........ | open lid | ...... flow (duration) ...... end
+                                  every reinsert_interval: reinsert grains below z_o - 2R
+                                  every sample_interval: discharged mass, grains inside;
+                                  from average_start on: binned velocity sums
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import time as _time
+from dataclasses import dataclass, field, asdict, replace
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .errors import SimulationError
+from .model import ContactModel
+from .simulation import Simulation, INTEGRATORS
+from .walls import Cone, Disk
+from .kernels.binning import accumulate_sample
+
+#: time series recorded at every snapshot (and at the opening)
+SERIES = ("time", "discharged_mass", "n_inside", "discharged_count", "reinserted_count")
+
+
+@dataclass(frozen=True)
+class HopperConfig:
+    """Every parameter of one hopper task, SI units.
+
+    Attributes
+    ----------
+    n_grains : int
+        Number of grains (paper: 20000).
+    radius : float
+        Mean grain radius R, m (paper: 0.005).
+    polydispersity : float
+        Radii uniform in R [1 - p, 1 + p] (paper: 0.05).
+    density : float
+        Grain density, kg m-3 (paper: 8000).
+    orifice_diameter : float
+        D, m (paper: 6R .. 24R).
+    alpha_deg : float
+        Wall angle from the horizontal, degrees (paper: 45, 60, 75).
+    model : ContactModel
+        Contact law parameters (paper defaults).
+    dt : float
+        Time step, s (paper: 1e-6).
+    integrator : str
+        "gear4" (paper) or "verlet".
+    lattice_spacing : float
+        Spacing of the initial cubic lattice, m (paper: 3R to 4R).
+    settle_time : float
+        Time with the orifice closed, s (paper: 0.5).
+    duration : float
+        Flow time after opening, s (paper: 5 to 10).
+    reinsert_interval : float
+        Period of reinsertion, s (paper: 0.1).
+    sample_interval : float
+        Period of snapshots, s (paper: 0.005).
+    average_start : float
+        Start of the averaging window after opening, s.
+    cell_size, radial_bin, band_width : float
+        Field cell side, radial bin width, width of the centre and wall bands, m.
+    n_blocks : int
+        Time blocks of the averaging window (batch-means errors).
+    gravity : float
+        Gravitational acceleration along -z, m s-2 (paper: 10).
+    initial_speed : float
+        Scale of the small random initial velocities, m s-1.
+    seed : int
+        Seed of the task's random generator.
+    """
+
+    n_grains: int = 20000
+    radius: float = 0.005
+    polydispersity: float = 0.05
+    density: float = 8000.0
+    orifice_diameter: float = 0.04
+    alpha_deg: float = 60.0
+    model: ContactModel = field(default_factory=ContactModel)
+    dt: float = 1e-6
+    integrator: str = "gear4"
+    lattice_spacing: float = 0.0175
+    settle_time: float = 0.5
+    duration: float = 10.0
+    reinsert_interval: float = 0.1
+    sample_interval: float = 0.005
+    average_start: float = 1.0
+    cell_size: float = 0.01
+    radial_bin: float = 0.01
+    band_width: float = 0.01
+    n_blocks: int = 10
+    gravity: float = 10.0
+    initial_speed: float = 0.01
+    seed: int = 0
+
+    def __post_init__(self):
+        p = self.polydispersity
+        rmax = self.radius * (1 + p)
+        checks = [
+            ("n_grains", isinstance(self.n_grains, (int, np.integer)) and self.n_grains >= 1,
+             "an integer >= 1"),
+            ("radius", self.radius > 0, "> 0 m"),
+            ("polydispersity", 0 <= p < 0.5, "in [0, 0.5)"),
+            ("density", self.density > 0, "> 0 kg m-3"),
+            ("alpha_deg", 0 < self.alpha_deg < 90, "in (0, 90) degrees"),
+            ("orifice_diameter", self.orifice_diameter > 2 * rmax,
+             f"> the largest grain diameter {2 * rmax:g} m"),
+            ("dt", self.dt > 0, "> 0 s"),
+            ("integrator", self.integrator in INTEGRATORS, f"one of {sorted(INTEGRATORS)}"),
+            ("lattice_spacing", self.lattice_spacing >= 2.05 * rmax,
+             f">= 2.05 x the largest radius ({2.05 * rmax:g} m)"),
+            ("settle_time", self.settle_time >= 0, ">= 0 s"),
+            ("duration", self.duration > 0, "> 0 s"),
+            ("reinsert_interval", self.reinsert_interval > 0, "> 0 s"),
+            ("sample_interval", 0 < self.sample_interval <= self.duration,
+             "> 0 s and <= duration"),
+            ("average_start", 0 <= self.average_start < self.duration, "in [0, duration) s"),
+            ("cell_size", self.cell_size > 0, "> 0 m"),
+            ("radial_bin", self.radial_bin > 0, "> 0 m"),
+            ("band_width", self.band_width > 0, "> 0 m"),
+            ("n_blocks", isinstance(self.n_blocks, (int, np.integer)) and self.n_blocks >= 1,
+             "an integer >= 1"),
+            ("gravity", self.gravity > 0, "> 0 m s-2"),
+            ("initial_speed", self.initial_speed >= 0, ">= 0 m s-1"),
+        ]
+        for name, ok, expected in checks:
+            if not ok:
+                raise ValueError(f"HopperConfig.{name} = {getattr(self, name)!r}: "
+                                 f"expected {expected}")
+        if not isinstance(self.model, ContactModel):
+            raise TypeError("HopperConfig.model: expected a sim.ContactModel")
+
+    # ---------------------------------------------------------------- derived geometry
+    @property
+    def tan_alpha(self):
+        return math.tan(math.radians(self.alpha_deg))
+
+    @property
+    def z_orifice(self):
+        """Height of the orifice plane above the cone vertex, m: z_o = (D/2) tan(alpha)."""
+        return 0.5 * self.orifice_diameter * self.tan_alpha
+
+    @property
+    def r_max(self):
+        """Largest grain radius, m."""
+        return self.radius * (1.0 + self.polydispersity)
+
+    def steps(self, seconds):
+        """Number of time steps in ``seconds`` (rounded), >= 1 for a positive interval."""
+        return max(1, int(round(seconds / self.dt))) if seconds > 0 else 0
+
+    def to_dict(self):
+        d = asdict(self)
+        d["model"] = self.model.to_dict()
+        return d
+
+    def fingerprint(self):
+        """A string that changes with any parameter (checkpoints check it)."""
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+
+@dataclass
+class HopperResult:
+    """Accumulated fields and time series of one hopper task (plain numpy arrays).
+
+    Shapes: B = n_blocks, NRHO radial bins, NR x NZ field cells, 3 components
+    (rho, phi, theta), NT samples of the discharge clock.
+    """
+
+    config: HopperConfig
+    rho_edges: np.ndarray          # (NRHO + 1,) m
+    r_edges: np.ndarray            # (NR + 1,) m
+    z_edges: np.ndarray            # (NZ + 1,) m
+    center_n: np.ndarray           # (B, NRHO)
+    center_sum_v: np.ndarray       # (B, NRHO, 3) m s-1
+    center_sum_v2: np.ndarray      # (B, NRHO, 3) m2 s-2
+    wall_n: np.ndarray
+    wall_sum_v: np.ndarray
+    wall_sum_v2: np.ndarray
+    field_n: np.ndarray            # (B, NR, NZ)
+    field_sum_v: np.ndarray        # (B, NR, NZ, 3) m s-1
+    time: np.ndarray               # (NT,) s since the orifice opened
+    discharged_mass: np.ndarray    # (NT,) kg, cumulative
+    n_inside: np.ndarray           # (NT,)
+    discharged_count: np.ndarray = None   # (NT,) net grains that crossed the orifice plane
+    reinserted_count: np.ndarray = None   # (NT,) grains reinserted so far
+    n_reinserted: int = 0
+    kinetic_energy_at_opening: float = 0.0
+    cone_height: float = 0.0
+    wall_time: float = 0.0
+    particle_steps_per_s: float = 0.0
+    steps: int = 0
+    resumed: bool = False
+
+
+# -------------------------------------------------------------------- geometry helpers
+
+def lattice_fill(cfg: HopperConfig):
+    """Centres of the initial cubic lattice inside the cone, layer by layer from the orifice.
+
+    A site is kept when the largest grain there clears the wall by 10 % of its radius:
+    ``(z / tan(alpha) - r) sin(alpha) >= 1.1 R_max`` and ``z >= z_o + 1.1 R_max``.
+
+    Returns
+    -------
+    positions : (N, 3) float64, m
+    height : float
+        Cone height that holds the lattice with one spacing of margin, m.
+    """
+    a = cfg.lattice_spacing
+    clear = 1.1 * cfg.r_max
+    sin_a = math.sin(math.radians(cfg.alpha_deg))
+    out = []
+    z = cfg.z_orifice + clear
+    while sum(len(layer) for layer in out) < cfg.n_grains:
+        rmax = z / cfg.tan_alpha - clear / sin_a
+        if rmax >= 0:
+            m = int(rmax / a)
+            g = np.arange(-m, m + 1) * a
+            # a small offset keeps the layers from stacking on the axis exactly
+            xx, yy = np.meshgrid(g + 0.25 * a * (len(out) % 2), g)
+            rr = np.hypot(xx, yy)
+            keep = rr <= rmax
+            layer = np.stack([xx[keep], yy[keep], np.full(keep.sum(), z)], axis=1)
+            out.append(layer)
+        z += a
+        if z > 1e3:
+            raise ValueError("lattice_fill: the hopper cannot hold the grains (z > 1 km)")
+    pos = np.concatenate(out)[: cfg.n_grains]
+    height = float(pos[:, 2].max() + a + cfg.r_max)
+    return pos, height
+
+
+def hopper_walls(cfg: HopperConfig, height: float):
+    """The cone and the lid (a disk closing the orifice): [Cone, Disk]."""
+    cone = Cone(alpha_deg=cfg.alpha_deg, orifice_diameter=cfg.orifice_diameter, height=height)
+    lid = Disk(z=cfg.z_orifice, radius=0.5 * cfg.orifice_diameter)
+    return cone, lid
+
+
+def bin_edges(cfg: HopperConfig, height: float):
+    """Edges of the rho bins and of the (r, z) field grid, m."""
+    r_top = height / cfg.tan_alpha
+    rho_top = math.hypot(r_top, height)
+    rho_edges = np.arange(0.0, rho_top + cfg.radial_bin, cfg.radial_bin)
+    r_edges = np.arange(0.0, r_top + cfg.cell_size, cfg.cell_size)
+    z_edges = np.arange(0.0, height + cfg.cell_size, cfg.cell_size)
+    return rho_edges, r_edges, z_edges
+
+
+# -------------------------------------------------------------------- the run
+
+class HopperRun:
+    """One hopper task: build, settle, open, discharge, accumulate; checkpoint and resume.
+
+    Parameters
+    ----------
+    cfg : HopperConfig
+    checkpoint_path : path-like, optional
+        Where the full state is saved (atomically) every ``checkpoint_interval`` wall
+        seconds; if the file exists and matches ``cfg``, the run resumes from it.
+    checkpoint_interval : float
+        Wall-clock seconds between checkpoints (0: at every snapshot).
+    progress : callable, optional
+        Called as ``progress(dict)`` every ``progress_interval`` wall seconds with keys
+        ``phase``, ``sim_time``, ``total_time``, ``wall_s``, ``n_inside``, ``discharged_mass``.
+    """
+
+    def __init__(self, cfg: HopperConfig, checkpoint_path=None, checkpoint_interval=600.0,
+                 progress=None, progress_interval=2.0, skin=None):
+        self.cfg = cfg
+        self.checkpoint_path = None if checkpoint_path is None else os.fspath(checkpoint_path)
+        self.checkpoint_interval = float(checkpoint_interval)
+        self.progress = progress
+        self.progress_interval = float(progress_interval)
+        self.rng = np.random.default_rng(cfg.seed)
+        self._build(skin)
+        self.resumed = False
+        if self.checkpoint_path and os.path.exists(self.checkpoint_path):
+            self._load_checkpoint(self.checkpoint_path)
+            self.resumed = True
+
+    # ---------------------------------------------------------------- set-up
+    def _build(self, skin):
+        cfg = self.cfg
+        pos, self.height = lattice_fill(cfg)
+        n = len(pos)
+        if n < cfg.n_grains:  # pragma: no cover - lattice_fill guarantees n_grains sites
+            raise ValueError("lattice_fill returned too few sites")
+        radius = cfg.radius * self.rng.uniform(1 - cfg.polydispersity, 1 + cfg.polydispersity,
+                                               n)
+        vel = self.rng.normal(0.0, cfg.initial_speed, (n, 3))
+        self.cone, self.lid = hopper_walls(cfg, self.height)
+        self.sim = Simulation(pos, radius, cfg.model, density=cfg.density, velocity=vel,
+                              walls=[self.cone, self.lid], gravity=(0.0, 0.0, -cfg.gravity),
+                              dt=cfg.dt, integrator=cfg.integrator, skin=skin)
+        self.mass = self.sim.mass            # original order, kg
+        self.rho_edges, self.r_edges, self.z_edges = bin_edges(cfg, self.height)
+        B, nrho = cfg.n_blocks, len(self.rho_edges) - 1
+        nr, nz = len(self.r_edges) - 1, len(self.z_edges) - 1
+        self.acc = {
+            "center_n": np.zeros((B, nrho)), "center_sum_v": np.zeros((B, nrho, 3)),
+            "center_sum_v2": np.zeros((B, nrho, 3)),
+            "wall_n": np.zeros((B, nrho)), "wall_sum_v": np.zeros((B, nrho, 3)),
+            "wall_sum_v2": np.zeros((B, nrho, 3)),
+            "field_n": np.zeros((B, nr, nz)), "field_sum_v": np.zeros((B, nr, nz, 3)),
+        }
+        self.settle_steps = cfg.steps(cfg.settle_time)
+        self.flow_steps = cfg.steps(cfg.duration)
+        self.sample_every = cfg.steps(cfg.sample_interval)
+        self.reinsert_every = cfg.steps(cfg.reinsert_interval)
+        self.average_from = cfg.steps(cfg.average_start)
+        self.opened = False
+        self.above = np.ones(n, dtype=bool)  # grain centre above the orifice plane
+        self.discharged = 0.0                # kg, net through the orifice plane
+        self.crossed = 0                     # grains, net through the orifice plane
+        self.n_reinserted = 0
+        self.ke_open = float("nan")
+        self.series = {k: [] for k in SERIES}
+        self.wall_time_before = 0.0
+
+    # ---------------------------------------------------------------- helpers
+    @property
+    def flow_step(self):
+        """Steps since the orifice opened (negative while settling)."""
+        return self.sim.step - self.settle_steps
+
+    def _check_inside(self):
+        """Stop with a diagnosis when a grain is where it cannot be."""
+        cfg = self.cfg
+        x = self.sim.position
+        r = np.hypot(x[:, 0], x[:, 1])
+        z = x[:, 2]
+        outside = (z > cfg.z_orifice + cfg.r_max) & (z < self.height) & \
+            (r > z / cfg.tan_alpha + 0.5 * cfg.radius)
+        if not self.opened:
+            outside |= z < cfg.z_orifice - 0.5 * cfg.radius
+        if outside.any():
+            i = int(np.flatnonzero(outside)[0])
+            raise SimulationError(
+                f"grain {i} is outside the hopper at t = {self.sim.time:.6g} s: position "
+                f"{x[i].round(5).tolist()} m, cylindrical radius {r[i]:.5g} m, the wall there "
+                f"is at {z[i] / cfg.tan_alpha:.5g} m"
+                + ("" if self.opened else " (the orifice is closed)"),
+                self.sim.step, self.sim.time, (i,))
+
+    def _count_crossings(self):
+        """Account for the grains that crossed the orifice plane since the last call (net
+        downwards): adds to ``discharged`` (kg) and ``crossed`` (grains)."""
+        z = self.sim.position[:, 2]
+        now_above = z >= self.cfg.z_orifice
+        down = self.above & ~now_above
+        up = ~self.above & now_above
+        self.above = now_above
+        self.discharged += float(self.mass[down].sum() - self.mass[up].sum())
+        self.crossed += int(down.sum()) - int(up.sum())
+
+    def reinsert(self):
+        """Put every grain more than one diameter below the orifice back on the top surface
+        of the material, at rest, overlapping nothing (paper, section 2). Returns the count."""
+        cfg = self.cfg
+        x = self.sim.position
+        rad = self.sim.radius
+        gone = np.flatnonzero(x[:, 2] < cfg.z_orifice - 2.0 * cfg.radius)
+        if gone.size == 0:
+            return 0
+        stay = np.ones(len(x), dtype=bool)
+        stay[gone] = False
+        bed = x[stay & (x[:, 2] >= cfg.z_orifice)]
+        top = float(bed[:, 2].max()) if len(bed) else cfg.z_orifice
+        tree = cKDTree(x[stay]) if stay.any() else None
+        tree2d = cKDTree(bed[:, :2]) if len(bed) else None
+        rmax = cfg.r_max
+        sin_a = math.sin(math.radians(cfg.alpha_deg))
+        placed = []
+        new_pos = np.empty((gone.size, 3))
+        for k, i in enumerate(gone):
+            for attempt in range(10000):
+                lift = 2.0 * rmax * (attempt // 200)       # climb if the surface is crowded
+                z_guess = top + lift
+                r_allowed = z_guess / cfg.tan_alpha - 1.1 * rmax / sin_a
+                rr = r_allowed * math.sqrt(self.rng.uniform())
+                th = self.rng.uniform(0, 2 * math.pi)
+                px, py = rr * math.cos(th), rr * math.sin(th)
+                # the local surface: the highest bed grain within one diameter horizontally
+                z_loc = top
+                if tree2d is not None:
+                    near = tree2d.query_ball_point([px, py], 2.0 * rmax)
+                    if near:
+                        z_loc = float(bed[near, 2].max())
+                pz = z_loc + 2.05 * rmax + lift
+                if pz / cfg.tan_alpha - 1.1 * rmax / sin_a < rr or pz > self.height - rmax:
+                    continue
+                p = np.array([px, py, pz])
+                if tree is not None and tree.query_ball_point(p, rad[i] + rmax * 1.001):
+                    continue
+                if any(np.linalg.norm(p - q) < rad[i] + rmax * 1.001 for q in placed):
+                    continue
+                placed.append(p)
+                new_pos[k] = p
+                break
+            else:
+                raise SimulationError(
+                    f"could not reinsert grain {int(i)} without overlap at t = "
+                    f"{self.sim.time:.6g} s (surface at {top:.4g} m, cone top at "
+                    f"{self.height:.4g} m): the hopper is too full", self.sim.step,
+                    self.sim.time, (int(i),))
+        self.sim.place(gone, new_pos)
+        self.above[gone] = True
+        self.n_reinserted += int(gone.size)
+        return int(gone.size)
+
+    def _sample(self):
+        """One snapshot: discharge clock and (inside the window) binned velocities."""
+        cfg = self.cfg
+        self._count_crossings()
+        x = self.sim.position
+        self._record(self.flow_step * cfg.dt, int((x[:, 2] >= cfg.z_orifice).sum()))
+        if self.flow_step >= self.average_from:
+            window = max(1, self.flow_steps - self.average_from)
+            block = min(cfg.n_blocks - 1,
+                        (self.flow_step - self.average_from) * cfg.n_blocks // window)
+            a = self.acc
+            accumulate_sample(x, self.sim.velocity, int(block), cfg.z_orifice, cfg.tan_alpha,
+                              cfg.band_width, cfg.radial_bin, cfg.cell_size,
+                              a["center_n"], a["center_sum_v"], a["center_sum_v2"],
+                              a["wall_n"], a["wall_sum_v"], a["wall_sum_v2"],
+                              a["field_n"], a["field_sum_v"])
+
+    def _next_event(self):
+        """Steps to run until the next snapshot, reinsertion, opening or the end."""
+        s = self.sim.step
+        if s < self.settle_steps:
+            return self.settle_steps - s
+        f = self.flow_step
+        to_sample = self.sample_every - f % self.sample_every
+        to_reinsert = self.reinsert_every - f % self.reinsert_every
+        return min(to_sample, to_reinsert, self.flow_steps - f)
+
+    # ---------------------------------------------------------------- main loop
+    @property
+    def done(self):
+        return self.opened and self.flow_step >= self.flow_steps
+
+    def run(self):
+        """Run (or continue) to the end; returns a :class:`HopperResult`."""
+        t_wall0 = _time.perf_counter()
+        last_ckpt = last_prog = t_wall0
+        step0 = self.sim.step
+        total_steps = self.settle_steps + self.flow_steps
+        while not self.done:
+            if not self.opened and self.sim.step >= self.settle_steps:
+                self._open()
+                continue
+            n = self._next_event()
+            self.sim.run(n)
+            if self.opened:
+                f = self.flow_step
+                if f % self.reinsert_every == 0:
+                    self._count_crossings()      # before the grains are moved back up
+                    self.reinsert()
+                if f % self.sample_every == 0:
+                    self._sample()
+            self._check_inside()
+            now = _time.perf_counter()
+            if self.progress is not None and now - last_prog >= self.progress_interval:
+                last_prog = now
+                self._report("settle" if not self.opened else "flow", now - t_wall0)
+            if self.checkpoint_path and now - last_ckpt >= self.checkpoint_interval:
+                last_ckpt = now
+                self.save_checkpoint(self.checkpoint_path, now - t_wall0)
+        wall = _time.perf_counter() - t_wall0
+        steps_done = self.sim.step - step0
+        if self.progress is not None:
+            self._report("done", wall)
+        return self._result(wall, steps_done, total_steps)
+
+    def _record(self, t, n_inside):
+        self.series["time"].append(t)
+        self.series["discharged_mass"].append(self.discharged)
+        self.series["n_inside"].append(n_inside)
+        self.series["discharged_count"].append(self.crossed)
+        self.series["reinserted_count"].append(self.n_reinserted)
+
+    def _open(self):
+        self.ke_open = self.sim.kinetic_energy()
+        self.sim.set_wall_active(self.lid, False)
+        self.opened = True
+        self.above = self.sim.position[:, 2] >= self.cfg.z_orifice
+        self._record(0.0, int(self.above.sum()))
+
+    def _report(self, phase, wall_s):
+        cfg = self.cfg
+        self.progress({
+            "phase": phase,
+            "sim_time": self.sim.time,
+            "total_time": cfg.settle_time + cfg.duration,
+            "wall_s": wall_s + self.wall_time_before,
+            "n_inside": self.series["n_inside"][-1] if self.opened else cfg.n_grains,
+            "discharged_mass": self.discharged,
+            "kinetic_energy_at_opening": self.ke_open,
+        })
+
+    def _result(self, wall, steps_done, total_steps):
+        cfg = self.cfg
+        a = self.acc
+        pss = cfg.n_grains * steps_done / wall if wall > 0 else float("nan")
+        return HopperResult(
+            config=cfg, rho_edges=self.rho_edges, r_edges=self.r_edges, z_edges=self.z_edges,
+            center_n=a["center_n"], center_sum_v=a["center_sum_v"],
+            center_sum_v2=a["center_sum_v2"], wall_n=a["wall_n"], wall_sum_v=a["wall_sum_v"],
+            wall_sum_v2=a["wall_sum_v2"], field_n=a["field_n"], field_sum_v=a["field_sum_v"],
+            time=np.array(self.series["time"]),
+            discharged_mass=np.array(self.series["discharged_mass"]),
+            n_inside=np.array(self.series["n_inside"], dtype=np.int64),
+            discharged_count=np.array(self.series["discharged_count"], dtype=np.int64),
+            reinserted_count=np.array(self.series["reinserted_count"], dtype=np.int64),
+            n_reinserted=self.n_reinserted,
+            kinetic_energy_at_opening=self.ke_open, cone_height=self.height,
+            wall_time=wall + self.wall_time_before, particle_steps_per_s=pss,
+            steps=total_steps, resumed=self.resumed)
+
+    # ---------------------------------------------------------------- checkpoints
+    def save_checkpoint(self, path, wall_s=0.0):
+        """Write the whole state to ``path`` atomically (temporary file, then rename)."""
+        state = {f"sim__{k}": np.asarray(v) for k, v in self.sim.state_dict().items()}
+        state.update({f"acc__{k}": v for k, v in self.acc.items()})
+        meta = {
+            "fingerprint": self.cfg.fingerprint(),
+            "rng": self.rng.bit_generator.state,
+            "opened": self.opened,
+            "discharged": self.discharged,
+            "crossed": self.crossed,
+            "n_reinserted": self.n_reinserted,
+            "ke_open": self.ke_open,
+            "series": self.series,
+            "wall_time": self.wall_time_before + wall_s,
+        }
+        state["meta"] = np.array(json.dumps(meta))
+        state["above"] = self.above
+        tmp = f"{path}.tmp-{os.getpid()}"
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **state)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+
+    def _load_checkpoint(self, path):
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            if meta["fingerprint"] != self.cfg.fingerprint():
+                raise ValueError(f"checkpoint {path} belongs to other parameters; remove it "
+                                 f"or run with the parameters it was made with")
+            sim_state = {k[5:]: z[k] for k in z.files if k.startswith("sim__")}
+            for k in ("step", "t0", "needs_rebuild"):
+                sim_state[k] = sim_state[k].item()
+            self.sim.load_state_dict(sim_state)
+            for k in self.acc:
+                self.acc[k] = np.array(z[f"acc__{k}"])
+            self.above = np.array(z["above"])
+        self.rng.bit_generator.state = meta["rng"]
+        self.opened = meta["opened"]
+        self.discharged = meta["discharged"]
+        self.crossed = meta["crossed"]
+        self.n_reinserted = meta["n_reinserted"]
+        self.ke_open = meta["ke_open"]
+        self.series = meta["series"]
+        self.wall_time_before = meta["wall_time"]

@@ -1,0 +1,109 @@
+"""On-line binning of grain velocities in the local spherical frame (kernels).
+
+Frame (vertex at the origin, z up): rho = |x|, polar angle phi from +z, azimuth theta;
+``e_rho = x/rho``, ``e_phi = (cos phi cos theta, cos phi sin theta, -sin phi)``,
+``e_theta = (-sin theta, cos theta, 0)``. Components are stored in the order (rho, phi, theta).
+
+Bands (grains inside the hopper, z >= z_o):
+
+* centre band: cylindrical radius ``r < band_width``;
+* wall band: distance to the cone wall, measured normal to it,
+  ``(z / tan(alpha) - r) sin(alpha) < band_width``.
+
+Both are binned along rho with uniform bins ``[0, drho, 2 drho, ...)``; the meridional field is
+binned on a uniform (r, z) grid of cell ``cell`` from (0, 0). Grains outside the ranges are
+skipped. Sums (not means) are accumulated, so windows, replicas and runs recombine exactly.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def spherical_components(x, y, z, vx, vy, vz):
+    """(rho, v_rho, v_phi, v_theta, r) of one grain, m and m s-1."""
+    r = math.sqrt(x * x + y * y)
+    rho = math.sqrt(r * r + z * z)
+    if r > 0.0:
+        ct = x / r
+        st = y / r
+    else:
+        ct = 1.0
+        st = 0.0
+    if rho > 0.0:
+        cp = z / rho
+        sp = r / rho
+        v_rho = (vx * x + vy * y + vz * z) / rho
+    else:
+        cp = 1.0
+        sp = 0.0
+        v_rho = vz
+    v_phi = cp * ct * vx + cp * st * vy - sp * vz
+    v_theta = -st * vx + ct * vy
+    return rho, v_rho, v_phi, v_theta, r
+
+
+@njit(cache=True)
+def accumulate_sample(pos, vel, block, z_o, tan_alpha, band_width, drho, cell,
+                      center_n, center_sv, center_sv2, wall_n, wall_sv, wall_sv2,
+                      field_n, field_sv):
+    """Add one snapshot to the accumulators of time block ``block``.
+
+    Parameters
+    ----------
+    pos, vel : (N, 3) float64
+        Positions (m, vertex at the origin) and velocities (m s-1).
+    block : int
+        Time block of the averaging window this snapshot belongs to.
+    z_o : float
+        Orifice plane height, m; grains below it are not binned.
+    tan_alpha : float
+        Tangent of the wall angle from the horizontal.
+    band_width, drho, cell : float
+        Band width, radial bin width and field cell side, m.
+    center_n, wall_n : (B, NRHO) float64; center_sv, center_sv2, wall_sv, wall_sv2 :
+        (B, NRHO, 3) float64; field_n : (B, NR, NZ); field_sv : (B, NR, NZ, 3)
+        Accumulated counts, sums of components and sums of squared components.
+    """
+    n = pos.shape[0]
+    nrho = center_n.shape[1]
+    nr = field_n.shape[1]
+    nz = field_n.shape[2]
+    sin_a = tan_alpha / math.sqrt(1.0 + tan_alpha * tan_alpha)
+    for i in range(n):
+        x = pos[i, 0]
+        y = pos[i, 1]
+        z = pos[i, 2]
+        if z < z_o:
+            continue
+        rho, v0, v1, v2, r = spherical_components(x, y, z, vel[i, 0], vel[i, 1], vel[i, 2])
+        wall_dist = (z / tan_alpha - r) * sin_a
+        if wall_dist < 0.0:
+            continue
+        k = int(rho / drho)
+        if k < nrho:
+            if r < band_width:
+                center_n[block, k] += 1.0
+                center_sv[block, k, 0] += v0
+                center_sv[block, k, 1] += v1
+                center_sv[block, k, 2] += v2
+                center_sv2[block, k, 0] += v0 * v0
+                center_sv2[block, k, 1] += v1 * v1
+                center_sv2[block, k, 2] += v2 * v2
+            if wall_dist < band_width:
+                wall_n[block, k] += 1.0
+                wall_sv[block, k, 0] += v0
+                wall_sv[block, k, 1] += v1
+                wall_sv[block, k, 2] += v2
+                wall_sv2[block, k, 0] += v0 * v0
+                wall_sv2[block, k, 1] += v1 * v1
+                wall_sv2[block, k, 2] += v2 * v2
+        a = int(r / cell)
+        b = int(z / cell)
+        if a < nr and b < nz:
+            field_n[block, a, b] += 1.0
+            field_sv[block, a, b, 0] += v0
+            field_sv[block, a, b, 1] += v1
+            field_sv[block, a, b, 2] += v2

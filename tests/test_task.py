@@ -1,0 +1,53 @@
+"""One real task end to end: parameters → engine → NetCDF, read back with plain xarray."""
+import numpy as np
+import pytest
+import xarray as xr
+
+from sim.hopper import HopperRun
+from workflow.study import load_study
+from workflow.task import config_from_params, run_task
+
+STUDY = "studies/tiny.toml"
+
+
+@pytest.fixture(scope="module")
+def two_tasks(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tasks")
+    tasks = load_study(STUDY).tasks()[:2]
+    paths = [run_task(t.params, out, t.name, coords=t.coords) for t in tasks]
+    return tasks, paths
+
+
+def test_task_file_round_trips(two_tasks):
+    tasks, paths = two_tasks
+    t, path = tasks[0], paths[0]
+    assert path.name == f"{t.name}.nc" and not path.with_suffix(".ckpt").exists()
+    ds = xr.open_dataset(path)
+    direct = HopperRun(config_from_params(t.params)).run()
+    # the same parameters and seed give the same numbers, and the file holds them exactly
+    assert np.array_equal(ds["discharged_mass"].values.ravel(), direct.discharged_mass)
+    assert np.array_equal(ds["wall_sum_v"].values[0, 0], direct.wall_sum_v)
+    assert np.array_equal(ds["field_n"].values[0, 0], direct.field_n)
+    # CF metadata and provenance
+    assert ds.attrs["Conventions"] == "CF-1.10"
+    for key in ("title", "source", "references", "history", "git_commit", "numba_version",
+                "wall_time_s", "particle_steps_per_s", "kinetic_energy_at_opening_J"):
+        assert key in ds.attrs, key
+    assert ds.attrs["seed"] == t.params["seed"]
+    assert ds.attrs["hopper.D"] == t.params["hopper.D"]
+    for v in ds.data_vars:             # bounds inherit the units of their coordinate (CF)
+        assert "units" in ds[v].attrs or v.endswith("_bnds"), v
+    assert ds["rho"].attrs["bounds"] == "rho_bnds" and ds["rho_bnds"].dims == ("rho", "nv")
+    assert ds["wall_sum_v"].attrs["units"] == "m s-1"
+    assert list(ds["component"].values) == ["rho", "phi", "theta"]
+    assert ds.sizes["D"] == 1 and ds.sizes["alpha"] == 1
+
+
+def test_task_files_combine_by_coords(two_tasks):
+    tasks, paths = two_tasks
+    cube = xr.combine_by_coords([xr.open_dataset(p) for p in paths], join="outer",
+                                data_vars="all", combine_attrs="drop_conflicts")
+    dims = set(tasks[0].coords)
+    assert dims <= set(cube.dims)
+    assert cube.sizes["alpha"] * cube.sizes["D"] == 2
+    assert cube["wall_n"].sum() > 0

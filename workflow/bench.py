@@ -1,0 +1,175 @@
+"""``hopper bench``: engine throughput on the standard hopper case.
+
+The case: the alpha = 60 deg, D = 8R hopper with the paper's grains and contact law, N grains
+(default 20000). The timed part always uses the paper's model, the Gear integrator and
+dt = 1e-6 s:
+
+1. *settled*: the bed at rest on the closed lid;
+2. *flowing*: right after the lid is removed (the first 2000 steps after opening untimed).
+
+Each phase is timed ``--repeats`` times for ``--steps`` steps; the medians are reported in
+particle-steps per second (grains x steps / wall second). Numba compilation (or loading its
+cache) is timed separately, before anything else.
+
+Settling the bed with the paper's protocol (a sparse lattice, 0.5 s at dt = 1e-6 s) would take
+far longer than the benchmark itself, so the bed is settled once with a documented cheaper
+protocol and cached in ``~/.cache/hopperflow`` (or ``$HOPPERFLOW_CACHE``): a dense lattice
+(spacing 2.31 R), velocity Verlet at dt = 5e-6 s with the paper's contact law, 0.2 s.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import resource
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import sim
+from sim.hopper import HopperConfig, hopper_walls, lattice_fill
+
+R = 0.005
+SETTLE_DT = 5e-6
+SETTLE_TIME = 0.2
+SETTLE_SPACING = 2.2 * 1.05          # in R: a dense lattice, little free fall
+
+
+def cache_dir() -> Path:
+    d = Path(os.environ.get("HOPPERFLOW_CACHE", Path.home() / ".cache" / "hopperflow"))
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+def standard_config(n_grains: int) -> HopperConfig:
+    return HopperConfig(n_grains=n_grains, orifice_diameter=8 * R, alpha_deg=60.0,
+                        lattice_spacing=SETTLE_SPACING * R, seed=12345)
+
+
+def settled_bed(n_grains: int, log=print):
+    """Positions (N, 3), radii (N,) and cone height of the settled standard bed (cached)."""
+    cfg = standard_config(n_grains)
+    key = hashlib.sha256(json.dumps([cfg.fingerprint(), SETTLE_DT, SETTLE_TIME, sim.__version__],
+                                    sort_keys=True).encode()).hexdigest()[:12]
+    path = cache_dir() / f"bench-bed-{n_grains}-{key}.npz"
+    if path.exists():
+        with np.load(path) as z:
+            return z["position"], z["radius"], float(z["height"]), True
+    pos, height = lattice_fill(cfg)
+    rng = np.random.default_rng(cfg.seed)
+    rad = R * rng.uniform(1 - cfg.polydispersity, 1 + cfg.polydispersity, n_grains)
+    cone, lid = hopper_walls(cfg, height)
+    s = sim.Simulation(pos, rad, cfg.model, walls=[cone, lid], dt=SETTLE_DT,
+                       integrator="verlet")
+    t0 = time.perf_counter()
+    log(f"settling the bench bed once ({n_grains} grains, {SETTLE_TIME} s of velocity Verlet "
+        f"at dt = {SETTLE_DT:g} s; cached in {path.parent}) ...")
+    steps = int(round(SETTLE_TIME / SETTLE_DT))
+    for k in range(10):
+        s.run(steps // 10)
+        log(f"  settle {100 * (k + 1) // 10:3d} %  kinetic energy {s.kinetic_energy():.3g} J  "
+            f"({time.perf_counter() - t0:.0f} s)")
+    tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, position=s.position, radius=s.radius, height=height)
+    os.replace(tmp, path)
+    return s.position, s.radius, height, False
+
+
+def compile_time() -> float:
+    """Seconds to compile (or load from cache) the kernels, measured on a tiny system."""
+    t0 = time.perf_counter()
+    for integ in ("gear4", "verlet"):
+        s = sim.Simulation([[0, 0, 0.006], [0.0101, 0, 0.006]], [R, R], sim.ContactModel(),
+                           walls=[sim.Plane(), sim.Disk(z=0.0, radius=0.1)], integrator=integ)
+        s.run(2)
+    return time.perf_counter() - t0
+
+
+def _time_phase(s, steps, repeats):
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        s.run(steps)
+        rates.append(s.n * steps / (time.perf_counter() - t0))
+    return rates
+
+
+def run_bench(n_grains=20000, steps=1000, repeats=5, log=print) -> dict:
+    """Run the benchmark and return its figures (see the module docstring)."""
+    t_compile = compile_time()
+    pos, rad, height, cached = settled_bed(n_grains, log=log)
+    cfg = standard_config(n_grains)
+    cone, lid = hopper_walls(cfg, height)
+    s = sim.Simulation(pos, rad, cfg.model, walls=[cone, lid], dt=1e-6, integrator="gear4")
+    s.run(200)                                            # warm-up
+    settled = _time_phase(s, steps, repeats)
+    contacts_settled = s.n_contacts
+    s.set_wall_active(lid, False)
+    s.run(2000)
+    flowing = _time_phase(s, steps, repeats)
+    pairs, walls = s.n_contacts
+    return {
+        "particle_steps_per_s": statistics.median(flowing),
+        "settled_particle_steps_per_s": statistics.median(settled),
+        "flowing_runs": flowing,
+        "settled_runs": settled,
+        "grains": n_grains,
+        "steps": steps,
+        "repeats": repeats,
+        "integrator": "gear4",
+        "dt": 1e-6,
+        "contacts_per_grain": (2 * pairs + walls) / n_grains,
+        "contacts_per_grain_settled": (2 * contacts_settled[0] + contacts_settled[1]) / n_grains,
+        "neighbour_slots": int(s.nb.shape[1]),
+        "rebuilds": int(s.status[6]),
+        "compile_s": t_compile,
+        "bed_from_cache": cached,
+        "engine_bytes_per_grain": s.state_nbytes() / n_grains,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "hopperflow_version": sim.__version__,
+    }
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="hopper bench", description=__doc__.split("\n")[0])
+    p.add_argument("--grains", type=int, default=20000, help="number of grains (default 20000)")
+    p.add_argument("--steps", type=int, default=1000, help="steps per timed repetition")
+    p.add_argument("--repeats", type=int, default=5, help="timed repetitions per phase")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--output", default="outputs",
+                   help="folder where .bench.json is saved for `hopper plan` (default outputs)")
+    a = p.parse_args(argv)
+    if a.grains < 100:
+        p.error("--grains: expected at least 100")
+    if a.steps < 1 or a.repeats < 1:
+        p.error("--steps and --repeats: expected >= 1")
+    log = (lambda *x: print(*x, file=sys.stderr)) if a.json else print
+    res = run_bench(a.grains, a.steps, a.repeats, log=log)
+    out = Path(a.output)
+    if out.is_dir():
+        tmp = out / f".bench.json.{os.getpid()}.tmp"
+        tmp.write_text(json.dumps(res, indent=1))
+        os.replace(tmp, out / ".bench.json")
+    if a.json:
+        print(json.dumps(res))
+    else:
+        print(f"hopper bench: alpha = 60 deg, D = 8R, {res['grains']} grains, paper model, "
+              f"gear4, dt = 1e-6 s")
+        print(f"  flowing  {res['particle_steps_per_s'] / 1e6:8.2f} M particle-steps/s "
+              f"(median of {a.repeats} x {a.steps} steps)")
+        print(f"  settled  {res['settled_particle_steps_per_s'] / 1e6:8.2f} M particle-steps/s")
+        print(f"  contacts per grain {res['contacts_per_grain']:.2f} (settled "
+              f"{res['contacts_per_grain_settled']:.2f}), compile/cache load "
+              f"{res['compile_s']:.1f} s, engine memory "
+              f"{res['engine_bytes_per_grain']:.0f} B/grain, peak RSS "
+              f"{res['peak_rss_mb']:.0f} MB")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,200 @@
+"""One task: study parameters → :class:`sim.hopper.HopperRun` → a self-describing NetCDF file.
+
+The task parameters are the flat dotted-key dict of docs/dataset.md (lengths of the study file
+in units of the mean radius R, angles in degrees); here they become SI for the engine, and the
+result becomes a CF-1.10 dataset with sums and counts (so blocks, replicas and runs recombine
+exactly), the discharge clock, every parameter and the provenance.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import platform
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+import sim
+from sim.hopper import HopperConfig, HopperRun, HopperResult
+
+COMPONENTS = ["rho", "phi", "theta"]
+
+
+def config_from_params(params: dict) -> HopperConfig:
+    """The engine's SI configuration from a task's parameters (R-multiples → m)."""
+    R = float(params["grains.radius"])
+    model = sim.ContactModel(E=float(params["contact.E"]), A=float(params["contact.A"]),
+                             kt=float(params["contact.kt"]),
+                             gamma_t=float(params["contact.gamma_t"]),
+                             mu_s=float(params["contact.mu_s"]),
+                             mu_d=float(params["contact.mu_d"]))
+    return HopperConfig(
+        n_grains=int(params["grains.count"]), radius=R,
+        polydispersity=float(params["grains.polydispersity"]),
+        density=float(params["grains.density"]),
+        orifice_diameter=float(params["hopper.D"]) * R,
+        alpha_deg=float(params["hopper.alpha"]), model=model,
+        dt=float(params["protocol.dt"]), integrator=str(params["protocol.integrator"]),
+        lattice_spacing=float(params["protocol.lattice_spacing"]) * R,
+        settle_time=float(params["protocol.settle_time"]),
+        duration=float(params["protocol.duration"]),
+        reinsert_interval=float(params["protocol.reinsert_interval"]),
+        sample_interval=float(params["protocol.sample_interval"]),
+        average_start=float(params["protocol.average_start"]),
+        cell_size=float(params["bins.cell_size"]) * R,
+        radial_bin=float(params["bins.radial_bin"]) * R,
+        band_width=float(params["bins.band_width"]) * R,
+        n_blocks=int(params["bins.blocks"]), seed=int(params["seed"]))
+
+
+def _git_commit() -> str:
+    here = Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
+                             text=True, timeout=5)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _bounds(edges):
+    return np.stack([edges[:-1], edges[1:]], axis=1)
+
+
+def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = None,
+                      name: str = "") -> xr.Dataset:
+    """The per-task dataset of docs/dataset.md from a :class:`HopperResult`."""
+    import numba
+
+    cfg = res.config
+    rho_c = 0.5 * (res.rho_edges[:-1] + res.rho_edges[1:])
+    r_c = 0.5 * (res.r_edges[:-1] + res.r_edges[1:])
+    z_c = 0.5 * (res.z_edges[:-1] + res.z_edges[1:])
+    avg = {"cell_methods": "time: sum"}
+    band = {"center": "grain centre within band_width of the hopper axis",
+            "wall": "grain centre within band_width of the cone wall (normal distance)"}
+    data = {}
+    for b, text in band.items():
+        data[f"{b}_n"] = (("block", "rho"), getattr(res, f"{b}_n"),
+                          {"units": "1", "long_name": f"grain-samples in the {b} band ({text})",
+                           **avg})
+        data[f"{b}_sum_v"] = (("block", "rho", "component"), getattr(res, f"{b}_sum_v"),
+                              {"units": "m s-1", "long_name":
+                               f"sum of velocity components over the {b}-band samples", **avg})
+        data[f"{b}_sum_v2"] = (("block", "rho", "component"), getattr(res, f"{b}_sum_v2"),
+                               {"units": "m2 s-2", "long_name":
+                                f"sum of squared velocity components, {b} band", **avg})
+    data["field_n"] = (("block", "r", "z"), res.field_n,
+                       {"units": "1", "long_name": "grain-samples per meridional cell", **avg})
+    data["field_sum_v"] = (("block", "r", "z", "component"), res.field_sum_v,
+                           {"units": "m s-1", "long_name":
+                            "sum of velocity components per meridional cell", **avg})
+    data["discharged_mass"] = (("time",), res.discharged_mass,
+                               {"units": "kg", "long_name":
+                                "cumulative mass discharged through the orifice plane"})
+    data["n_inside"] = (("time",), res.n_inside,
+                        {"units": "1", "long_name": "grains above the orifice plane"})
+    data["discharged_count"] = (("time",), res.discharged_count,
+                                {"units": "1", "long_name":
+                                 "cumulative net number of grains through the orifice plane"})
+    data["reinserted_count"] = (("time",), res.reinserted_count,
+                                {"units": "1", "long_name": "cumulative grains reinserted"})
+    data["rho_bnds"] = (("rho", "nv"), _bounds(res.rho_edges), {"units": "m"})
+    data["r_bnds"] = (("r", "nv"), _bounds(res.r_edges), {"units": "m"})
+    data["z_bnds"] = (("z", "nv"), _bounds(res.z_edges), {"units": "m"})
+    ds = xr.Dataset(
+        {k: xr.Variable(d, np.asarray(a), at) for k, (d, a, at) in data.items()},
+        coords={
+            "block": ("block", np.arange(cfg.n_blocks),
+                      {"long_name": "time block of the averaging window", "units": "1"}),
+            "rho": ("rho", rho_c, {"units": "m", "bounds": "rho_bnds", "long_name":
+                                   "distance from the cone vertex", "axis": "X"}),
+            "r": ("r", r_c, {"units": "m", "bounds": "r_bnds",
+                             "long_name": "cylindrical radius"}),
+            "z": ("z", z_c, {"units": "m", "bounds": "z_bnds", "positive": "up",
+                             "long_name": "height above the cone vertex"}),
+            "component": ("component", COMPONENTS,
+                          {"long_name": "local spherical frame: e_rho outward from the "
+                                        "vertex, e_phi along the polar angle from +z, "
+                                        "e_theta azimuthal"}),
+            "time": ("time", res.time, {"units": "s", "long_name":
+                                        "time since the orifice opened"}),
+        })
+    now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    attrs = {k: (v if not isinstance(v, bool) else int(v)) for k, v in params.items()}
+    attrs.update({
+        "Conventions": "CF-1.10",
+        "title": f"hopperflow task {name}: conical hopper discharge, binned velocities",
+        "institution": "hopperflow",
+        "source": f"hopperflow {sim.__version__} DEM engine ({cfg.integrator}, dt = {cfg.dt} s)",
+        "references": "Radial velocity profiles of granular flow in a conical hopper; the Local "
+                      "Mass Flow Index (the paper in shared/seeds); Poschel & Schwager (2005)",
+        "history": f"{now}: written by hopperflow workflow.task.run_task",
+        "task": name,
+        "code_version": sim.__version__,
+        "git_commit": _git_commit(),
+        "numba_version": numba.__version__,
+        "numpy_version": np.__version__,
+        "xarray_version": xr.__version__,
+        "python_version": platform.python_version(),
+        "wall_time_s": float(res.wall_time),
+        "particle_steps_per_s": float(res.particle_steps_per_s),
+        "kinetic_energy_at_opening_J": float(res.kinetic_energy_at_opening),
+        "n_reinserted": int(res.n_reinserted),
+        "cone_height_m": float(res.cone_height),
+        "z_orifice_m": float(cfg.z_orifice),
+        "resumed_from_checkpoint": int(res.resumed),
+    })
+    ds.attrs.update(attrs)
+    if coords:
+        bnds = {b: ds[b] for b in ("rho_bnds", "r_bnds", "z_bnds")}
+        ds = ds.drop_vars(list(bnds))
+        for dim, val in coords.items():
+            ds = ds.expand_dims({dim: [val]})
+        ds = ds.assign(bnds)            # the bounds do not grow with the grid dimensions
+    return ds
+
+
+def write_atomic(ds: xr.Dataset, path: Path) -> Path:
+    """Write a dataset to ``path`` through a temporary name in the same folder + rename."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    encoding = {v: {"zlib": True, "complevel": 4} for v in ds.data_vars
+                if ds[v].dtype.kind in "fiu"}
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def run_task(params: dict, task_dir, name: str, progress=None,
+             checkpoint_interval: float = 600.0, threads: int = 1, coords=None) -> Path:
+    """Run one simulation and write ``task_dir/<name>.nc`` atomically.
+
+    While it runs, the full state is checkpointed to ``task_dir/<name>.ckpt`` every
+    ``checkpoint_interval`` wall seconds; a later call with the same parameters resumes from
+    it. ``progress(dict)`` receives the engine's reports with the task name added.
+    ``threads`` is accepted for the execution contract; the engine runs serially.
+    """
+    task_dir = Path(task_dir)
+    task_dir.mkdir(parents=True, exist_ok=True)
+    cfg = config_from_params(params)
+    ckpt = task_dir / f"{name}.ckpt"
+
+    def report(d):
+        if progress is not None:
+            progress({"task": name, **d})
+
+    run = HopperRun(cfg, checkpoint_path=ckpt, checkpoint_interval=checkpoint_interval,
+                    progress=report)
+    res = run.run()
+    ds = result_to_dataset(res, params, coords, name)
+    out = write_atomic(ds, task_dir / f"{name}.nc")
+    if ckpt.exists():
+        ckpt.unlink()
+    return out
