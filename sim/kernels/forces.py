@@ -27,7 +27,7 @@ from .neighbors import (ST_CODE, ST_I, ST_J, ST_WALL, ST_PAIR_CONTACTS, ST_WALL_
 from .wallgeom import wall_distance
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={'nsz', 'arcp', 'contract', 'afn', 'reassoc'})
 def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst,
                    wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau, status, errval):
     """Accumulate contact forces ``f`` (N) and torques ``tau`` (N m), both (N, 3), and advance
