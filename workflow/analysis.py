@@ -7,7 +7,7 @@ which :func:`derive` already ran, with any number of extra grid dimensions (``D`
 ``replica``, ``contact.mu_s`` ...).  Raw variables are used when present, so that windows and
 errors are recomputed exactly from the sums.
 
-Conventions (see ``docs/analysis.md``):
+Conventions (see the README, section Analysis):
 
 * v_c(rho), v_w(rho): modulus of the time-averaged velocity vector in the centre / wall band,
   mean component = sum over blocks of ``sum_v`` / sum over blocks of ``n``.

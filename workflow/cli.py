@@ -41,8 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="hopper",
         description="DEM parameter studies of granular discharge through conical hoppers.",
-        epilog="Study-file fields: docs/study-fields.md. Execution on clusters: "
-               "docs/execution.md.")
+        epilog="Study-file fields, analysis and execution on clusters: README.md "
+               "(study-file fields also in docs/study-fields.md).")
     ap.add_argument("--version", action="version", version=f"hopperflow {__version__}")
     sub = ap.add_subparsers(dest="verb", metavar="VERB", required=True)
 
