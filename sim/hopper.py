@@ -30,6 +30,10 @@ from .simulation import Simulation, INTEGRATORS
 from .walls import Cone, Disk
 from .kernels.binning import accumulate_sample
 
+#: random candidate positions per reinserted grain; the lowest local surface wins
+REINSERT_CANDIDATES = 8
+#: head room of the cone above the initial lattice, as a fraction of the lattice height
+HEADROOM = 0.5
 #: time series recorded at every snapshot (and at the opening)
 SERIES = ("time", "discharged_mass", "n_inside", "discharged_count", "reinserted_count")
 
@@ -217,7 +221,8 @@ def lattice_fill(cfg: HopperConfig):
     -------
     positions : (N, 3) float64, m
     height : float
-        Cone height that holds the lattice with one spacing of margin, m.
+        Cone height, m: the lattice top plus one spacing plus ``HEADROOM`` of the lattice
+        height (room for the surface to move during the discharge).
     """
     a = cfg.lattice_spacing
     clear = 1.1 * cfg.r_max
@@ -239,7 +244,8 @@ def lattice_fill(cfg: HopperConfig):
         if z > 1e3:
             raise ValueError("lattice_fill: the hopper cannot hold the grains (z > 1 km)")
     pos = np.concatenate(out)[: cfg.n_grains]
-    height = float(pos[:, 2].max() + a + cfg.r_max)
+    top = float(pos[:, 2].max())
+    height = top + a + cfg.r_max + HEADROOM * (top - cfg.z_orifice)
     return pos, height
 
 
@@ -276,24 +282,26 @@ class HopperRun:
     progress : callable, optional
         Called as ``progress(dict)`` every ``progress_interval`` wall seconds with keys
         ``phase``, ``sim_time``, ``total_time``, ``wall_s``, ``n_inside``, ``discharged_mass``.
+    threads : int
+        Threads of the engine's kernels (see :class:`sim.Simulation`).
     """
 
     def __init__(self, cfg: HopperConfig, checkpoint_path=None, checkpoint_interval=600.0,
-                 progress=None, progress_interval=2.0, skin=None):
+                 progress=None, progress_interval=2.0, skin=None, threads=1):
         self.cfg = cfg
         self.checkpoint_path = None if checkpoint_path is None else os.fspath(checkpoint_path)
         self.checkpoint_interval = float(checkpoint_interval)
         self.progress = progress
         self.progress_interval = float(progress_interval)
         self.rng = np.random.default_rng(cfg.seed)
-        self._build(skin)
+        self._build(skin, threads)
         self.resumed = False
         if self.checkpoint_path and os.path.exists(self.checkpoint_path):
             self._load_checkpoint(self.checkpoint_path)
             self.resumed = True
 
     # ---------------------------------------------------------------- set-up
-    def _build(self, skin):
+    def _build(self, skin, threads):
         cfg = self.cfg
         pos, self.height = lattice_fill(cfg)
         n = len(pos)
@@ -305,7 +313,8 @@ class HopperRun:
         self.cone, self.lid = hopper_walls(cfg, self.height)
         self.sim = Simulation(pos, radius, cfg.model, density=cfg.density, velocity=vel,
                               walls=[self.cone, self.lid], gravity=(0.0, 0.0, -cfg.gravity),
-                              dt=cfg.dt, integrator=cfg.integrator, skin=skin)
+                              dt=cfg.dt, integrator=cfg.integrator, skin=skin,
+                              threads=threads)
         self.mass = self.sim.mass            # original order, kg
         self.rho_edges, self.r_edges, self.z_edges = bin_edges(cfg, self.height)
         B, nrho = cfg.n_blocks, len(self.rho_edges) - 1
@@ -369,7 +378,14 @@ class HopperRun:
 
     def reinsert(self):
         """Put every grain more than one diameter below the orifice back on the top surface
-        of the material, at rest, overlapping nothing (paper, section 2). Returns the count."""
+        of the material, at rest, overlapping nothing (paper, section 2). Returns the count.
+
+        Each grain goes just above the local surface (the highest grain within one diameter
+        horizontally, 2.05 R_max above it) at the lowest of ``REINSERT_CANDIDATES`` random
+        positions of the cross-section: the feed fills the lowest parts of the surface first,
+        so that uniform feeding over a non-uniform outflow does not pile grains up at the
+        walls while a crater deepens at the centre.
+        """
         cfg = self.cfg
         x = self.sim.position
         rad = self.sim.radius
@@ -384,40 +400,43 @@ class HopperRun:
         tree2d = cKDTree(bed[:, :2]) if len(bed) else None
         rmax = cfg.r_max
         sin_a = math.sin(math.radians(cfg.alpha_deg))
-        placed = []
-        new_pos = np.empty((gone.size, 3))
-        for k, i in enumerate(gone):
-            for attempt in range(10000):
-                lift = 2.0 * rmax * (attempt // 200)       # climb if the surface is crowded
-                z_guess = top + lift
-                r_allowed = z_guess / cfg.tan_alpha - 1.1 * rmax / sin_a
-                rr = r_allowed * math.sqrt(self.rng.uniform())
-                th = self.rng.uniform(0, 2 * math.pi)
-                px, py = rr * math.cos(th), rr * math.sin(th)
-                # the local surface: the highest bed grain within one diameter horizontally
-                z_loc = top
+        inset = 1.1 * rmax / sin_a                  # keep the grain clear of the wall
+        placed = np.empty((0, 3))
+        for i in gone:
+            for attempt in range(200):
+                z_ref = min(top, self.height - 3 * rmax)
+                r_allowed = max(z_ref / cfg.tan_alpha - inset, 0.0)
+                rr = r_allowed * np.sqrt(self.rng.uniform(size=REINSERT_CANDIDATES))
+                th = self.rng.uniform(0, 2 * np.pi, REINSERT_CANDIDATES)
+                cand = np.stack([rr * np.cos(th), rr * np.sin(th)], axis=1)
+                z_loc = np.full(REINSERT_CANDIDATES, cfg.z_orifice)
                 if tree2d is not None:
-                    near = tree2d.query_ball_point([px, py], 2.0 * rmax)
-                    if near:
-                        z_loc = float(bed[near, 2].max())
-                pz = z_loc + 2.05 * rmax + lift
-                if pz / cfg.tan_alpha - 1.1 * rmax / sin_a < rr or pz > self.height - rmax:
+                    for c, near in enumerate(tree2d.query_ball_point(cand, 2.0 * rmax)):
+                        if near:
+                            z_loc[c] = bed[near, 2].max()
+                if len(placed):
+                    d2 = ((placed[None, :, :2] - cand[:, None, :]) ** 2).sum(axis=2)
+                    close = d2 < (2.0 * rmax) ** 2
+                    z_loc = np.maximum(z_loc, np.where(close, placed[None, :, 2], -np.inf)
+                                       .max(axis=1))
+                best = int(np.argmin(z_loc))
+                p = np.array([cand[best, 0], cand[best, 1], z_loc[best] + 2.05 * rmax])
+                if p[2] > self.height - rmax or p[2] / cfg.tan_alpha - inset < rr[best]:
                     continue
-                p = np.array([px, py, pz])
                 if tree is not None and tree.query_ball_point(p, rad[i] + rmax * 1.001):
                     continue
-                if any(np.linalg.norm(p - q) < rad[i] + rmax * 1.001 for q in placed):
+                if len(placed) and np.min(((placed - p) ** 2).sum(axis=1)) < (
+                        rad[i] + rmax * 1.001) ** 2:
                     continue
-                placed.append(p)
-                new_pos[k] = p
+                placed = np.vstack([placed, p])
                 break
             else:
                 raise SimulationError(
                     f"could not reinsert grain {int(i)} without overlap at t = "
-                    f"{self.sim.time:.6g} s (surface at {top:.4g} m, cone top at "
-                    f"{self.height:.4g} m): the hopper is too full", self.sim.step,
-                    self.sim.time, (int(i),))
-        self.sim.place(gone, new_pos)
+                    f"{self.sim.time:.6g} s (highest grain at {top:.4g} m, cone top at "
+                    f"{self.height:.4g} m): the hopper is too full for {cfg.n_grains} grains",
+                    self.sim.step, self.sim.time, (int(i),))
+        self.sim.place(gone, placed)
         self.above[gone] = True
         self.n_reinserted += int(gone.size)
         return int(gone.size)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from .errors import SimulationError
@@ -15,7 +16,7 @@ from .model import ContactModel
 from .walls import pack_walls, Wall
 from .kernels import neighbors as nbk
 from .kernels.stepper import run_steps, GEAR, VERLET
-from .kernels.forces import compute_forces
+from .kernels.forces import compute_forces, spill_extent, CW_SIZE
 
 #: integrator names → (kernel method, number of stored values)
 INTEGRATORS = {"gear4": (GEAR, 5), "verlet": (VERLET, 3)}
@@ -58,11 +59,16 @@ class Simulation:
         Rebuild the neighbour list every step (for tests: results must not change).
     rotation : bool
         False locks every grain's rotation (infinite moment of inertia): a sliding block.
+    threads : int
+        Threads of the force and integration kernels (default 1, serial). With T > 1 the grains
+        are split into T chunks computed on Numba's threads without write conflicts; results
+        differ from the serial run only by the order of floating-point additions.
     """
 
     def __init__(self, position, radius, model=None, density=8000.0, velocity=None,
                  angular_velocity=None, walls=(), gravity=(0.0, 0.0, -10.0), dt=1e-6,
-                 integrator="gear4", skin=None, gear_c0=GEAR_C[0], rebuild_every_step=False, rotation=True):
+                 integrator="gear4", skin=None, gear_c0=GEAR_C[0], rebuild_every_step=False, rotation=True,
+                 threads=1):
         pos = np.array(position, dtype=np.float64)
         if pos.ndim != 2 or pos.shape[1] != 3 or pos.shape[0] < 1:
             raise ValueError(f"position: expected shape (N, 3) with N >= 1, got {pos.shape}")
@@ -92,6 +98,11 @@ class Simulation:
         if grav.shape != (3,) or not np.all(np.isfinite(grav)):
             raise ValueError("gravity: expected 3 finite components in m s-2")
 
+        max_threads = numba.config.NUMBA_NUM_THREADS
+        if not (isinstance(threads, (int, np.integer)) and 1 <= threads <= max_threads):
+            raise ValueError(f"threads = {threads!r}: expected an integer from 1 to "
+                             f"{max_threads} (this machine's Numba threads)")
+        self.threads = int(threads)
         self.n = n
         self.dt = float(dt)
         self.density = float(density)
@@ -140,6 +151,10 @@ class Simulation:
         self.scratch = np.zeros((n, 3))
         self.iscratch = np.zeros(n, dtype=np.int64)
         self._alloc_buffer(2 * n + 64)
+        self.cw_i = np.zeros((self.threads, CW_SIZE), dtype=np.int64)
+        self.cw_f = np.zeros((self.threads, CW_SIZE))
+        self.spill_len = np.zeros(self.threads, dtype=np.int64)
+        self._alloc_spill(0 if self.threads == 1 else max(64, n // (4 * self.threads)))
         self.status = np.zeros(nbk.STATUS_SIZE, dtype=np.int64)
         self.errval = np.zeros(4)
         self.track = np.zeros(4)
@@ -160,6 +175,15 @@ class Simulation:
         self.cb_z = np.zeros((m, 3))
         self.cb_s = np.zeros(m, dtype=np.int8)
 
+    def _alloc_spill(self, rows):
+        self.spf = np.zeros((self.threads, rows, 3))
+        self.spt = np.zeros((self.threads, rows, 3))
+
+    def _check_spill(self):
+        need = spill_extent(self.nb, self.nbc, self.spill_len)
+        if need > self.spf.shape[1]:
+            self._alloc_spill(int(need * 1.25) + 16)
+
     @property
     def cutoff(self):
         """Smallest cell side of the neighbour search, m."""
@@ -172,8 +196,9 @@ class Simulation:
                 self.wnear, self.whist, self.wst, self.mp, self.gravity, self.skin,
                 self.cutoff, self.max_cells, self.grid, self.cell_start, self.cell_of,
                 self.order, self.new_of_old, self.scratch, self.iscratch, self.cb_i,
-                self.cb_j, self.cb_z, self.cb_s, self.status, self.errval, self.track,
-                force_rebuild, self.rebuild_every_step)
+                self.cb_j, self.cb_z, self.cb_s, self.spf, self.spt, self.spill_len,
+                self.cw_i, self.cw_f, self.status, self.errval, self.track,
+                force_rebuild, self.rebuild_every_step, self.threads > 1)
 
     def _rebuild_now(self):
         """Rebuild the list at the current positions (growing arrays as needed)."""
@@ -206,6 +231,7 @@ class Simulation:
             if code != nbk.OK:
                 self._raise(code)
             break
+        self._check_spill()
         self.track[0] = 0.0
         self._needs_rebuild = False
 
@@ -231,7 +257,8 @@ class Simulation:
         code = compute_forces(self.tq[0], self.tq[1], self.rq[1], vscale, self.gp, self.nb,
                               self.nbc, self.hist, self.hst, self.wkind, self.wpar, self.wact,
                               self.wnear, self.whist, self.wst, self.mp, self.dt, self.f,
-                              self.tau, self.status, self.errval)
+                              self.tau, self.spf, self.spt, self.spill_len, self.cw_i,
+                              self.cw_f, self.status, self.errval)
         if saved is not None:
             self.hist[...], self.hst[...], self.whist[...], self.wst[...] = saved
         if code != nbk.OK:
@@ -247,6 +274,8 @@ class Simulation:
             raise ValueError("n_steps: expected >= 0")
         left = n_steps
         force = self._needs_rebuild
+        if self.threads > 1:
+            numba.set_num_threads(self.threads)
         while left > 0:
             done = run_steps(self._method, left, self.dt, self.gc, *self._kernel_args(force))
             self.step += done
@@ -260,6 +289,8 @@ class Simulation:
                 force = True
             elif code == nbk.OVERFLOW_NEIGHBORS:
                 self._finish_rebuild()
+            elif code == nbk.OVERFLOW_SPILL:
+                self._alloc_spill(int(self.status[nbk.ST_NEED_S] * 1.25) + 16)
             else:
                 self._raise(code)
         self._needs_rebuild = False
@@ -364,7 +395,8 @@ class Simulation:
         arrays = [self.tq, self.rq, self.gp, self.ids, self.xref, self.f, self.tau, self.nb,
                   self.nbc, self.hist, self.hst, self.wnear, self.whist, self.wst,
                   self.cell_start, self.cell_of, self.order, self.new_of_old, self.scratch,
-                  self.iscratch, self.cb_i, self.cb_j, self.cb_z, self.cb_s]
+                  self.iscratch, self.cb_i, self.cb_j, self.cb_z, self.cb_s, self.spf,
+                  self.spt]
         return int(sum(a.nbytes for a in arrays))
 
     # ------------------------------------------------------------------ changes
@@ -438,3 +470,4 @@ class Simulation:
         self.step = int(d["step"])
         self.t0 = float(d["t0"])
         self._needs_rebuild = bool(d["needs_rebuild"])
+        self._check_spill()           # the chunking may differ from the checkpoint's

@@ -26,6 +26,7 @@ import xarray as xr
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import NullFormatter
 
 from . import analysis
 
@@ -221,7 +222,7 @@ def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
     series = [(v, s) for v, s in series if s[0].size]
     if not series:
         return None
-    fig = _new_figure(2 * COLUMN_WIDTH, 2.9)
+    fig = _new_figure(2 * COLUMN_WIDTH, 3.6)
     ax_a, ax_b = fig.subplots(1, 2)
     for color, (v, (rho, vc, vw, ilmf, err)) in zip(_colors(len(series)), series):
         ax_a.loglog(rho, vc, "-", color=color, label=_series_label(dim, v))
@@ -236,7 +237,10 @@ def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
     handles, labels = ax_a.get_legend_handles_labels()
     handles += [Line2D([], [], color="k", ls="-"), Line2D([], [], color="k", ls="--")]
     labels += ["centre $v_c$", "wall $v_w$"]
-    ax_a.legend(handles, labels, loc="upper right", frameon=False)
+    # the profiles fall from upper left to lower right: the lower left corner is free
+    ax_a.legend(handles, labels, loc="lower left", frameon=False)
+    for ax in (ax_a, ax_b):     # unlabelled minor ticks: labels like 3x10^-2 collide
+        ax.xaxis.set_minor_formatter(NullFormatter())
     ax_a.set_xlabel("ρ (m)")
     ax_a.set_ylabel(r"$|\langle \mathbf{v} \rangle|$ (m s$^{-1}$)")
     ax_b.axhline(1.0, color="0.6", lw=0.8, ls=":")
@@ -244,7 +248,7 @@ def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
     ax_b.set_ylim(0.0, top)
     ax_b.set_xlabel("ρ (m)")
     ax_b.set_ylabel(r"$I_{LMF} = v_w / v_c$")
-    ax_b.legend(loc="lower right", frameon=False)
+    ax_b.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
     _panel_label(ax_a, "(a)")
     _panel_label(ax_b, "(b)")
     other = next(iter(fixed))

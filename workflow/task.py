@@ -179,7 +179,7 @@ def run_task(params: dict, task_dir, name: str, progress=None,
     While it runs, the full state is checkpointed to ``task_dir/<name>.ckpt`` every
     ``checkpoint_interval`` wall seconds; a later call with the same parameters resumes from
     it. ``progress(dict)`` receives the engine's reports with the task name added.
-    ``threads`` is accepted for the execution contract; the engine runs serially.
+    ``threads`` is the number of threads of the engine's kernels (``threads_per_task``).
     """
     task_dir = Path(task_dir)
     task_dir.mkdir(parents=True, exist_ok=True)
@@ -190,8 +190,10 @@ def run_task(params: dict, task_dir, name: str, progress=None,
         if progress is not None:
             progress({"task": name, **d})
 
+    import numba
+    threads = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
     run = HopperRun(cfg, checkpoint_path=ckpt, checkpoint_interval=checkpoint_interval,
-                    progress=report)
+                    progress=report, threads=threads)
     res = run.run()
     ds = result_to_dataset(res, params, coords, name)
     out = write_atomic(ds, task_dir / f"{name}.nc")

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from numba import njit, prange
 
 from .contact import (normal_force, tangential_force, MP_E_PAIR, MP_E_WALL, MP_A, MP_KT,
                       MP_GT, MP_MUS, MP_MUD, MP_MAXOV, NO_CONTACT)
@@ -27,17 +27,20 @@ from .neighbors import (ST_CODE, ST_I, ST_J, ST_WALL, ST_PAIR_CONTACTS, ST_WALL_
 from .wallgeom import wall_distance
 
 
-@njit(cache=True, fastmath={'nsz', 'arcp', 'contract', 'afn', 'reassoc'})
-def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst,
-                   wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau, status, errval):
-    """Accumulate contact forces ``f`` (N) and torques ``tau`` (N m), both (N, 3), and advance
-    every contact spring by one step ``dt`` (s).
+#: fast-math flags of the force kernels: no 'nnan'/'ninf', so the NaN guards stay exact
+FASTMATH = {'nsz', 'arcp', 'contract', 'afn', 'reassoc'}
 
-    ``vel * vscale`` and ``omega * vscale`` are the velocities (m s-1, rad s-1): Gear passes its
-    scaled derivatives with ``vscale = 1/dt``, Verlet its velocities with ``vscale = 1``.
-    Returns ``OK`` or an error code (``status``/``errval`` name the grains and the overlap).
-    """
-    n = gp.shape[0]
+#: per-chunk work array columns (int64)
+CW_CODE, CW_I, CW_J, CW_PAIRS, CW_WALLS = range(5)
+CW_SIZE = 8
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
+                wact, wnear, whist, wst, mp, dt, f, tau, spf, spt, spill_len, cw_i, cw_f):
+    """Forces of the rows ``lo:hi`` (chunk ``c``): own rows are written directly, rows of
+    later chunks (``j >= hi``) go to this chunk's spill buffers ``spf``, ``spt`` (C, S, 3) at
+    ``j - hi``. Counts and errors go to ``cw_i[c]``, ``cw_f[c]``."""
     E_pair = mp[MP_E_PAIR]
     E_wall = mp[MP_E_WALL]
     A = mp[MP_A]
@@ -47,16 +50,20 @@ def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst,
     mud = mp[MP_MUD]
     maxov = mp[MP_MAXOV]
     nw = wkind.shape[0]
-    for i in range(n):
+    for i in range(lo, hi):
         f[i, 0] = 0.0
         f[i, 1] = 0.0
         f[i, 2] = 0.0
         tau[i, 0] = 0.0
         tau[i, 1] = 0.0
         tau[i, 2] = 0.0
+    for s in range(spill_len[c]):
+        for a in range(3):
+            spf[c, s, a] = 0.0
+            spt[c, s, a] = 0.0
     n_pair = 0
     n_wall = 0
-    for i in range(n):
+    for i in range(lo, hi):
         xi_ = pos[i, 0]
         yi = pos[i, 1]
         zi = pos[i, 2]
@@ -95,12 +102,12 @@ def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst,
             ov = rs - d
             reff = ri * rj / rs
             if ov > maxov * reff:
-                status[ST_CODE] = ERR_OVERLAP
-                status[ST_I] = i
-                status[ST_J] = j
-                errval[0] = ov
-                errval[1] = reff
-                return ERR_OVERLAP
+                cw_i[c, CW_CODE] = ERR_OVERLAP
+                cw_i[c, CW_I] = i
+                cw_i[c, CW_J] = j
+                cw_f[c, 0] = ov
+                cw_f[c, 1] = reff
+                return
             n_pair += 1
             # relative velocity at the contact point
             ai = ri - 0.5 * ov
@@ -129,19 +136,28 @@ def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst,
             fxi += fx
             fyi += fy
             fzi += fz
-            f[j, 0] -= fx
-            f[j, 1] -= fy
-            f[j, 2] -= fz
             # n x F_t
             cx = ny * ftz - nz * fty
             cy = nz * ftx - nx * ftz
             cz = nx * fty - ny * ftx
+            if j < hi:                      # a row of this chunk: write directly
+                f[j, 0] -= fx
+                f[j, 1] -= fy
+                f[j, 2] -= fz
+                tau[j, 0] -= aj * cx
+                tau[j, 1] -= aj * cy
+                tau[j, 2] -= aj * cz
+            else:                           # a later chunk's row: this chunk's spill buffer
+                q = j - hi
+                spf[c, q, 0] -= fx
+                spf[c, q, 1] -= fy
+                spf[c, q, 2] -= fz
+                spt[c, q, 0] -= aj * cx
+                spt[c, q, 1] -= aj * cy
+                spt[c, q, 2] -= aj * cz
             txi -= ai * cx
             tyi -= ai * cy
             tzi -= ai * cz
-            tau[j, 0] -= aj * cx
-            tau[j, 1] -= aj * cy
-            tau[j, 2] -= aj * cz
         # walls
         for w in range(nw):
             if wnear[i, w] == 0:
@@ -156,12 +172,12 @@ def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst,
                     whist[i, w, 2] = 0.0
                 continue
             if ov > maxov * ri:
-                status[ST_CODE] = ERR_WALL_OVERLAP
-                status[ST_I] = i
-                status[ST_WALL] = w
-                errval[0] = ov
-                errval[1] = ri
-                return ERR_WALL_OVERLAP
+                cw_i[c, CW_CODE] = ERR_WALL_OVERLAP
+                cw_i[c, CW_I] = i
+                cw_i[c, CW_J] = w
+                cw_f[c, 0] = ov
+                cw_f[c, 1] = ri
+                return
             n_wall += 1
             ai = dist
             vcx = vix - ai * (wiy * nz - wiz * ny)
@@ -188,6 +204,95 @@ def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst,
         tau[i, 0] += txi
         tau[i, 1] += tyi
         tau[i, 2] += tzi
+    cw_i[c, CW_PAIRS] = n_pair
+    cw_i[c, CW_WALLS] = n_wall
+    cw_i[c, CW_CODE] = OK
+
+
+
+@njit(cache=True)
+def _finish(n, f, tau, spf, spt, spill_len, cw_i, cw_f, status, errval):
+    """Add the spill buffers to the rows they belong to; gather counts and the first error."""
+    nchunk = cw_i.shape[0]
+    for c in range(nchunk):
+        hi = (c + 1) * n // nchunk
+        for q in range(spill_len[c]):
+            for a in range(3):
+                f[hi + q, a] += spf[c, q, a]
+                tau[hi + q, a] += spt[c, q, a]
+    n_pair = 0
+    n_wall = 0
+    for c in range(nchunk):
+        code = cw_i[c, CW_CODE]
+        if code != OK:
+            status[ST_CODE] = code
+            status[ST_I] = cw_i[c, CW_I]
+            if code == ERR_OVERLAP:
+                status[ST_J] = cw_i[c, CW_J]
+            else:
+                status[ST_WALL] = cw_i[c, CW_J]
+            errval[0] = cw_f[c, 0]
+            errval[1] = cw_f[c, 1]
+            return code
+        n_pair += cw_i[c, CW_PAIRS]
+        n_wall += cw_i[c, CW_WALLS]
     status[ST_PAIR_CONTACTS] = n_pair
     status[ST_WALL_CONTACTS] = n_wall
     return OK
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar, wact,
+                   wnear, whist, wst, mp, dt, f, tau, spf, spt, spill_len, cw_i, cw_f,
+                   status, errval):
+    """Accumulate contact forces ``f`` (N) and torques ``tau`` (N m), both (N, 3), and advance
+    every contact spring by one step ``dt`` (s); serial, over the chunks of ``cw_i`` in turn.
+
+    ``vel * vscale`` and ``omega * vscale`` are the velocities (m s-1, rad s-1): Gear passes its
+    scaled derivatives with ``vscale = 1/dt``, Verlet its velocities with ``vscale = 1``.
+    The rows are split into C = ``cw_i.shape[0]`` equal chunks; pairs reaching into a later
+    chunk go through its spill buffers (``spill_len[c]`` rows, from :func:`spill_extent`).
+    Returns ``OK`` or an error code (``status``/``errval`` name the grains and the overlap).
+    """
+    n = gp.shape[0]
+    nchunk = cw_i.shape[0]
+    for c in range(nchunk):
+        _force_rows(c, c * n // nchunk, (c + 1) * n // nchunk, pos, vel, omega, vscale, gp,
+                    nb, nbc, hist, hst, wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
+                    spf, spt, spill_len, cw_i, cw_f)
+    return _finish(n, f, tau, spf, spt, spill_len, cw_i, cw_f, status, errval)
+
+
+@njit(cache=True, fastmath=FASTMATH, parallel=True)
+def compute_forces_parallel(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
+                            wact, wnear, whist, wst, mp, dt, f, tau, spf, spt, spill_len, cw_i,
+                            cw_f, status, errval):
+    """:func:`compute_forces` with the chunks on parallel threads. No two threads write the
+    same memory: a chunk writes its own rows, its own contact slots (the half list stores a
+    pair in the row of its lower index) and its own spill buffer."""
+    n = gp.shape[0]
+    nchunk = cw_i.shape[0]
+    for c in prange(nchunk):
+        _force_rows(c, c * n // nchunk, (c + 1) * n // nchunk, pos, vel, omega, vscale, gp,
+                    nb, nbc, hist, hst, wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
+                    spf, spt, spill_len, cw_i, cw_f)
+    return _finish(n, f, tau, spf, spt, spill_len, cw_i, cw_f, status, errval)
+
+
+@njit(cache=True)
+def spill_extent(nb, nbc, spill_len):
+    """Rows of the spill buffer each chunk needs (``spill_len``, (C,)): the largest partner
+    index of its rows beyond its own range. Returns the largest."""
+    n = nb.shape[0]
+    nchunk = spill_len.shape[0]
+    most = 0
+    for c in range(nchunk):
+        hi = (c + 1) * n // nchunk
+        top = hi
+        for i in range(c * n // nchunk, hi):
+            for k in range(nbc[i]):
+                if nb[i, k] >= top:
+                    top = nb[i, k] + 1
+        spill_len[c] = top - hi
+        most = max(most, top - hi)
+    return most

@@ -21,33 +21,39 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from numba import njit, prange
 
 
 @njit(cache=True)
 def gear_predict(q):
     """Gear predictor on a (5, N, 3) scaled state, in place."""
-    n = q.shape[1]
-    for i in range(n):
-        for c in range(3):
-            q1 = q[1, i, c]
-            q2 = q[2, i, c]
-            q3 = q[3, i, c]
-            q4 = q[4, i, c]
-            q[0, i, c] += q1 + q2 + q3 + q4
-            q[1, i, c] = q1 + 2.0 * q2 + 3.0 * q3 + 4.0 * q4
-            q[2, i, c] = q2 + 3.0 * q3 + 6.0 * q4
-            q[3, i, c] = q3 + 4.0 * q4
+    for i in range(q.shape[1]):
+        _predict_row(q, i)
 
 
-@njit(cache=True)
-def gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track):
-    """Gear corrector for translation (a = f/m + g) and rotation (dw/dt = tau/I), in place.
+@njit(cache=True, parallel=True)
+def gear_predict_parallel(q):
+    """:func:`gear_predict` on parallel threads."""
+    for i in prange(q.shape[1]):
+        _predict_row(q, i)
 
-    ``track`` (4,) receives [max squared displacement since ``xref`` (m2), max squared speed
-    (m2 s-2), index of a non-finite grain or -1, 0]. Returns the non-finite index or -1.
-    """
-    n = gp.shape[0]
+
+@njit(cache=True, inline="always")
+def _predict_row(q, i):
+    for c in range(3):
+        q1 = q[1, i, c]
+        q2 = q[2, i, c]
+        q3 = q[3, i, c]
+        q4 = q[4, i, c]
+        q[0, i, c] += q1 + q2 + q3 + q4
+        q[1, i, c] = q1 + 2.0 * q2 + 3.0 * q3 + 4.0 * q4
+        q[2, i, c] = q2 + 3.0 * q3 + 6.0 * q4
+        q[3, i, c] = q3 + 4.0 * q4
+
+
+@njit(cache=True, inline="always")
+def _gear_correct_rows(lo, hi, tq, rq, f, tau, gp, grav, dt, gc, xref):
+    """Corrector of rows lo:hi; returns (max |x - x_ref|^2, max |q1|^2, first bad row or -1)."""
     h = 0.5 * dt * dt
     c0 = gc[0]
     c1 = gc[1]
@@ -56,7 +62,7 @@ def gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track):
     d2max = 0.0
     v2max = 0.0
     bad = -1
-    for i in range(n):
+    for i in range(lo, hi):
         im = gp[i, 1]
         ii = gp[i, 2]
         d2 = 0.0
@@ -84,36 +90,86 @@ def gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track):
             d2max = d2
         if v2 > v2max:
             v2max = v2
+    return d2max, v2max, bad
+
+
+@njit(cache=True)
+def gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track):
+    """Gear corrector for translation (a = f/m + g) and rotation (dw/dt = tau/I), in place.
+
+    ``track`` (4,) receives [max squared displacement since ``xref`` (m2), max squared speed
+    (m2 s-2), index of a non-finite grain or -1, 0]. Returns the non-finite index or -1.
+    """
+    d2max, v2max, bad = _gear_correct_rows(0, gp.shape[0], tq, rq, f, tau, gp, grav, dt, gc,
+                                           xref)
     track[0] = d2max
     track[1] = v2max / (dt * dt)
     track[2] = bad
     return bad
 
 
+@njit(cache=True, parallel=True)
+def gear_correct_parallel(tq, rq, f, tau, gp, grav, dt, gc, xref, track, cw_f):
+    """:func:`gear_correct` in ``cw_f.shape[0]`` chunks on parallel threads."""
+    n = gp.shape[0]
+    nchunk = cw_f.shape[0]
+    for c in prange(nchunk):
+        d2, v2, b = _gear_correct_rows(c * n // nchunk, (c + 1) * n // nchunk, tq, rq, f, tau,
+                                       gp, grav, dt, gc, xref)
+        cw_f[c, 2] = d2
+        cw_f[c, 3] = v2
+        cw_f[c, 4] = b
+    return _reduce_track(cw_f, track, 1.0 / (dt * dt))
+
+
+@njit(cache=True)
+def _reduce_track(cw_f, track, vscale2):
+    d2max = 0.0
+    v2max = 0.0
+    bad = -1
+    for c in range(cw_f.shape[0]):
+        d2max = max(d2max, cw_f[c, 2])
+        v2max = max(v2max, cw_f[c, 3])
+        if bad < 0 and cw_f[c, 4] >= 0:
+            bad = int(cw_f[c, 4])
+    track[0] = d2max
+    track[1] = v2max * vscale2
+    track[2] = bad
+    return bad
+
+
+@njit(cache=True, inline="always")
+def _verlet_first_row(tq, rq, dt, i):
+    hd = 0.5 * dt
+    for c in range(3):
+        v = tq[1, i, c] + hd * tq[2, i, c]
+        tq[1, i, c] = v
+        tq[0, i, c] += dt * v
+        rq[1, i, c] += hd * rq[2, i, c]
+        rq[0, i, c] += dt * rq[1, i, c]
+
+
 @njit(cache=True)
 def verlet_first_half(tq, rq, dt):
     """Kick by half a step and drift: v += a dt/2, w += dw/dt dt/2, x += v dt (in place)."""
-    n = tq.shape[1]
-    hd = 0.5 * dt
-    for i in range(n):
-        for c in range(3):
-            v = tq[1, i, c] + hd * tq[2, i, c]
-            tq[1, i, c] = v
-            tq[0, i, c] += dt * v
-            rq[1, i, c] += hd * rq[2, i, c]
-            rq[0, i, c] += dt * rq[1, i, c]
+    for i in range(tq.shape[1]):
+        _verlet_first_row(tq, rq, dt, i)
 
 
-@njit(cache=True)
-def verlet_second_half(tq, rq, f, tau, gp, grav, dt, xref, track):
-    """New accelerations from the forces and the second half kick (in place); ``track`` as in
-    :func:`gear_correct`. Returns the index of a non-finite grain or -1."""
-    n = gp.shape[0]
+@njit(cache=True, parallel=True)
+def verlet_first_half_parallel(tq, rq, dt):
+    """:func:`verlet_first_half` on parallel threads."""
+    for i in prange(tq.shape[1]):
+        _verlet_first_row(tq, rq, dt, i)
+
+
+@njit(cache=True, inline="always")
+def _verlet_second_rows(lo, hi, tq, rq, f, tau, gp, grav, dt, xref):
     hd = 0.5 * dt
     d2max = 0.0
     v2max = 0.0
     bad = -1
-    for i in range(n):
+    for i in range(lo, hi):
         im = gp[i, 1]
         ii = gp[i, 2]
         d2 = 0.0
@@ -135,7 +191,29 @@ def verlet_second_half(tq, rq, f, tau, gp, grav, dt, xref, track):
             d2max = d2
         if v2 > v2max:
             v2max = v2
+    return d2max, v2max, bad
+
+
+@njit(cache=True)
+def verlet_second_half(tq, rq, f, tau, gp, grav, dt, xref, track):
+    """New accelerations from the forces and the second half kick (in place); ``track`` as in
+    :func:`gear_correct`. Returns the index of a non-finite grain or -1."""
+    d2max, v2max, bad = _verlet_second_rows(0, gp.shape[0], tq, rq, f, tau, gp, grav, dt, xref)
     track[0] = d2max
     track[1] = v2max
     track[2] = bad
     return bad
+
+
+@njit(cache=True, parallel=True)
+def verlet_second_half_parallel(tq, rq, f, tau, gp, grav, dt, xref, track, cw_f):
+    """:func:`verlet_second_half` in ``cw_f.shape[0]`` chunks on parallel threads."""
+    n = gp.shape[0]
+    nchunk = cw_f.shape[0]
+    for c in prange(nchunk):
+        d2, v2, b = _verlet_second_rows(c * n // nchunk, (c + 1) * n // nchunk, tq, rq, f, tau,
+                                        gp, grav, dt, xref)
+        cw_f[c, 2] = d2
+        cw_f[c, 3] = v2
+        cw_f[c, 4] = b
+    return _reduce_track(cw_f, track, 1.0)

@@ -7,6 +7,9 @@ SimulationError that names the step, the grains and the values).
 
 The neighbour list is rebuilt at the start of a step when a grain may have moved more than
 half the skin by the end of it: ``sqrt(max |x - x_ref|^2) + 2 v_max dt > skin/2``.
+
+With ``parallel`` the force and integration kernels run in C = ``cw_i.shape[0]`` chunks on
+Numba's threads (see :mod:`sim.kernels.forces`); the rebuild stays serial.
 """
 from __future__ import annotations
 
@@ -14,10 +17,12 @@ import math
 
 from numba import njit
 
-from .forces import compute_forces
-from .integrators import gear_correct, gear_predict, verlet_first_half, verlet_second_half
-from .neighbors import (build_and_scatter, prepare_rebuild, ERR_NAN, OK, ST_CODE, ST_I,
-                        ST_STEP)
+from .forces import compute_forces, compute_forces_parallel, spill_extent
+from .integrators import (gear_correct, gear_correct_parallel, gear_predict,
+                          gear_predict_parallel, verlet_first_half, verlet_first_half_parallel,
+                          verlet_second_half, verlet_second_half_parallel)
+from .neighbors import (build_and_scatter, prepare_rebuild, ERR_NAN, OK, OVERFLOW_SPILL,
+                        ST_CODE, ST_I, ST_NEED_S, ST_STEP)
 
 GEAR = 0
 VERLET = 1
@@ -27,11 +32,12 @@ VERLET = 1
 def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
               nb, nbc, hist, hst, wkind, wpar, wact, wnear, whist, wst,
               mp, grav, skin, cutoff, max_cells, grid, cell_start, cell_of, order, new_of_old,
-              scratch, iscratch, cb_i, cb_j, cb_z, cb_s, status, errval, track,
-              force_rebuild, rebuild_every_step):
+              scratch, iscratch, cb_i, cb_j, cb_z, cb_s, spf, spt, spill_len, cw_i, cw_f,
+              status, errval, track, force_rebuild, rebuild_every_step, parallel):
     """Advance the state by up to ``n_steps`` steps of ``dt`` (s) with ``method`` (GEAR or
-    VERLET). Array arguments are described in :mod:`sim.kernels.neighbors`,
-    :mod:`sim.kernels.forces` and :mod:`sim.kernels.integrators`; all are updated in place."""
+    VERLET), serially or (``parallel``) on Numba's threads. Array arguments are described in
+    :mod:`sim.kernels.neighbors`, :mod:`sim.kernels.forces` and
+    :mod:`sim.kernels.integrators`; all are updated in place."""
     status[ST_CODE] = OK
     for s in range(n_steps):
         need = force_rebuild or rebuild_every_step
@@ -52,25 +58,54 @@ def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
                 return s
             track[0] = 0.0
             force_rebuild = False
+            widest = spill_extent(nb, nbc, spill_len)
+            if widest > spf.shape[1]:
+                status[ST_CODE] = OVERFLOW_SPILL
+                status[ST_NEED_S] = widest
+                status[ST_STEP] = s
+                return s
         if method == GEAR:
-            gear_predict(tq)
-            gear_predict(rq)
-            code = compute_forces(tq[0], tq[1], rq[1], 1.0 / dt, gp, nb, nbc, hist, hst,
-                                  wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
-                                  status, errval)
+            if parallel:
+                gear_predict_parallel(tq)
+                gear_predict_parallel(rq)
+                code = compute_forces_parallel(tq[0], tq[1], rq[1], 1.0 / dt, gp, nb, nbc,
+                                               hist, hst, wkind, wpar, wact, wnear, whist, wst,
+                                               mp, dt, f, tau, spf, spt, spill_len, cw_i, cw_f,
+                                               status, errval)
+            else:
+                gear_predict(tq)
+                gear_predict(rq)
+                code = compute_forces(tq[0], tq[1], rq[1], 1.0 / dt, gp, nb, nbc, hist, hst,
+                                      wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
+                                      spf, spt, spill_len, cw_i, cw_f, status, errval)
             if code != OK:
                 status[ST_STEP] = s
                 return s
-            bad = gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track)
+            if parallel:
+                bad = gear_correct_parallel(tq, rq, f, tau, gp, grav, dt, gc, xref, track,
+                                            cw_f)
+            else:
+                bad = gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track)
         else:
-            verlet_first_half(tq, rq, dt)
-            code = compute_forces(tq[0], tq[1], rq[1], 1.0, gp, nb, nbc, hist, hst,
-                                  wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
-                                  status, errval)
+            if parallel:
+                verlet_first_half_parallel(tq, rq, dt)
+                code = compute_forces_parallel(tq[0], tq[1], rq[1], 1.0, gp, nb, nbc, hist,
+                                               hst, wkind, wpar, wact, wnear, whist, wst, mp,
+                                               dt, f, tau, spf, spt, spill_len, cw_i, cw_f,
+                                               status, errval)
+            else:
+                verlet_first_half(tq, rq, dt)
+                code = compute_forces(tq[0], tq[1], rq[1], 1.0, gp, nb, nbc, hist, hst,
+                                      wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
+                                      spf, spt, spill_len, cw_i, cw_f, status, errval)
             if code != OK:
                 status[ST_STEP] = s
                 return s
-            bad = verlet_second_half(tq, rq, f, tau, gp, grav, dt, xref, track)
+            if parallel:
+                bad = verlet_second_half_parallel(tq, rq, f, tau, gp, grav, dt, xref, track,
+                                                  cw_f)
+            else:
+                bad = verlet_second_half(tq, rq, f, tau, gp, grav, dt, xref, track)
         if bad >= 0:
             status[ST_CODE] = ERR_NAN
             status[ST_I] = bad

@@ -1,0 +1,43 @@
+"""Threads inside one task: the parallel kernels against the serial ones (no races)."""
+import numba
+import numpy as np
+import pytest
+
+import sim
+from test_cluster import R, dense_cluster
+
+THREADS = min(2, numba.config.NUMBA_NUM_THREADS)
+
+
+def _pile(threads, integrator):
+    pos, rad, vel, omg = dense_cluster(n_side=9, spacing=2.05, speed=0.3, seed=5)
+    pos[:, 2] += 1.1 * R
+    return sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
+                          angular_velocity=omg, walls=[sim.Plane()], dt=1e-6,
+                          integrator=integrator, threads=threads, skin=0.1 * R)
+
+
+@pytest.mark.skipif(THREADS < 2, reason="needs 2 Numba threads")
+@pytest.mark.parametrize("integrator", ["gear4", "verlet"])
+def test_parallel_kernels_match_serial(integrator):
+    serial = _pile(1, integrator)
+    par = _pile(THREADS, integrator)
+    scale = np.abs(serial.force).max() + 1e-30
+    for _ in range(5):
+        serial.run(400)
+        par.run(400)
+        assert serial.n_contacts == par.n_contacts
+        assert np.allclose(par.force, serial.force, rtol=0, atol=1e-9 * scale)
+        assert np.allclose(par.position, serial.position, rtol=0, atol=1e-12)
+        assert np.allclose(par.velocity, serial.velocity, rtol=0, atol=1e-9)
+    assert serial.n_contacts[0] > 500           # a dense pile: many pairs across chunks
+    assert par.spill_len[0] > 0                 # pairs did reach into the next chunk
+    # the springs are the same contact by contact
+    assert np.array_equal(serial.contacts(), par.contacts())
+
+
+def test_threads_are_validated():
+    with pytest.raises(ValueError, match="threads"):
+        sim.Simulation([[0, 0, 0]], [R], threads=0)
+    with pytest.raises(ValueError, match="threads"):
+        sim.Simulation([[0, 0, 0]], [R], threads=numba.config.NUMBA_NUM_THREADS + 1)
