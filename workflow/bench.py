@@ -99,20 +99,36 @@ def _time_phase(s, steps, repeats):
     return rates
 
 
-def run_bench(n_grains=20000, steps=1000, repeats=5, log=print) -> dict:
-    """Run the benchmark and return its figures (see the module docstring)."""
-    t_compile = compile_time()
-    pos, rad, height, cached = settled_bed(n_grains, log=log)
+def _phases(pos, rad, height, n_grains, steps, repeats, threads):
+    """Time the settled and the flowing phase; returns (settled rates, flowing rates, sim)."""
     cfg = standard_config(n_grains)
     cone, lid = hopper_walls(cfg, height)
-    s = sim.Simulation(pos, rad, cfg.model, walls=[cone, lid], dt=1e-6, integrator="gear4")
+    s = sim.Simulation(pos, rad, cfg.model, walls=[cone, lid], dt=1e-6, integrator="gear4",
+                       threads=threads)
     s.run(200)                                            # warm-up
     settled = _time_phase(s, steps, repeats)
     contacts_settled = s.n_contacts
     s.set_wall_active(lid, False)
     s.run(2000)
     flowing = _time_phase(s, steps, repeats)
+    return settled, flowing, contacts_settled, s
+
+
+def run_bench(n_grains=20000, steps=1000, repeats=5, threads=1, log=print) -> dict:
+    """Run the benchmark and return its figures (see the module docstring). With
+    ``threads`` > 1 the serial engine is timed in the same run, for the speed-up."""
+    t_compile = compile_time()
+    pos, rad, height, cached = settled_bed(n_grains, log=log)
+    settled, flowing, contacts_settled, s = _phases(pos, rad, height, n_grains, steps,
+                                                    repeats, threads)
     pairs, walls = s.n_contacts
+    extra = {}
+    if threads > 1:
+        s1, f1, _, _ = _phases(pos, rad, height, n_grains, steps, repeats, 1)
+        extra = {"serial_particle_steps_per_s": statistics.median(f1),
+                 "serial_settled_particle_steps_per_s": statistics.median(s1),
+                 "threads_speedup": statistics.median(flowing) / statistics.median(f1),
+                 "threads_speedup_settled": statistics.median(settled) / statistics.median(s1)}
     return {
         "particle_steps_per_s": statistics.median(flowing),
         "settled_particle_steps_per_s": statistics.median(settled),
@@ -122,6 +138,7 @@ def run_bench(n_grains=20000, steps=1000, repeats=5, log=print) -> dict:
         "steps": steps,
         "repeats": repeats,
         "integrator": "gear4",
+        "threads": threads,
         "dt": 1e-6,
         "contacts_per_grain": (2 * pairs + walls) / n_grains,
         "contacts_per_grain_settled": (2 * contacts_settled[0] + contacts_settled[1]) / n_grains,
@@ -132,6 +149,7 @@ def run_bench(n_grains=20000, steps=1000, repeats=5, log=print) -> dict:
         "engine_bytes_per_grain": s.state_nbytes() / n_grains,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "hopperflow_version": sim.__version__,
+        **extra,
     }
 
 
@@ -140,6 +158,9 @@ def main(argv=None) -> int:
     p.add_argument("--grains", type=int, default=20000, help="number of grains (default 20000)")
     p.add_argument("--steps", type=int, default=1000, help="steps per timed repetition")
     p.add_argument("--repeats", type=int, default=5, help="timed repetitions per phase")
+    p.add_argument("--threads", type=int, default=1,
+                   help="engine threads; with more than 1 the serial engine is timed too and "
+                        "the speed-up printed (default 1)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--output", default="outputs",
                    help="folder where .bench.json is saved for `hopper plan` (default outputs)")
@@ -148,8 +169,11 @@ def main(argv=None) -> int:
         p.error("--grains: expected at least 100")
     if a.steps < 1 or a.repeats < 1:
         p.error("--steps and --repeats: expected >= 1")
+    import numba
+    if not 1 <= a.threads <= numba.config.NUMBA_NUM_THREADS:
+        p.error(f"--threads: expected 1 to {numba.config.NUMBA_NUM_THREADS}")
     log = (lambda *x: print(*x, file=sys.stderr)) if a.json else print
-    res = run_bench(a.grains, a.steps, a.repeats, log=log)
+    res = run_bench(a.grains, a.steps, a.repeats, a.threads, log=log)
     out = Path(a.output)
     if out.is_dir():
         tmp = out / f".bench.json.{os.getpid()}.tmp"
@@ -159,7 +183,7 @@ def main(argv=None) -> int:
         print(json.dumps(res))
     else:
         print(f"hopper bench: alpha = 60 deg, D = 8R, {res['grains']} grains, paper model, "
-              f"gear4, dt = 1e-6 s")
+              f"gear4, dt = 1e-6 s, {a.threads} thread(s)")
         print(f"  flowing  {res['particle_steps_per_s'] / 1e6:8.2f} M particle-steps/s "
               f"(median of {a.repeats} x {a.steps} steps)")
         print(f"  settled  {res['settled_particle_steps_per_s'] / 1e6:8.2f} M particle-steps/s")
@@ -168,6 +192,10 @@ def main(argv=None) -> int:
               f"{res['compile_s']:.1f} s, engine memory "
               f"{res['engine_bytes_per_grain']:.0f} B/grain, peak RSS "
               f"{res['peak_rss_mb']:.0f} MB")
+        if a.threads > 1:
+            print(f"  serial   {res['serial_particle_steps_per_s'] / 1e6:8.2f} M particle-steps/s"
+                  f"  -> speed-up x{res['threads_speedup']:.2f} flowing, "
+                  f"x{res['threads_speedup_settled']:.2f} settled")
     return 0
 
 

@@ -1,0 +1,178 @@
+"""Convergence of the paper's physics at a larger time step (Verlet) against the paper's scheme
+(Gear, dt = 1e-6 s).
+
+Usage::
+
+    python benchmarks/converge.py [--study studies/demo.toml] [--D 8] [--alpha 60]
+                                  [--grains 3000] [--duration 0.8] [--dts 5e-6,1e-5]
+                                  [--json FILE]
+
+Three comparisons, all with the paper's contact law:
+
+1. binary collisions (grain-grain, head-on, A from the study): e_n and the contact time at
+   0.01, 0.1 and 1 m/s against an independent solve_ivp integration;
+2. one hopper task (the study's parameters at the chosen D and alpha, with --grains and
+   --duration) run with Gear at dt = 1e-6 s and with Verlet at each larger dt: the discharge
+   rate W with its batch-means error;
+3. the same runs' centre and wall profiles v_c(rho), v_w(rho) inside the analysis window:
+   z-scores of the differences per bin, the fraction within 2 sigma and chi^2 per bin.
+
+The runs are independent realisations (the dynamics is chaotic), so agreement means agreement
+within the statistical errors, not bit for bit.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import sim  # noqa: E402
+from sim.hopper import HopperRun  # noqa: E402
+from workflow import analysis  # noqa: E402
+from workflow.study import load_study  # noqa: E402
+from workflow.task import config_from_params, result_to_dataset  # noqa: E402
+
+
+def reference_restitution(m_eff, k, A, v0):
+    """e_n of the clamped damped Hertz collision by solve_ivp (independent of the engine)."""
+    def rhs(t, y):
+        xi, xid = y
+        f = k * math.sqrt(xi) * (xi + A * xid) if xi > 0 else 0.0
+        return [xid, -max(f, 0.0) / m_eff]
+
+    def sep(t, y):
+        return y[0]
+    sep.terminal, sep.direction = True, -1
+    sol = solve_ivp(rhs, (0, 1.0), [1e-14, v0], method="LSODA", rtol=1e-10, atol=1e-16,
+                    events=sep, max_step=1e-5)
+    return -sol.y_events[0][0][1] / v0, sol.t_events[0][0]
+
+
+def collision(model, R, density, integrator, dt, v0):
+    """e_n and contact time of two equal grains meeting head-on at relative speed v0."""
+    s = sim.Simulation([[-R - 1e-9, 0, 0], [R + 1e-9, 0, 0]], [R, R], model, density=density,
+                       velocity=[[v0 / 2, 0, 0], [-v0 / 2, 0, 0]], gravity=(0, 0, 0), dt=dt,
+                       integrator=integrator)
+    touching, steps = False, 0
+    for _ in range(10_000_000):
+        s.run(1)
+        x = s.position
+        overlap = 2 * R - (x[1, 0] - x[0, 0])
+        if overlap > 0:
+            touching = True
+            steps += 1
+        elif touching:
+            v = s.velocity
+            return (v[1, 0] - v[0, 0]) / v0, steps * dt
+    raise RuntimeError("collision did not end")
+
+
+def run_case(params, integrator, dt):
+    p = dict(params, **{"protocol.integrator": integrator, "protocol.dt": dt})
+    cfg = config_from_params(p)
+    t0 = time.perf_counter()
+    res = HopperRun(cfg).run()
+    wall = time.perf_counter() - t0
+    coords = {"D": p["hopper.D"], "alpha": p["hopper.alpha"]}
+    ds = analysis.derive(result_to_dataset(res, p, coords))
+    return ds.squeeze(), wall
+
+
+def compare_profiles(ref, other):
+    """z-scores of v_c and v_w differences over the reference's analysis window."""
+    lo, hi = float(ref["fit_rho_min"]), float(ref["fit_rho_max"])
+    out = {}
+    for band in ("center", "wall"):
+        a, ea = ref[f"v_{band}"], ref[f"v_{band}_err"]
+        b, eb = other[f"v_{band}"], other[f"v_{band}_err"]
+        sel = (ref.rho >= lo) & (ref.rho <= hi) & np.isfinite(a) & np.isfinite(b) \
+            & np.isfinite(ea) & np.isfinite(eb) & (ea + eb > 0)
+        z = ((b - a) / np.sqrt(ea ** 2 + eb ** 2)).where(sel, drop=True).values
+        rel = ((b - a) / a).where(sel, drop=True).values
+        out[band] = {"bins": int(z.size), "within_2sigma": float(np.mean(np.abs(z) < 2))
+                     if z.size else float("nan"),
+                     "chi2_per_bin": float(np.mean(z ** 2)) if z.size else float("nan"),
+                     "median_rel_diff": float(np.median(np.abs(rel))) if z.size else
+                     float("nan")}
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--study", default=str(ROOT / "studies" / "demo.toml"))
+    ap.add_argument("--D", type=float, default=8.0, help="orifice diameter in R (default 8)")
+    ap.add_argument("--alpha", type=float, default=60.0, help="wall angle, deg (default 60)")
+    ap.add_argument("--grains", type=int, default=3000)
+    ap.add_argument("--duration", type=float, default=0.8, help="flow time, s")
+    ap.add_argument("--dts", default="5e-6,1e-5", help="Verlet time steps to test, s")
+    ap.add_argument("--json", help="write the results to this file")
+    a = ap.parse_args(argv)
+    study = load_study(a.study)
+    params = dict(study.tasks()[0].params)
+    params.update({"hopper.D": a.D, "hopper.alpha": a.alpha, "grains.count": a.grains,
+                   "protocol.duration": a.duration})
+    params["protocol.average_start"] = min(params["protocol.average_start"], 0.5 * a.duration)
+    dts = [float(x) for x in a.dts.split(",")]
+    results = {"params": params, "collisions": [], "runs": []}
+
+    R, rho_g = params["grains.radius"], params["grains.density"]
+    model = config_from_params(params).model
+    m_eff = rho_g * 4 / 3 * math.pi * R ** 3 / 2
+    k = model.E_eff * math.sqrt(R / 2)
+    print(f"## Binary collisions (A = {model.A} s)\n")
+    print("| v0 (m/s) | e_n reference | " + " | ".join(
+        [f"Gear 1e-6"] + [f"Verlet {dt:g}" for dt in dts]) + " |")
+    print("|---" * (2 + len(dts) + 1) + "|")
+    for v0 in (0.01, 0.1, 1.0):
+        e_ref, t_ref = reference_restitution(m_eff, k, model.A, v0)
+        row = {"v0": v0, "e_ref": e_ref, "t_ref": t_ref}
+        cells = []
+        for integ, dt in [("gear4", 1e-6)] + [("verlet", d) for d in dts]:
+            e, tc = collision(model, R, rho_g, integ, dt, v0)
+            row[f"{integ}_{dt:g}"] = {"e_n": e, "t_c": tc}
+            cells.append(f"{e:.4f}")
+        results["collisions"].append(row)
+        print(f"| {v0:g} | {e_ref:.4f} | " + " | ".join(cells) + " |")
+
+    print(f"\n## Hopper task D = {a.D:g}R, alpha = {a.alpha:g} deg, {a.grains} grains, "
+          f"{a.duration} s of flow\n")
+    ref, wall = run_case(params, "gear4", 1e-6)
+    runs = [("gear4", 1e-6, ref, wall)]
+    for dt in dts:
+        ds, w = run_case(params, "verlet", dt)
+        runs.append(("verlet", dt, ds, w))
+    print("| integrator | dt (s) | wall (s) | W (kg/s) | n_c | n_w | I_MF | v_c within 2σ | "
+          "v_w within 2σ | χ²/bin (c, w) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for integ, dt, ds, w in runs:
+        cmp = compare_profiles(ref, ds)
+        f = analysis.format_value_err
+        row = {"integrator": integ, "dt": dt, "wall_s": w,
+               "flow_rate": float(ds.flow_rate), "flow_rate_err": float(ds.flow_rate_err),
+               "exponent_center": float(ds.exponent_center),
+               "exponent_wall": float(ds.exponent_wall), "I_MF": float(ds.I_MF),
+               "profiles_vs_gear": cmp}
+        results["runs"].append(row)
+        print(f"| {integ} | {dt:g} | {w:.0f} | {f(row['flow_rate'], row['flow_rate_err'])} | "
+              f"{f(row['exponent_center'], float(ds.exponent_center_err))} | "
+              f"{f(row['exponent_wall'], float(ds.exponent_wall_err))} | "
+              f"{f(row['I_MF'], float(ds.I_MF_err))} | "
+              f"{cmp['center']['within_2sigma']:.2f} of {cmp['center']['bins']} | "
+              f"{cmp['wall']['within_2sigma']:.2f} of {cmp['wall']['bins']} | "
+              f"{cmp['center']['chi2_per_bin']:.2f}, {cmp['wall']['chi2_per_bin']:.2f} |")
+    if a.json:
+        Path(a.json).write_text(json.dumps(results, indent=1, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
