@@ -1,0 +1,54 @@
+"""The user's main path with the real engine: `hopper run` on the tiny study, through a local
+dask cluster, to the cube, the tables and the figures; a second run reuses everything."""
+import json
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import workflow  # noqa: F401  (registers the accessor)
+from workflow.cli import main
+
+STUDY = "studies/tiny.toml"
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("outputs")
+    rc = main(["run", STUDY, "--output", str(out), "--workers", "2"])
+    return out / "tiny", rc
+
+
+def test_run_produces_cube_tables_and_figures(tiny_run):
+    root, rc = tiny_run
+    assert rc == 0
+    cube = xr.open_dataset(root / "cube.nc")
+    assert set(cube["v_center"].dims) == {"D", "alpha", "rho"}
+    assert cube.sizes["D"] == 2 and cube.sizes["alpha"] == 2
+    assert int(cube["task_done"].sum()) == 4
+    for name in ("v_center", "v_wall", "n_center", "n_wall", "speed_field", "I_LMF", "I_MF",
+                 "exponent_center", "exponent_wall", "exponent_center_err", "flow_rate",
+                 "flow_rate_err"):
+        assert name in cube, name
+    # the grains flow out of every hopper of the grid
+    assert np.all(cube["flow_rate"].values > 0)
+    # I_LMF is the ratio of the profiles the cube holds
+    ratio = (cube.v_wall / cube.v_center).values
+    assert np.allclose(cube.I_LMF.values[np.isfinite(ratio)], ratio[np.isfinite(ratio)])
+    for f in ("figure2.png", "figure3.png", "figure4.png", "flow_rate.png"):
+        assert (root / "figures" / f).stat().st_size > 10_000, f
+    for t in ("exponents", "imf", "flow_rate"):
+        assert (root / "tables" / f"{t}.csv").exists() and (root / "tables" / f"{t}.md").exists()
+    assert (root / "study.toml").exists()
+    assert not list((root / "tasks").glob("*.ckpt"))     # checkpoints are removed when done
+
+
+def test_second_run_reuses_every_task(tiny_run, capsys):
+    root, _ = tiny_run
+    before = {p.name: p.stat().st_mtime_ns for p in (root / "tasks").glob("*.nc")}
+    assert len(before) == 4
+    rc = main(["run", STUDY, "--output", str(root.parent), "--workers", "1"])
+    assert rc == 0
+    after = {p.name: p.stat().st_mtime_ns for p in (root / "tasks").glob("*.nc")}
+    assert after == before                               # nothing ran again, nothing rewritten
+    assert "all 4 tasks of tiny are done; nothing to run" in capsys.readouterr().err
