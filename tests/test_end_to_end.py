@@ -51,4 +51,4 @@ def test_second_run_reuses_every_task(tiny_run, capsys):
     assert rc == 0
     after = {p.name: p.stat().st_mtime_ns for p in (root / "tasks").glob("*.nc")}
     assert after == before                               # nothing ran again, nothing rewritten
-    assert "all 4 tasks of tiny are done; nothing to run" in capsys.readouterr().err
+    assert "0 ran, 4 skipped" in capsys.readouterr().out
