@@ -142,7 +142,7 @@ class Simulation:
         self.tau = np.zeros((n, 3))
         self.xref = pos.copy()
         self._alloc_neighbors(8)
-        self.max_cells = max(4 * n, 4096)
+        self.max_cells = max(2 * n, 4096)
         self.grid = np.zeros(7)
         self.cell_start = np.zeros(self.max_cells + 2, dtype=np.int64)
         self.cell_of = np.zeros(n, dtype=np.int64)
@@ -170,8 +170,8 @@ class Simulation:
         self.hst = np.zeros((n, k), dtype=np.int8)
 
     def _alloc_buffer(self, m):
-        self.cb_i = np.zeros(m, dtype=np.int64)
-        self.cb_j = np.zeros(m, dtype=np.int64)
+        self.cb_i = np.zeros(m, dtype=np.int32)
+        self.cb_j = np.zeros(m, dtype=np.int32)
         self.cb_z = np.zeros((m, 3))
         self.cb_s = np.zeros(m, dtype=np.int8)
 

@@ -137,7 +137,7 @@ def prepare_rebuild(tq, rq, gp, ids, whist, wst, nb, nbc, hist, hst,
         Smallest cell side, m (``2 R_max + skin``).
     grid : (7,) float64, cell_start : (C + 2,) int64, cell_of, order, new_of_old : (N,) int64
         Work arrays; ``grid`` and ``cell_of`` describe the cells after return.
-    cb_i, cb_j : (M,) int64, cb_z : (M, 3), cb_s : (M,) int8
+    cb_i, cb_j : (M,) int32, cb_z : (M, 3), cb_s : (M,) int8
         Contact buffer; after return it holds the live contacts in the *new* numbering.
 
     Returns
