@@ -19,7 +19,7 @@ import json
 import math
 import os
 import time as _time
-from dataclasses import dataclass, field, asdict, replace
+from dataclasses import dataclass, field, asdict
 
 import numpy as np
 from scipy.spatial import cKDTree

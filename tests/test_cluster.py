@@ -158,3 +158,18 @@ def test_input_validation():
         sim.ContactModel(mu_s=0.5, mu_d=0.6)
     with pytest.raises(ValueError, match="alpha"):
         sim.Cone(alpha_deg=95.0)
+
+
+def test_stale_kernel_cache_is_removed(tmp_path):
+    from sim.kernels import invalidate_stale_cache
+    (tmp_path / "a.py").write_text("x = 1\n")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    (cache / "a.f-1.py311.nbi").write_text("index")
+    assert invalidate_stale_cache(tmp_path)            # no stamp yet: cleaned
+    (cache / "a.f-1.py311.nbc").write_text("code")
+    assert not invalidate_stale_cache(tmp_path)        # same sources: kept
+    assert (cache / "a.f-1.py311.nbc").exists()
+    (tmp_path / "a.py").write_text("x = 2\n")          # a kernel source changed
+    assert invalidate_stale_cache(tmp_path)
+    assert not list(cache.glob("*.nb?"))

@@ -1,6 +1,5 @@
 """The user's main path with the real engine: `hopper run` on the tiny study, through a local
 dask cluster, to the cube, the tables and the figures; a second run reuses everything."""
-import json
 
 import numpy as np
 import pytest

@@ -2,7 +2,6 @@
 a slowly tilted incline holds below atan(mu_s) and slips above it."""
 import math
 
-import numpy as np
 import pytest
 
 import sim

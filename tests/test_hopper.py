@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 import pytest
-import xarray as xr
 from scipy.spatial import cKDTree
 
 import sim
@@ -218,7 +217,6 @@ def test_grain_outside_the_hopper_stops_the_task():
     cfg = small_config(n_grains=100, settle_time=0.002, duration=0.004, average_start=0.0,
                        sample_interval=0.002, reinsert_interval=0.002)
     run = HopperRun(cfg)
-    x = run.sim.position
     z = 0.5 * run.height
     far = np.array([[z / cfg.tan_alpha + 3 * R, 0.0, z]])
     run.sim.place([0], far)

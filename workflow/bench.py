@@ -33,6 +33,8 @@ import numpy as np
 import sim
 from sim.hopper import HopperConfig, hopper_walls, lattice_fill
 
+from .atomic import atomic_path, write_text_atomic
+
 R = 0.005
 SETTLE_DT = 5e-6
 SETTLE_TIME = 0.2
@@ -73,10 +75,9 @@ def settled_bed(n_grains: int, log=print):
         s.run(steps // 10)
         log(f"  settle {100 * (k + 1) // 10:3d} %  kinetic energy {s.kinetic_energy():.3g} J  "
             f"({time.perf_counter() - t0:.0f} s)")
-    tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        np.savez(fh, position=s.position, radius=s.radius, height=height)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, position=s.position, radius=s.radius, height=height)
     return s.position, s.radius, height, False
 
 
@@ -176,9 +177,7 @@ def main(argv=None) -> int:
     res = run_bench(a.grains, a.steps, a.repeats, a.threads, log=log)
     out = Path(a.output)
     if out.is_dir():
-        tmp = out / f".bench.json.{os.getpid()}.tmp"
-        tmp.write_text(json.dumps(res, indent=1))
-        os.replace(tmp, out / ".bench.json")
+        write_text_atomic(out / ".bench.json", json.dumps(res, indent=1))
     if a.json:
         print(json.dumps(res))
     else:

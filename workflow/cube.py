@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
+from .atomic import atomic_path
 from .study import Study, StudyError, Task
 
 __all__ = ["CubeError", "build_cube", "cube_path", "load_task_dataset", "merge_tasks",
@@ -231,15 +231,8 @@ def build_cube(study: Study, output: str | os.PathLike = "outputs", *, derive: b
         cube = _derive(cube)
     if write:
         path = cube_path(study, output)
-        fd, tmp = tempfile.mkstemp(prefix=".cube.nc.", suffix=".tmp", dir=path.parent)
-        os.close(fd)
-        try:
+        with atomic_path(path) as tmp:
             cube.to_netcdf(tmp)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
     return cube
 
 

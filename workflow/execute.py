@@ -27,7 +27,6 @@ import logging
 import math
 import os
 import sys
-import tempfile
 import threading
 import time
 import traceback
@@ -35,6 +34,7 @@ import uuid
 from pathlib import Path
 from typing import Any, Callable, TextIO
 
+from .atomic import write_text_atomic
 from .study import Study, StudyError, Task, write_resolved
 
 __all__ = [
@@ -82,19 +82,6 @@ def _read_failure(path: Path) -> dict:
         return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return {}
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _now() -> str:
@@ -634,7 +621,7 @@ def run_study(study: Study, output: str | os.PathLike = "outputs", *,
                 record = {"task": t.name, "state": "failed", "reason": err["error"],
                           "attempts": attempts[t.name], "coords": t.coords,
                           "params": t.params, "recorded": _now()}
-                _atomic_write_text(p["failed"], json.dumps(record, indent=2, default=str) + "\n")
+                write_text_atomic(p["failed"], json.dumps(record, indent=2, default=str) + "\n")
                 records[t.name] = TaskRecord(t.name, t.coords, "failed", len(attempts[t.name]),
                                              reason=err["error"])
                 board.say(f"[hopper] FAILED {t.name} after {len(attempts[t.name])} "

@@ -17,8 +17,6 @@ pyplot state, no global backend change).
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +27,7 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import NullFormatter
 
 from . import analysis
+from .atomic import atomic_path
 
 __all__ = ["make_figures", "figure_field", "figure_profiles", "figure_flow_rate"]
 
@@ -308,16 +307,8 @@ def figure_flow_rate(ds: xr.Dataset, notes: list[str] = ()) -> Figure | None:
 # --------------------------------------------------------------------------- files
 def save_figure(fig: Figure, path: Path) -> Path:
     """Save `fig` as PNG at 200 dpi: temporary file beside `path`, then rename."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=DPI, format="png")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path
 
 

@@ -23,7 +23,6 @@ import itertools
 import json
 import os
 import re
-import tempfile
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -34,8 +33,9 @@ except ModuleNotFoundError:  # pragma: no cover
 
 import numpy as np
 
+from .atomic import write_text_atomic
 from . import schema
-from .schema import FIELD_BY_NAME, FIELDS, GRID_SHORTHANDS, SECTIONS, TASK_SECTIONS, TOP_LEVEL
+from .schema import FIELD_BY_NAME, FIELDS, GRID_SHORTHANDS, SECTIONS, TOP_LEVEL
 
 __all__ = [
     "StudyError", "Study", "Task", "load_study", "parse_study", "canonical_json", "param_hash",
@@ -240,18 +240,7 @@ def _toml_value(v: Any) -> str:
 
 def write_resolved(study: Study, path: str | os.PathLike) -> Path:
     """Write the resolved manifest atomically (temporary file in the same folder, rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(study.to_toml())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return write_text_atomic(path, study.to_toml())
 
 
 # ----------------------------------------------------------------------------- loading

@@ -9,13 +9,12 @@ from __future__ import annotations
 import csv
 import io
 import itertools
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
+from .atomic import write_text_atomic
 from . import analysis
 
 __all__ = ["write_tables", "table_rows"]
@@ -104,16 +103,7 @@ def _csv_value(v):
 
 def _atomic_write(path: Path, text: str) -> None:
     """Write `text` to a temporary file beside `path`, then rename it onto `path`."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_text_atomic(path, text)
 
 
 def _label_columns(dims: list[str]) -> list[tuple]:

@@ -8,7 +8,6 @@ exactly), the discharge clock, every parameter and the provenance.
 from __future__ import annotations
 
 import datetime as _dt
-import os
 import platform
 import subprocess
 from pathlib import Path
@@ -18,6 +17,8 @@ import xarray as xr
 
 import sim
 from sim.hopper import HopperConfig, HopperRun, HopperResult
+
+from .atomic import atomic_path
 
 COMPONENTS = ["rho", "phi", "theta"]
 
@@ -159,17 +160,11 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
 
 def write_atomic(ds: xr.Dataset, path: Path) -> Path:
     """Write a dataset to ``path`` through a temporary name in the same folder + rename."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     encoding = {v: {"zlib": True, "complevel": 4} for v in ds.data_vars
                 if ds[v].dtype.kind in "fiu"}
-    try:
+    with atomic_path(path) as tmp:
         ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+    return Path(path)
 
 
 def run_task(params: dict, task_dir, name: str, progress=None,

@@ -1,1 +1,44 @@
-"""Numba kernels of the DEM engine: arrays and scalars in, no Python objects, cache=True."""
+"""Numba kernels of the DEM engine: arrays and scalars in, no Python objects, cache=True.
+
+Numba's on-disk cache is keyed on each function's own source file, so a kernel whose callee
+(in another file) changed would be loaded stale. On import, this package compares a digest of
+all kernel sources with the one recorded beside the cache and, when they differ, removes the
+package's cached kernels so that they are compiled afresh.
+"""
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+
+def invalidate_stale_cache(here: Path) -> bool:
+    """Remove the Numba cache files in ``here/__pycache__`` when the sources ``here/*.py``
+    differ from the digest recorded there; returns True when it removed them."""
+    digest = hashlib.sha256()
+    for src in sorted(here.glob("*.py")):
+        digest.update(src.name.encode())
+        digest.update(src.read_bytes())
+    key = digest.hexdigest()
+    cache = here / "__pycache__"
+    stamp = cache / "kernels-source.sha256"
+    try:
+        if stamp.read_text() == key:
+            return False
+    except OSError:
+        pass
+    try:
+        cache.mkdir(exist_ok=True)
+        for f in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
+            try:
+                f.unlink()
+            except FileNotFoundError:      # another process cleaned it first
+                pass
+        tmp = cache / f".kernels-source.{id(key)}.tmp"
+        tmp.write_text(key)
+        tmp.replace(stamp)
+    except OSError:                        # a read-only installation: nothing to clean here
+        return False
+    return True
+
+
+invalidate_stale_cache(Path(__file__).resolve().parent)

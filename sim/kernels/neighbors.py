@@ -14,12 +14,11 @@ Status array layout (int64): see the ``ST_*`` indices below.
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from numba import njit
 
-from .wallgeom import wall_distance, PLANE
+from .wallgeom import wall_distance
 
 # status indices
 ST_CODE, ST_STEP, ST_I, ST_J, ST_NEED_K, ST_NEED_M, ST_REBUILDS, ST_BUFFERED, \
