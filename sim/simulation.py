@@ -198,7 +198,8 @@ class Simulation:
                 self.order, self.new_of_old, self.scratch, self.iscratch, self.cb_i,
                 self.cb_j, self.cb_z, self.cb_s, self.spf, self.spt, self.spill_len,
                 self.cw_i, self.cw_f, self.status, self.errval, self.track,
-                force_rebuild, self.rebuild_every_step, self.threads > 1)
+                force_rebuild, self.rebuild_every_step, self.threads > 1,
+                bool(self.status[nbk.ST_PREDICTED]))
 
     def _rebuild_now(self):
         """Rebuild the list at the current positions (growing arrays as needed)."""

@@ -52,8 +52,10 @@ def _predict_row(q, i):
 
 
 @njit(cache=True, inline="always")
-def _gear_correct_rows(lo, hi, tq, rq, f, tau, gp, grav, dt, gc, xref):
-    """Corrector of rows lo:hi; returns (max |x - x_ref|^2, max |q1|^2, first bad row or -1)."""
+def _gear_correct_rows(lo, hi, tq, rq, f, tau, gp, grav, dt, gc, xref, then_predict):
+    """Corrector of rows lo:hi, followed (``then_predict``) by the next step's predictor in
+    the same pass over memory. Returns (max |x - x_ref|^2 of the stored positions, max |q1|^2,
+    first non-finite row or -1)."""
     h = 0.5 * dt * dt
     c0 = gc[0]
     c1 = gc[1]
@@ -69,21 +71,39 @@ def _gear_correct_rows(lo, hi, tq, rq, f, tau, gp, grav, dt, gc, xref):
         v2 = 0.0
         for c in range(3):
             delta = h * (f[i, c] * im + grav[c]) - tq[2, i, c]
-            x = tq[0, i, c] + c0 * delta
-            tq[0, i, c] = x
-            tq[1, i, c] += c1 * delta
-            tq[2, i, c] += delta
-            tq[3, i, c] += c3 * delta
-            tq[4, i, c] += c4 * delta
+            q0 = tq[0, i, c] + c0 * delta
+            q1 = tq[1, i, c] + c1 * delta
+            q2 = tq[2, i, c] + delta
+            q3 = tq[3, i, c] + c3 * delta
+            q4 = tq[4, i, c] + c4 * delta
             dr = h * tau[i, c] * ii - rq[2, i, c]
-            rq[0, i, c] += c0 * dr
-            rq[1, i, c] += c1 * dr
-            rq[2, i, c] += dr
-            rq[3, i, c] += c3 * dr
-            rq[4, i, c] += c4 * dr
-            e = x - xref[i, c]
+            w0 = rq[0, i, c] + c0 * dr
+            w1 = rq[1, i, c] + c1 * dr
+            w2 = rq[2, i, c] + dr
+            w3 = rq[3, i, c] + c3 * dr
+            w4 = rq[4, i, c] + c4 * dr
+            if then_predict:           # the same expressions as gear_predict
+                q0 += q1 + q2 + q3 + q4
+                q1 = q1 + 2.0 * q2 + 3.0 * q3 + 4.0 * q4
+                q2 = q2 + 3.0 * q3 + 6.0 * q4
+                q3 = q3 + 4.0 * q4
+                w0 += w1 + w2 + w3 + w4
+                w1 = w1 + 2.0 * w2 + 3.0 * w3 + 4.0 * w4
+                w2 = w2 + 3.0 * w3 + 6.0 * w4
+                w3 = w3 + 4.0 * w4
+            tq[0, i, c] = q0
+            tq[1, i, c] = q1
+            tq[2, i, c] = q2
+            tq[3, i, c] = q3
+            tq[4, i, c] = q4
+            rq[0, i, c] = w0
+            rq[1, i, c] = w1
+            rq[2, i, c] = w2
+            rq[3, i, c] = w3
+            rq[4, i, c] = w4
+            e = q0 - xref[i, c]
             d2 += e * e
-            v2 += tq[1, i, c] * tq[1, i, c]
+            v2 += q1 * q1
         if not (math.isfinite(d2) and math.isfinite(v2)) and bad < 0:
             bad = i
         if d2 > d2max:
@@ -94,14 +114,15 @@ def _gear_correct_rows(lo, hi, tq, rq, f, tau, gp, grav, dt, gc, xref):
 
 
 @njit(cache=True)
-def gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track):
-    """Gear corrector for translation (a = f/m + g) and rotation (dw/dt = tau/I), in place.
+def gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track, then_predict=False):
+    """Gear corrector for translation (a = f/m + g) and rotation (dw/dt = tau/I), in place;
+    with ``then_predict`` also the next step's predictor, in the same pass.
 
     ``track`` (4,) receives [max squared displacement since ``xref`` (m2), max squared speed
     (m2 s-2), index of a non-finite grain or -1, 0]. Returns the non-finite index or -1.
     """
     d2max, v2max, bad = _gear_correct_rows(0, gp.shape[0], tq, rq, f, tau, gp, grav, dt, gc,
-                                           xref)
+                                           xref, then_predict)
     track[0] = d2max
     track[1] = v2max / (dt * dt)
     track[2] = bad
@@ -109,13 +130,13 @@ def gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track):
 
 
 @njit(cache=True, parallel=True)
-def gear_correct_parallel(tq, rq, f, tau, gp, grav, dt, gc, xref, track, cw_f):
+def gear_correct_parallel(tq, rq, f, tau, gp, grav, dt, gc, xref, track, cw_f, then_predict):
     """:func:`gear_correct` in ``cw_f.shape[0]`` chunks on parallel threads."""
     n = gp.shape[0]
     nchunk = cw_f.shape[0]
     for c in prange(nchunk):
         d2, v2, b = _gear_correct_rows(c * n // nchunk, (c + 1) * n // nchunk, tq, rq, f, tau,
-                                       gp, grav, dt, gc, xref)
+                                       gp, grav, dt, gc, xref, then_predict)
         cw_f[c, 2] = d2
         cw_f[c, 3] = v2
         cw_f[c, 4] = b

@@ -22,7 +22,7 @@ from .wallgeom import wall_distance
 
 # status indices
 ST_CODE, ST_STEP, ST_I, ST_J, ST_NEED_K, ST_NEED_M, ST_REBUILDS, ST_BUFFERED, \
-    ST_PAIR_CONTACTS, ST_WALL_CONTACTS, ST_WALL, ST_NEED_S = range(12)
+    ST_PAIR_CONTACTS, ST_WALL_CONTACTS, ST_WALL, ST_NEED_S, ST_PREDICTED = range(13)
 STATUS_SIZE = 16
 
 # status codes

@@ -22,7 +22,7 @@ from .integrators import (gear_correct, gear_correct_parallel, gear_predict,
                           gear_predict_parallel, verlet_first_half, verlet_first_half_parallel,
                           verlet_second_half, verlet_second_half_parallel)
 from .neighbors import (build_and_scatter, prepare_rebuild, ERR_NAN, OK, OVERFLOW_SPILL,
-                        ST_CODE, ST_I, ST_NEED_S, ST_STEP)
+                        ST_CODE, ST_I, ST_NEED_S, ST_PREDICTED, ST_STEP)
 
 GEAR = 0
 VERLET = 1
@@ -33,12 +33,18 @@ def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
               nb, nbc, hist, hst, wkind, wpar, wact, wnear, whist, wst,
               mp, grav, skin, cutoff, max_cells, grid, cell_start, cell_of, order, new_of_old,
               scratch, iscratch, cb_i, cb_j, cb_z, cb_s, spf, spt, spill_len, cw_i, cw_f,
-              status, errval, track, force_rebuild, rebuild_every_step, parallel):
+              status, errval, track, force_rebuild, rebuild_every_step, parallel, predicted):
     """Advance the state by up to ``n_steps`` steps of ``dt`` (s) with ``method`` (GEAR or
     VERLET), serially or (``parallel``) on Numba's threads. Array arguments are described in
     :mod:`sim.kernels.neighbors`, :mod:`sim.kernels.forces` and
-    :mod:`sim.kernels.integrators`; all are updated in place."""
+    :mod:`sim.kernels.integrators`; all are updated in place.
+
+    Gear fuses each step's corrector with the next step's predictor (one pass over memory);
+    ``predicted`` says that the state handed in is already predicted, and
+    ``status[ST_PREDICTED]`` says so of the state handed back (only when the call stops early
+    for Python to grow an array: a completed call always ends corrected)."""
     status[ST_CODE] = OK
+    status[ST_PREDICTED] = 1 if predicted else 0
     for s in range(n_steps):
         need = force_rebuild or rebuild_every_step
         if not need:
@@ -66,26 +72,30 @@ def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
                 return s
         if method == GEAR:
             if parallel:
-                gear_predict_parallel(tq)
-                gear_predict_parallel(rq)
+                if not predicted:
+                    gear_predict_parallel(tq)
+                    gear_predict_parallel(rq)
                 code = compute_forces_parallel(tq[0], tq[1], rq[1], 1.0 / dt, gp, nb, nbc,
                                                hist, hst, wkind, wpar, wact, wnear, whist, wst,
                                                mp, dt, f, tau, spf, spt, spill_len, cw_i, cw_f,
                                                status, errval)
             else:
-                gear_predict(tq)
-                gear_predict(rq)
+                if not predicted:
+                    gear_predict(tq)
+                    gear_predict(rq)
                 code = compute_forces(tq[0], tq[1], rq[1], 1.0 / dt, gp, nb, nbc, hist, hst,
                                       wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
                                       spf, spt, spill_len, cw_i, cw_f, status, errval)
             if code != OK:
                 status[ST_STEP] = s
                 return s
+            predicted = s < n_steps - 1            # fuse the next predictor, except at the end
             if parallel:
                 bad = gear_correct_parallel(tq, rq, f, tau, gp, grav, dt, gc, xref, track,
-                                            cw_f)
+                                            cw_f, predicted)
             else:
-                bad = gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track)
+                bad = gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track, predicted)
+            status[ST_PREDICTED] = 1 if predicted else 0
         else:
             if parallel:
                 verlet_first_half_parallel(tq, rq, dt)
