@@ -16,7 +16,7 @@ from .model import ContactModel
 from .walls import pack_walls, Wall
 from .kernels import neighbors as nbk
 from .kernels.stepper import run_steps, GEAR, VERLET
-from .kernels.forces import compute_forces, spill_extent, CW_SIZE
+from .kernels.forces import compute_forces, partition, CW_SIZE
 
 #: integrator names → (kernel method, number of stored values)
 INTEGRATORS = {"gear4": (GEAR, 5), "verlet": (VERLET, 3)}
@@ -153,7 +153,10 @@ class Simulation:
         self._alloc_buffer(2 * n + 64)
         self.cw_i = np.zeros((self.threads, CW_SIZE), dtype=np.int64)
         self.cw_f = np.zeros((self.threads, CW_SIZE))
-        self.spill_len = np.zeros(self.threads, dtype=np.int64)
+        # row chunks of the kernels: [lo, hi, spill rows], balanced at every rebuild
+        self.chunk = np.zeros((self.threads, 3), dtype=np.int64)
+        self.chunk[:, 0] = np.arange(self.threads) * n // self.threads
+        self.chunk[:, 1] = np.arange(1, self.threads + 1) * n // self.threads
         self._alloc_spill(0 if self.threads == 1 else max(64, n // (4 * self.threads)))
         self.status = np.zeros(nbk.STATUS_SIZE, dtype=np.int64)
         self.errval = np.zeros(4)
@@ -180,7 +183,7 @@ class Simulation:
         self.spt = np.zeros((self.threads, rows, 3))
 
     def _check_spill(self):
-        need = spill_extent(self.nb, self.nbc, self.spill_len)
+        need = partition(self.nb, self.nbc, self.hst, self.chunk)
         if need > self.spf.shape[1]:
             self._alloc_spill(int(need * 1.25) + 16)
 
@@ -196,7 +199,7 @@ class Simulation:
                 self.wnear, self.whist, self.wst, self.mp, self.gravity, self.skin,
                 self.cutoff, self.max_cells, self.grid, self.cell_start, self.cell_of,
                 self.order, self.new_of_old, self.scratch, self.iscratch, self.cb_i,
-                self.cb_j, self.cb_z, self.cb_s, self.spf, self.spt, self.spill_len,
+                self.cb_j, self.cb_z, self.cb_s, self.spf, self.spt, self.chunk,
                 self.cw_i, self.cw_f, self.status, self.errval, self.track,
                 force_rebuild, self.rebuild_every_step, self.threads > 1,
                 bool(self.status[nbk.ST_PREDICTED]))
@@ -258,7 +261,7 @@ class Simulation:
         code = compute_forces(self.tq[0], self.tq[1], self.rq[1], vscale, self.gp, self.nb,
                               self.nbc, self.hist, self.hst, self.wkind, self.wpar, self.wact,
                               self.wnear, self.whist, self.wst, self.mp, self.dt, self.f,
-                              self.tau, self.spf, self.spt, self.spill_len, self.cw_i,
+                              self.tau, self.spf, self.spt, self.chunk, self.cw_i,
                               self.cw_f, self.status, self.errval)
         if saved is not None:
             self.hist[...], self.hst[...], self.whist[...], self.wst[...] = saved
@@ -457,6 +460,7 @@ class Simulation:
     def state_dict(self):
         """Everything needed to continue the run bit for bit (a dict of arrays/scalars)."""
         d = {k: getattr(self, k).copy() for k in self._STATE}
+        d["chunk"] = self.chunk.copy()
         d.update(step=self.step, t0=self.t0, needs_rebuild=self._needs_rebuild)
         return d
 
@@ -471,4 +475,10 @@ class Simulation:
         self.step = int(d["step"])
         self.t0 = float(d["t0"])
         self._needs_rebuild = bool(d["needs_rebuild"])
-        self._check_spill()           # the chunking may differ from the checkpoint's
+        chunk = d.get("chunk")
+        if chunk is not None and np.shape(chunk) == self.chunk.shape:
+            self.chunk = np.array(chunk, dtype=np.int64)   # the same chunks: bit-exact resume
+            if self.chunk[:, 2].max() > self.spf.shape[1]:
+                self._alloc_spill(int(self.chunk[:, 2].max() * 1.25) + 16)
+        else:
+            self._check_spill()       # another thread count: new chunks

@@ -37,7 +37,7 @@ CW_SIZE = 8
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
 def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
-                wact, wnear, whist, wst, mp, dt, f, tau, spf, spt, spill_len, cw_i, cw_f):
+                wact, wnear, whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f):
     """Forces of the rows ``lo:hi`` (chunk ``c``): own rows are written directly, rows of
     later chunks (``j >= hi``) go to this chunk's spill buffers ``spf``, ``spt`` (C, S, 3) at
     ``j - hi``. Counts and errors go to ``cw_i[c]``, ``cw_f[c]``."""
@@ -57,7 +57,7 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
         tau[i, 0] = 0.0
         tau[i, 1] = 0.0
         tau[i, 2] = 0.0
-    for s in range(spill_len[c]):
+    for s in range(chunk[c, 2]):
         for a in range(3):
             spf[c, s, a] = 0.0
             spt[c, s, a] = 0.0
@@ -211,12 +211,12 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
 
 
 @njit(cache=True)
-def _finish(n, f, tau, spf, spt, spill_len, cw_i, cw_f, status, errval):
+def _finish(f, tau, spf, spt, chunk, cw_i, cw_f, status, errval):
     """Add the spill buffers to the rows they belong to; gather counts and the first error."""
     nchunk = cw_i.shape[0]
     for c in range(nchunk):
-        hi = (c + 1) * n // nchunk
-        for q in range(spill_len[c]):
+        hi = chunk[c, 1]
+        for q in range(chunk[c, 2]):
             for a in range(3):
                 f[hi + q, a] += spf[c, q, a]
                 tau[hi + q, a] += spt[c, q, a]
@@ -243,56 +243,80 @@ def _finish(n, f, tau, spf, spt, spill_len, cw_i, cw_f, status, errval):
 
 @njit(cache=True, fastmath=FASTMATH)
 def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar, wact,
-                   wnear, whist, wst, mp, dt, f, tau, spf, spt, spill_len, cw_i, cw_f,
+                   wnear, whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f,
                    status, errval):
     """Accumulate contact forces ``f`` (N) and torques ``tau`` (N m), both (N, 3), and advance
     every contact spring by one step ``dt`` (s); serial, over the chunks of ``cw_i`` in turn.
 
     ``vel * vscale`` and ``omega * vscale`` are the velocities (m s-1, rad s-1): Gear passes its
     scaled derivatives with ``vscale = 1/dt``, Verlet its velocities with ``vscale = 1``.
-    The rows are split into C = ``cw_i.shape[0]`` equal chunks; pairs reaching into a later
-    chunk go through its spill buffers (``spill_len[c]`` rows, from :func:`spill_extent`).
+    The rows are split into C = ``cw_i.shape[0]`` chunks, ``chunk[c] = [lo, hi, spill rows]``
+    (from :func:`partition`); pairs reaching into a later chunk go through the spill buffers.
     Returns ``OK`` or an error code (``status``/``errval`` name the grains and the overlap).
     """
-    n = gp.shape[0]
     nchunk = cw_i.shape[0]
     for c in range(nchunk):
-        _force_rows(c, c * n // nchunk, (c + 1) * n // nchunk, pos, vel, omega, vscale, gp,
+        _force_rows(c, chunk[c, 0], chunk[c, 1], pos, vel, omega, vscale, gp,
                     nb, nbc, hist, hst, wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
-                    spf, spt, spill_len, cw_i, cw_f)
-    return _finish(n, f, tau, spf, spt, spill_len, cw_i, cw_f, status, errval)
+                    spf, spt, chunk, cw_i, cw_f)
+    return _finish(f, tau, spf, spt, chunk, cw_i, cw_f, status, errval)
 
 
 @njit(cache=True, fastmath=FASTMATH, parallel=True)
 def compute_forces_parallel(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
-                            wact, wnear, whist, wst, mp, dt, f, tau, spf, spt, spill_len, cw_i,
+                            wact, wnear, whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i,
                             cw_f, status, errval):
     """:func:`compute_forces` with the chunks on parallel threads. No two threads write the
     same memory: a chunk writes its own rows, its own contact slots (the half list stores a
     pair in the row of its lower index) and its own spill buffer."""
-    n = gp.shape[0]
     nchunk = cw_i.shape[0]
     for c in prange(nchunk):
-        _force_rows(c, c * n // nchunk, (c + 1) * n // nchunk, pos, vel, omega, vscale, gp,
+        _force_rows(c, chunk[c, 0], chunk[c, 1], pos, vel, omega, vscale, gp,
                     nb, nbc, hist, hst, wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
-                    spf, spt, spill_len, cw_i, cw_f)
-    return _finish(n, f, tau, spf, spt, spill_len, cw_i, cw_f, status, errval)
+                    spf, spt, chunk, cw_i, cw_f)
+    return _finish(f, tau, spf, spt, chunk, cw_i, cw_f, status, errval)
 
 
 @njit(cache=True)
-def spill_extent(nb, nbc, spill_len):
-    """Rows of the spill buffer each chunk needs (``spill_len``, (C,)): the largest partner
-    index of its rows beyond its own range. Returns the largest."""
+def partition(nb, nbc, hst, chunk):
+    """Split the rows into C = ``chunk.shape[0]`` contiguous chunks of about equal work and
+    size their spill buffers; ``chunk[c] = [lo, hi, spill rows]``. Returns the most spill rows.
+
+    The work of a row is estimated as 1 + its list entries + 2 x its live contacts (the
+    compressed bottom of a bed has far more contacts per grain than its top, so equal row
+    counts would leave one thread idle)."""
     n = nb.shape[0]
-    nchunk = spill_len.shape[0]
+    nchunk = chunk.shape[0]
+    total = 0
+    for i in range(n):
+        total += 1 + nbc[i]
+        for k in range(nbc[i]):
+            if hst[i, k] != 0:
+                total += 2
+    c = 0
+    acc = 0
+    chunk[0, 0] = 0
+    for i in range(n):
+        if c < nchunk - 1 and acc * nchunk >= (c + 1) * total:
+            chunk[c, 1] = i
+            c += 1
+            chunk[c, 0] = i
+        acc += 1 + nbc[i]
+        for k in range(nbc[i]):
+            if hst[i, k] != 0:
+                acc += 2
+    chunk[c, 1] = n
+    for r in range(c + 1, nchunk):          # degenerate: more chunks than rows
+        chunk[r, 0] = n
+        chunk[r, 1] = n
     most = 0
     for c in range(nchunk):
-        hi = (c + 1) * n // nchunk
+        hi = chunk[c, 1]
         top = hi
-        for i in range(c * n // nchunk, hi):
+        for i in range(chunk[c, 0], hi):
             for k in range(nbc[i]):
                 if nb[i, k] >= top:
                     top = nb[i, k] + 1
-        spill_len[c] = top - hi
+        chunk[c, 2] = top - hi
         most = max(most, top - hi)
     return most

@@ -130,12 +130,13 @@ def gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track, then_predict=Fal
 
 
 @njit(cache=True, parallel=True)
-def gear_correct_parallel(tq, rq, f, tau, gp, grav, dt, gc, xref, track, cw_f, then_predict):
-    """:func:`gear_correct` in ``cw_f.shape[0]`` chunks on parallel threads."""
-    n = gp.shape[0]
+def gear_correct_parallel(tq, rq, f, tau, gp, grav, dt, gc, xref, track, chunk, cw_f,
+                          then_predict):
+    """:func:`gear_correct` in the row chunks ``chunk[c, 0]:chunk[c, 1]`` on parallel
+    threads."""
     nchunk = cw_f.shape[0]
     for c in prange(nchunk):
-        d2, v2, b = _gear_correct_rows(c * n // nchunk, (c + 1) * n // nchunk, tq, rq, f, tau,
+        d2, v2, b = _gear_correct_rows(chunk[c, 0], chunk[c, 1], tq, rq, f, tau,
                                        gp, grav, dt, gc, xref, then_predict)
         cw_f[c, 2] = d2
         cw_f[c, 3] = v2
@@ -227,12 +228,11 @@ def verlet_second_half(tq, rq, f, tau, gp, grav, dt, xref, track):
 
 
 @njit(cache=True, parallel=True)
-def verlet_second_half_parallel(tq, rq, f, tau, gp, grav, dt, xref, track, cw_f):
-    """:func:`verlet_second_half` in ``cw_f.shape[0]`` chunks on parallel threads."""
-    n = gp.shape[0]
+def verlet_second_half_parallel(tq, rq, f, tau, gp, grav, dt, xref, track, chunk, cw_f):
+    """:func:`verlet_second_half` in the row chunks of ``chunk`` on parallel threads."""
     nchunk = cw_f.shape[0]
     for c in prange(nchunk):
-        d2, v2, b = _verlet_second_rows(c * n // nchunk, (c + 1) * n // nchunk, tq, rq, f, tau,
+        d2, v2, b = _verlet_second_rows(chunk[c, 0], chunk[c, 1], tq, rq, f, tau,
                                         gp, grav, dt, xref)
         cw_f[c, 2] = d2
         cw_f[c, 3] = v2

@@ -17,7 +17,7 @@ import math
 
 from numba import njit
 
-from .forces import compute_forces, compute_forces_parallel, spill_extent
+from .forces import compute_forces, compute_forces_parallel, partition
 from .integrators import (gear_correct, gear_correct_parallel, gear_predict,
                           gear_predict_parallel, verlet_first_half, verlet_first_half_parallel,
                           verlet_second_half, verlet_second_half_parallel)
@@ -32,7 +32,7 @@ VERLET = 1
 def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
               nb, nbc, hist, hst, wkind, wpar, wact, wnear, whist, wst,
               mp, grav, skin, cutoff, max_cells, grid, cell_start, cell_of, order, new_of_old,
-              scratch, iscratch, cb_i, cb_j, cb_z, cb_s, spf, spt, spill_len, cw_i, cw_f,
+              scratch, iscratch, cb_i, cb_j, cb_z, cb_s, spf, spt, chunk, cw_i, cw_f,
               status, errval, track, force_rebuild, rebuild_every_step, parallel, predicted):
     """Advance the state by up to ``n_steps`` steps of ``dt`` (s) with ``method`` (GEAR or
     VERLET), serially or (``parallel``) on Numba's threads. Array arguments are described in
@@ -64,7 +64,7 @@ def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
                 return s
             track[0] = 0.0
             force_rebuild = False
-            widest = spill_extent(nb, nbc, spill_len)
+            widest = partition(nb, nbc, hst, chunk)
             if widest > spf.shape[1]:
                 status[ST_CODE] = OVERFLOW_SPILL
                 status[ST_NEED_S] = widest
@@ -77,7 +77,7 @@ def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
                     gear_predict_parallel(rq)
                 code = compute_forces_parallel(tq[0], tq[1], rq[1], 1.0 / dt, gp, nb, nbc,
                                                hist, hst, wkind, wpar, wact, wnear, whist, wst,
-                                               mp, dt, f, tau, spf, spt, spill_len, cw_i, cw_f,
+                                               mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f,
                                                status, errval)
             else:
                 if not predicted:
@@ -85,14 +85,14 @@ def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
                     gear_predict(rq)
                 code = compute_forces(tq[0], tq[1], rq[1], 1.0 / dt, gp, nb, nbc, hist, hst,
                                       wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
-                                      spf, spt, spill_len, cw_i, cw_f, status, errval)
+                                      spf, spt, chunk, cw_i, cw_f, status, errval)
             if code != OK:
                 status[ST_STEP] = s
                 return s
             predicted = s < n_steps - 1            # fuse the next predictor, except at the end
             if parallel:
                 bad = gear_correct_parallel(tq, rq, f, tau, gp, grav, dt, gc, xref, track,
-                                            cw_f, predicted)
+                                            chunk, cw_f, predicted)
             else:
                 bad = gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track, predicted)
             status[ST_PREDICTED] = 1 if predicted else 0
@@ -101,19 +101,19 @@ def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
                 verlet_first_half_parallel(tq, rq, dt)
                 code = compute_forces_parallel(tq[0], tq[1], rq[1], 1.0, gp, nb, nbc, hist,
                                                hst, wkind, wpar, wact, wnear, whist, wst, mp,
-                                               dt, f, tau, spf, spt, spill_len, cw_i, cw_f,
+                                               dt, f, tau, spf, spt, chunk, cw_i, cw_f,
                                                status, errval)
             else:
                 verlet_first_half(tq, rq, dt)
                 code = compute_forces(tq[0], tq[1], rq[1], 1.0, gp, nb, nbc, hist, hst,
                                       wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
-                                      spf, spt, spill_len, cw_i, cw_f, status, errval)
+                                      spf, spt, chunk, cw_i, cw_f, status, errval)
             if code != OK:
                 status[ST_STEP] = s
                 return s
             if parallel:
                 bad = verlet_second_half_parallel(tq, rq, f, tau, gp, grav, dt, xref, track,
-                                                  cw_f)
+                                                  chunk, cw_f)
             else:
                 bad = verlet_second_half(tq, rq, f, tau, gp, grav, dt, xref, track)
         if bad >= 0:
