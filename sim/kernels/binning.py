@@ -45,6 +45,18 @@ def spherical_components(x, y, z, vx, vy, vz):
     return rho, v_rho, v_phi, v_theta, r
 
 
+@njit(cache=True, inline="always")
+def _add_sample(n, sv, sv2, block, k, v0, v1, v2):
+    """One grain-sample into bin k of a band: count, component sums and squared sums."""
+    n[block, k] += 1.0
+    sv[block, k, 0] += v0
+    sv[block, k, 1] += v1
+    sv[block, k, 2] += v2
+    sv2[block, k, 0] += v0 * v0
+    sv2[block, k, 1] += v1 * v1
+    sv2[block, k, 2] += v2 * v2
+
+
 @njit(cache=True)
 def accumulate_sample(pos, vel, block, z_o, tan_alpha, band_width, drho, cell,
                       center_n, center_sv, center_sv2, wall_n, wall_sv, wall_sv2,
@@ -85,21 +97,9 @@ def accumulate_sample(pos, vel, block, z_o, tan_alpha, band_width, drho, cell,
         k = int(rho / drho)
         if k < nrho:
             if r < band_width:
-                center_n[block, k] += 1.0
-                center_sv[block, k, 0] += v0
-                center_sv[block, k, 1] += v1
-                center_sv[block, k, 2] += v2
-                center_sv2[block, k, 0] += v0 * v0
-                center_sv2[block, k, 1] += v1 * v1
-                center_sv2[block, k, 2] += v2 * v2
+                _add_sample(center_n, center_sv, center_sv2, block, k, v0, v1, v2)
             if wall_dist < band_width:
-                wall_n[block, k] += 1.0
-                wall_sv[block, k, 0] += v0
-                wall_sv[block, k, 1] += v1
-                wall_sv[block, k, 2] += v2
-                wall_sv2[block, k, 0] += v0 * v0
-                wall_sv2[block, k, 1] += v1 * v1
-                wall_sv2[block, k, 2] += v2 * v2
+                _add_sample(wall_n, wall_sv, wall_sv2, block, k, v0, v1, v2)
         a = int(r / cell)
         b = int(z / cell)
         if a < nr and b < nz:
