@@ -52,15 +52,6 @@ def _predict_row(q, i):
 
 
 @njit(cache=True, inline="always")
-def _fold_row(i, d2, v2, d2max, v2max, bad):
-    """Fold row i's squared displacement and speed into the running maxima; remember the
-    first row with a non-finite value."""
-    if not (math.isfinite(d2) and math.isfinite(v2)) and bad < 0:
-        bad = i
-    return max(d2max, d2), max(v2max, v2), bad
-
-
-@njit(cache=True, inline="always")
 def _gear_correct_rows(lo, hi, tq, rq, f, tau, gp, grav, dt, gc, xref, then_predict):
     """Corrector of rows lo:hi, followed (``then_predict``) by the next step's predictor in
     the same pass over memory. Returns (max |x - x_ref|^2 of the stored positions, max |q1|^2,
@@ -113,7 +104,12 @@ def _gear_correct_rows(lo, hi, tq, rq, f, tau, gp, grav, dt, gc, xref, then_pred
             e = q0 - xref[i, c]
             d2 += e * e
             v2 += q1 * q1
-        d2max, v2max, bad = _fold_row(i, d2, v2, d2max, v2max, bad)
+        if not (math.isfinite(d2) and math.isfinite(v2)) and bad < 0:
+            bad = i
+        if d2 > d2max:
+            d2max = d2
+        if v2 > v2max:
+            v2max = v2
     return d2max, v2max, bad
 
 
@@ -211,7 +207,12 @@ def _verlet_second_rows(lo, hi, tq, rq, f, tau, gp, grav, dt, xref):
             e = tq[0, i, c] - xref[i, c]
             d2 += e * e
             v2 += v * v
-        d2max, v2max, bad = _fold_row(i, d2, v2, d2max, v2max, bad)
+        if not (math.isfinite(d2) and math.isfinite(v2)) and bad < 0:
+            bad = i
+        if d2 > d2max:
+            d2max = d2
+        if v2 > v2max:
+            v2max = v2
     return d2max, v2max, bad
 
 
