@@ -382,7 +382,8 @@ class HopperRun:
 
         Each grain goes just above the local surface (the highest grain within one diameter
         horizontally, 2.05 R_max above it) at the lowest of ``REINSERT_CANDIDATES`` random
-        positions of the cross-section: the feed fills the lowest parts of the surface first,
+        positions of the cross-section where it fits inside the cone: the feed fills the
+        lowest parts of the surface first,
         so that uniform feeding over a non-uniform outflow does not pile grains up at the
         walls while a crater deepens at the centre.
         """
@@ -419,10 +420,13 @@ class HopperRun:
                     close = d2 < (2.0 * rmax) ** 2
                     z_loc = np.maximum(z_loc, np.where(close, placed[None, :, 2], -np.inf)
                                        .max(axis=1))
-                best = int(np.argmin(z_loc))
-                p = np.array([cand[best, 0], cand[best, 1], z_loc[best] + 2.05 * rmax])
-                if p[2] > self.height - rmax or p[2] / cfg.tan_alpha - inset < rr[best]:
+                # a candidate is usable if the grain fits inside the cone at its height
+                pz = z_loc + 2.05 * rmax
+                usable = (pz <= self.height - rmax) & (pz / cfg.tan_alpha - inset >= rr)
+                if not usable.any():
                     continue
+                best = int(np.argmin(np.where(usable, z_loc, np.inf)))
+                p = np.array([cand[best, 0], cand[best, 1], pz[best]])
                 if tree is not None and tree.query_ball_point(p, rad[i] + rmax * 1.001):
                     continue
                 if len(placed) and np.min(((placed - p) ** 2).sum(axis=1)) < (
