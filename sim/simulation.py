@@ -127,8 +127,12 @@ class Simulation:
         self.tq = np.zeros((nvals, n, 3))
         self.rq = np.zeros((nvals, n, 3))
         self.tq[0] = pos
-        self.tq[1] = vel * (self.dt if self._method == GEAR else 1.0)
-        self.rq[1] = omg * (self.dt if self._method == GEAR else 1.0)
+        # units of the stored derivatives: Gear keeps dt * v and dt^2/2 * a (scaled values),
+        # Verlet keeps v and a
+        self._vunit = self.dt if self._method == GEAR else 1.0
+        self._aunit = 0.5 * self.dt * self.dt if self._method == GEAR else 1.0
+        self.tq[1] = vel * self._vunit
+        self.rq[1] = omg * self._vunit
         self.mp = self.model.as_array()
 
         self.wkind, self.wpar = pack_walls(self.walls)
@@ -243,21 +247,19 @@ class Simulation:
         """Initial forces, so that the integrator starts consistently (Gear: q2 = dt^2/2 a)."""
         self._rebuild_now()
         a, alpha = self._accelerations(update_history=False)
-        h = 0.5 * self.dt * self.dt if self._method == GEAR else 1.0
-        self.tq[2] = h * a
-        self.rq[2] = h * alpha
+        self.tq[2] = self._aunit * a
+        self.rq[2] = self._aunit * alpha
         if self._method == GEAR:
             self.tq[3:] = 0.0
             self.rq[3:] = 0.0
-        self.track[1] = float(np.max(np.sum(self.tq[1] ** 2, axis=1))) / (
-            self.dt ** 2 if self._method == GEAR else 1.0)
+        self.track[1] = float(np.max(np.sum(self.tq[1] ** 2, axis=1))) / self._vunit ** 2
 
     def _accelerations(self, update_history=True):
         """Accelerations (m s-2) and angular accelerations (rad s-2) in slot order, (N, 3)."""
         saved = None
         if not update_history:
             saved = (self.hist.copy(), self.hst.copy(), self.whist.copy(), self.wst.copy())
-        vscale = 1.0 / self.dt if self._method == GEAR else 1.0
+        vscale = 1.0 / self._vunit
         code = compute_forces(self.tq[0], self.tq[1], self.rq[1], vscale, self.gp, self.nb,
                               self.nbc, self.hist, self.hst, self.wkind, self.wpar, self.wact,
                               self.wnear, self.whist, self.wst, self.mp, self.dt, self.f,
@@ -347,12 +349,12 @@ class Simulation:
     @property
     def velocity(self):
         """Grain velocities, (N, 3), m s-1."""
-        return self._unsort(self.tq[1] / (self.dt if self._method == GEAR else 1.0))
+        return self._unsort(self.tq[1] / self._vunit)
 
     @property
     def angular_velocity(self):
         """Angular velocities, (N, 3), rad s-1."""
-        return self._unsort(self.rq[1] / (self.dt if self._method == GEAR else 1.0))
+        return self._unsort(self.rq[1] / self._vunit)
 
     @property
     def radius(self):
@@ -371,8 +373,8 @@ class Simulation:
 
     def kinetic_energy(self):
         """Translational + rotational kinetic energy, J."""
-        v = self.tq[1] / (self.dt if self._method == GEAR else 1.0)
-        w = self.rq[1] / (self.dt if self._method == GEAR else 1.0)
+        v = self.tq[1] / self._vunit
+        w = self.rq[1] / self._vunit
         m = 1.0 / self.gp[:, 1]
         inertia = 0.4 * m * self.gp[:, 0] ** 2
         return float(0.5 * np.sum(m * np.sum(v * v, axis=1))
@@ -435,11 +437,9 @@ class Simulation:
         inv = np.empty(self.n, dtype=np.int64)
         inv[self.ids] = np.arange(self.n)
         slots = inv[idx]
-        scale = self.dt if self._method == GEAR else 1.0
-        h = 0.5 * self.dt * self.dt if self._method == GEAR else 1.0
         self.tq[0, slots] = pos
-        self.tq[1, slots] = vel * scale
-        self.tq[2, slots] = h * self.gravity
+        self.tq[1, slots] = vel * self._vunit
+        self.tq[2, slots] = self._aunit * self.gravity
         self.tq[3:, slots] = 0.0
         self.rq[:, slots] = 0.0
         self.whist[slots] = 0.0
