@@ -30,31 +30,16 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import sim  # noqa: E402
 from sim.hopper import HopperRun  # noqa: E402
+from sim.reference import reference_restitution  # noqa: E402
 from workflow import analysis  # noqa: E402
 from workflow.study import load_study  # noqa: E402
 from workflow.task import config_from_params, result_to_dataset  # noqa: E402
-
-
-def reference_restitution(m_eff, k, A, v0):
-    """e_n of the clamped damped Hertz collision by solve_ivp (independent of the engine)."""
-    def rhs(t, y):
-        xi, xid = y
-        f = k * math.sqrt(xi) * (xi + A * xid) if xi > 0 else 0.0
-        return [xid, -max(f, 0.0) / m_eff]
-
-    def sep(t, y):
-        return y[0]
-    sep.terminal, sep.direction = True, -1
-    sol = solve_ivp(rhs, (0, 1.0), [1e-14, v0], method="LSODA", rtol=1e-10, atol=1e-16,
-                    events=sep, max_step=1e-5)
-    return -sol.y_events[0][0][1] / v0, sol.t_events[0][0]
 
 
 def collision(model, R, density, integrator, dt, v0):
@@ -130,7 +115,7 @@ def main(argv=None):
     k = model.E_eff * math.sqrt(R / 2)
     print(f"## Binary collisions (A = {model.A} s)\n")
     print("| v0 (m/s) | e_n reference | " + " | ".join(
-        [f"Gear 1e-6"] + [f"Verlet {dt:g}" for dt in dts]) + " |")
+        ["Gear 1e-6"] + [f"Verlet {dt:g}" for dt in dts]) + " |")
     print("|---" * (2 + len(dts) + 1) + "|")
     for v0 in (0.01, 0.1, 1.0):
         e_ref, t_ref = reference_restitution(m_eff, k, model.A, v0)

@@ -435,5 +435,5 @@ def test_write_tables(tmp_path):
         assert row["regime"] == "mass flow"
     e = derived.sel(D=8.0, alpha=45.0)
     cell = format_value_err(float(e["exponent_center"]), float(e["exponent_center_err"]))
-    assert f"| 8 | 45 |" in texts["exponents"] and cell in texts["exponents"]
+    assert "| 8 | 45 |" in texts["exponents"] and cell in texts["exponents"]
     assert "| 45 |" in texts["beverloo"] and "ok" in texts["beverloo"]

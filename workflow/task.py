@@ -12,6 +12,7 @@ import platform
 import subprocess
 from pathlib import Path
 
+import numba
 import numpy as np
 import xarray as xr
 
@@ -67,8 +68,6 @@ def _bounds(edges):
 def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = None,
                       name: str = "") -> xr.Dataset:
     """The per-task dataset of docs/dataset.md from a :class:`HopperResult`."""
-    import numba
-
     cfg = res.config
     rho_c = 0.5 * (res.rho_edges[:-1] + res.rho_edges[1:])
     r_c = 0.5 * (res.r_edges[:-1] + res.r_edges[1:])
@@ -185,7 +184,6 @@ def run_task(params: dict, task_dir, name: str, progress=None,
         if progress is not None:
             progress({"task": name, **d})
 
-    import numba
     threads = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
     run = HopperRun(cfg, checkpoint_path=ckpt, checkpoint_interval=checkpoint_interval,
                     progress=report, threads=threads)
