@@ -9,10 +9,10 @@ Public API (names fixed by DESIGN.md)::
     s.run(n_steps)
 """
 from .errors import SimulationError
-from .model import ContactModel
+from .model import ContactModel, WallContact
 from .walls import Plane, Cone, Disk, Cylinder, AxisymmetricWall
 from .simulation import Simulation, INTEGRATORS
 
-__all__ = ["ContactModel", "Plane", "Cone", "Disk", "Cylinder", "AxisymmetricWall",
+__all__ = ["ContactModel", "WallContact", "Plane", "Cone", "Disk", "Cylinder", "AxisymmetricWall",
            "Simulation", "SimulationError", "INTEGRATORS"]
 __version__ = "0.1.0"

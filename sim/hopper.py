@@ -28,12 +28,14 @@ from .errors import SimulationError
 from .model import ContactModel
 from .simulation import Simulation, INTEGRATORS
 from .walls import Cone, Disk
-from .kernels.binning import accumulate_sample
+from .kernels.binning import accumulate_sample, accumulate_wall_contacts
 
-#: random candidate positions per reinserted grain; the lowest local surface wins
-REINSERT_CANDIDATES = 8
+#: reinsertion rules → random candidate positions per reinserted grain (the lowest local
+#: surface among them wins): "uniform" is the paper's (one random position on the top
+#: surface), "lowest" fills the lowest parts of the surface first
+REINSERTION_CANDIDATES = {"uniform": 1, "lowest": 8}
 #: head room of the cone above the initial lattice, as a fraction of the lattice height
-HEADROOM = 0.5
+HEADROOM = 1.0
 #: time series recorded at every snapshot (and at the opening)
 SERIES = ("time", "discharged_mass", "n_inside", "discharged_count", "reinserted_count")
 
@@ -72,10 +74,15 @@ class HopperConfig:
         Period of reinsertion, s (paper: 0.1).
     sample_interval : float
         Period of snapshots, s (paper: 0.005).
+    reinsertion : str
+        "uniform" (paper: random positions uniformly over the top surface of the material)
+        or "lowest" (the lowest of 8 random positions: fills the lowest parts first).
     average_start : float
         Start of the averaging window after opening, s.
     cell_size, radial_bin, band_width : float
         Field cell side, radial bin width, width of the centre and wall bands, m.
+    phi_cells : int
+        Polar-angle columns of the paper's (rho, phi) grid from the axis to the wall.
     n_blocks : int
         Time blocks of the averaging window (batch-means errors).
     gravity : float
@@ -100,10 +107,12 @@ class HopperConfig:
     duration: float = 10.0
     reinsert_interval: float = 0.1
     sample_interval: float = 0.005
+    reinsertion: str = "uniform"
     average_start: float = 1.0
     cell_size: float = 0.01
     radial_bin: float = 0.01
     band_width: float = 0.01
+    phi_cells: int = 10
     n_blocks: int = 10
     gravity: float = 10.0
     initial_speed: float = 0.01
@@ -134,6 +143,10 @@ class HopperConfig:
             ("cell_size", self.cell_size > 0, "> 0 m"),
             ("radial_bin", self.radial_bin > 0, "> 0 m"),
             ("band_width", self.band_width > 0, "> 0 m"),
+            ("phi_cells", isinstance(self.phi_cells, (int, np.integer)) and self.phi_cells >= 1,
+             "an integer >= 1"),
+            ("reinsertion", self.reinsertion in REINSERTION_CANDIDATES,
+             f"one of {sorted(REINSERTION_CANDIDATES)}"),
             ("n_blocks", isinstance(self.n_blocks, (int, np.integer)) and self.n_blocks >= 1,
              "an integer >= 1"),
             ("gravity", self.gravity > 0, "> 0 m s-2"),
@@ -155,6 +168,11 @@ class HopperConfig:
     def z_orifice(self):
         """Height of the orifice plane above the cone vertex, m: z_o = (D/2) tan(alpha)."""
         return 0.5 * self.orifice_diameter * self.tan_alpha
+
+    @property
+    def phi_wall(self):
+        """Polar angle of the wall from the axis, rad: phi_w = 90 deg - alpha."""
+        return math.radians(90.0 - self.alpha_deg)
 
     @property
     def r_max(self):
@@ -179,8 +197,8 @@ class HopperConfig:
 class HopperResult:
     """Accumulated fields and time series of one hopper task (plain numpy arrays).
 
-    Shapes: B = n_blocks, NRHO radial bins, NR x NZ field cells, 3 components
-    (rho, phi, theta), NT samples of the discharge clock.
+    Shapes: B = n_blocks, NRHO radial bins, NR x NZ field cells, NPHI polar-angle columns,
+    3 components (rho, phi, theta), NT samples of the discharge clock, N grains.
     """
 
     config: HopperConfig
@@ -198,6 +216,19 @@ class HopperResult:
     time: np.ndarray               # (NT,) s since the orifice opened
     discharged_mass: np.ndarray    # (NT,) kg, cumulative
     n_inside: np.ndarray           # (NT,)
+    center_sum_speed: np.ndarray = None   # (B, NRHO) m s-1, sum of |v|
+    wall_sum_speed: np.ndarray = None     # (B, NRHO) m s-1
+    phi_edges: np.ndarray = None          # (NPHI + 1,) rad
+    grid_n: np.ndarray = None             # (B, NRHO, NPHI)
+    grid_sum_v: np.ndarray = None         # (B, NRHO, NPHI, 3) m s-1
+    grid_sum_speed: np.ndarray = None     # (B, NRHO, NPHI) m s-1
+    wallc_n: np.ndarray = None            # (B, NRHO) grain–cone contacts
+    wallc_sum_ratio: np.ndarray = None    # (B, NRHO) sum of |F_t|/f_n
+    wallc_sliding: np.ndarray = None      # (B, NRHO) sliding contacts
+    wallc_sum_fn: np.ndarray = None       # (B, NRHO) N, sum of f_n
+    final_position: np.ndarray = None     # (N, 3) m, at the end of the run
+    final_velocity: np.ndarray = None     # (N, 3) m s-1
+    grain_radius: np.ndarray = None       # (N,) m
     discharged_count: np.ndarray = None   # (NT,) net grains that crossed the orifice plane
     reinserted_count: np.ndarray = None   # (NT,) grains reinserted so far
     n_reinserted: int = 0
@@ -319,13 +350,20 @@ class HopperRun:
         self.rho_edges, self.r_edges, self.z_edges = bin_edges(cfg, self.height)
         B, nrho = cfg.n_blocks, len(self.rho_edges) - 1
         nr, nz = len(self.r_edges) - 1, len(self.z_edges) - 1
+        nphi = cfg.phi_cells
+        self.phi_edges = np.linspace(0.0, cfg.phi_wall, nphi + 1)
+        # the accumulators, in the argument order of the binning kernels
         self.acc = {
             "center_n": np.zeros((B, nrho)), "center_sum_v": np.zeros((B, nrho, 3)),
-            "center_sum_v2": np.zeros((B, nrho, 3)),
+            "center_sum_v2": np.zeros((B, nrho, 3)), "center_sum_speed": np.zeros((B, nrho)),
             "wall_n": np.zeros((B, nrho)), "wall_sum_v": np.zeros((B, nrho, 3)),
-            "wall_sum_v2": np.zeros((B, nrho, 3)),
+            "wall_sum_v2": np.zeros((B, nrho, 3)), "wall_sum_speed": np.zeros((B, nrho)),
             "field_n": np.zeros((B, nr, nz)), "field_sum_v": np.zeros((B, nr, nz, 3)),
+            "grid_n": np.zeros((B, nrho, nphi)), "grid_sum_v": np.zeros((B, nrho, nphi, 3)),
+            "grid_sum_speed": np.zeros((B, nrho, nphi)),
         }
+        self.wall_acc = {k: np.zeros((B, nrho)) for k in
+                         ("wallc_n", "wallc_sum_ratio", "wallc_sliding", "wallc_sum_fn")}
         self.settle_steps = cfg.steps(cfg.settle_time)
         self.flow_steps = cfg.steps(cfg.duration)
         self.sample_every = cfg.steps(cfg.sample_interval)
@@ -381,11 +419,11 @@ class HopperRun:
         of the material, at rest, overlapping nothing (paper, section 2). Returns the count.
 
         Each grain goes just above the local surface (the highest grain within one diameter
-        horizontally, 2.05 R_max above it) at the lowest of ``REINSERT_CANDIDATES`` random
-        positions of the cross-section where it fits inside the cone: the feed fills the
-        lowest parts of the surface first,
-        so that uniform feeding over a non-uniform outflow does not pile grains up at the
-        walls while a crater deepens at the centre.
+        horizontally, 2.05 R_max above it) at a random position of the cross-section, drawn
+        uniformly, where it fits inside the cone. ``reinsertion = "uniform"`` (the paper's)
+        takes one such position; ``"lowest"`` takes the lowest of 8, so that the feed fills the
+        lowest parts of the surface first and a uniform feed over a non-uniform outflow does
+        not pile grains up at the walls while a crater deepens at the centre.
         """
         cfg = self.cfg
         x = self.sim.position
@@ -403,14 +441,15 @@ class HopperRun:
         sin_a = math.sin(math.radians(cfg.alpha_deg))
         inset = 1.1 * rmax / sin_a                  # keep the grain clear of the wall
         placed = np.empty((0, 3))
+        ncand = REINSERTION_CANDIDATES[cfg.reinsertion]
         for i in gone:
             for attempt in range(200):
                 z_ref = min(top, self.height - 3 * rmax)
                 r_allowed = max(z_ref / cfg.tan_alpha - inset, 0.0)
-                rr = r_allowed * np.sqrt(self.rng.uniform(size=REINSERT_CANDIDATES))
-                th = self.rng.uniform(0, 2 * np.pi, REINSERT_CANDIDATES)
+                rr = r_allowed * np.sqrt(self.rng.uniform(size=ncand))
+                th = self.rng.uniform(0, 2 * np.pi, ncand)
                 cand = np.stack([rr * np.cos(th), rr * np.sin(th)], axis=1)
-                z_loc = np.full(REINSERT_CANDIDATES, cfg.z_orifice)
+                z_loc = np.full(ncand, cfg.z_orifice)
                 if tree2d is not None:
                     for c, near in enumerate(tree2d.query_ball_point(cand, 2.0 * rmax)):
                         if near:
@@ -455,12 +494,12 @@ class HopperRun:
             window = max(1, self.flow_steps - self.average_from)
             block = min(cfg.n_blocks - 1,
                         (self.flow_step - self.average_from) * cfg.n_blocks // window)
-            a = self.acc
             accumulate_sample(x, self.sim.velocity, int(block), cfg.z_orifice, cfg.tan_alpha,
                               cfg.band_width, cfg.radial_bin, cfg.cell_size,
-                              a["center_n"], a["center_sum_v"], a["center_sum_v2"],
-                              a["wall_n"], a["wall_sum_v"], a["wall_sum_v2"],
-                              a["field_n"], a["field_sum_v"])
+                              cfg.phi_wall / cfg.phi_cells, *self.acc.values())
+            fn, ft, sliding = self.sim.wall_contacts(self.cone)
+            accumulate_wall_contacts(x, fn, ft, sliding, int(block), cfg.radial_bin,
+                                     *self.wall_acc.values())
 
     def _next_event(self):
         """Steps to run until the next snapshot, reinsertion, opening or the end."""
@@ -542,9 +581,9 @@ class HopperRun:
         pss = cfg.n_grains * steps_done / wall if wall > 0 else float("nan")
         return HopperResult(
             config=cfg, rho_edges=self.rho_edges, r_edges=self.r_edges, z_edges=self.z_edges,
-            center_n=a["center_n"], center_sum_v=a["center_sum_v"],
-            center_sum_v2=a["center_sum_v2"], wall_n=a["wall_n"], wall_sum_v=a["wall_sum_v"],
-            wall_sum_v2=a["wall_sum_v2"], field_n=a["field_n"], field_sum_v=a["field_sum_v"],
+            phi_edges=self.phi_edges, **a, **self.wall_acc,
+            final_position=self.sim.position, final_velocity=self.sim.velocity,
+            grain_radius=self.sim.radius,
             time=np.array(self.series["time"]),
             discharged_mass=np.array(self.series["discharged_mass"]),
             n_inside=np.array(self.series["n_inside"], dtype=np.int64),
@@ -559,7 +598,7 @@ class HopperRun:
     def save_checkpoint(self, path, wall_s=0.0):
         """Write the whole state to ``path`` atomically (temporary file, then rename)."""
         state = {f"sim__{k}": np.asarray(v) for k, v in self.sim.state_dict().items()}
-        state.update({f"acc__{k}": v for k, v in self.acc.items()})
+        state.update({f"acc__{k}": v for k, v in {**self.acc, **self.wall_acc}.items()})
         meta = {
             "fingerprint": self.cfg.fingerprint(),
             "rng": self.rng.bit_generator.state,
@@ -590,8 +629,9 @@ class HopperRun:
             for k in ("step", "t0", "needs_rebuild"):
                 sim_state[k] = sim_state[k].item()
             self.sim.load_state_dict(sim_state)
-            for k in self.acc:
-                self.acc[k] = np.array(z[f"acc__{k}"])
+            for acc in (self.acc, self.wall_acc):
+                for k in acc:
+                    acc[k] = np.array(z[f"acc__{k}"])
             self.above = np.array(z["above"])
         self.rng.bit_generator.state = meta["rng"]
         self.opened = meta["opened"]

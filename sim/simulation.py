@@ -17,6 +17,7 @@ from .walls import pack_walls, Wall
 from .kernels import neighbors as nbk
 from .kernels.stepper import run_steps, GEAR, VERLET
 from .kernels.forces import compute_forces, partition, CW_SIZE
+from .kernels.wallstats import wall_contact_state
 
 #: integrator names → (kernel method, number of stored values)
 INTEGRATORS = {"gear4": (GEAR, 5), "verlet": (VERLET, 3)}
@@ -133,7 +134,7 @@ class Simulation:
         self._aunit = 0.5 * self.dt * self.dt if self._method == GEAR else 1.0
         self.tq[1] = vel * self._vunit
         self.rq[1] = omg * self._vunit
-        self.mp = self.model.as_array()
+        self.mp = self.model.as_array(self.dt)
 
         self.wkind, self.wpar = pack_walls(self.walls)
         nw = len(self.walls)
@@ -395,6 +396,25 @@ class Simulation:
     def n_contacts(self):
         """(grain–grain, grain–wall) contacts at the last force evaluation."""
         return int(self.status[nbk.ST_PAIR_CONTACTS]), int(self.status[nbk.ST_WALL_CONTACTS])
+
+    def wall_contacts(self, wall):
+        """The contacts of the grains with ``wall`` (a wall or its index) at the current state.
+
+        Returns
+        -------
+        fn, ft : (N,) float64
+            Normal force and magnitude of the tangential force of each grain's contact with the
+            wall, N (zero for grains not touching it); ``ft`` is from the stored spring,
+            ``|-k_t zeta - gamma_t v_t|`` (see :mod:`sim.kernels.wallstats`).
+        sliding : (N,) bool
+            The contact is in the dynamic (sliding) regime.
+        """
+        k = self._wall_index(wall)
+        out = np.zeros((self.n, 3))
+        wall_contact_state(self.tq[0], self.tq[1], self.rq[1], 1.0 / self._vunit, self.gp,
+                           self.ids, self.wkind, self.wpar, k, self.whist, self.wst, self.mp,
+                           out)
+        return out[:, 0], out[:, 1], out[:, 2] > 0.5
 
     def state_nbytes(self):
         """Bytes held by the per-grain state arrays (engine memory, excluding Python)."""

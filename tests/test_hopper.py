@@ -106,7 +106,7 @@ def test_reinserted_grains_never_overlap(watched_run):
 
 # ---------------------------------------------------------------- binning vs NumPy
 
-def _reference_bins(pos, vel, z_o, alpha, band, drho, cell, nrho, nr, nz):
+def _reference_bins(pos, vel, z_o, alpha, band, drho, cell, nrho, nr, nz, nphi):
     """Slow, independent NumPy reference: angles by arctan2/arccos, histograms with weights."""
     x, y, z = pos.T
     r = np.hypot(x, y)
@@ -117,6 +117,7 @@ def _reference_bins(pos, vel, z_o, alpha, band, drho, cell, nrho, nr, nz):
     e_phi = np.stack([np.cos(phi) * np.cos(theta), np.cos(phi) * np.sin(theta), -np.sin(phi)], 1)
     e_th = np.stack([-np.sin(theta), np.cos(theta), np.zeros_like(theta)], 1)
     comp = np.stack([(vel * e).sum(1) for e in (e_rho, e_phi, e_th)], 1)
+    speed = np.linalg.norm(vel, axis=1)
     a = math.radians(alpha)
     wall_dist = (z / math.tan(a) - r) * math.sin(a)
     ok = (z >= z_o) & (wall_dist >= 0)
@@ -129,10 +130,17 @@ def _reference_bins(pos, vel, z_o, alpha, band, drho, cell, nrho, nr, nz):
         out[f"{name}_sv2"] = np.stack([np.histogram(rho[sel], edges,
                                                     weights=comp[sel, c] ** 2)[0]
                                        for c in range(3)], 1)
+        out[f"{name}_ss"] = np.histogram(rho[sel], edges, weights=speed[sel])[0]
     re, ze = np.arange(nr + 1) * cell, np.arange(nz + 1) * cell
     out["field_n"] = np.histogram2d(r[ok], z[ok], [re, ze])[0]
     out["field_sv"] = np.stack([np.histogram2d(r[ok], z[ok], [re, ze],
                                                weights=comp[ok, c])[0] for c in range(3)], -1)
+    # the paper's (rho, phi) grid: phi from the axis to the wall in nphi columns
+    pe = np.linspace(0.0, math.pi / 2 - a, nphi + 1)
+    out["grid_n"] = np.histogram2d(rho[ok], phi[ok], [edges, pe])[0]
+    out["grid_sv"] = np.stack([np.histogram2d(rho[ok], phi[ok], [edges, pe],
+                                              weights=comp[ok, c])[0] for c in range(3)], -1)
+    out["grid_ss"] = np.histogram2d(rho[ok], phi[ok], [edges, pe], weights=speed[ok])[0]
     return out
 
 
@@ -146,19 +154,23 @@ def test_binning_matches_numpy_reference():
     pos = np.stack([r * np.cos(th), r * np.sin(th), z], 1)
     vel = rng.normal(0, 0.3, (n, 3))
     band, drho, cell = 0.01, 0.01, 0.012
-    nrho, nr, nz = 45, 20, 30
+    nrho, nr, nz, nphi = 45, 20, 30, 7
     acc = dict(center_n=np.zeros((2, nrho)), center_sv=np.zeros((2, nrho, 3)),
-               center_sv2=np.zeros((2, nrho, 3)), wall_n=np.zeros((2, nrho)),
-               wall_sv=np.zeros((2, nrho, 3)), wall_sv2=np.zeros((2, nrho, 3)),
-               field_n=np.zeros((2, nr, nz)), field_sv=np.zeros((2, nr, nz, 3)))
-    accumulate_sample(pos, vel, 1, z_o, math.tan(math.radians(alpha)), band, drho, cell,
-                      acc["center_n"], acc["center_sv"], acc["center_sv2"], acc["wall_n"],
-                      acc["wall_sv"], acc["wall_sv2"], acc["field_n"], acc["field_sv"])
-    ref = _reference_bins(pos, vel, z_o, alpha, band, drho, cell, nrho, nr, nz)
+               center_sv2=np.zeros((2, nrho, 3)), center_ss=np.zeros((2, nrho)),
+               wall_n=np.zeros((2, nrho)), wall_sv=np.zeros((2, nrho, 3)),
+               wall_sv2=np.zeros((2, nrho, 3)), wall_ss=np.zeros((2, nrho)),
+               field_n=np.zeros((2, nr, nz)), field_sv=np.zeros((2, nr, nz, 3)),
+               grid_n=np.zeros((2, nrho, nphi)), grid_sv=np.zeros((2, nrho, nphi, 3)),
+               grid_ss=np.zeros((2, nrho, nphi)))
+    dphi = math.radians(90 - alpha) / nphi
+    accumulate_sample(pos, vel, 1, z_o, math.tan(math.radians(alpha)), band, drho, cell, dphi,
+                      *acc.values())
+    ref = _reference_bins(pos, vel, z_o, alpha, band, drho, cell, nrho, nr, nz, nphi)
     for k, v in ref.items():
         assert np.all(acc[k][0] == 0), k                 # block 0 untouched
         assert np.allclose(acc[k][1], v, rtol=1e-10, atol=1e-12), k
     assert acc["wall_n"].sum() > 100 and acc["center_n"].sum() > 100
+    assert (acc["grid_n"][1] > 0).sum() > 100            # the grid is filled, not trivially 0
 
 
 # ---------------------------------------------------------------- checkpoint and resume

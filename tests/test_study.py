@@ -60,7 +60,10 @@ def test_defaults_fill_everything(tmp_path):
     (t,) = s.tasks()
     for f in schema.FIELDS:
         if f.is_task_parameter:
-            assert t.params[f.name] == f.default
+            # an unset wall law parameter is the [contact] value
+            expected = (f.default if f.name not in schema.WALL_INHERITED
+                        else schema.field("contact." + f.key).default)
+            assert t.params[f.name] == expected
     assert set(t.params) == set(TASK_PARAMETERS) | {"seed"}
     assert t.name.startswith("task-")
     assert s.execution == {"workers": 2, "threads_per_task": 1, "scheduler": "",
@@ -223,8 +226,10 @@ def test_task_names_and_seeds_are_stable(tmp_path):
     # frozen values: a change here silently invalidates every finished study
     assert t.params["seed"] == derive_seed(1, t.params)
     assert t.name == f"D8_alpha60-{param_hash(t.params)[:8]}"
-    assert t.name == "D8_alpha60-f1059fff", t.name
-    assert t.params["seed"] == 341439868, t.params["seed"]
+    # (changed once, on purpose, when the [wall] fields, protocol.reinsertion and
+    # bins.phi_cells became task parameters)
+    assert t.name == "D8_alpha60-bf665c2d", t.name
+    assert t.params["seed"] == 412141862, t.params["seed"]
 
 
 def test_hash_ignores_spelling_and_execution_but_not_physics(tmp_path):

@@ -32,7 +32,8 @@ BLOCK = "block"
 COMPONENT = "component"
 BANDS = ("center", "wall")
 #: dimensions that are bins, frames or series, not grid parameters
-INTERNAL_DIMS = frozenset({"block", "rho", "r", "z", "component", "time", "nv"})
+INTERNAL_DIMS = frozenset({"block", "rho", "r", "z", "component", "time", "nv", "phi_frac",
+                           "grain", "xyz", "profile"})
 
 DEFAULT_RADIUS = 0.005  #: m, mean grain radius when the attribute is missing
 DEFAULT_DENSITY = 8000.0  #: kg m-3, grain density when the attribute is missing

@@ -20,7 +20,8 @@ from typing import Any, Callable
 
 __all__ = [
     "Check", "Field", "FIELDS", "FIELD_BY_NAME", "SECTIONS", "TASK_SECTIONS", "TOP_LEVEL",
-    "GRID_SHORTHANDS", "CROSS_CHECKS", "field", "check_value", "cross_check",
+    "GRID_SHORTHANDS", "CROSS_CHECKS", "WALL_INHERITED", "field", "check_value", "cross_check",
+    "wall_value",
     "render_markdown", "BEGIN_MARKER", "END_MARKER", "replace_between_markers",
 ]
 
@@ -95,6 +96,7 @@ class Field:
     check: Check
     doc: str
     default_text: str | None = None   # how the default reads in the docs, when not the value
+    allow_inf: bool = False           # a float field that accepts inf (TOML ``inf``)
 
     @property
     def section(self) -> str:
@@ -113,7 +115,7 @@ class Field:
         return {int: "integer", float: "number", str: "string"}[self.type]
 
 
-TASK_SECTIONS = ("grains", "hopper", "contact", "protocol", "bins")
+TASK_SECTIONS = ("grains", "hopper", "contact", "wall", "protocol", "bins")
 SECTIONS = TASK_SECTIONS + ("execution",)
 TOP_LEVEL = ("name", "description", "seed", "replicas")
 
@@ -151,6 +153,24 @@ FIELDS: tuple[Field, ...] = (
     F("contact.mu_s", float, 0.8, "1", NON_NEGATIVE, "static friction coefficient μ_s"),
     F("contact.mu_d", float, 0.6, "1", NON_NEGATIVE,
       "dynamic friction coefficient μ_d; must not exceed μ_s"),
+    # wall (grain–wall contacts; each law parameter defaults to the [contact] value)
+    F("wall.E", float, None, "Pa", POSITIVE, "Young's modulus of the walls",
+      default_text="the `[contact]` value"),
+    F("wall.A", float, None, "s", NON_NEGATIVE, "dissipative constant of grain–wall contacts",
+      default_text="the `[contact]` value"),
+    F("wall.kt", float, None, "N m-1", NON_NEGATIVE, "tangential stiffness of grain–wall contacts",
+      default_text="the `[contact]` value"),
+    F("wall.gamma_t", float, None, "kg s-1", NON_NEGATIVE,
+      "tangential damping of grain–wall contacts", default_text="the `[contact]` value"),
+    F("wall.mu_s", float, None, "1", NON_NEGATIVE, "static grain–wall friction coefficient",
+      default_text="the `[contact]` value"),
+    F("wall.mu_d", float, None, "1", NON_NEGATIVE,
+      "dynamic grain–wall friction coefficient; must not exceed the wall's μ_s",
+      default_text="the `[contact]` value"),
+    F("wall.spring_memory", float, math.inf, "s", _num("> 0 (inf: no leak)", lambda v: v > 0),
+      "memory time T of the wall's tangential spring, dζ/dt = v_t − ζ/T (a diagnostic option; "
+      "`inf` is the paper's law: the spring lasts as long as the contact)",
+      default_text="`inf`", allow_inf=True),
     # protocol
     F("protocol.dt", float, 1e-6, "s", POSITIVE, "integration time step"),
     F("protocol.integrator", str, "gear4", "—", one_of("gear4", "verlet"),
@@ -162,6 +182,9 @@ FIELDS: tuple[Field, ...] = (
     F("protocol.duration", float, 10.0, "s", POSITIVE, "flow time after the orifice opens"),
     F("protocol.reinsert_interval", float, 0.1, "s", POSITIVE,
       "period of reinserting discharged grains on top of the material"),
+    F("protocol.reinsertion", str, "uniform", "—", one_of("uniform", "lowest"),
+      "where reinserted grains go: uniform (the paper's: random positions uniformly over the "
+      "top surface) or lowest (the lowest of 8 random positions: fills hollows first)"),
     F("protocol.sample_interval", float, 0.005, "s", POSITIVE,
       "period of the snapshots that feed the averages; at most `duration`"),
     F("protocol.average_start", float, 1.0, "s", NON_NEGATIVE,
@@ -171,6 +194,9 @@ FIELDS: tuple[Field, ...] = (
     F("bins.radial_bin", float, 2.0, "R", POSITIVE, "bin width along ρ (distance from the vertex)"),
     F("bins.band_width", float, 2.0, "R", POSITIVE,
       "width of the centre and wall bands of the profiles"),
+    F("bins.phi_cells", int, 10, "1", _num("≥ 2", lambda v: v >= 2),
+      "polar-angle columns of the paper's (ρ, φ) grid from the axis to the wall (column 0: the "
+      "axis profile, the last: the wall profile)"),
     F("bins.blocks", int, 10, "1", _num("≥ 2", lambda v: v >= 2),
       "time blocks of the averaging window (batch-means errors)"),
     # execution (not task parameters; never hashed)
@@ -221,7 +247,7 @@ def check_value(f: Field, value: Any) -> tuple[Any, str | None]:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             return None, f"expected a number ({f.check.text}), got {_describe(value)}"
         value = float(value)
-        if not math.isfinite(value):
+        if not (math.isfinite(value) or (f.allow_inf and value == math.inf)):
             return None, f"expected a finite number ({f.check.text}), got {value!r}"
     elif f.type is str:
         if not isinstance(value, str):
@@ -232,12 +258,32 @@ def check_value(f: Field, value: Any) -> tuple[Any, str | None]:
     return value, None
 
 
+#: [wall] fields whose value, when not given, is the [contact] field of the same key
+WALL_INHERITED = ("wall.E", "wall.A", "wall.kt", "wall.gamma_t", "wall.mu_s", "wall.mu_d")
+
+
+def wall_value(p: dict, name: str) -> Any:
+    """The value used for wall field ``name`` in the flat parameters ``p``: its own, or the
+    ``[contact]`` value when it is unset (None)."""
+    v = p.get(name)
+    return p["contact." + name.split(".", 1)[1]] if v is None else v
+
+
 # Cross-field rules on a resolved flat parameter dict: (fields involved, the rule's function).
 # Each function returns None or (field to blame, "expected ..." message).
 def _rule_mu(p: dict) -> tuple[str, str] | None:
     if p["contact.mu_d"] > p["contact.mu_s"]:
         return ("contact.mu_d",
                 f"expected mu_d ≤ mu_s = {p['contact.mu_s']!r}, got {p['contact.mu_d']!r}")
+    return None
+
+
+def _rule_wall_mu(p: dict) -> tuple[str, str] | None:
+    mus, mud = wall_value(p, "wall.mu_s"), wall_value(p, "wall.mu_d")
+    if mud > mus:
+        blamed = "wall.mu_d" if p.get("wall.mu_d") is not None else "wall.mu_s"
+        return (blamed, f"expected the wall's mu_d ≤ its mu_s = {mus!r}, got mu_d = {mud!r} "
+                        "(an unset wall value is the [contact] one)")
     return None
 
 
@@ -277,6 +323,7 @@ def _rule_sample(p: dict) -> tuple[str, str] | None:
 
 CROSS_CHECKS: tuple[tuple[tuple[str, ...], Callable[[dict], tuple[str, str] | None]], ...] = (
     (("contact.mu_s", "contact.mu_d"), _rule_mu),
+    (("wall.mu_s", "wall.mu_d", "contact.mu_s", "contact.mu_d"), _rule_wall_mu),
     (("hopper.D", "grains.polydispersity"), _rule_orifice),
     (("protocol.lattice_spacing", "grains.polydispersity"), _rule_lattice),
     (("protocol.average_start", "protocol.duration"), _rule_average),

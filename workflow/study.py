@@ -70,7 +70,10 @@ class StudyError(Exception):
 
 # ----------------------------------------------------------------------------- hashing, seeds
 def canonical_json(params: dict) -> str:
-    """Canonical JSON of a parameter dict: sorted keys, no whitespace, no NaN."""
+    """Canonical JSON of a parameter dict: sorted keys, no whitespace, no NaN; an infinite
+    value (``wall.spring_memory = inf``) is written as the string ``"inf"``."""
+    params = {k: ("inf" if isinstance(v, float) and v == float("inf") else v)
+              for k, v in params.items()}
     return json.dumps(params, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
                       allow_nan=False)
 
@@ -176,6 +179,8 @@ class Study:
             point = dict(zip(keys, combo))
             for rep in range(self.replicas):
                 params = {k: point.get(k, self.base.get(k)) for k in TASK_PARAMETERS}
+                for k in schema.WALL_INHERITED:      # unset wall values follow [contact]
+                    params[k] = schema.wall_value(params, k)
                 params["seed"] = derive_seed(self.seed, params, rep)
                 coords = {dim_name(k): v for k, v in point.items()}
                 if self.replicas > 1:
@@ -214,6 +219,8 @@ class Study:
                     continue
                 if f.name in self.grid:
                     out.append(f"# {f.key}: swept in [grid]")
+                elif d[sec][f.key] is None:            # a wall value following a swept one
+                    out.append(f"# {f.key}: the [contact] value at each grid point (swept)")
                 else:
                     unit = "" if f.unit in ("1", "—") else f"   # {f.unit}"
                     out.append(f"{_toml_key(f.key)} = {_toml_value(d[sec][f.key])}{unit}")
@@ -387,6 +394,9 @@ def parse_study(data: dict, path: str | os.PathLike = "<study>") -> Study:
         return values.get(name, FIELD_BY_NAME[name].default)
 
     base = {k: get(k) for k in TASK_PARAMETERS if k not in grid}
+    for k in schema.WALL_INHERITED:     # resolved now, unless the [contact] value is swept
+        if base.get(k, 0) is None and "contact." + k.split(".", 1)[1] not in grid:
+            base[k] = base["contact." + k.split(".", 1)[1]]
     execution = {f.key: get(f.name) for f in FIELDS if f.section == "execution"}
 
     # ---- cross-field rules, on the scalar fields and on every grid point

@@ -31,7 +31,14 @@ def config_from_params(params: dict) -> HopperConfig:
                              kt=float(params["contact.kt"]),
                              gamma_t=float(params["contact.gamma_t"]),
                              mu_s=float(params["contact.mu_s"]),
-                             mu_d=float(params["contact.mu_d"]))
+                             mu_d=float(params["contact.mu_d"]),
+                             wall=sim.WallContact(
+                                 E=float(params["wall.E"]), A=float(params["wall.A"]),
+                                 kt=float(params["wall.kt"]),
+                                 gamma_t=float(params["wall.gamma_t"]),
+                                 mu_s=float(params["wall.mu_s"]),
+                                 mu_d=float(params["wall.mu_d"]),
+                                 spring_memory=float(params["wall.spring_memory"])))
     return HopperConfig(
         n_grains=int(params["grains.count"]), radius=R,
         polydispersity=float(params["grains.polydispersity"]),
@@ -44,10 +51,12 @@ def config_from_params(params: dict) -> HopperConfig:
         duration=float(params["protocol.duration"]),
         reinsert_interval=float(params["protocol.reinsert_interval"]),
         sample_interval=float(params["protocol.sample_interval"]),
+        reinsertion=str(params["protocol.reinsertion"]),
         average_start=float(params["protocol.average_start"]),
         cell_size=float(params["bins.cell_size"]) * R,
         radial_bin=float(params["bins.radial_bin"]) * R,
         band_width=float(params["bins.band_width"]) * R,
+        phi_cells=int(params["bins.phi_cells"]),
         n_blocks=int(params["bins.blocks"]), seed=int(params["seed"]))
 
 
@@ -86,11 +95,42 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
         data[f"{b}_sum_v2"] = (("block", "rho", "component"), getattr(res, f"{b}_sum_v2"),
                                {"units": "m2 s-2", "long_name":
                                 f"sum of squared velocity components, {b} band", **avg})
+        data[f"{b}_sum_speed"] = (("block", "rho"), getattr(res, f"{b}_sum_speed"),
+                                  {"units": "m s-1", "long_name":
+                                   f"sum of grain speeds |v| over the {b}-band samples", **avg})
     data["field_n"] = (("block", "r", "z"), res.field_n,
                        {"units": "1", "long_name": "grain-samples per meridional cell", **avg})
     data["field_sum_v"] = (("block", "r", "z", "component"), res.field_sum_v,
                            {"units": "m s-1", "long_name":
                             "sum of velocity components per meridional cell", **avg})
+    grid = "cell of the (rho, phi) grid (paper's velocity field)"
+    data["grid_n"] = (("block", "rho", "phi_frac"), res.grid_n,
+                      {"units": "1", "long_name": f"grain-samples per {grid}", **avg})
+    data["grid_sum_v"] = (("block", "rho", "phi_frac", "component"), res.grid_sum_v,
+                          {"units": "m s-1", "long_name":
+                           f"sum of velocity components per {grid}", **avg})
+    data["grid_sum_speed"] = (("block", "rho", "phi_frac"), res.grid_sum_speed,
+                              {"units": "m s-1", "long_name": f"sum of speeds |v| per {grid}",
+                               **avg})
+    wc = "grain contacts with the cone wall"
+    data["wallc_n"] = (("block", "rho"), res.wallc_n,
+                       {"units": "1", "long_name": f"{wc}, counted at every snapshot", **avg})
+    data["wallc_sum_ratio"] = (("block", "rho"), res.wallc_sum_ratio,
+                               {"units": "1", "long_name":
+                                f"sum of the mobilised friction |F_t|/f_n over the {wc}", **avg})
+    data["wallc_sliding"] = (("block", "rho"), res.wallc_sliding,
+                             {"units": "1", "long_name": f"sliding {wc} (dynamic regime)", **avg})
+    data["wallc_sum_fn"] = (("block", "rho"), res.wallc_sum_fn,
+                            {"units": "N", "long_name": f"sum of the normal forces of the {wc}",
+                             **avg})
+    final = "at the end of the run"
+    data["final_position"] = (("grain", "xyz"), res.final_position.astype(np.float32),
+                              {"units": "m", "long_name": f"grain centres {final} (vertex at "
+                               "the origin, z up)"})
+    data["final_velocity"] = (("grain", "xyz"), res.final_velocity.astype(np.float32),
+                              {"units": "m s-1", "long_name": f"grain velocities {final}"})
+    data["grain_radius"] = (("grain",), res.grain_radius.astype(np.float32),
+                            {"units": "m", "long_name": "grain radii"})
     data["discharged_mass"] = (("time",), res.discharged_mass,
                                {"units": "kg", "long_name":
                                 "cumulative mass discharged through the orifice plane"})
@@ -104,6 +144,9 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
     data["rho_bnds"] = (("rho", "nv"), _bounds(res.rho_edges), {"units": "m"})
     data["r_bnds"] = (("r", "nv"), _bounds(res.r_edges), {"units": "m"})
     data["z_bnds"] = (("z", "nv"), _bounds(res.z_edges), {"units": "m"})
+    phi_frac_edges = res.phi_edges / res.phi_edges[-1]
+    data["phi_frac_bnds"] = (("phi_frac", "nv"), _bounds(phi_frac_edges), {"units": "1"})
+    phi_c = 0.5 * (phi_frac_edges[:-1] + phi_frac_edges[1:])
     ds = xr.Dataset(
         {k: xr.Variable(d, np.asarray(a), at) for k, (d, a, at) in data.items()},
         coords={
@@ -115,6 +158,12 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
                              "long_name": "cylindrical radius"}),
             "z": ("z", z_c, {"units": "m", "bounds": "z_bnds", "positive": "up",
                              "long_name": "height above the cone vertex"}),
+            "phi_frac": ("phi_frac", phi_c, {"units": "1", "bounds": "phi_frac_bnds",
+                                             "long_name": "polar angle from the axis as a "
+                                             "fraction of the wall's, phi / (90 deg - alpha)"}),
+            "grain": ("grain", np.arange(len(res.grain_radius)),
+                      {"long_name": "grain index", "units": "1"}),
+            "xyz": ("xyz", ["x", "y", "z"], {"long_name": "Cartesian axis"}),
             "component": ("component", COMPONENTS,
                           {"long_name": "local spherical frame: e_rho outward from the "
                                         "vertex, e_phi along the polar angle from +z, "
@@ -129,8 +178,9 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
         "title": f"hopperflow task {name}: conical hopper discharge, binned velocities",
         "institution": "hopperflow",
         "source": f"hopperflow {sim.__version__} DEM engine ({cfg.integrator}, dt = {cfg.dt} s)",
-        "references": "Radial velocity profiles of granular flow in a conical hopper; the Local "
-                      "Mass Flow Index (the paper in shared/seeds); Poschel & Schwager (2005)",
+        "references": "F. G. R. Magalhaes, A. P. F. Atman, J. G. Moreira, H. J. Herrmann, "
+                      "Analysis of the velocity field of granular hopper flow, "
+                      "arXiv:1507.06223 (2015); Poschel & Schwager (2005)",
         "history": f"{now}: written by hopperflow workflow.task.run_task",
         "task": name,
         "code_version": sim.__version__,
@@ -149,7 +199,7 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
     })
     ds.attrs.update(attrs)
     if coords:
-        bnds = {b: ds[b] for b in ("rho_bnds", "r_bnds", "z_bnds")}
+        bnds = {b: ds[b] for b in ("rho_bnds", "r_bnds", "z_bnds", "phi_frac_bnds")}
         ds = ds.drop_vars(list(bnds))
         for dim, val in coords.items():
             ds = ds.expand_dims({dim: [val]})

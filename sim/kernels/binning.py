@@ -11,8 +11,12 @@ Bands (grains inside the hopper, z >= z_o):
   ``(z / tan(alpha) - r) sin(alpha) < band_width``.
 
 Both are binned along rho with uniform bins ``[0, drho, 2 drho, ...)``; the meridional field is
-binned on a uniform (r, z) grid of cell ``cell`` from (0, 0). Grains outside the ranges are
-skipped. Sums (not means) are accumulated, so windows, replicas and runs recombine exactly.
+binned on a uniform (r, z) grid of cell ``cell`` from (0, 0), and the paper's field on a uniform
+(rho, phi) grid: the same rho bins and ``NPHI`` polar-angle columns ``[0, dphi, 2 dphi, ...)``
+from the axis to the wall (``dphi = phi_w / NPHI``, ``phi_w = 90 deg - alpha``; column 0 is the
+axis column, column NPHI - 1 the wall column). Grains outside the ranges are skipped. Sums (not
+means) are accumulated, so windows, replicas and runs recombine exactly; the speed sums
+``sum |v|`` make the mean speed exact, next to the modulus of the mean velocity.
 """
 from __future__ import annotations
 
@@ -46,8 +50,8 @@ def spherical_components(x, y, z, vx, vy, vz):
 
 
 @njit(cache=True, inline="always")
-def _add_sample(n, sv, sv2, block, k, v0, v1, v2):
-    """One grain-sample into bin k of a band: count, component sums and squared sums."""
+def _add_sample(n, sv, sv2, ss, block, k, v0, v1, v2, speed):
+    """One grain-sample into bin k of a band: count, component sums, squared sums, speed."""
     n[block, k] += 1.0
     sv[block, k, 0] += v0
     sv[block, k, 1] += v1
@@ -55,12 +59,13 @@ def _add_sample(n, sv, sv2, block, k, v0, v1, v2):
     sv2[block, k, 0] += v0 * v0
     sv2[block, k, 1] += v1 * v1
     sv2[block, k, 2] += v2 * v2
+    ss[block, k] += speed
 
 
 @njit(cache=True)
-def accumulate_sample(pos, vel, block, z_o, tan_alpha, band_width, drho, cell,
-                      center_n, center_sv, center_sv2, wall_n, wall_sv, wall_sv2,
-                      field_n, field_sv):
+def accumulate_sample(pos, vel, block, z_o, tan_alpha, band_width, drho, cell, dphi,
+                      center_n, center_sv, center_sv2, center_ss, wall_n, wall_sv, wall_sv2,
+                      wall_ss, field_n, field_sv, grid_n, grid_sv, grid_ss):
     """Add one snapshot to the accumulators of time block ``block``.
 
     Parameters
@@ -75,14 +80,19 @@ def accumulate_sample(pos, vel, block, z_o, tan_alpha, band_width, drho, cell,
         Tangent of the wall angle from the horizontal.
     band_width, drho, cell : float
         Band width, radial bin width and field cell side, m.
-    center_n, wall_n : (B, NRHO) float64; center_sv, center_sv2, wall_sv, wall_sv2 :
-        (B, NRHO, 3) float64; field_n : (B, NR, NZ); field_sv : (B, NR, NZ, 3)
-        Accumulated counts, sums of components and sums of squared components.
+    dphi : float
+        Polar-angle width of the (rho, phi) grid's columns, rad.
+    center_n, center_ss, wall_n, wall_ss : (B, NRHO) float64; center_sv, center_sv2, wall_sv,
+        wall_sv2 : (B, NRHO, 3); field_n : (B, NR, NZ); field_sv : (B, NR, NZ, 3);
+        grid_n, grid_ss : (B, NRHO, NPHI); grid_sv : (B, NRHO, NPHI, 3)
+        Accumulated counts (1), sums of components (m s-1), sums of squared components
+        (m2 s-2) and sums of speeds (m s-1).
     """
     n = pos.shape[0]
     nrho = center_n.shape[1]
     nr = field_n.shape[1]
     nz = field_n.shape[2]
+    nphi = grid_n.shape[2]
     sin_a = tan_alpha / math.sqrt(1.0 + tan_alpha * tan_alpha)
     for i in range(n):
         x = pos[i, 0]
@@ -94,12 +104,21 @@ def accumulate_sample(pos, vel, block, z_o, tan_alpha, band_width, drho, cell,
         wall_dist = (z / tan_alpha - r) * sin_a
         if wall_dist < 0.0:
             continue
+        speed = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
         k = int(rho / drho)
         if k < nrho:
             if r < band_width:
-                _add_sample(center_n, center_sv, center_sv2, block, k, v0, v1, v2)
+                _add_sample(center_n, center_sv, center_sv2, center_ss, block, k, v0, v1, v2,
+                            speed)
             if wall_dist < band_width:
-                _add_sample(wall_n, wall_sv, wall_sv2, block, k, v0, v1, v2)
+                _add_sample(wall_n, wall_sv, wall_sv2, wall_ss, block, k, v0, v1, v2, speed)
+            # (rho, phi) grid: phi = atan2(r, z) in [0, phi_w]; centres never pass the wall
+            m = min(int(math.atan2(r, z) / dphi), nphi - 1)
+            grid_n[block, k, m] += 1.0
+            grid_sv[block, k, m, 0] += v0
+            grid_sv[block, k, m, 1] += v1
+            grid_sv[block, k, m, 2] += v2
+            grid_ss[block, k, m] += speed
         a = int(r / cell)
         b = int(z / cell)
         if a < nr and b < nz:
@@ -107,3 +126,41 @@ def accumulate_sample(pos, vel, block, z_o, tan_alpha, band_width, drho, cell,
             field_sv[block, a, b, 0] += v0
             field_sv[block, a, b, 1] += v1
             field_sv[block, a, b, 2] += v2
+
+
+@njit(cache=True)
+def accumulate_wall_contacts(pos, fn, ft, sliding, block, drho, wc_n, wc_ratio, wc_slide,
+                             wc_fn):
+    """Add one snapshot of the grain–wall contacts of the cone, binned along rho.
+
+    Parameters
+    ----------
+    pos : (N, 3) float64
+        Grain centres, m.
+    fn, ft : (N,) float64
+        Normal force and tangential force magnitude of each grain's contact with the cone, N
+        (fn = 0: no contact).
+    sliding : (N,) bool
+        The contact slides (dynamic regime).
+    block : int
+        Time block of the averaging window.
+    drho : float
+        Radial bin width, m.
+    wc_n, wc_ratio, wc_slide, wc_fn : (B, NRHO) float64
+        Contacts, sums of the mobilised friction |F_t|/f_n, sliding contacts and sums of f_n (N).
+    """
+    nrho = wc_n.shape[1]
+    for i in range(pos.shape[0]):
+        if fn[i] <= 0.0:
+            continue
+        x = pos[i, 0]
+        y = pos[i, 1]
+        z = pos[i, 2]
+        k = int(math.sqrt(x * x + y * y + z * z) / drho)
+        if k >= nrho:
+            continue
+        wc_n[block, k] += 1.0
+        wc_ratio[block, k] += ft[i] / fn[i]
+        wc_fn[block, k] += fn[i]
+        if sliding[i]:
+            wc_slide[block, k] += 1.0

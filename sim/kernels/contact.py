@@ -10,7 +10,10 @@ Conventions (shared by grain–grain and grain–wall contacts)
 * The forces returned act on grain i; the partner gets the opposite force.
 
 Model index of the parameter array ``mp`` (see :meth:`sim.ContactModel.as_array`):
-``[E_eff_pair, E_eff_wall, A, kt, gamma_t, mu_s, mu_d, max_overlap]``.
+``[E_eff_pair, E_eff_wall, A, kt, gamma_t, mu_s, mu_d, max_overlap,`` (grain–grain, shared)
+``A_w, kt_w, gamma_t_w, mu_s_w, mu_d_w, decay_w, dt_w]`` (grain–wall: the law's parameters, then
+the wall spring's memory per step: ``zeta <- decay_w zeta + v_t dt_w``; 1 and dt for the paper's
+law).
 """
 from __future__ import annotations
 
@@ -18,7 +21,9 @@ import math
 
 from numba import njit
 
-MP_E_PAIR, MP_E_WALL, MP_A, MP_KT, MP_GT, MP_MUS, MP_MUD, MP_MAXOV = range(8)
+(MP_E_PAIR, MP_E_WALL, MP_A, MP_KT, MP_GT, MP_MUS, MP_MUD, MP_MAXOV,
+ MP_W_A, MP_W_KT, MP_W_GT, MP_W_MUS, MP_W_MUD, MP_W_DECAY, MP_W_DT) = range(15)
+MP_SIZE = 15
 
 #: contact-slot state codes (int8)
 NO_CONTACT = 0

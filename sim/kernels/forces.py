@@ -11,8 +11,9 @@ the overlap) ``a_i = R_i - xi/2``, ``a_j = R_j - xi/2`` and contact-point veloci
 
 Because ``a_i + a_j = |x_i - x_j|`` both forces act at the same point, so angular momentum is
 conserved exactly. Grain–wall contacts use the same expressions with the wall as a body of
-infinite mass at rest, ``R_eff = R_i``, ``E_eff`` of the wall and the lever arm ``a = R_i - xi``
-(the contact point lies on the wall surface).
+infinite mass at rest, ``R_eff = R_i``, the wall's parameters (``E_eff``, A, k_t, gamma_t, mu_s,
+mu_d; by default the grains') and the lever arm ``a = R_i - xi`` (the contact point lies on the
+wall surface).
 """
 from __future__ import annotations
 
@@ -21,7 +22,8 @@ import math
 from numba import njit, prange
 
 from .contact import (normal_force, tangential_force, MP_E_PAIR, MP_E_WALL, MP_A, MP_KT,
-                      MP_GT, MP_MUS, MP_MUD, MP_MAXOV, NO_CONTACT)
+                      MP_GT, MP_MUS, MP_MUD, MP_MAXOV, MP_W_A, MP_W_KT, MP_W_GT, MP_W_MUS,
+                      MP_W_MUD, MP_W_DECAY, MP_W_DT, NO_CONTACT)
 from .neighbors import (ST_CODE, ST_I, ST_J, ST_WALL, ST_PAIR_CONTACTS, ST_WALL_CONTACTS,
                         ERR_OVERLAP, ERR_WALL_OVERLAP, OK)
 from .wallgeom import wall_distance
@@ -49,6 +51,13 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
     mus = mp[MP_MUS]
     mud = mp[MP_MUD]
     maxov = mp[MP_MAXOV]
+    A_w = mp[MP_W_A]
+    kt_w = mp[MP_W_KT]
+    gt_w = mp[MP_W_GT]
+    mus_w = mp[MP_W_MUS]
+    mud_w = mp[MP_W_MUD]
+    decay_w = mp[MP_W_DECAY]
+    dt_w = mp[MP_W_DT]
     nw = wkind.shape[0]
     for i in range(lo, hi):
         f[i, 0] = 0.0
@@ -184,10 +193,11 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
             vcy = viy - ai * (wiz * nx - wix * nz)
             vcz = viz - ai * (wix * ny - wiy * nx)
             xi_dot = -(vix * nx + viy * ny + viz * nz)
-            fn = normal_force(E_wall, math.sqrt(ri), ov, xi_dot, A)
+            fn = normal_force(E_wall, math.sqrt(ri), ov, xi_dot, A_w)
+            # the wall spring's memory: zeta <- decay_w zeta + v_t dt_w (1 and dt: the paper)
             ftx, fty, ftz, zx, zy, zz, st = tangential_force(
-                nx, ny, nz, vcx, vcy, vcz, whist[i, w, 0], whist[i, w, 1], whist[i, w, 2],
-                wst[i, w], fn, dt, kt, gt, mus, mud)
+                nx, ny, nz, vcx, vcy, vcz, whist[i, w, 0] * decay_w, whist[i, w, 1] * decay_w,
+                whist[i, w, 2] * decay_w, wst[i, w], fn, dt_w, kt_w, gt_w, mus_w, mud_w)
             whist[i, w, 0] = zx
             whist[i, w, 1] = zy
             whist[i, w, 2] = zz
