@@ -22,7 +22,19 @@ def test_run_produces_cube_tables_and_figures(tiny_run):
     root, rc = tiny_run
     assert rc == 0
     cube = xr.open_dataset(root / "cube.nc")
-    assert set(cube["v_center"].dims) == {"D", "alpha", "rho"}
+    assert set(cube["v_center"].dims) == {"profile", "D", "alpha", "rho"}
+    assert cube["profile"].values.tolist() == ["grid", "band"]
+    for name in ("I_LMF", "I_MF", "exponent_center", "exponent_wall"):
+        assert "profile" in cube[name].dims, name
+    # both definitions round-trip: the cube's profiles equal those derived from each task file
+    from workflow import analysis
+    for f in sorted((root / "tasks").glob("*.nc")):
+        task = analysis.derive(xr.load_dataset(f))
+        at = {"D": float(task["D"].values[0]), "alpha": float(task["alpha"].values[0])}
+        for prof in ("grid", "band"):
+            a = cube["v_center"].sel(at).sel(profile=prof).dropna("rho")
+            b = task["v_center"].sel(profile=prof).squeeze(drop=True).sel(rho=a["rho"])
+            assert a.size > 3 and np.allclose(a.values, b.values, rtol=1e-12), (f.name, prof)
     assert cube.sizes["D"] == 2 and cube.sizes["alpha"] == 2
     assert int(cube["task_done"].sum()) == 4
     for name in ("v_center", "v_wall", "n_center", "n_wall", "speed_field", "I_LMF", "I_MF",
@@ -34,7 +46,8 @@ def test_run_produces_cube_tables_and_figures(tiny_run):
     # I_LMF is the ratio of the profiles the cube holds
     ratio = (cube.v_wall / cube.v_center).values
     assert np.allclose(cube.I_LMF.values[np.isfinite(ratio)], ratio[np.isfinite(ratio)])
-    for f in ("figure2.png", "figure3.png", "figure4.png", "flow_rate.png"):
+    for f in ("figure1.png", "figure2.png", "figure3.png", "figure4.png", "flow_rate.png",
+              "convergence.png", "wall_friction.png"):
         assert (root / "figures" / f).stat().st_size > 10_000, f
     for t in ("exponents", "imf", "flow_rate"):
         assert (root / "tables" / f"{t}.csv").exists() and (root / "tables" / f"{t}.md").exists()

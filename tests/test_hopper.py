@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy import stats
 from scipy.spatial import cKDTree
 
 import sim
@@ -234,3 +235,46 @@ def test_grain_outside_the_hopper_stops_the_task():
     run.sim.place([0], far)
     with pytest.raises(sim.SimulationError, match="outside the hopper"):
         run.run()
+
+
+# ---------------------------------------------------------------- reinsertion rules
+
+def _reinsert_on_flat_bed(rule, seed):
+    """A flat, dense bed layer (square lattice of 2.2 R at z = 0.13 m in a 60 deg cone) and
+    279 grains below the orifice; one reinsertion. Returns the reinserted grains' positions
+    and the radius of the cross-section they may use, m."""
+    cfg = HopperConfig(n_grains=400, radius=R, polydispersity=0.0, orifice_diameter=8 * R,
+                       alpha_deg=60.0, reinsertion=rule, seed=seed, dt=5e-6,
+                       integrator="verlet", settle_time=0.0, duration=0.01,
+                       sample_interval=0.005, average_start=0.0, reinsert_interval=0.005)
+    run = HopperRun(cfg)
+    sin_a, z_b = math.sin(math.radians(60.0)), 0.13
+    g = np.arange(-40, 41) * 2.2 * R
+    xx, yy = np.meshgrid(g, g)
+    keep = np.hypot(xx, yy) <= z_b / cfg.tan_alpha - 1.2 * R / sin_a
+    layer = np.stack([xx[keep], yy[keep], np.full(keep.sum(), z_b)], 1)
+    k = np.arange(cfg.n_grains - len(layer))
+    below = np.stack([(k % 20) * 2.5 * R, (k // 20) * 2.5 * R, np.full(k.size, -0.2)], 1)
+    run.sim.place(np.arange(cfg.n_grains), np.vstack([layer, below]))
+    assert run.reinsert() == k.size
+    return run.sim.position[len(layer):], z_b / cfg.tan_alpha - 1.1 * R / sin_a
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_uniform_reinsertion_is_uniform_over_the_cross_section(seed):
+    """Counts in 32 equal-area cells (4 rings x 8 sectors) of the top cross-section: the
+    uniform rule (the paper's) gives Poisson counts, chi-square with 31 degrees of freedom
+    inside its central 98 %; the "lowest" rule fills hollows first, so its counts are far too
+    even (chi-square below its 1 % quantile): the test tells the two apart."""
+    def dispersion(rule):
+        x, r_allowed = _reinsert_on_flat_bed(rule, seed)
+        r2 = (x[:, 0] ** 2 + x[:, 1] ** 2) / r_allowed ** 2
+        assert r2.max() <= 1.0 + 1e-9
+        ring = np.minimum((r2 * 4).astype(int), 3)
+        sector = ((np.arctan2(x[:, 1], x[:, 0]) + np.pi) / (np.pi / 4)).astype(int) % 8
+        counts = np.bincount(ring * 8 + sector, minlength=32)
+        expected = len(x) / 32
+        return stats.chi2.cdf(((counts - expected) ** 2 / expected).sum(), 31)
+
+    assert 0.01 < dispersion("uniform") < 0.99
+    assert dispersion("lowest") < 0.01

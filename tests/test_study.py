@@ -1,6 +1,7 @@
 """Study files: parsing, every rejection with its message, grid expansion, hashing, docs."""
 from __future__ import annotations
 
+import math
 import re
 import subprocess
 import sys
@@ -278,3 +279,44 @@ def test_docs_contain_exactly_the_schema_rendering():
             f"{doc} is out of date: run `python -m workflow.schema {doc}`")
         checked += 1
     assert checked >= 1
+
+
+# ------------------------------------------------------------------------------ [wall]
+def test_wall_values_default_to_contact_and_show_in_the_manifest(tmp_path):
+    _, s = _load_text(tmp_path, "[contact]\nmu_d = 0.5\n[wall]\nmu_s = 0.3\nmu_d = 0.2\n")
+    (t,) = s.tasks()
+    assert t.params["wall.mu_s"] == 0.3 and t.params["wall.mu_d"] == 0.2
+    assert t.params["wall.E"] == t.params["contact.E"] == 1e8
+    assert t.params["wall.spring_memory"] == math.inf
+    text = write_resolved(s, tmp_path / "o" / "study.toml").read_text()
+    wall = text.split("[wall]", 1)[1].split("\n[", 1)[0]
+    assert "mu_d = 0.2" in wall and "kt = 100.0" in wall and "spring_memory = inf" in wall
+    again = load_study(tmp_path / "o" / "study.toml")
+    assert [u.params for u in again.tasks()] == [t.params]
+
+
+def test_wall_follows_a_swept_contact_value_and_can_be_swept(tmp_path):
+    _, s = _load_text(tmp_path, '[grid]\n"contact.mu_d" = [0.2, 0.4]\n')
+    assert [t.params["wall.mu_d"] for t in s.tasks()] == [0.2, 0.4]
+    _, s = _load_text(tmp_path, '[grid]\nalpha = [60]\n"wall.mu_d" = [0.1, 0.3]\n'
+                                '"wall.spring_memory" = [inf, 0.01]\n', "b.toml")
+    assert s.dims == ["alpha", "wall.mu_d", "wall.spring_memory"]
+    ps = [t.params for t in s.tasks()]
+    assert [(p["wall.mu_d"], p["wall.spring_memory"]) for p in ps] == [
+        (0.1, math.inf), (0.1, 0.01), (0.3, math.inf), (0.3, 0.01)]
+    assert all(p["contact.mu_d"] == 0.6 for p in ps)          # the grains keep theirs
+    assert len({t.name for t in s.tasks()}) == 4
+
+
+@pytest.mark.parametrize("text,where,part", [
+    ("[wall]\nmu_d = 0.9\n", "wall.mu_d", "mu_d ≤ its mu_s = 0.8"),
+    ("[wall]\nmu_s = 0.1\n", "wall.mu_s", "got mu_d = 0.6"),      # the inherited mu_d
+    ("[wall]\nspring_memory = 0.0\n", "wall.spring_memory", "> 0"),
+    ("[wall]\nspring_memory = -inf\n", "wall.spring_memory", "finite"),
+    ("[wall]\nE = -1.0\n", "wall.E", "> 0"),
+    ("[wall]\nmu = 0.3\n", "wall.mu", "did you mean 'mu_s'?"),
+    ('[protocol]\nreinsertion = "top"\n', "protocol.reinsertion", '"uniform", "lowest"'),
+])
+def test_bad_wall_and_protocol_values_are_rejected(tmp_path, text, where, part):
+    _, msg = _reject(tmp_path, text)
+    assert where in msg and part in msg, msg

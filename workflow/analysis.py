@@ -9,8 +9,15 @@ errors are recomputed exactly from the sums.
 
 Conventions (see the README, section Analysis):
 
-* v_c(rho), v_w(rho): modulus of the time-averaged velocity vector in the centre / wall band,
-  mean component = sum over blocks of ``sum_v`` / sum over blocks of ``n``.
+* Two definitions of the profiles, side by side along a dimension ``profile``:
+  ``"grid"`` (the paper's, the default in tables and figures): the (rho, phi) grid of
+  ``grid_n`` / ``grid_sum_v``, each cell averaged with its neighbouring cells (3 x 3, cells
+  beyond the grid count as empty); v_c(rho) is the axis column (phi column 0), v_w(rho) the
+  wall column (the last); ``"band"``: the fixed-width centre and wall bands (``center_*``,
+  ``wall_*``). A dataset without the grid sums has the band definition only.
+* v_c(rho), v_w(rho): modulus of the time-averaged velocity vector, mean component = sum over
+  blocks of ``sum_v`` / sum over blocks of ``n`` (the paper's "modulus of the average
+  velocity"); :func:`mean_speed_view` gives the mean speed <|v|> instead.
 * Errors of time averages: batch means over the ``block`` dimension (the modulus per block,
   SE = std(ddof=1) / sqrt(number of blocks with data); NaN with fewer than 2 such blocks).
 * Default rho window (for I_MF and the exponents), see :func:`default_window`:
@@ -31,6 +38,10 @@ from scipy import optimize
 BLOCK = "block"
 COMPONENT = "component"
 BANDS = ("center", "wall")
+PHI = "phi_frac"
+PROFILE = "profile"
+#: profile definitions, the paper's first (the default in tables and figures)
+PROFILES = ("grid", "band")
 #: dimensions that are bins, frames or series, not grid parameters
 INTERNAL_DIMS = frozenset({"block", "rho", "r", "z", "component", "time", "nv", "phi_frac",
                            "grain", "xyz", "profile"})
@@ -52,7 +63,8 @@ DERIVED_VARIABLES = (
     "v_center", "v_center_err", "n_center", "v_wall", "v_wall_err", "n_wall",
     "I_LMF", "I_LMF_err", "speed_field", "n_field", "fit_rho_min", "fit_rho_max",
     "I_MF", "I_MF_err", "mass_flow", "exponent_center", "exponent_center_err",
-    "exponent_wall", "exponent_wall_err", "flow_rate", "flow_rate_err",
+    "exponent_wall", "exponent_wall_err", "flow_rate", "flow_rate_err", "I_LMF_low",
+    "I_LMF_top", "wall_mobilised_friction", "wall_sliding_fraction", "wall_contacts",
 )
 
 
@@ -145,9 +157,55 @@ def _modulus(sum_v: xr.DataArray, n: xr.DataArray) -> xr.DataArray:
     return np.sqrt((mean ** 2).sum(COMPONENT, skipna=False))
 
 
+def grid_column_sums(ds: xr.Dataset, band: str) -> tuple[xr.DataArray, xr.DataArray]:
+    """The paper's profile sums from the (rho, phi) grid: counts (grid..., block, rho) and
+    velocity sums (..., component) of the axis column (``band = "center"``) or the wall column
+    (``"wall"``), each cell pooled with its neighbouring cells (3 x 3 in rho and phi)."""
+    n, s = ds["grid_n"].fillna(0), ds["grid_sum_v"].fillna(0)
+    column = 0 if band == "center" else -1
+    pick = {PHI: column}
+    return (neighbour_sum(n, ("rho", PHI)).isel(pick, drop=True),
+            neighbour_sum(s, ("rho", PHI)).isel(pick, drop=True))
+
+
+def profile_definitions(ds: xr.Dataset) -> list[str]:
+    """The profile definitions ``ds`` can give, in :data:`PROFILES` order."""
+    have = {"grid": "grid_n" in ds and "grid_sum_v" in ds and PHI in ds.dims,
+            "band": has_raw(ds, "center") and has_raw(ds, "wall")}
+    return [p for p in PROFILES if have[p]]
+
+
 def _raw(ds: xr.Dataset, band: str) -> tuple[xr.DataArray, xr.DataArray]:
-    """Counts and sums of a band with NaN padding (from outer joins) read as empty."""
-    return ds[f"{band}_n"].fillna(0), ds[f"{band}_sum_v"].fillna(0)
+    """Counts and sums of a profile (``center``, ``wall``) or of the (r, z) field with NaN
+    padding (from outer joins) read as empty. With the (rho, phi) grid present, the centre and
+    wall sums have a dimension ``profile`` ("grid", "band")."""
+    n, s = ds[f"{band}_n"].fillna(0), ds[f"{band}_sum_v"].fillna(0)
+    if band == "field" or profile_definitions(ds)[:1] != ["grid"]:
+        return n, s
+    n_g, s_g = grid_column_sums(ds, band)
+    index = xr.DataArray(list(PROFILES), dims=PROFILE, name=PROFILE,
+                         attrs={"long_name": "definition of the centre and wall profiles: "
+                                "grid = the paper's (rho, phi) grid, axis and wall columns with "
+                                "neighbour averaging; band = fixed-width bands"})
+    return (xr.concat([n_g, n], dim=index, coords="minimal", join="outer"),
+            xr.concat([s_g, s], dim=index, coords="minimal", join="outer"))
+
+
+def mean_speed_view(ds: xr.Dataset) -> xr.Dataset:
+    """``ds`` with the velocity sums of the profiles replaced by the speed sums ``sum |v|``
+    (as the first component, the others zero), so that every profile, index and fit uses the
+    mean speed <|v|> instead of the modulus of the mean velocity |<v>|. Needs the
+    ``*_sum_speed`` variables; the (r, z) field keeps its mean velocity."""
+    out = ds.copy()
+    for part in ("center", "wall", "grid"):
+        if f"{part}_sum_speed" not in ds:
+            raise KeyError(f"{part}_sum_speed is missing: these task files predate the speed "
+                           "sums; rerun the tasks for the mean speed")
+        first = xr.DataArray([1.0, 0.0, 0.0], dims=COMPONENT,
+                             coords={COMPONENT: ds[f"{part}_sum_v"][COMPONENT]})
+        out[f"{part}_sum_v"] = (ds[f"{part}_sum_speed"] * first).transpose(
+            *ds[f"{part}_sum_v"].dims)
+    return out.drop_vars([v for v in out.data_vars if v.endswith("_sum_v2")])
 
 
 def block_speed(ds: xr.Dataset, band: str) -> xr.DataArray:
@@ -294,7 +352,7 @@ def _coverage(ds: xr.Dataset) -> xr.DataArray:
     ok = None
     for band in BANDS:
         if has_raw(ds, band):
-            n = ds[f"{band}_n"].fillna(0)
+            n = _raw(ds, band)[0]
             have = ((n > 0).mean(BLOCK) >= COVERAGE_FRACTION) if BLOCK in n.dims else n > 0
         elif f"n_{band}" in ds:
             have = ds[f"n_{band}"].fillna(0) > 0
@@ -557,6 +615,61 @@ def exponents(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
     return xr.Dataset(out)
 
 
+def ilmf_window_ends(ds: xr.Dataset, rho_min=None, rho_max=None, bins: int = 3
+                     ) -> xr.Dataset:
+    """I_LMF near the orifice and at the top of the rho window: the means of I_LMF over the
+    first and the last ``bins`` bins of the window where both profiles are defined.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``I_LMF_low`` and ``I_LMF_top`` (1), dims (grid..., [profile]).
+    """
+    prof = profiles(ds)
+    lo, hi = resolve_window(ds, rho_min, rho_max)
+    ilmf = prof["I_LMF"].where(in_window(prof["rho"], lo, hi))
+    rank = ilmf.notnull().cumsum("rho").where(ilmf.notnull())
+    count = ilmf.notnull().sum("rho")
+    low = ilmf.where(rank <= bins).mean("rho")
+    top = ilmf.where(rank > count - bins).mean("rho")
+    where = f"mean over the first {bins} rho bins of the window"
+    return xr.Dataset({
+        "I_LMF_low": low.assign_attrs(units="1", long_name=f"I_LMF near the orifice ({where})"),
+        "I_LMF_top": top.assign_attrs(units="1", long_name=f"I_LMF at the top of the window "
+                                      f"(mean over the last {bins} rho bins of the window)"),
+    })
+
+
+def wall_friction(ds: xr.Dataset) -> xr.Dataset:
+    """The grain–cone contacts along rho, from ``wallc_*`` (a diagnostic of the wall law).
+
+    Returns
+    -------
+    xarray.Dataset
+        ``wall_mobilised_friction`` (1): mean |F_t|/f_n of the contacts, the friction the wall
+        actually exerts (mu_d for a contact that slides); ``wall_sliding_fraction`` (1): the
+        fraction of them that slide; ``wall_contacts`` (1): contact-samples; dims
+        (grid..., rho). Empty without ``wallc_n``.
+    """
+    if "wallc_n" not in ds:
+        return xr.Dataset()
+    n = ds["wallc_n"].fillna(0)
+    n = n.sum(BLOCK) if BLOCK in n.dims else n
+    total = {k: ds[k].fillna(0).sum(BLOCK) if BLOCK in ds[k].dims else ds[k].fillna(0)
+             for k in ("wallc_sum_ratio", "wallc_sliding")}
+    some = n.where(n > 0)
+    return xr.Dataset({
+        "wall_mobilised_friction": (total["wallc_sum_ratio"] / some).assign_attrs(
+            units="1", long_name="mean mobilised friction |F_t|/f_n of the grain-cone contacts",
+            cell_methods="time: mean"),
+        "wall_sliding_fraction": (total["wallc_sliding"] / some).assign_attrs(
+            units="1", long_name="fraction of the grain-cone contacts that slide",
+            cell_methods="time: mean"),
+        "wall_contacts": n.assign_attrs(units="1", long_name="grain-cone contact-samples",
+                                        cell_methods="time: sum"),
+    })
+
+
 # --------------------------------------------------------------------------- flow rate
 def _slope(t: np.ndarray, m: np.ndarray) -> float:
     """Least-squares slope of m(t); NaN with fewer than 2 distinct times."""
@@ -793,7 +906,8 @@ def derive(raw: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
     if all(has_raw(raw, b) or f"v_{b}" in raw for b in BANDS):
         lo, hi = resolve_window(raw, rho_min, rho_max)
         parts += [profiles(raw), window_dataset(lo, hi), mass_flow_index(raw, lo, hi),
-                  exponents(raw, lo, hi)]
+                  exponents(raw, lo, hi), ilmf_window_ends(raw, lo, hi)]
+    parts.append(wall_friction(raw))
     if has_raw(raw, "field"):
         parts.append(speed_field(raw))
     parts.append(flow_rate(raw))

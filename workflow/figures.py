@@ -7,6 +7,10 @@
   D at one alpha; (b) I_LMF against rho (paper: alpha = 60).
 * ``figure4.png``: the same across alpha at one D (paper: D = 8 R).
 * ``flow_rate.png``: flow rate against D with error bars and the Beverloo fit per alpha.
+* ``figure1.png`` (:mod:`workflow.figure_snapshot`): the grains in a slab through the axis at the
+  end of the run, coloured by speed.
+* ``convergence.png`` and ``wall_friction.png`` (:mod:`workflow.figure_convergence`): the
+  quantities against time since the opening, and the friction the wall exerts along rho.
 
 Each figure adapts to the grid of the cube: missing points (NaN) are skipped, a single D or
 alpha is fine, requested values that are absent fall back to the nearest ones present.
@@ -21,21 +25,18 @@ from pathlib import Path
 
 import numpy as np
 import xarray as xr
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import NullFormatter
 
 from . import analysis
-from .atomic import atomic_path
+from .figure_convergence import figure_convergence, figure_wall_friction
+from .figure_snapshot import figure_snapshot
+from .plotstyle import (COLUMN_WIDTH, _colors, _new_figure, _panel_label, _style, _title,
+                        save_figure)
 
 __all__ = ["make_figures", "figure_field", "figure_profiles", "figure_flow_rate"]
 
-DPI = 200
-COLUMN_WIDTH = 3.4  #: in, one journal column per panel
-STYLE = {"font.size": 8, "axes.labelsize": 8, "axes.titlesize": 8, "legend.fontsize": 8,
-         "xtick.labelsize": 8, "ytick.labelsize": 8, "lines.linewidth": 1.2,
-         "figure.titlesize": 8}
 PAPER_FIELD_D = (8.0, 16.0, 24.0)
 PAPER_ALPHA = 60.0
 PAPER_D = 8.0
@@ -79,10 +80,19 @@ def _ensure_grid(ds: xr.Dataset, source: xr.Dataset) -> xr.Dataset:
     return xr.Dataset(out)
 
 
-def figure_data(cube: xr.Dataset) -> tuple[xr.Dataset, dict, list[str]]:
-    """Derived variables on (D, alpha, bins), the (r, z) cell edges, and title notes."""
+def figure_data(cube: xr.Dataset, profile: str = analysis.PROFILES[0]
+                ) -> tuple[xr.Dataset, dict, list[str]]:
+    """Derived variables on (D, alpha, bins), the (r, z) cell edges, and title notes; the
+    profiles of definition `profile` ("grid", the paper's, or "band") where the cube has both."""
     reduced, notes = _reduce_extra(cube)
     derived = analysis.derive(reduced) if analysis.has_raw(reduced, "center") else reduced
+    if analysis.PROFILE in derived.dims:
+        if profile not in derived[analysis.PROFILE].values:
+            raise ValueError(f"profile = {profile!r}: expected one of "
+                             f"{derived[analysis.PROFILE].values.tolist()}")
+        derived = derived.sel({analysis.PROFILE: profile})
+        notes.append("profiles: " + ("the paper's (ρ, φ) grid" if profile == "grid"
+                                     else "fixed-width bands"))
     edges = {d: analysis._edges(reduced, d) for d in ("r", "z") if d in reduced.dims}
     ds = _ensure_grid(derived, reduced)
     ds.attrs.update(reduced.attrs)
@@ -121,26 +131,6 @@ def _field_diameters(values: np.ndarray, wanted) -> list[float]:
 
 
 # --------------------------------------------------------------------------- drawing
-def _new_figure(width: float, height: float) -> Figure:
-    fig = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _title(fig: Figure, main: str, notes: list[str]) -> None:
-    fig.suptitle("; ".join([main, *notes]), wrap=True)
-
-
-def _panel_label(ax, text: str) -> None:
-    ax.set_title(text, loc="left", fontweight="bold")
-
-
-def _colors(n: int):
-    from matplotlib import colormaps
-    cmap = colormaps["viridis"]
-    return [cmap(x) for x in np.linspace(0.0, 0.85, max(n, 1))]
-
-
 def _field_panel(ax, field: xr.DataArray, edges: dict, alpha: float, norm):
     """One log10 speed map, mirrored about the axis, with the cone wall."""
     f = field.transpose("z", "r").values
@@ -305,16 +295,11 @@ def figure_flow_rate(ds: xr.Dataset, notes: list[str] = ()) -> Figure | None:
 
 
 # --------------------------------------------------------------------------- files
-def save_figure(fig: Figure, path: Path) -> Path:
-    """Save `fig` as PNG at 200 dpi: temporary file beside `path`, then rename."""
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=DPI, format="png")
-    return path
-
-
 def make_figures(cube: xr.Dataset, figures_dir, figure3_alpha=None, figure4_D=None,
-                 figure2_D=None, figure2_alpha=None) -> list[Path]:
-    """Draw figures 2, 3, 4 and the flow-rate plot of a study cube.
+                 figure2_D=None, figure2_alpha=None, profile: str = analysis.PROFILES[0]
+                 ) -> list[Path]:
+    """Draw the paper's figures 1-4, the flow-rate plot, the stationarity and the wall-friction
+    figures of a study cube.
 
     Parameters
     ----------
@@ -330,6 +315,8 @@ def make_figures(cube: xr.Dataset, figures_dir, figure3_alpha=None, figure4_D=No
         D values (R) of the panels of figure 2 (default 8, 16, 24 where present).
     figure2_alpha : float, optional
         alpha (deg) of figure 2 (default: that of figure 3).
+    profile : {"grid", "band"}
+        Profile definition of figures 3 and 4 (default the paper's grid).
 
     Returns
     -------
@@ -338,9 +325,12 @@ def make_figures(cube: xr.Dataset, figures_dir, figure3_alpha=None, figure4_D=No
     """
     out = Path(figures_dir)
     out.mkdir(parents=True, exist_ok=True)
-    ds, edges, notes = figure_data(cube)
+    ds, edges, notes = figure_data(cube, profile)
     with _style():
         figs = _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D, figure2_alpha)
+        figs += [("figure1", figure_snapshot(cube)),
+                 ("convergence", figure_convergence(cube, profile)),
+                 ("wall_friction", figure_wall_friction(cube))]
         return [save_figure(fig, out / f"{name}.png") for name, fig in figs if fig is not None]
 
 
@@ -362,8 +352,3 @@ def _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D, figure2_alp
         figs.append(("figure4", figure_profiles(ds, "alpha", a4, {"D": d4}, notes)))
     figs.append(("flow_rate", figure_flow_rate(ds, notes)))
     return figs
-
-
-def _style():
-    from matplotlib import rc_context
-    return rc_context(STYLE)

@@ -394,9 +394,6 @@ def parse_study(data: dict, path: str | os.PathLike = "<study>") -> Study:
         return values.get(name, FIELD_BY_NAME[name].default)
 
     base = {k: get(k) for k in TASK_PARAMETERS if k not in grid}
-    for k in schema.WALL_INHERITED:     # resolved now, unless the [contact] value is swept
-        if base.get(k, 0) is None and "contact." + k.split(".", 1)[1] not in grid:
-            base[k] = base["contact." + k.split(".", 1)[1]]
     execution = {f.key: get(f.name) for f in FIELDS if f.section == "execution"}
 
     # ---- cross-field rules, on the scalar fields and on every grid point
@@ -423,6 +420,9 @@ def parse_study(data: dict, path: str | os.PathLike = "<study>") -> Study:
 
     if problems:
         raise StudyError(file, problems=problems)
+    for k in schema.WALL_INHERITED:     # an unset wall value is the [contact] one, resolved
+        if base.get(k, 0) is None and "contact." + k.split(".", 1)[1] not in grid:   # here
+            base[k] = base["contact." + k.split(".", 1)[1]]  # unless that one is swept
     return Study(path=path, name=values["name"], description=get("description"),
                  seed=get("seed"), replicas=get("replicas"), base=base, grid=grid,
                  execution=execution)

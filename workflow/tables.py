@@ -115,6 +115,17 @@ def _pair(name: str, header: str | None = None) -> tuple:
     return (header or name, lambda r: analysis.format_value_err(r[name], r[f"{name}_err"]))
 
 
+def _table_dims(ds: xr.Dataset, var: str) -> list[str]:
+    """The row dimensions of a table of `var`: the profile definition (when present) first,
+    then the grid dimensions."""
+    grid = analysis.grid_dims(ds[[var]])
+    return ([analysis.PROFILE] if analysis.PROFILE in ds[var].dims else []) + grid
+
+
+_PROFILE_NOTE = (" Profiles: grid = the paper's (rho, phi) grid (axis and wall columns, each "
+                 "cell averaged with its neighbours); band = fixed-width centre and wall bands.")
+
+
 def _window_columns() -> list[tuple]:
     return [(_header(n), lambda r, n=n: f"{r[n]:.3f}") for n in ("fit_rho_min", "fit_rho_max")]
 
@@ -123,25 +134,27 @@ def exponents_table(ds: xr.Dataset) -> tuple[list[dict], str]:
     """Rows and Markdown of the power-law exponents (v ~ rho^-n)."""
     names = ["fit_rho_min", "fit_rho_max", "exponent_center", "exponent_center_err",
              "exponent_wall", "exponent_wall_err"]
-    dims = analysis.grid_dims(ds[["exponent_center"]])
+    dims = _table_dims(ds, "exponent_center")
     rows = table_rows(ds, names, dims)
     cols = _label_columns(dims) + _window_columns() + [
         _pair("exponent_center", "n centre"), _pair("exponent_wall", "n wall")]
     note = ("Exponents n of v ~ rho^-n from weighted least squares on log v over the window "
-            "[fit_rho_min, fit_rho_max]; incompressible flow gives n = 2.")
+            "[fit_rho_min, fit_rho_max]; incompressible flow gives n = 2."
+            + (_PROFILE_NOTE if analysis.PROFILE in dims else ""))
     return rows, _markdown("Power-law exponents of the velocity profiles", note, rows, cols)
 
 
 def imf_table(ds: xr.Dataset) -> tuple[list[dict], str]:
     """Rows and Markdown of the classic mass flow index with its regime label."""
-    dims = analysis.grid_dims(ds[["I_MF"]])
+    dims = _table_dims(ds, "I_MF")
     rows = table_rows(ds, ["fit_rho_min", "fit_rho_max", "I_MF", "I_MF_err", "mass_flow"], dims)
     for r in rows:
         r["regime"] = _REGIME.get(int(r.pop("mass_flow", -1)), "undetermined")
     cols = _label_columns(dims) + _window_columns() + [
         _pair("I_MF"), ("regime", lambda r: r["regime"])]
     note = ("I_MF = <v_wall>/<v_center>, means over the rho bins of the window; mass flow if "
-            f"I_MF >= {analysis.MASS_FLOW_THRESHOLD}, funnel flow otherwise.")
+            f"I_MF >= {analysis.MASS_FLOW_THRESHOLD}, funnel flow otherwise."
+            + (_PROFILE_NOTE if analysis.PROFILE in dims else ""))
     return rows, _markdown("Mass flow index", note, rows, cols)
 
 

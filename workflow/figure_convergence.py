@@ -1,0 +1,99 @@
+"""Figures of the fidelity diagnostics: the paper's quantities against time since the opening
+(``convergence.png``) and the friction the cone wall exerts along rho (``wall_friction.png``)."""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import xarray as xr
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from . import analysis
+from .convergence import block_series
+from .plotstyle import COLUMN_WIDTH, _colors, _new_figure, _panel_label, _title
+
+
+def _points(ds: xr.Dataset, var: str) -> list[tuple[str, dict]]:
+    """(label, selection) of every grid point of `var` that has data (replica 0)."""
+    dims = [d for d in analysis.grid_dims(ds[[var]]) if d != "replica"]
+    out = []
+    for combo in itertools.product(*[ds[d].values for d in dims]):
+        sel = dict(zip(dims, combo))
+        if "replica" in ds[var].dims:
+            sel["replica"] = ds["replica"].values[0]
+        if bool(ds[var].sel(sel).notnull().any()):
+            out.append((", ".join(f"{d.split('.')[-1]} = {v:g}" if isinstance(v, float)
+                                  else f"{d} = {v}" for d, v in zip(dims, combo)), sel))
+    return out
+
+
+def figure_convergence(cube: xr.Dataset, profile: str = analysis.PROFILES[0],
+                       notes: list[str] = ()) -> Figure | None:
+    """Exponents, I_MF and I_LMF (near the orifice, at the top of the window) per time block
+    (markers) and for windows growing from the first block (lines), against the time since
+    the opening. None without blocks."""
+    if analysis.BLOCK not in cube.dims or cube.sizes[analysis.BLOCK] < 2 \
+            or not analysis.has_raw(cube, "center"):
+        return None
+    series = block_series(cube)
+    if analysis.PROFILE in series.dims:
+        series = series.sel({analysis.PROFILE: profile})
+    points = _points(series, "I_MF_block")
+    if not points:
+        return None
+    fig = _new_figure(2 * COLUMN_WIDTH, 2.6)
+    axes = fig.subplots(1, 3)
+    panels = ((axes[0], ("exponent_center", "exponent_wall"), "exponent n (v ~ ρ$^{-n}$)"),
+              (axes[1], ("I_MF",), "I$_{MF}$"),
+              (axes[2], ("I_LMF_low", "I_LMF_top"), "I$_{LMF}$"))
+    styles = ("-", "--")
+    for color, (label, sel) in zip(_colors(len(points)), points):
+        s = series.sel(sel)
+        for ax, names, _ in panels:
+            for style, q in zip(styles, names):
+                ax.plot(s["t_mid"], s[f"{q}_block"], "o", ms=3, color=color, mfc="none")
+                ax.plot(s["t_end"], s[f"{q}_growing"], style, color=color,
+                        label=label if (ax is axes[1]) else None)
+    for (ax, names, ylabel), tag in zip(panels, "abc"):
+        ax.set_xlabel("time since opening (s)")
+        ax.set_ylabel(ylabel)
+        _panel_label(ax, f"({tag})")
+    axes[1].legend(fontsize=6, frameon=False)
+    keys = [Line2D([], [], color="k", ls="-", label="centre / near the orifice"),
+            Line2D([], [], color="k", ls="--", label="wall / top of the window"),
+            Line2D([], [], color="k", ls="", marker="o", mfc="none", ms=3, label="one block")]
+    axes[2].legend(handles=keys, fontsize=6, frameon=False)
+    _title(fig, "Stationarity: per block (markers) and growing windows (lines); profiles: "
+                + profile, list(notes))
+    return fig
+
+
+def figure_wall_friction(cube: xr.Dataset, notes: list[str] = ()) -> Figure | None:
+    """Mean mobilised friction |F_t|/f_n of the grain–cone contacts and the fraction that
+    slide, against rho, one colour per grid point. None without the wall diagnostic."""
+    wf = analysis.wall_friction(cube)
+    if not wf.data_vars:
+        return None
+    points = _points(wf, "wall_mobilised_friction")
+    if not points:
+        return None
+    fig = _new_figure(2 * COLUMN_WIDTH, 2.6)
+    ax_a, ax_b = fig.subplots(1, 2)
+    for color, (label, sel) in zip(_colors(len(points)), points):
+        w = wf.sel(sel)
+        enough = w["wall_contacts"] >= 20
+        ax_a.plot(w["rho"], w["wall_mobilised_friction"].where(enough), color=color,
+                  label=label)
+        ax_b.plot(w["rho"], w["wall_sliding_fraction"].where(enough), color=color)
+    mu_d = analysis.parameter(cube, "wall.mu_d", np.nan)
+    if mu_d.ndim == 0 and np.isfinite(float(mu_d)):
+        ax_a.axhline(float(mu_d), color="0.5", lw=0.8, ls=":", label="wall μ$_d$")
+    ax_a.set_ylabel("|F$_t$| / f$_n$ of the wall contacts")
+    ax_b.set_ylabel("fraction of wall contacts sliding")
+    for ax, tag in ((ax_a, "(a)"), (ax_b, "(b)")):
+        ax.set_xlabel("ρ (m)")
+        _panel_label(ax, tag)
+    ax_a.legend(fontsize=6, frameon=False)
+    _title(fig, "Friction exerted by the cone wall", list(notes))
+    return fig

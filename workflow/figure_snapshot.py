@@ -1,0 +1,79 @@
+"""The paper's figure 1: a snapshot of the grains in a thin slab through the hopper axis,
+coloured by speed, with the cone drawn (from the final positions stored in the task files)."""
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+from matplotlib.collections import EllipseCollection
+from matplotlib.colors import LogNorm
+from matplotlib.figure import Figure
+
+from . import analysis
+from .plotstyle import COLUMN_WIDTH, _new_figure, _title
+
+#: half-thickness of the slab |y| < SLAB * R through the axis
+SLAB = 1.0
+PAPER_D, PAPER_ALPHA = 8.0, 60.0
+
+
+def _nearest_point(cube: xr.Dataset, var: str) -> tuple[xr.DataArray, list[str]]:
+    """`var` at the grid point nearest D = 8R, alpha = 60 deg with data (other grid dims at
+    their first value, replica 0), and notes naming the choice."""
+    da, notes = cube[var], []
+    for dim, want in (("D", PAPER_D), ("alpha", PAPER_ALPHA)):
+        if dim in da.dims:
+            have = da[dim].values[da.notnull().any([d for d in da.dims if d != dim]).values]
+            if have.size == 0:
+                raise ValueError(f"{var}: no task of the cube has it")
+            da = da.sel({dim: have[np.argmin(np.abs(have.astype(float) - want))]})
+    for dim in [d for d in da.dims if d not in ("grain", "xyz")]:
+        notes.append(f"{dim} = {da[dim].values[0]}" if dim != "replica" else "replica 0")
+        da = da.isel({dim: 0})
+    return da, notes
+
+
+def figure_snapshot(cube: xr.Dataset, notes: list[str] = ()) -> Figure | None:
+    """Grains with |y| < R in the x-z plane at the end of the run, coloured by speed (log
+    scale), drawn to scale, with the cone wall and the orifice. None without positions."""
+    if "final_position" not in cube:
+        return None
+    pos, extra = _nearest_point(cube, "final_position")
+    vel, _ = _nearest_point(cube, "final_velocity")
+    rad, _ = _nearest_point(cube, "grain_radius")
+    ok = rad.notnull().values
+    x, v, r = pos.values[ok], vel.values[ok], rad.values[ok]
+    D = float(pos["D"]) if "D" in pos.coords else float(analysis.parameter(cube, "hopper.D"))
+    alpha = float(pos["alpha"]) if "alpha" in pos.coords else \
+        float(analysis.parameter(cube, "hopper.alpha"))
+    R = float(analysis.parameter(cube, "grains.radius", analysis.DEFAULT_RADIUS))
+    tan_a = np.tan(np.radians(alpha))
+    z_o = 0.5 * D * R * tan_a
+    inside = (np.abs(x[:, 1]) < SLAB * R) & (x[:, 2] > z_o - 4 * R)
+    speed = np.linalg.norm(v[inside], axis=1)
+    xs, zs, rs = x[inside, 0], x[inside, 2], r[inside]
+    if xs.size == 0:
+        return None
+    top = float(zs.max()) + 2 * R
+    fig = _new_figure(COLUMN_WIDTH, COLUMN_WIDTH * 1.25)
+    ax = fig.add_subplot()
+    floor = max(float(np.percentile(speed, 2)), 1e-5)
+    norm = LogNorm(vmin=floor, vmax=max(float(speed.max()), 10 * floor))
+    grains = EllipseCollection(2 * rs, 2 * rs, np.zeros_like(rs), units="xy",
+                               offsets=np.column_stack([xs, zs]), offset_transform=ax.transData,
+                               cmap="viridis", norm=norm, linewidths=0)
+    grains.set_array(np.maximum(speed, floor))
+    ax.add_collection(grains)
+    zz = np.array([z_o, top])
+    for sign in (1, -1):
+        ax.plot(sign * zz / tan_a, zz, color="k", lw=1.0)
+        ax.plot([sign * (zz[0] / tan_a), sign * (zz[0] / tan_a) + sign * 3 * R], [z_o, z_o],
+                color="k", lw=0.6)
+    ax.set_xlim(-top / tan_a - R, top / tan_a + R)
+    ax.set_ylim(min(float(zs.min()) - R, z_o - 4 * R), top)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("z (m)")
+    fig.colorbar(grains, ax=ax, label="speed |v| (m s$^{-1}$)", shrink=0.8)
+    _title(fig, f"Snapshot at the end of the run, slab |y| < {SLAB:g}R, D = {D:g}R, "
+                f"α = {alpha:g}°", [*extra, *notes])
+    return fig
