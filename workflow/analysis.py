@@ -744,8 +744,10 @@ def pool(raw: xr.Dataset, dim: str = "replica") -> xr.Dataset:
     """Pool a grid dimension (e.g. replicas) into the ``block`` dimension.
 
     Sums and counts with a ``block`` dimension are stacked (dim, block) -> block, so every
-    replica's blocks become batches of one longer run; other variables with `dim`
-    (``discharged_mass``, ...) are averaged over it.  Derived variables are dropped (run
+    replica's blocks become batches of one longer run; other numeric variables with `dim`
+    (``discharged_mass``, ``task_done``, ...) are averaged over it.  Non-numeric variables
+    with `dim` (``task_name``: each replica is a different task) are dropped, since no one
+    value stands for the pooled point.  Derived variables are dropped too (run
     :func:`derive` again).  Returns `raw` unchanged when `dim` is absent.
     """
     if dim not in raw.dims:
@@ -756,6 +758,8 @@ def pool(raw: xr.Dataset, dim: str = "replica") -> xr.Dataset:
             continue
         if dim not in var.dims:
             out[name] = var
+        elif var.dtype.kind not in "biufc":
+            continue
         elif BLOCK in var.dims:
             st = var.stack(_pooled=(dim, BLOCK)).drop_vars(["_pooled", dim, BLOCK])
             st = st.rename({"_pooled": BLOCK}).transpose(*[d for d in var.dims if d != dim])
