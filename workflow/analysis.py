@@ -734,7 +734,7 @@ def beverloo_fit(ds: xr.Dataset) -> xr.Dataset:
                                                 "(empty annulus, in grain diameters)"),
         "beverloo_k_err": arr(cols[3]).assign_attrs(units="1", long_name="standard error of k"),
         "beverloo_n": arr(cols[4], int).assign_attrs(units="1", long_name="D values fitted"),
-        "beverloo_note": arr(cols[5], object).assign_attrs(long_name="fit status"),
+        "beverloo_note": arr(cols[5], str).assign_attrs(long_name="fit status"),
     }, attrs={"model": "W = C * 0.6 * density * sqrt(g) * (D - k * 2R)**2.5",
               "grains.radius": radius, "grains.density": density, "g": GRAVITY})
 

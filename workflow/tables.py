@@ -167,7 +167,13 @@ def beverloo_table(ds: xr.Dataset) -> tuple[list[dict], str]:
                                    ("note", lambda r: str(r["beverloo_note"]))]
     note = ("W = C rho_b sqrt(g) (D - k d)^(5/2), rho_b = 0.6 x grain density, g = 10 m/s2, "
             "d = 2R; weighted by flow_rate_err.")
-    return rows, _markdown("Beverloo fit of the flow rate", note, rows, cols)
+    title = "Beverloo fit of the flow rate"
+    notes = {str(r["beverloo_note"]) for r in rows}
+    if len(notes) == 1 and not str(rows[0]["beverloo_note"]).startswith("ok"):
+        # the same failure everywhere (a grid with fewer than 3 D values): say it once
+        once = f"No fit at any of the {len(rows)} grid points: {rows[0]['beverloo_note']}."
+        return rows, f"# {title}\n\n{note}\n\n{once}\n"
+    return rows, _markdown(title, note, rows, cols)
 
 
 def write_tables(cube: xr.Dataset, tables_dir) -> dict[str, str]:
