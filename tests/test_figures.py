@@ -90,8 +90,13 @@ def test_field_diameters_fall_back_to_the_grid():
     assert figures._field_diameters(np.array([6.0, 12.0]), None) == [6.0, 12.0]
     assert figures._field_diameters(np.array([5.0, 6.0, 7.0, 9.0, 10.0]), None) == [5.0, 7.0,
                                                                                    10.0]
-    assert figures._nearest(np.array([45.0, 75.0]), None, 60.0) in (45.0, 75.0)
-    assert figures._nearest(np.array([45.0, 75.0]), 70.0, 60.0) == 75.0
+    # no value wanted: the one nearest the default; a wanted value wins over the default
+    assert figures._nearest(np.array([45.0, 75.0]), None, 55.0) == 45.0
+    assert figures._nearest(np.array([45.0, 75.0]), None, 65.0) == 75.0
+    assert figures._nearest(np.array([75.0, 45.0]), None, 50.0) == 45.0
+    assert figures._nearest(np.array([45.0, 75.0]), 70.0, 50.0) == 75.0
+    assert figures._nearest(np.array([45.0, 60.0, 75.0]), None, 60.0) == 60.0
+    assert figures._nearest(np.array([]), 70.0, 60.0) is None
 
 
 def test_profiles_skip_missing_points_and_label_axes():
