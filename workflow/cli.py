@@ -77,11 +77,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = study_cmd("plot", "draw the figures from the cube")
     p.set_defaults(func=_cmd_plot)
 
-    p = sub.add_parser("bench", help="engine throughput on the standard hopper case",
-                       description="engine throughput on the standard hopper case")
-    p.add_argument("--grains", type=_positive_int, metavar="N", help="number of grains")
-    p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.set_defaults(func=None)
+    # Listed for `hopper -h` only: main() hands `hopper bench ...` to workflow.bench, which
+    # parses its own flags (`hopper bench -h`), before this parser runs.
+    sub.add_parser("bench", help="engine throughput on the standard hopper case "
+                                 "(flags: hopper bench -h)")
     return ap
 
 
