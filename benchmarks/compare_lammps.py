@@ -506,6 +506,11 @@ def fmt_m(x):
     return "–" if x is None else f"{x / 1e6:.3f}"
 
 
+def fmt_rate(rate):
+    """A discharge rate in kg/s; "–" when there is none (fewer than 3 samples in the window)."""
+    return "–" if rate is None else f"{rate:.4f}"
+
+
 def fmt_r(x, y):
     return "–" if x is None or not y else f"{x / y:.2f}"
 
@@ -562,7 +567,7 @@ def report(out):
             rate = d["rate"]
             ok = ("–" if not (rate and ref) else
                   "yes" if abs(rate / ref - 1) <= 0.15 else "**no**")
-            lines.append(f"| {LABELS[name]} | {'–' if rate is None else f'{rate:.4f}'} | "
+            lines.append(f"| {LABELS[name]} | {fmt_rate(rate)} | "
                          f"{d['grains_window']:.0f} | {fmt_r(rate, ref)} | {ok} | "
                          f"{d['wall_s']:.0f} |")
     chk = out.get("mapping_check")
@@ -679,7 +684,7 @@ def main(argv=None):
                     "mass_total": float(ms[-1]),
                     "grains_window": (float(ms[-1]) - m_from) / float(case.mass.mean()),
                     "t": r["series_t"], "m": r["series_m"]}
-                log(f"  {LABELS[name]}: discharge rate {rate:.4f} kg/s, "
+                log(f"  {LABELS[name]}: discharge rate {fmt_rate(rate)} kg/s, "
                     f"{ms[-1]:.4g} kg through z_o in {a.flow_time} s "
                     f"({r['discharge_wall_s']:.0f} s wall)")
     out["load_after"] = load_average()
@@ -695,7 +700,8 @@ def main(argv=None):
     print(f"\n(total {out['total_wall_s']:.0f} s)")
     out["report_markdown"] = text
     if a.json:
-        Path(a.json).write_text(json.dumps(out, indent=1))
+        from workflow.atomic import write_text_atomic
+        write_text_atomic(a.json, json.dumps(out, indent=1))
     return 0
 
 
