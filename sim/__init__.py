@@ -1,6 +1,6 @@
 """hopperflow's DEM engine: spheres with the paper's contact model, walls, Gear integration.
 
-Public API (names fixed by DESIGN.md)::
+Public API (the names other code relies on, docs/design.md)::
 
     model = sim.ContactModel()
     walls = [sim.Plane(point=(0, 0, 0), normal=(0, 0, 1)),

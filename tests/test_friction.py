@@ -1,4 +1,4 @@
-"""Friction checks from PHYSICS.md: a sliding sphere ends rolling at 5/7 v0; a locked block on
+"""Friction checks of docs/physics.md: a sliding sphere ends rolling at 5/7 v0; a locked block on
 a slowly tilted incline holds below atan(mu_s) and slips above it."""
 import math
 

@@ -772,7 +772,7 @@ def pool(raw: xr.Dataset, dim: str = "replica") -> xr.Dataset:
 
 # --------------------------------------------------------------------------- everything
 def derive(raw: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
-    """Add the user-facing variables of DESIGN.md to a raw dataset or cube.
+    """Add the user-facing variables (docs/design.md, docs/dataset.md) to a raw dataset or cube.
 
     Parameters
     ----------

@@ -129,8 +129,10 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
         "title": f"hopperflow task {name}: conical hopper discharge, binned velocities",
         "institution": "hopperflow",
         "source": f"hopperflow {sim.__version__} DEM engine ({cfg.integrator}, dt = {cfg.dt} s)",
-        "references": "Radial velocity profiles of granular flow in a conical hopper; the Local "
-                      "Mass Flow Index (the paper in shared/seeds); Poschel & Schwager (2005)",
+        "references": "F. G. R. Magalhaes, A. P. F. Atman, J. G. Moreira, H. J. Herrmann, "
+                      "Analysis of the velocity field of granular hopper flow, "
+                      "arXiv:1507.06223 (2015); T. Poschel, T. Schwager, Computational "
+                      "Granular Dynamics (Springer, 2005)",
         "history": f"{now}: written by hopperflow workflow.task.run_task",
         "task": name,
         "code_version": sim.__version__,
