@@ -848,7 +848,7 @@ def beverloo_fit(ds: xr.Dataset) -> xr.Dataset:
                                                 "(empty annulus, in grain diameters)"),
         "beverloo_k_err": arr(cols[3]).assign_attrs(units="1", long_name="standard error of k"),
         "beverloo_n": arr(cols[4], int).assign_attrs(units="1", long_name="D values fitted"),
-        "beverloo_note": arr(cols[5], object).assign_attrs(long_name="fit status"),
+        "beverloo_note": arr(cols[5], str).assign_attrs(long_name="fit status"),
     }, attrs={"model": "W = C * 0.6 * density * sqrt(g) * (D - k * 2R)**2.5",
               "grains.radius": radius, "grains.density": density, "g": GRAVITY})
 
@@ -858,8 +858,10 @@ def pool(raw: xr.Dataset, dim: str = "replica") -> xr.Dataset:
     """Pool a grid dimension (e.g. replicas) into the ``block`` dimension.
 
     Sums and counts with a ``block`` dimension are stacked (dim, block) -> block, so every
-    replica's blocks become batches of one longer run; other variables with `dim`
-    (``discharged_mass``, ...) are averaged over it.  Derived variables are dropped (run
+    replica's blocks become batches of one longer run; other numeric variables with `dim`
+    (``discharged_mass``, ``task_done``, ...) are averaged over it.  Non-numeric variables
+    with `dim` (``task_name``: each replica is a different task) are dropped, since no one
+    value stands for the pooled point.  Derived variables are dropped too (run
     :func:`derive` again).  Returns `raw` unchanged when `dim` is absent.
     """
     if dim not in raw.dims:
@@ -870,6 +872,8 @@ def pool(raw: xr.Dataset, dim: str = "replica") -> xr.Dataset:
             continue
         if dim not in var.dims:
             out[name] = var
+        elif var.dtype.kind not in "biufc":
+            continue
         elif BLOCK in var.dims:
             st = var.stack(_pooled=(dim, BLOCK)).drop_vars(["_pooled", dim, BLOCK])
             st = st.rename({"_pooled": BLOCK}).transpose(*[d for d in var.dims if d != dim])
@@ -882,7 +886,7 @@ def pool(raw: xr.Dataset, dim: str = "replica") -> xr.Dataset:
 
 # --------------------------------------------------------------------------- everything
 def derive(raw: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
-    """Add the user-facing variables of DESIGN.md to a raw dataset or cube.
+    """Add the user-facing variables (docs/design.md, docs/dataset.md) to a raw dataset or cube.
 
     Parameters
     ----------

@@ -180,7 +180,8 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
         "source": f"hopperflow {sim.__version__} DEM engine ({cfg.integrator}, dt = {cfg.dt} s)",
         "references": "F. G. R. Magalhaes, A. P. F. Atman, J. G. Moreira, H. J. Herrmann, "
                       "Analysis of the velocity field of granular hopper flow, "
-                      "arXiv:1507.06223 (2015); Poschel & Schwager (2005)",
+                      "arXiv:1507.06223 (2015); T. Poschel, T. Schwager, Computational "
+                      "Granular Dynamics (Springer, 2005)",
         "history": f"{now}: written by hopperflow workflow.task.run_task",
         "task": name,
         "code_version": sim.__version__,
