@@ -16,7 +16,7 @@ import numpy as np
 import xarray as xr
 
 COMPONENTS = ["rho", "phi", "theta"]
-N_BLOCK, N_RHO, N_R, N_Z, N_T = 2, 4, 3, 3, 5
+N_RHO, N_R, N_Z, N_T = 4, 3, 3, 5       # blocks: the task's bins.blocks
 
 
 def expected_value(params: dict) -> float:
@@ -33,8 +33,9 @@ def make_dataset(params: dict, coords: dict | None, extra_attrs: dict | None = N
     z = R * (1.0 + 2.0 * np.arange(N_Z))
     t = np.linspace(0.0, params["protocol.duration"], N_T)
     v = expected_value(params)
-    n = np.full((N_BLOCK, n_rho), 10, dtype=np.int64)
-    sv = np.zeros((N_BLOCK, n_rho, 3))
+    n_block = int(params["bins.blocks"])
+    n = np.full((n_block, n_rho), 10, dtype=np.int64)
+    sv = np.zeros((n_block, n_rho, 3))
     sv[..., 0] = v
     data = {
         "center_n": (("block", "rho"), n, {"units": "1"}),
@@ -43,8 +44,8 @@ def make_dataset(params: dict, coords: dict | None, extra_attrs: dict | None = N
         "wall_n": (("block", "rho"), n.copy(), {"units": "1"}),
         "wall_sum_v": (("block", "rho", "component"), sv / 2, {"units": "m s-1"}),
         "wall_sum_v2": (("block", "rho", "component"), sv ** 2 / 4, {"units": "m2 s-2"}),
-        "field_n": (("block", "r", "z"), np.ones((N_BLOCK, N_R, N_Z), dtype=np.int64), {}),
-        "field_sum_v": (("block", "r", "z", "component"), np.ones((N_BLOCK, N_R, N_Z, 3)), {}),
+        "field_n": (("block", "r", "z"), np.ones((n_block, N_R, N_Z), dtype=np.int64), {}),
+        "field_sum_v": (("block", "r", "z", "component"), np.ones((n_block, N_R, N_Z, 3)), {}),
         "discharged_mass": (("time",), t * params["hopper.D"], {"units": "kg"}),
         "n_inside": (("time",), np.full(N_T, params["grains.count"], dtype=np.int64), {}),
         "rho_bnds": (("rho", "nv"), np.stack([rho - R, rho + R], -1), {"units": "m"}),
@@ -53,7 +54,7 @@ def make_dataset(params: dict, coords: dict | None, extra_attrs: dict | None = N
     }
     ds = xr.Dataset(
         {k: xr.Variable(d, a, attrs) for k, (d, a, attrs) in data.items()},
-        coords={"block": np.arange(N_BLOCK), "rho": ("rho", rho, {"units": "m", "bounds": "rho_bnds"}),
+        coords={"block": np.arange(n_block), "rho": ("rho", rho, {"units": "m", "bounds": "rho_bnds"}),
                 "r": ("r", r, {"units": "m", "bounds": "r_bnds"}),
                 "z": ("z", z, {"units": "m", "bounds": "z_bnds"}),
                 "component": COMPONENTS, "time": ("time", t, {"units": "s"})})
@@ -71,6 +72,7 @@ def make_dataset(params: dict, coords: dict | None, extra_attrs: dict | None = N
 
 def _write(ds: xr.Dataset, task_dir: Path, name: str) -> Path:
     out = Path(task_dir) / f"{name}.nc"
+    ds.attrs.setdefault("task", name)
     tmp = Path(task_dir) / f".{name}.nc.{os.getpid()}.tmp"
     ds.to_netcdf(tmp)
     os.replace(tmp, out)

@@ -36,3 +36,35 @@ def write_text_atomic(path, text: str) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
+
+
+def create_exclusive(path, text: str) -> Path:
+    """Create ``path`` holding ``text`` (UTF-8) only if it does not exist yet, atomically.
+
+    The text goes to a temporary file first, which is then hard-linked to ``path``: the link
+    fails with :class:`FileExistsError` when ``path`` exists, so of several processes racing
+    for the same name exactly one wins, and no reader ever sees a half-written file.  Where
+    the file system has no hard links, ``O_CREAT | O_EXCL`` is used (still exclusive; a
+    reader may then briefly see the file before its text).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)
+        try:
+            os.link(tmp, path)
+        except FileExistsError:
+            raise
+        except OSError:              # no hard links here (some network or FUSE file systems)
+            fd2 = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            with os.fdopen(fd2, "w", encoding="utf-8") as fh:
+                fh.write(text)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path

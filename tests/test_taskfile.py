@@ -1,0 +1,90 @@
+"""Corrupt task files are not results (workflow/taskfile.py): the cheap check names what is
+wrong."""
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import fake_task
+from workflow.study import load_study
+from workflow.taskfile import check_task_file, move_aside
+
+
+@pytest.fixture
+def good(tmp_path, make_study):
+    study = load_study(make_study())
+    tasks = study.tasks()
+    tdir = tmp_path / "tasks"
+    tdir.mkdir()
+    for t in tasks:
+        fake_task.run_task(t.params, tdir, t.name, coords=t.coords)
+    return tasks, tdir
+
+
+def _rewrite(path, change):
+    ds = xr.load_dataset(path)
+    ds = change(ds)
+    path.unlink()
+    ds.to_netcdf(path)
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda ds: ds.assign_attrs({"contact.mu_s": 0.5}), "has contact.mu_s = 0.5, expected 0.8"),
+    (lambda ds: ds.drop_vars("field_sum_v"), "lacks the variable 'field_sum_v'"),
+    (lambda ds: ds.isel(block=[0]), "has 1 values along 'block', expected 10"),
+    (lambda ds: ds.drop_attrs(), "has no attribute 'task'"),
+    (lambda ds: ds.assign(n_inside=ds.n_inside.expand_dims(extra=2)),
+     "has n_inside over ('extra', 'time'), expected ('time',)"),
+])
+def test_check_names_what_is_wrong(good, damage, message):
+    tasks, tdir = good
+    t = tasks[0]
+    path = tdir / f"{t.name}.nc"
+    assert check_task_file(path, t) is None
+    _rewrite(path, damage)
+    assert check_task_file(path, t).startswith(message)
+
+
+def test_file_of_another_task_is_not_a_result(good):
+    tasks, tdir = good
+    shutil.copy(tdir / f"{tasks[1].name}.nc", tdir / f"{tasks[0].name}.nc")
+    assert check_task_file(tdir / f"{tasks[0].name}.nc", tasks[0]) == \
+        f"is the output of task {tasks[1].name!r}, expected {tasks[0].name!r}"
+
+
+def test_check_of_a_real_task_file(tmp_path):
+    """A file of the real writer (workflow.task, from a HopperResult of the real shapes, no
+    simulation) passes the check; under another task's name it does not."""
+    from sim.hopper import HopperResult
+    from workflow.task import config_from_params, result_to_dataset, write_atomic
+
+    study = load_study("studies/tiny.toml")
+    t = study.tasks()[0]
+    cfg = config_from_params(t.params)
+    nb, nrho, nr, nz, nt = cfg.n_blocks, 6, 4, 5, 7
+    res = HopperResult(
+        config=cfg, rho_edges=np.linspace(0, 1, nrho + 1), r_edges=np.linspace(0, 1, nr + 1),
+        z_edges=np.linspace(0, 1, nz + 1), center_n=np.ones((nb, nrho)),
+        center_sum_v=np.ones((nb, nrho, 3)), center_sum_v2=np.ones((nb, nrho, 3)),
+        wall_n=np.ones((nb, nrho)), wall_sum_v=np.ones((nb, nrho, 3)),
+        wall_sum_v2=np.ones((nb, nrho, 3)), field_n=np.ones((nb, nr, nz)),
+        field_sum_v=np.ones((nb, nr, nz, 3)), time=np.linspace(0, 1, nt),
+        discharged_mass=np.ones(nt), n_inside=np.ones(nt), discharged_count=np.ones(nt),
+        reinserted_count=np.ones(nt))
+    path = write_atomic(result_to_dataset(res, t.params, t.coords, t.name),
+                        tmp_path / f"{t.name}.nc")
+    assert check_task_file(path, t) is None
+    assert check_task_file(path, study.tasks()[1]).startswith("is the output of task")
+
+
+def test_move_aside_never_overwrites(tmp_path):
+    a = tmp_path / "x.nc"
+    a.write_text("1")
+    first = move_aside(a)
+    a.write_text("2")
+    second = move_aside(a)
+    assert first != second and first.read_text() == "1" and second.read_text() == "2"
+    assert not a.exists()

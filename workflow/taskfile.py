@@ -1,0 +1,125 @@
+"""Is a task file a result?  A cheap check before a task is skipped as done.
+
+:func:`check_task_file` opens ``tasks/<task>.nc`` with netCDF4, reads its header and one value,
+and checks that it carries the task's name (attribute ``task``) and every parameter of the task
+(as attributes, docs/dataset.md), and that the variables of the per-task dataset exist with the
+dimensions and sizes they should have.  It reads no bulk data: a few milliseconds per file.
+
+A file that fails (a truncated copy, a full disk, a file of another task) is not a result:
+:func:`move_aside` renames it to ``tasks/<task>.nc.corrupt-<UTC time>`` — never deleted — and
+the task is run again.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .study import Task
+
+__all__ = ["REQUIRED_VARIABLES", "check_task_file", "move_aside", "corrupt_copies"]
+
+# variable -> its dimensions (after the length-1 grid dimensions, if the file has them)
+REQUIRED_VARIABLES = {
+    "center_n": ("block", "rho"),
+    "center_sum_v": ("block", "rho", "component"),
+    "center_sum_v2": ("block", "rho", "component"),
+    "wall_n": ("block", "rho"),
+    "wall_sum_v": ("block", "rho", "component"),
+    "wall_sum_v2": ("block", "rho", "component"),
+    "field_n": ("block", "r", "z"),
+    "field_sum_v": ("block", "r", "z", "component"),
+    "discharged_mass": ("time",),
+    "n_inside": ("time",),
+}
+_FIXED_SIZES = {"component": 3, "nv": 2}
+
+
+def _same(have, want) -> bool:
+    if isinstance(want, str) or isinstance(have, str):
+        return str(have) == str(want)
+    try:
+        a, b = float(have), float(want)
+    except (TypeError, ValueError):
+        return False
+    return a == b or math.isclose(a, b, rel_tol=1e-12, abs_tol=0.0)
+
+
+def check_task_file(path: str | os.PathLike, task: Task) -> str | None:
+    """``None`` if ``path`` looks like ``task``'s finished output, else what is wrong."""
+    import netCDF4
+
+    path = Path(path)
+    try:
+        nc = netCDF4.Dataset(path, "r")
+    except Exception as e:     # netCDF4 raises OSError, RuntimeError, ... for a broken file
+        return f"cannot be opened as NetCDF ({type(e).__name__}: {e})"
+    try:
+        return _check_open(nc, task)
+    except Exception as e:     # a header that opens but cannot be read through
+        return f"cannot be read ({type(e).__name__}: {e})"
+    finally:
+        nc.close()
+
+
+def _check_open(nc, task: Task) -> str | None:
+    attrs = set(nc.ncattrs())
+    if "task" not in attrs:
+        return "has no attribute 'task' (the task name); expected a hopperflow task file"
+    if str(nc.getncattr("task")) != task.name:
+        return f"is the output of task {nc.getncattr('task')!r}, expected {task.name!r}"
+    for key, want in task.params.items():
+        if key not in attrs:
+            return f"lacks the parameter attribute {key!r}"
+        have = nc.getncattr(key)
+        if isinstance(have, np.generic):
+            have = have.item()
+        if isinstance(want, bool):
+            want = int(want)
+        if not _same(have, want):
+            return f"has {key} = {have!r}, expected {want!r}"
+    sizes = {name: len(dim) for name, dim in nc.dimensions.items()}
+    grid = [d for d in task.coords if d in sizes]
+    for d in grid:
+        if sizes[d] != 1:
+            return f"has {sizes[d]} values along the grid dimension {d!r}, expected 1"
+        if d in nc.variables and not _same(nc.variables[d][0].item(), task.coords[d]):
+            return f"has {d} = {nc.variables[d][0].item()!r}, expected {task.coords[d]!r}"
+    want_sizes = dict(_FIXED_SIZES, block=int(task.params["bins.blocks"]))
+    for d, n in want_sizes.items():
+        if d in sizes and sizes[d] != n:
+            return f"has {sizes[d]} values along {d!r}, expected {n}"
+    for name, dims in REQUIRED_VARIABLES.items():
+        if name not in nc.variables:
+            return f"lacks the variable {name!r}"
+        have = tuple(d for d in nc.variables[name].dimensions if d not in grid)
+        if have != dims:
+            return f"has {name} over {have}, expected {dims}"
+        if any(sizes[d] == 0 for d in dims):
+            return f"has an empty {name} ({' x '.join(str(sizes[d]) for d in dims)})"
+    last = nc.variables["discharged_mass"][-1]    # one value: touches the data, cheaply
+    if np.ma.is_masked(last):
+        return "has no value at the end of discharged_mass (a file cut short?)"
+    return None
+
+
+def move_aside(path: str | os.PathLike) -> Path:
+    """Rename ``path`` to ``<path>.corrupt-<UTC time>`` (never overwriting); the new path."""
+    path = Path(path)
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    target = path.with_name(f"{path.name}.corrupt-{stamp}")
+    n = 1
+    while target.exists():
+        target = path.with_name(f"{path.name}.corrupt-{stamp}-{n}")
+        n += 1
+    os.rename(path, target)
+    return target
+
+
+def corrupt_copies(path: str | os.PathLike) -> list[Path]:
+    """The files moved aside from ``path`` so far, oldest first."""
+    path = Path(path)
+    return sorted(path.parent.glob(f"{path.name}.corrupt-*"))
