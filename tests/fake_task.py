@@ -174,3 +174,38 @@ def progress_task(params, task_dir, name, progress=None, checkpoint_interval=600
         time.sleep(0.1)
     (Path(task_dir) / f"{name}.acked").write_text(str(i))
     return _write(make_dataset(params, coords), Path(task_dir), name)
+
+
+def gated_task(params, task_dir, name, progress=None, checkpoint_interval=600.0, threads=1,
+               coords=None):
+    """Marks ``<name>.started``, then waits (up to 60 s) for the file ``go`` in the task
+    folder before it succeeds: keeps a run busy while a test starts a second one."""
+    _log_call(task_dir, name)
+    (Path(task_dir) / f"{name}.started").touch()
+    t0 = time.time()
+    while not (Path(task_dir) / "go").exists():
+        if time.time() - t0 > 60:
+            raise RuntimeError("no 'go' within 60 s")
+        time.sleep(0.05)
+    return _write(make_dataset(params, coords), Path(task_dir), name)
+
+
+def full_disk_task(params, task_dir, name, progress=None, checkpoint_interval=600.0, threads=1,
+                   coords=None):
+    """Writes its output through the real writer (``workflow.task.write_atomic``) onto a disk
+    that fills up: the NetCDF write puts 4 kB into its file, then raises OSError(ENOSPC)."""
+    import errno
+    from unittest import mock
+
+    from workflow.task import write_atomic
+
+    _log_call(task_dir, name)
+
+    def to_netcdf(self, path, *args, **kwargs):
+        with open(path, "wb") as fh:
+            fh.write(b"\x89HDF\r\n\x1a\n" + b"\0" * 4096)
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+    ds = make_dataset(params, coords, {"task": name})
+    with mock.patch.object(xr.Dataset, "to_netcdf", to_netcdf):
+        return write_atomic(ds, Path(task_dir) / f"{name}.nc")

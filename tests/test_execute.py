@@ -278,6 +278,9 @@ def test_plan_cost_uses_measured_throughput(tmp_path, make_study):
     tdir = out / "t" / "tasks"
     tdir.mkdir(parents=True)
     (tdir / f"{rows[1].task.name}.ckpt").write_text("x")
-    (tdir / f"{rows[2].task.name}.nc").write_text("x")
-    assert [r.state for r in plan(study, out)[0]] == ["pending", "partial", "done", "pending"]
+    (tdir / f"{rows[2].task.name}.nc").write_text("x")            # not NetCDF: corrupt
+    t3 = rows[3].task
+    fake_task.run_task(t3.params, tdir, t3.name, coords=t3.coords)
+    assert [r.state for r in plan(study, out)[0]] == ["pending", "partial", "corrupt", "done"]
     assert "measured, from" in format_plan(study, out)
+

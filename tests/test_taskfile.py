@@ -1,7 +1,8 @@
-"""Corrupt task files are not results (workflow/taskfile.py): the cheap check names what is
-wrong."""
+"""Corrupt task files are not results (workflow/taskfile.py): the cheap check, and a truncated
+file moved aside and rerun, giving the cube of a clean run."""
 from __future__ import annotations
 
+import re
 import shutil
 
 import numpy as np
@@ -9,8 +10,50 @@ import pytest
 import xarray as xr
 
 import fake_task
+from workflow.cube import build_cube
+from workflow.execute import format_plan, plan, run_study
 from workflow.study import load_study
 from workflow.taskfile import check_task_file, move_aside
+
+
+def test_truncated_task_file_is_moved_aside_and_rerun(tmp_path, make_study, dask_client):
+    study = load_study(make_study())
+    clean = tmp_path / "clean"
+    assert run_study(study, clean, client=dask_client, task_fn=fake_task.run_task,
+                     stream=None).ok
+    reference = build_cube(study, clean, derive=False, write=False)
+
+    out = tmp_path / "out"
+    assert run_study(study, out, client=dask_client, task_fn=fake_task.run_task,
+                     stream=None).ok
+    tdir = out / "t" / "tasks"
+    victim = study.tasks()[1]
+    nc = tdir / f"{victim.name}.nc"
+    cut = nc.read_bytes()[: nc.stat().st_size // 2]
+    nc.write_bytes(cut)                                    # a broken copy, a full disk
+
+    rows = {r.task.name: r for r in plan(study, out)[0]}
+    assert rows[victim.name].state == "corrupt"
+    assert "cannot be opened as NetCDF" in rows[victim.name].note
+    assert "(3 done, 0 partial, 0 pending, 0 failed, 1 corrupt)" in format_plan(study, out)
+
+    r = run_study(study, out, client=dask_client, task_fn=fake_task.run_task, stream=None)
+    assert r.ok and [x.name for x in r.ran] == [victim.name] and len(r.skipped) == 3
+    (moved,) = tdir.glob(f"{victim.name}.nc.corrupt-*")
+    assert re.fullmatch(rf"{victim.name}\.nc\.corrupt-\d{{8}}T\d{{6}}Z", moved.name)
+    assert moved.read_bytes() == cut                       # kept as it was, not deleted
+    assert r.ran[0].corrupt == str(moved)
+    text = r.summary()
+    assert f"corrupt output moved to {moved.name}" in text
+    assert "1 task file(s) were corrupt" in text
+    assert open(tdir / "calls.log").read().split().count(victim.name) == 2
+
+    assert check_task_file(nc, victim) is None
+    xr.testing.assert_identical(build_cube(study, out, derive=False, write=False)
+                                .drop_attrs(), reference.drop_attrs())
+    rows = {r.task.name: r for r in plan(study, out)[0]}
+    assert [r.state for r in rows.values()] == ["done"] * 4
+    assert f"corrupt output moved aside to {moved.name}" in rows[victim.name].note
 
 
 @pytest.fixture

@@ -1,12 +1,14 @@
 """The ``hopper`` command line.
 
     hopper run STUDY.toml [--output DIR] [--workers N] [--scheduler ADDRESS] [--force]
+    hopper run STUDY.toml [--output DIR] --unlock  remove a lock left by a crashed run
     hopper plan STUDY.toml [--output DIR]          tasks, their state, estimated cost
     hopper analyze STUDY.toml [--output DIR]       tables from the cube
     hopper plot STUDY.toml [--output DIR]          figures from the cube
     hopper bench [--grains N] [--json]             engine throughput on the standard hopper case
 
-User errors (a bad study file, an unreachable scheduler, a missing cube) print
+User errors (a bad study file, an unreachable scheduler, a missing cube, an output path that
+cannot be written, a study locked by another run) print
 ``hopper: error: <file>: <field>: <what was expected>`` and exit with status 2, without a
 traceback.  Failed tasks make ``hopper run`` exit with status 1 after the summary; an
 interrupted run exits with 130 (run the same command again to continue).  Set
@@ -17,6 +19,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import shlex
 import sys
 from pathlib import Path
 
@@ -62,10 +65,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "scheduler (default: [execution] scheduler, else a local cluster)")
     p.add_argument("--force", action="store_true",
                    help="rerun tasks whose output already exists")
+    p.add_argument("--unlock", action="store_true",
+                   help="only remove the study's lock (DIR/<name>/hopper.lock) left by a run "
+                        "that crashed, e.g. on another host, and exit; refused while its run "
+                        "is alive on this host")
     p.set_defaults(func=_cmd_run)
 
     p = study_cmd("plan", "list the tasks with their state (done / partial / pending / "
-                          "failed) and estimated cost")
+                          "failed / corrupt), their estimated cost, and who holds the lock")
     p.add_argument("--workers", type=_positive_int, metavar="N",
                    help="workers assumed for the wall-time estimate")
     p.set_defaults(func=_cmd_plan)
@@ -128,13 +135,43 @@ def _cmd_plan(args) -> int:
     return 0
 
 
+def _cmd_unlock(study, args) -> int:
+    from .lock import lock_path, unlock
+
+    sdir = Path(args.output) / study.name
+    removed = unlock(sdir)
+    if removed is None:
+        print(f"[hopper] {lock_path(sdir)} does not exist; the study is not locked")
+    else:
+        print(f"[hopper] removed the lock {removed.path} of {removed.holder()}; run the same "
+              "command without --unlock to continue the study")
+    return 0
+
+
 def _cmd_run(args) -> int:
+    from .execute import study_dir
+    from .lock import study_lock
+    from .outdir import prepare_study_dir
+
+    study = load_study(args.study)
+    if args.unlock:
+        return _cmd_unlock(study, args)
+    sdir = prepare_study_dir(study_dir(study, args.output))
+    hint = args.study if args.output == "outputs" else f"{args.study} --output {args.output}"
+    warn = lambda text: print(text, file=sys.stderr)  # noqa: E731
+    command = "hopper " + shlex.join(getattr(args, "argv", sys.argv[1:]))
+    with study_lock(sdir, command, study_hint=hint, warn=warn):
+        return _run_locked(study, args)
+
+
+def _run_locked(study, args) -> int:
+    """``hopper run`` while it holds the study lock: the tasks, then the merge, tables and
+    figures."""
     from .cube import build_cube
     from .execute import run_study
 
-    study = load_study(args.study)
     result = run_study(study, args.output, workers=args.workers, scheduler=args.scheduler,
-                       force=args.force)
+                       force=args.force, lock=False)
     print(result.summary())
     status = result.exit_code
     if not any(r.state in ("done", "skipped") for r in result.records):
@@ -187,6 +224,7 @@ def main(argv: list[str] | None = None) -> int:
         if argv and argv[0] == "bench":      # workflow.bench parses its own flags
             return _cmd_bench(argv[1:])
         args = parser.parse_args(argv)
+        args.argv = argv
         return args.func(args)
     except StudyError as e:
         for line in e.lines():

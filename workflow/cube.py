@@ -61,7 +61,7 @@ def load_task_dataset(path: str | os.PathLike, task: Task, dims: list[str]) -> x
         ds = xr.load_dataset(path)
     except Exception as e:  # unreadable file: name it
         raise CubeError(str(path), None, f"cannot be read as NetCDF ({type(e).__name__}: {e}); "
-                        "delete it to rerun the task") from None
+                        "`hopper run` moves it aside and reruns the task") from None
     for v in ds.variables.values():
         v.encoding = {}
     ds = ds.set_coords(_bounds_names(ds))

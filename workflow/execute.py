@@ -5,9 +5,11 @@ show progress fed from the workers, end with a summary.
 >>> result = run_study(load_study("studies/tiny.toml"), "outputs")
 >>> print(result.summary()); result.exit_code
 
-Layout under ``<output>/<study>/``: ``study.toml`` (the resolved manifest), and in ``tasks/``
-per task ``<task>.nc`` (written by the task function, atomically), ``<task>.ckpt`` (its
-checkpoint while it runs) and ``<task>.failed.json`` (why it failed, written here).
+Layout under ``<output>/<study>/``: ``study.toml`` (the resolved manifest), ``hopper.lock``
+(while a run holds the study, :mod:`workflow.lock`), and in ``tasks/`` per task ``<task>.nc``
+(written by the task function, atomically), ``<task>.ckpt`` (its checkpoint while it runs),
+``<task>.failed.json`` (why it failed, written here) and ``<task>.nc.corrupt-<UTC time>`` (a
+task file that failed the check of :mod:`workflow.taskfile`, moved aside; the task reran).
 
 The task function (default :func:`workflow.task.run_task`, imported lazily; or the
 ``module:function`` named by the environment variable ``HOPPER_TASK_FUNCTION``) is called on a
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import errno
 import importlib
 import inspect
 import json
@@ -35,7 +38,10 @@ from pathlib import Path
 from typing import Any, Callable, TextIO
 
 from .atomic import write_text_atomic
+from .lock import describe as describe_lock, read_lock, study_lock
+from .outdir import prepare_study_dir
 from .study import Study, StudyError, Task, write_resolved
+from .taskfile import check_task_file, corrupt_copies, move_aside
 
 __all__ = [
     "DEFAULT_THROUGHPUT", "RunResult", "TaskRecord", "PlanRow", "Interrupted", "run_study",
@@ -64,11 +70,14 @@ def task_paths(sdir: Path, name: str) -> dict[str, Path]:
             "failed": tdir / f"{name}.failed.json"}
 
 
-def task_state(sdir: Path, name: str) -> str:
+def task_state(sdir: Path, name: str, task: Task | None = None) -> str:
     """``done`` (output exists), ``failed`` (failure record), ``partial`` (checkpoint exists)
-    or ``pending``."""
+    or ``pending``; given the ``task``, an output that fails :func:`check_task_file` is
+    ``corrupt``."""
     p = task_paths(sdir, name)
     if p["nc"].exists():
+        if task is not None and check_task_file(p["nc"], task) is not None:
+            return "corrupt"
         return "done"
     if p["failed"].exists():
         return "failed"
@@ -125,15 +134,22 @@ def plan(study: Study, output: str | os.PathLike = "outputs") -> tuple[list[Plan
     rate, source = read_throughput(output)
     rows = []
     for t in study.tasks():
-        st = task_state(sdir, t.name)
-        note = ""
         paths = task_paths(sdir, t.name)
-        if st == "failed":
+        problem = check_task_file(paths["nc"], t) if paths["nc"].exists() else None
+        st = "corrupt" if problem else task_state(sdir, t.name)
+        note = ""
+        if st == "corrupt":
+            note = f"{paths['nc'].name} {problem}; `hopper run` moves it aside and reruns"
+        elif st == "failed":
             note = _read_failure(paths["failed"]).get("reason", "")
             if paths["ckpt"].exists():
                 note = "checkpoint kept; " + note
         elif st == "partial":
             note = "resumes from its checkpoint"
+        moved = corrupt_copies(paths["nc"])
+        if moved and st != "corrupt":
+            note = "; ".join(x for x in (note, f"corrupt output moved aside to {moved[-1].name}")
+                             if x)
         cost = t.cost()
         rows.append(PlanRow(t, st, cost, cost / rate, note))
     return rows, rate, source
@@ -163,9 +179,13 @@ def format_plan(study: Study, output: str | os.PathLike = "outputs",
     rows, rate, source = plan(study, output)
     workers = workers or study.execution["workers"]
     counts = {s: sum(r.state == s for r in rows) for s in ("done", "partial", "pending", "failed")}
+    n_corrupt = sum(r.state == "corrupt" for r in rows)
+    lock = describe_lock(read_lock(study_dir(study, output)), _study_hint(study, output))
     head = (f"study {study.name}: {len(rows)} tasks over {' x '.join(study.dims) or 'no grid'} "
-            f"({', '.join(f'{n} {s}' for s, n in counts.items())}) -> {study_dir(study, output)}\n"
-            f"throughput: {rate:.3g} particle-steps/s per task ({source})\n")
+            f"({', '.join(f'{n} {s}' for s, n in counts.items())}"
+            f"{f', {n_corrupt} corrupt' if n_corrupt else ''}) -> {study_dir(study, output)}\n"
+            + (f"{lock}\n" if lock else "")
+            + f"throughput: {rate:.3g} particle-steps/s per task ({source})\n")
     body = _table(["task", "state", "grains", "particle-steps", "est. wall", "note"],
                   [[r.task.name, r.state, str(r.task.params["grains.count"]),
                     f"{r.particle_steps:.3g}", _fmt_s(r.wall_s), r.note] for r in rows])
@@ -401,6 +421,7 @@ class TaskRecord:
     wall_s: float | None = None
     reason: str = ""
     worker: str = ""
+    corrupt: str = ""          # where its corrupt output was moved before it reran ("" if not)
 
 
 @dataclasses.dataclass
@@ -423,6 +444,11 @@ class RunResult:
         return [r for r in self.records if r.state == "skipped"]
 
     @property
+    def corrupt(self) -> list[TaskRecord]:
+        """Tasks whose existing output failed the check, was moved aside and reran."""
+        return [r for r in self.records if r.corrupt]
+
+    @property
     def ok(self) -> bool:
         return not self.failed
 
@@ -431,11 +457,19 @@ class RunResult:
         return 0 if self.ok else 1
 
     def summary(self) -> str:
+        def reason(r: TaskRecord) -> str:
+            moved = f"corrupt output moved to {Path(r.corrupt).name}" if r.corrupt else ""
+            return "; ".join(x for x in (moved, r.reason[:100]) if x)
+
         rows = [[r.name, r.state, str(r.attempts), _fmt_s(r.wall_s) if r.wall_s else "",
-                 r.reason[:100]] for r in self.records]
+                 reason(r)] for r in self.records]
         head = (f"study {self.study.name}: {len(self.ran)} ran, {len(self.skipped)} skipped "
                 f"(already done), {len(self.failed)} failed — {self.study_dir}")
         text = head + "\n" + _table(["task", "state", "attempts", "wall", "reason"], rows)
+        if self.corrupt:
+            text += (f"\n{len(self.corrupt)} task file(s) were corrupt: moved aside to "
+                     f"{self.study_dir / 'tasks'}/<task>.nc.corrupt-<UTC time> (kept, not "
+                     "deleted) and the task(s) rerun.")
         if self.failed:
             text += (f"\n{len(self.failed)} task(s) failed; reasons in "
                      f"{self.study_dir / 'tasks'}/<task>.failed.json. Fix the cause and run the "
@@ -483,8 +517,27 @@ def _reason(exc: BaseException | None) -> str:
                 "memory limit or a killed process — rerun to resume from the checkpoint")
     if name == "CancelledError":
         return "cancelled (the scheduler lost the task)"
+    if isinstance(exc, OSError) and exc.errno == errno.ENOSPC:
+        where = f" writing {exc.filename}" if exc.filename else ""
+        return (f"no space left on the device{where} (OSError ENOSPC); free some space and "
+                "run again — no partial task file was kept")
     text = str(exc).strip().splitlines()
     return f"{name}: {text[0] if text else ''}".rstrip(": ")
+
+
+def _note(stream: TextIO | None, text: str) -> None:
+    """A warning before the progress display exists: to ``stream``, else to the log."""
+    if stream is None:
+        log.warning(text)
+    else:
+        stream.write(text + "\n")
+        stream.flush()
+
+
+def _study_hint(study: Study, output: str | os.PathLike) -> str:
+    """How to name this study on the command line, for advice in messages."""
+    hint = str(study.path)
+    return hint if Path(output) == Path("outputs") else f"{hint} --output {output}"
 
 
 def run_study(study: Study, output: str | os.PathLike = "outputs", *,
@@ -492,7 +545,7 @@ def run_study(study: Study, output: str | os.PathLike = "outputs", *,
               task_fn: Callable | str | None = None, client=None,
               on_event: Callable[[dict], None] | None = None,
               stream: TextIO | None = sys.stderr, display_interval: float | None = None,
-              poll: float = 0.1) -> RunResult:
+              poll: float = 0.1, lock: bool = True, command: str | None = None) -> RunResult:
     """Run every task of ``study`` that is not done; return a :class:`RunResult`.
 
     ``workers``/``scheduler`` override ``[execution]``; ``client`` (an existing
@@ -501,25 +554,72 @@ def run_study(study: Study, output: str | os.PathLike = "outputs", *,
     cleared first).  ``on_event(msg)`` is called, in the client's event thread, with every
     progress message a task sends.  ``stream`` receives the progress display and notes
     (``None``: silent).
+
+    Before any task starts, the output folder is checked (:func:`prepare_study_dir`, raises
+    :class:`workflow.outdir.OutputError`) and, with ``lock`` (the default), the study lock is
+    taken for the run (:mod:`workflow.lock`; :class:`workflow.lock.LockError` when another run
+    holds it; ``command`` is recorded in it, default ``sys.argv``).  Pass ``lock=False`` when
+    the caller holds the lock already.  A task file that fails :func:`check_task_file` is
+    moved aside and its task rerun.
     """
+    sdir = prepare_study_dir(study_dir(study, output))
+    kwargs = dict(workers=workers, scheduler=scheduler, force=force, task_fn=task_fn,
+                  client=client, on_event=on_event, stream=stream,
+                  display_interval=display_interval, poll=poll)
+    if not lock:
+        return _run_tasks(study, sdir, **kwargs)
+    with study_lock(sdir, command, study_hint=_study_hint(study, output),
+                    warn=lambda text: _note(stream, text)):
+        return _run_tasks(study, sdir, **kwargs)
+
+
+def _select(study: Study, sdir: Path, force: bool, stream: TextIO | None
+            ) -> tuple[dict[str, TaskRecord], list[Task], dict[str, str]]:
+    """Skipped records, the tasks to run, and ``{task: where its corrupt output went}``."""
+    records: dict[str, TaskRecord] = {}
+    todo: list[Task] = []
+    corrupt: dict[str, str] = {}
+    for t in study.tasks():
+        p = task_paths(sdir, t.name)
+        if p["nc"].exists() and not force:
+            problem = check_task_file(p["nc"], t)
+            if problem is None:
+                records[t.name] = TaskRecord(t.name, t.coords, "skipped")
+                continue
+            try:
+                moved = move_aside(p["nc"])
+            except OSError as e:
+                raise StudyError(str(p["nc"]), None, f"{problem}, and it cannot be moved aside "
+                                 f"({type(e).__name__}: {e}); expected a writable tasks/ "
+                                 "folder") from None
+            corrupt[t.name] = str(moved)
+            _note(stream, f"[hopper] warning: {p['nc']} {problem}: not a result; moved aside "
+                          f"to {moved.name} and the task runs again")
+        elif force:
+            for k in ("ckpt", "failed"):
+                p[k].unlink(missing_ok=True)
+        todo.append(t)
+    return records, todo, corrupt
+
+
+def _record_failure(path: Path, record: dict, board: "ProgressBoard") -> None:
+    """Write ``<task>.failed.json``; on a full disk (or any write error) say so and go on —
+    the run's summary still lists the failure."""
+    try:
+        write_text_atomic(path, json.dumps(record, indent=2, default=str) + "\n")
+    except OSError as e:
+        board.say(f"[hopper] warning: the failure record {path} could not be written "
+                  f"({type(e).__name__}: {e})")
+
+
+def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, client,
+               on_event, stream, display_interval, poll) -> RunResult:
     ex = study.execution
-    sdir = study_dir(study, output)
     tdir = (sdir / "tasks").resolve()
-    tdir.mkdir(parents=True, exist_ok=True)
     write_resolved(study, sdir / "study.toml")
 
     tasks = study.tasks()
-    records: dict[str, TaskRecord] = {}
-    todo: list[Task] = []
-    for t in tasks:
-        p = task_paths(sdir, t.name)
-        if p["nc"].exists() and not force:
-            records[t.name] = TaskRecord(t.name, t.coords, "skipped")
-        else:
-            if force:
-                for k in ("ckpt", "failed"):
-                    p[k].unlink(missing_ok=True)
-            todo.append(t)
+    records, todo, corrupt = _select(study, sdir, force, stream)
 
     result = RunResult(study, sdir, [])
     if not todo:
@@ -584,6 +684,7 @@ def run_study(study: Study, output: str | os.PathLike = "outputs", *,
             for fut in done_now:
                 t = pending.pop(fut)
                 p = task_paths(sdir, t.name)
+                moved = corrupt.get(t.name, "")
                 if fut.status == "finished":
                     res = fut.result()
                     if not p["nc"].exists():
@@ -593,7 +694,8 @@ def run_study(study: Study, output: str | os.PathLike = "outputs", *,
                         p["failed"].unlink(missing_ok=True)
                         records[t.name] = TaskRecord(t.name, t.coords, "done",
                                                      len(attempts[t.name]) + 1, res["wall_s"],
-                                                     worker=res.get("worker", ""))
+                                                     worker=res.get("worker", ""),
+                                                     corrupt=moved)
                         board.finished(t.name, True, res["wall_s"])
                         board.say(f"[hopper] done {t.name} in {_fmt_s(res['wall_s'])}")
                         continue
@@ -621,9 +723,11 @@ def run_study(study: Study, output: str | os.PathLike = "outputs", *,
                 record = {"task": t.name, "state": "failed", "reason": err["error"],
                           "attempts": attempts[t.name], "coords": t.coords,
                           "params": t.params, "recorded": _now()}
-                write_text_atomic(p["failed"], json.dumps(record, indent=2, default=str) + "\n")
+                if moved:
+                    record["corrupt_output_moved_to"] = moved
+                _record_failure(p["failed"], record, board)
                 records[t.name] = TaskRecord(t.name, t.coords, "failed", len(attempts[t.name]),
-                                             reason=err["error"])
+                                             reason=err["error"], corrupt=moved)
                 board.say(f"[hopper] FAILED {t.name} after {len(attempts[t.name])} "
                           f"attempt(s): {err['error']}")
             board.render()
