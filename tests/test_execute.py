@@ -284,3 +284,51 @@ def test_plan_cost_uses_measured_throughput(tmp_path, make_study):
     assert [r.state for r in plan(study, out)[0]] == ["pending", "partial", "corrupt", "done"]
     assert "measured, from" in format_plan(study, out)
 
+
+# ------------------------------------------------------------------------------ slots, tracebacks
+def test_unknown_worker_count_gives_no_eta_rather_than_a_guess():
+    import io
+
+    from workflow.execute import _count_slots
+
+    class Broken:
+        def nthreads(self):
+            raise OSError("scheduler gone")
+
+    class Empty:
+        def nthreads(self):
+            return {}
+
+    assert _count_slots(Broken()) == (None, "the worker threads could not be counted "
+                                            "(OSError: scheduler gone)")
+    assert _count_slots(Empty()) == (None, "no workers have joined the scheduler yet")
+    board = ProgressBoard(n_total=2, n_skipped=0, slots=None, stream=io.StringIO(), tty=False)
+    board.finished("a", True, 100.0)
+    assert board.eta() is None and board.line().endswith("ETA ?")
+    board.set_slots(None)                      # a failed recount keeps what was known
+    assert board.slots is None
+    board.set_slots(4)
+    assert board.eta() == pytest.approx(100.0 / 4)
+
+
+def test_failure_records_keep_the_traceback(dask_client):
+    from workflow.execute import _failure
+
+    def boom():
+        raise RuntimeError("deep down")
+
+    fut = dask_client.submit(boom, pure=False)
+    while not fut.done():
+        time.sleep(0.02)
+    err = _failure(fut)
+    assert err["error"] == "RuntimeError: deep down"
+    assert "in boom" in err["traceback"] and err["traceback"].rstrip().endswith(
+        "RuntimeError: deep down")
+
+    fut = dask_client.submit(time.sleep, 30, pure=False)
+    fut.cancel()
+    while fut.status != "cancelled":
+        time.sleep(0.02)
+    err = _failure(fut)                        # fetching the result raises: its traceback
+    assert err["error"].startswith("cancelled (the scheduler lost the task)")
+    assert "CancelledError" in err["traceback"] and "Traceback" in err["traceback"]

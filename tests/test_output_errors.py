@@ -176,6 +176,7 @@ def test_full_disk_during_a_task_write(tmp_path, make_study, dask_client):
         (attempt,) = info["attempts"]
         assert "full_disk_task" in attempt["traceback"]
         assert attempt["exception"].startswith("OSError: [Errno 28] No space left on device")
+        assert "OSError: [Errno 28] No space left on device" in attempt["traceback"]
     assert "no space left on the device" in r.summary()
 
 

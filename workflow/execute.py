@@ -51,6 +51,7 @@ __all__ = [
 
 CONNECT_TIMEOUT = "20s"       # how long to try reaching an existing scheduler
 DEFAULT_THROUGHPUT = 4e6      # particle-steps per second per task, when nothing was measured
+SLOT_RECOUNT_S = 5.0          # how often a run recounts the worker threads (for the ETA)
 _THROUGHPUT_KEYS = ("particle_steps_per_s", "particle_steps_per_second", "throughput")
 log = logging.getLogger("hopperflow")
 
@@ -276,9 +277,12 @@ def _execute_task(task_fn: Callable, params: dict, task_dir: str, name: str, top
 class ProgressBoard:
     """The study-wide progress display: tasks done, simulated time per running task, ETA."""
 
-    def __init__(self, n_total: int, n_skipped: int, slots: int, stream: TextIO | None,
+    def __init__(self, n_total: int, n_skipped: int, slots: int | None, stream: TextIO | None,
                  interval: float | None = None, tty: bool | None = None):
-        self.n_total, self.n_skipped, self.slots = n_total, n_skipped, max(1, slots)
+        """``slots``: tasks that run at once (worker threads); ``None`` when unknown, and then
+        the ETA is unknown too (``?``) rather than a guess."""
+        self.n_total, self.n_skipped = n_total, n_skipped
+        self.slots = slots if slots and slots > 0 else None
         self.stream = stream
         self.tty = (stream is not None and hasattr(stream, "isatty") and stream.isatty()) \
             if tty is None else tty
@@ -306,6 +310,12 @@ class ProgressBoard:
             if ent["first"].get("sim_time") in (None, 0.0) or msg.get("phase") == "started":
                 ent["first"] = msg
             ent["last"] = msg
+
+    def set_slots(self, slots: int | None) -> None:
+        """A new count of the worker threads; ``None`` (not counted) keeps the last one."""
+        if slots and slots > 0:
+            with self.lock:
+                self.slots = slots
 
     def attempt_failed(self, name: str) -> None:
         with self.lock:
@@ -339,6 +349,8 @@ class ProgressBoard:
 
     def eta(self) -> float | None:
         with self.lock:
+            if self.slots is None:
+                return None
             est = [self._remaining(e) for e in self.running.values()]
             fulls = [f for _, f in est if f] + self.walls
             per_task = sum(fulls) / len(fulls) if fulls else None
@@ -515,14 +527,52 @@ def _reason(exc: BaseException | None) -> str:
     if name == "KilledWorker":
         return (f"the worker process died while running this task ({exc}); a crash, the "
                 "memory limit or a killed process — rerun to resume from the checkpoint")
-    if name == "CancelledError":
-        return "cancelled (the scheduler lost the task)"
+    if name.endswith("CancelledError"):       # CancelledError, FutureCancelledError
+        return f"cancelled (the scheduler lost the task): {exc}".rstrip(": ")
     if isinstance(exc, OSError) and exc.errno == errno.ENOSPC:
         where = f" writing {exc.filename}" if exc.filename else ""
         return (f"no space left on the device{where} (OSError ENOSPC); free some space and "
                 "run again — no partial task file was kept")
     text = str(exc).strip().splitlines()
     return f"{name}: {text[0] if text else ''}".rstrip(": ")
+
+
+def _failure(fut) -> dict:
+    """Why a future did not finish: ``error`` (one line), ``exception`` and the full
+    ``traceback`` — the worker's when the task raised; for a cancelled or lost task (whose
+    ``exception()`` is ``None``) the one of the error that fetching its result raises."""
+    exc: BaseException | None = None
+    tb = None
+    try:
+        if fut.status == "error":
+            exc = fut.exception()
+            try:
+                tb = fut.traceback()
+            except Exception as e:
+                log.debug("no traceback for %s: %s", fut.key, e)
+        else:
+            fut.result(timeout=10)
+    except BaseException as e:   # a cancelled future raises its CancelledError here
+        exc, tb = e, e.__traceback__
+    if tb is None and exc is not None:
+        tb = exc.__traceback__
+    if exc is None:
+        text = f"(no exception was reported; the future's status is {fut.status!r})"
+    else:
+        text = "".join(traceback.format_exception(type(exc), exc, tb))
+    return {"error": _reason(exc), "traceback": text,
+            "exception": f"{type(exc).__name__}: {exc}" if exc is not None else ""}
+
+
+def _count_slots(client) -> tuple[int | None, str]:
+    """Worker threads of the cluster (tasks that run at once), or ``None`` and why not."""
+    try:
+        n = sum(client.nthreads().values())
+    except Exception as e:
+        return None, f"the worker threads could not be counted ({type(e).__name__}: {e})"
+    if n < 1:
+        return None, "no workers have joined the scheduler yet"
+    return n, ""
 
 
 def _note(stream: TextIO | None, text: str) -> None:
@@ -638,10 +688,7 @@ def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, 
         src = "--scheduler" if scheduler else f"{study.path}: execution.scheduler"
         client, cluster = open_client(addr, workers or ex["workers"], source=src)
     topic = f"hopper-progress-{uuid.uuid4().hex[:12]}"
-    try:
-        slots = sum(client.nthreads().values()) or 1
-    except Exception:
-        slots = 1
+    slots, why_no_slots = _count_slots(client)
     board = ProgressBoard(len(tasks), len(tasks) - len(todo), slots, stream, display_interval)
 
     def handler(event: Any) -> None:
@@ -674,12 +721,18 @@ def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, 
         if cluster is not None:
             if getattr(cluster, "_hopper_dashboard", False):
                 dash = cluster.dashboard_link
+        threads = (f"{slots} worker thread{'s' * (slots != 1)}" if slots else
+                   f"an unknown number of worker threads ({why_no_slots}; no ETA until they "
+                   "can be counted)")
         board.say(f"[hopper] {study.name}: {len(todo)} of {len(tasks)} tasks to run on {where}"
-                  f" with {slots} worker thread{'s' * (slots != 1)}"
-                  + (f"; dashboard {dash}" if dash else ""))
+                  f" with {threads}" + (f"; dashboard {dash}" if dash else ""))
         for t in todo:
             submit(t)
+        counted = time.monotonic()
         while pending:
+            if time.monotonic() - counted > SLOT_RECOUNT_S:   # workers join and leave
+                counted = time.monotonic()
+                board.set_slots(_count_slots(client)[0])
             done_now = [f for f in list(pending) if f.done()]
             for fut in done_now:
                 t = pending.pop(fut)
@@ -689,7 +742,8 @@ def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, 
                     res = fut.result()
                     if not p["nc"].exists():
                         err: dict = {"error": "the task function returned but wrote no "
-                                              f"output {p['nc'].name}", "traceback": ""}
+                                              f"output {p['nc'].name}", "traceback": "",
+                                     "exception": ""}
                     else:
                         p["failed"].unlink(missing_ok=True)
                         records[t.name] = TaskRecord(t.name, t.coords, "done",
@@ -700,17 +754,7 @@ def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, 
                         board.say(f"[hopper] done {t.name} in {_fmt_s(res['wall_s'])}")
                         continue
                 else:
-                    try:
-                        exc = fut.exception()
-                    except BaseException as e:   # cancelled futures raise here
-                        exc = e
-                    try:
-                        tb = "".join(traceback.format_tb(fut.traceback())) if \
-                            fut.status == "error" else ""
-                    except Exception:
-                        tb = ""
-                    err = {"error": _reason(exc), "traceback": tb,
-                           "exception": f"{type(exc).__name__}: {exc}"}
+                    err = _failure(fut)
                 err.update(attempt=len(attempts[t.name]) + 1, time=_now())
                 attempts[t.name].append(err)
                 board.attempt_failed(t.name)
