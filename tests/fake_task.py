@@ -16,7 +16,7 @@ import numpy as np
 import xarray as xr
 
 COMPONENTS = ["rho", "phi", "theta"]
-N_BLOCK, N_RHO, N_R, N_Z, N_T = 2, 4, 3, 3, 5
+N_RHO, N_R, N_Z, N_T = 4, 3, 3, 5       # blocks: the task's bins.blocks
 
 
 def expected_value(params: dict) -> float:
@@ -33,8 +33,9 @@ def make_dataset(params: dict, coords: dict | None, extra_attrs: dict | None = N
     z = R * (1.0 + 2.0 * np.arange(N_Z))
     t = np.linspace(0.0, params["protocol.duration"], N_T)
     v = expected_value(params)
-    n = np.full((N_BLOCK, n_rho), 10, dtype=np.int64)
-    sv = np.zeros((N_BLOCK, n_rho, 3))
+    n_block = int(params["bins.blocks"])
+    n = np.full((n_block, n_rho), 10, dtype=np.int64)
+    sv = np.zeros((n_block, n_rho, 3))
     sv[..., 0] = v
     data = {
         "center_n": (("block", "rho"), n, {"units": "1"}),
@@ -43,8 +44,8 @@ def make_dataset(params: dict, coords: dict | None, extra_attrs: dict | None = N
         "wall_n": (("block", "rho"), n.copy(), {"units": "1"}),
         "wall_sum_v": (("block", "rho", "component"), sv / 2, {"units": "m s-1"}),
         "wall_sum_v2": (("block", "rho", "component"), sv ** 2 / 4, {"units": "m2 s-2"}),
-        "field_n": (("block", "r", "z"), np.ones((N_BLOCK, N_R, N_Z), dtype=np.int64), {}),
-        "field_sum_v": (("block", "r", "z", "component"), np.ones((N_BLOCK, N_R, N_Z, 3)), {}),
+        "field_n": (("block", "r", "z"), np.ones((n_block, N_R, N_Z), dtype=np.int64), {}),
+        "field_sum_v": (("block", "r", "z", "component"), np.ones((n_block, N_R, N_Z, 3)), {}),
         "discharged_mass": (("time",), t * params["hopper.D"], {"units": "kg"}),
         "n_inside": (("time",), np.full(N_T, params["grains.count"], dtype=np.int64), {}),
         "rho_bnds": (("rho", "nv"), np.stack([rho - R, rho + R], -1), {"units": "m"}),
@@ -53,7 +54,7 @@ def make_dataset(params: dict, coords: dict | None, extra_attrs: dict | None = N
     }
     ds = xr.Dataset(
         {k: xr.Variable(d, a, attrs) for k, (d, a, attrs) in data.items()},
-        coords={"block": np.arange(N_BLOCK), "rho": ("rho", rho, {"units": "m", "bounds": "rho_bnds"}),
+        coords={"block": np.arange(n_block), "rho": ("rho", rho, {"units": "m", "bounds": "rho_bnds"}),
                 "r": ("r", r, {"units": "m", "bounds": "r_bnds"}),
                 "z": ("z", z, {"units": "m", "bounds": "z_bnds"}),
                 "component": COMPONENTS, "time": ("time", t, {"units": "s"})})
@@ -71,6 +72,7 @@ def make_dataset(params: dict, coords: dict | None, extra_attrs: dict | None = N
 
 def _write(ds: xr.Dataset, task_dir: Path, name: str) -> Path:
     out = Path(task_dir) / f"{name}.nc"
+    ds.attrs.setdefault("task", name)
     tmp = Path(task_dir) / f".{name}.nc.{os.getpid()}.tmp"
     ds.to_netcdf(tmp)
     os.replace(tmp, out)
@@ -172,3 +174,38 @@ def progress_task(params, task_dir, name, progress=None, checkpoint_interval=600
         time.sleep(0.1)
     (Path(task_dir) / f"{name}.acked").write_text(str(i))
     return _write(make_dataset(params, coords), Path(task_dir), name)
+
+
+def gated_task(params, task_dir, name, progress=None, checkpoint_interval=600.0, threads=1,
+               coords=None):
+    """Marks ``<name>.started``, then waits (up to 60 s) for the file ``go`` in the task
+    folder before it succeeds: keeps a run busy while a test starts a second one."""
+    _log_call(task_dir, name)
+    (Path(task_dir) / f"{name}.started").touch()
+    t0 = time.time()
+    while not (Path(task_dir) / "go").exists():
+        if time.time() - t0 > 60:
+            raise RuntimeError("no 'go' within 60 s")
+        time.sleep(0.05)
+    return _write(make_dataset(params, coords), Path(task_dir), name)
+
+
+def full_disk_task(params, task_dir, name, progress=None, checkpoint_interval=600.0, threads=1,
+                   coords=None):
+    """Writes its output through the real writer (``workflow.task.write_atomic``) onto a disk
+    that fills up: the NetCDF write puts 4 kB into its file, then raises OSError(ENOSPC)."""
+    import errno
+    from unittest import mock
+
+    from workflow.task import write_atomic
+
+    _log_call(task_dir, name)
+
+    def to_netcdf(self, path, *args, **kwargs):
+        with open(path, "wb") as fh:
+            fh.write(b"\x89HDF\r\n\x1a\n" + b"\0" * 4096)
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+    ds = make_dataset(params, coords, {"task": name})
+    with mock.patch.object(xr.Dataset, "to_netcdf", to_netcdf):
+        return write_atomic(ds, Path(task_dir) / f"{name}.nc")
