@@ -5,7 +5,7 @@ import pytest
 from matplotlib import image
 
 from synthetic import make_raw
-from workflow import analysis, figures
+from workflow import analysis, figures, plotstyle
 
 R = 0.005
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -41,7 +41,7 @@ def test_make_figures_writes_the_four_pngs(tmp_path):
         check_png(p)
     # 200 dpi: figure 3 is two journal columns (6.8 in) wide, give or take the layout
     width = image.imread(paths[1]).shape[1]
-    assert abs(width - 6.8 * figures.DPI) < 0.05 * 6.8 * figures.DPI
+    assert abs(width - 6.8 * plotstyle.DPI) < 0.05 * 6.8 * plotstyle.DPI
     leftovers = [p for p in (tmp_path / "figs").iterdir() if p.suffix != ".png"
                  or p.name.startswith(".")]
     assert leftovers == []

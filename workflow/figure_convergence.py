@@ -36,7 +36,10 @@ def figure_convergence(cube: xr.Dataset, profile: str = analysis.PROFILES[0],
     if analysis.BLOCK not in cube.dims or cube.sizes[analysis.BLOCK] < 2 \
             or not analysis.has_raw(cube, "center"):
         return None
-    series = block_series(cube)
+    try:
+        series = block_series(cube)
+    except ValueError:              # no single averaging window in time: nothing to plot
+        return None
     if analysis.PROFILE in series.dims:
         series = series.sel({analysis.PROFILE: profile})
     points = _points(series, "I_MF_block")

@@ -11,6 +11,8 @@
   end of the run, coloured by speed.
 * ``convergence.png`` and ``wall_friction.png`` (:mod:`workflow.figure_convergence`): the
   quantities against time since the opening, and the friction the wall exerts along rho.
+* ``design_chart.png`` (:mod:`workflow.figure_design_chart`) when the grid has ``alpha`` and a
+  wall-friction key.
 
 Each figure adapts to the grid of the cube: missing points (NaN) are skipped, a single D or
 alpha is fine, requested values that are absent fall back to the nearest ones present.
@@ -31,6 +33,7 @@ from matplotlib.ticker import NullFormatter
 
 from . import analysis
 from .figure_convergence import figure_convergence, figure_wall_friction
+from .figure_design_chart import figure_design_chart
 from .figure_snapshot import figure_snapshot
 from .plotstyle import (COLUMN_WIDTH, _colors, _new_figure, _panel_label, _style, _title,
                         save_figure)
@@ -330,7 +333,8 @@ def make_figures(cube: xr.Dataset, figures_dir, figure3_alpha=None, figure4_D=No
         figs = _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D, figure2_alpha)
         figs += [("figure1", figure_snapshot(cube)),
                  ("convergence", figure_convergence(cube, profile)),
-                 ("wall_friction", figure_wall_friction(cube))]
+                 ("wall_friction", figure_wall_friction(cube)),
+                 ("design_chart", figure_design_chart(cube))]
         return [save_figure(fig, out / f"{name}.png") for name, fig in figs if fig is not None]
 
 

@@ -15,7 +15,7 @@ import numpy as np
 import xarray as xr
 
 from .atomic import write_text_atomic
-from . import analysis
+from . import analysis, design_chart
 
 __all__ = ["write_tables", "table_rows"]
 
@@ -189,6 +189,28 @@ def beverloo_table(ds: xr.Dataset) -> tuple[list[dict], str]:
     return rows, _markdown(title, note, rows, cols)
 
 
+def design_chart_table(cube: xr.Dataset) -> tuple[list[dict], str] | None:
+    """Rows and Markdown of the design chart (None unless the grid has alpha and a wall
+    friction key): I_MF with its error and window, the I_LMF regime, W."""
+    if design_chart.wall_friction_key(cube) is None or "alpha" not in cube.dims \
+            or not analysis.has_raw(cube, "center"):
+        return None
+    chart = design_chart.chart_data(cube).sel(window="default")
+    dims = ["alpha", design_chart.wall_friction_key(cube)]
+    rows = table_rows(chart, ["fit_rho_min", "fit_rho_max", "I_MF", "I_MF_err", "ilmf_regime",
+                              "flow_rate"], dims)
+    for r in rows:
+        r["regime"] = design_chart.REGIMES[int(r.pop("ilmf_regime"))]
+    cols = _label_columns(dims) + _window_columns() + [
+        _pair("I_MF"), ("I_LMF regime", lambda r: r["regime"]),
+        (_header("flow_rate"), lambda r: f"{r['flow_rate']:.3g}")]
+    note = ("I_MF over the default rho window (paper's grid profiles); the regime is read from "
+            "I_LMF(rho) over the same window: funnel flow where its 3-bin running mean drops "
+            f"below {design_chart.FUNNEL_ILMF}, mass flow where it ends at or above "
+            f"{design_chart.MASS_ILMF} without falling, else a funnel-flow precursor.")
+    return rows, _markdown("Design chart", note, rows, cols)
+
+
 def write_tables(cube: xr.Dataset, tables_dir) -> dict[str, str]:
     """Write exponents, imf, flow_rate and beverloo tables as ``.csv`` and ``.md``.
 
@@ -214,4 +236,10 @@ def write_tables(cube: xr.Dataset, tables_dir) -> dict[str, str]:
         _atomic_write(out / f"{name}.csv", _csv(rows))
         _atomic_write(out / f"{name}.md", md)
         texts[name] = md
+    chart = design_chart_table(cube)
+    if chart is not None:
+        rows, md = chart
+        _atomic_write(out / "design_chart.csv", _csv(rows))
+        _atomic_write(out / "design_chart.md", md)
+        texts["design_chart"] = md
     return texts

@@ -1,0 +1,82 @@
+"""``design_chart.png``: I_MF over (wall angle, wall friction) with Ketterhagen's I_MF = 0.3
+contour, each point marked by its I_LMF regime, Jenike's theoretical boundary, and the same
+map for two other rho windows (how far the I_MF boundary moves with the window)."""
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+from matplotlib.colors import Normalize
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from . import analysis, design_chart as dc
+from .plotstyle import COLUMN_WIDTH, _new_figure, _panel_label, _title
+
+MARKERS = {1: ("o", "mass flow"), 0: ("s", "funnel-flow precursor"),
+           -1: ("x", "funnel flow"), -2: ("", "undetermined")}
+
+
+def _edges(values: np.ndarray) -> np.ndarray:
+    v = np.sort(np.asarray(values, float))
+    if v.size == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+
+
+def _map(ax, chart: xr.Dataset, key: str, window: str, norm, delta: float, marks: bool):
+    imf = chart["I_MF"].sel(window=window).transpose(key, "alpha")
+    a, m = chart["alpha"].values.astype(float), chart[key].values.astype(float)
+    mesh = ax.pcolormesh(_edges(a), _edges(m), imf.values, norm=norm, cmap="viridis",
+                         shading="flat")
+    if a.size >= 2 and m.size >= 2 and np.isfinite(imf.values).sum() >= 4:
+        ax.contour(a, m, imf.values, levels=[analysis.MASS_FLOW_THRESHOLD],
+                   colors="darkorange", linewidths=1.2)
+    mu = np.linspace(max(m.min(), 1e-3), m.max(), 100)
+    alpha_c = 90.0 - dc.jenike_half_angle(mu, delta)
+    ax.plot(alpha_c, mu, color="r", ls="--", lw=1.0)
+    ax.set_xlim(_edges(a)[[0, -1]])
+    ax.set_ylim(_edges(m)[[0, -1]])
+    ax.set_xlabel("α (deg from horizontal)")
+    if marks:
+        reg = chart["ilmf_regime"].transpose(key, "alpha").values
+        for code, (marker, _) in MARKERS.items():
+            if not marker:
+                continue
+            jj, ii = np.nonzero(reg == code)
+            ax.scatter(a[ii], m[jj], marker=marker, s=14, facecolors="none" if marker != "x"
+                       else "k", edgecolors="k", linewidths=0.8)
+    lo = float(np.nanmean(chart["fit_rho_min"].sel(window=window)))
+    hi = float(np.nanmean(chart["fit_rho_max"].sel(window=window)))
+    return mesh, f"{window} window, ρ = {lo:.2f}–{hi:.2f} m"
+
+
+def figure_design_chart(cube: xr.Dataset, delta: float = dc.EFFECTIVE_FRICTION_DEG,
+                        notes: list[str] = ()) -> Figure | None:
+    """The chart, or None when the grid lacks alpha or a wall-friction key."""
+    key = dc.wall_friction_key(cube)
+    if key is None or "alpha" not in cube.dims or not analysis.has_raw(cube, "center"):
+        return None
+    chart = dc.chart_data(cube)
+    norm = Normalize(vmin=0.0, vmax=max(1.0, float(np.nanmax(chart["I_MF"].values))))
+    fig = _new_figure(2 * COLUMN_WIDTH, 3.2)
+    grid = fig.add_gridspec(1, 4, width_ratios=[2, 1, 1, 0.08])
+    main = fig.add_subplot(grid[0, 0])
+    mesh, text = _map(main, chart, key, "default", norm, delta, marks=True)
+    main.set_ylabel(f"wall friction {key.split('.')[-1].replace('mu_', 'μ_')}")
+    _panel_label(main, f"(a) {text}")
+    for k, (name, tag) in enumerate((("lower half", "(b)"), ("upper half", "(c)"))):
+        ax = fig.add_subplot(grid[0, 1 + k], sharey=main)
+        _, text = _map(ax, chart, key, name, norm, delta, marks=False)
+        ax.tick_params(labelleft=False)
+        ax.set_title(f"{tag} {text.replace(' window, ', chr(10))}", loc="left", fontsize=7)
+    fig.colorbar(mesh, cax=fig.add_subplot(grid[0, 3]), label="I$_{MF}$")
+    handles = [Line2D([], [], color="darkorange", lw=1.2, label="I$_{MF}$ = 0.3"),
+               Line2D([], [], color="r", ls="--",
+                      label=f"Jenike, δ = {delta:g}° (mass flow to its right)")]
+    handles += [Line2D([], [], ls="", marker=mk, color="k", mfc="none", label=lab)
+                for mk, lab in (v for v in MARKERS.values() if v[0])]
+    fig.legend(handles=handles, fontsize=6, loc="outside lower center", ncol=len(handles),
+               frameon=False)
+    _title(fig, "Design chart: I_MF (colour) and the I_LMF regime (markers)", list(notes))
+    return fig
