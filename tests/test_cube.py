@@ -126,3 +126,16 @@ def test_derive_is_called_and_its_absence_is_a_clear_error(tmp_path, make_study,
     with pytest.raises(CubeError, match=r"workflow.analysis: derive\(\) is not available"):
         build_cube(study, out)
     assert not cube_path(study, out).exists()
+
+
+def test_an_infinite_grid_value_finds_its_task(tmp_path, make_study):
+    """wall.spring_memory = [0.01, inf]: each task lands on its own point (inf - inf is NaN:
+    the matching of a task to its grid point must stay exact there)."""
+    study = load_study(make_study(grid='"wall.spring_memory" = [0.01, inf]'))
+    out = tmp_path / "out"
+    tasks = _write_tasks(study, out)
+    cube = build_cube(study, out, derive=False)
+    assert cube["wall.spring_memory"].values.tolist() == [0.01, float("inf")]
+    assert int(cube["task_done"].sum()) == len(tasks)
+    for t in tasks:
+        assert str(cube["task_name"].sel(t.coords).values) == t.name

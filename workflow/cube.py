@@ -171,8 +171,11 @@ def merge_tasks(study: Study, output: str | os.PathLike = "outputs") -> xr.Datas
         for d in dims:
             vals = cube[d].values
             v = t.coords[d]
-            if vals.dtype.kind in "iuf":
-                idx.append(int(np.argmin(np.abs(vals.astype(float) - float(v)))))
+            if vals.dtype.kind in "iuf":      # nearest value; an exact match (inf too) first
+                with np.errstate(invalid="ignore"):
+                    diff = np.abs(vals.astype(float) - float(v))
+                diff[vals.astype(float) == float(v)] = 0.0
+                idx.append(int(np.nanargmin(diff)))
             else:
                 idx.append(int(np.nonzero(vals.astype(str) == str(v))[0][0]))
         done[tuple(idx)] = 1 if t.name in loaded else 0

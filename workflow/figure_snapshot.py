@@ -12,7 +12,7 @@ from . import analysis
 from .plotstyle import COLUMN_WIDTH, _new_figure, _title
 
 #: half-thickness of the slab |y| < SLAB * R through the axis
-SLAB = 1.0
+SLAB = 2.0
 PAPER_D, PAPER_ALPHA = 8.0, 60.0
 
 
@@ -54,7 +54,7 @@ def figure_snapshot(cube: xr.Dataset, notes: list[str] = ()) -> Figure | None:
     if xs.size == 0:
         return None
     top = float(zs.max()) + 2 * R
-    fig = _new_figure(COLUMN_WIDTH, COLUMN_WIDTH * 1.25)
+    fig = _new_figure(COLUMN_WIDTH, COLUMN_WIDTH * 1.1)
     ax = fig.add_subplot()
     floor = max(float(np.percentile(speed, 2)), 1e-5)
     norm = LogNorm(vmin=floor, vmax=max(float(speed.max()), 10 * floor))
@@ -73,7 +73,7 @@ def figure_snapshot(cube: xr.Dataset, notes: list[str] = ()) -> Figure | None:
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("z (m)")
-    fig.colorbar(grains, ax=ax, label="speed |v| (m s$^{-1}$)", shrink=0.8)
+    fig.colorbar(grains, ax=ax, label="speed |v| (m s$^{-1}$)", shrink=0.7)
     _title(fig, f"Snapshot at the end of the run, slab |y| < {SLAB:g}R, D = {D:g}R, "
                 f"α = {alpha:g}°", [*extra, *notes])
     return fig
