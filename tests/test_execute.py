@@ -212,15 +212,15 @@ def test_run_through_an_external_scheduler(tmp_path, make_study):
                 p.wait(timeout=5)
 
 
-def test_unreachable_scheduler_is_a_user_error(tmp_path, make_study, capsys, monkeypatch):
+def test_unreachable_scheduler_is_a_run_failure(tmp_path, make_study, capsys, monkeypatch):
     import workflow.execute
     monkeypatch.setattr(workflow.execute, "CONNECT_TIMEOUT", "2s")
     monkeypatch.setenv("HOPPER_TASK_FUNCTION", "fake_task:run_task")
     p = make_study()
     assert main(["run", str(p), "--output", str(tmp_path / "o"), "--scheduler",
-                 "tcp://127.0.0.1:9"]) == 2
+                 "tcp://127.0.0.1:9"]) == 1           # not an error in the study file
     err = capsys.readouterr().err
-    assert "hopper: error: --scheduler: cannot connect to the dask scheduler" in err
+    assert "hopper: run failed: --scheduler: cannot connect to the dask scheduler" in err
     assert "Traceback" not in err
 
 

@@ -23,7 +23,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from .study import StudyError, load_study
+from .study import HopperError, RunError, load_study
 
 __all__ = ["main", "build_parser"]
 
@@ -96,7 +96,7 @@ def _import(module: str, what: str):
     try:
         return importlib.import_module(module)
     except ImportError as e:
-        raise StudyError(module, None, f"{what} is not available ({e})") from None
+        raise RunError(module, None, f"{what} is not available ({e})") from None
 
 
 def _cube(study, output: str):
@@ -184,7 +184,7 @@ def _run_locked(study, args) -> int:
     for step in (_tables, _figures):
         try:
             step(cube, sdir)
-        except StudyError:
+        except HopperError:
             raise
         except Exception as e:   # a post-processing bug must not hide the run's summary
             if os.environ.get("HOPPER_DEBUG"):
@@ -225,10 +225,10 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
         args.argv = argv
         return args.func(args)
-    except StudyError as e:
+    except HopperError as e:
         for line in e.lines():
-            print(f"hopper: error: {line}", file=sys.stderr)
-        return 2
+            print(f"hopper: {e.label}: {line}", file=sys.stderr)
+        return e.exit_status
     except (Interrupted, KeyboardInterrupt):
         print("hopper: interrupted; run the same command again to continue", file=sys.stderr)
         return 130

@@ -18,7 +18,7 @@ import numpy as np
 import xarray as xr
 
 from .atomic import atomic_path
-from .study import Study, StudyError, Task
+from .study import HopperError, Study, Task
 
 __all__ = ["CubeError", "build_cube", "cube_path", "load_task_dataset", "merge_tasks",
            "open_cube", "GRID_COORD_ATTRS"]
@@ -30,7 +30,7 @@ GRID_COORD_ATTRS = {
 }
 
 
-class CubeError(StudyError):
+class CubeError(HopperError):
     """The cube cannot be built (no outputs yet, a task file that does not fit, ...)."""
 
 

@@ -39,8 +39,8 @@ from typing import Any, Callable, TextIO
 
 from .atomic import write_text_atomic
 from .lock import describe as describe_lock, read_lock, study_lock
-from .outdir import prepare_study_dir
-from .study import Study, StudyError, Task, write_resolved
+from .outdir import OutputError, prepare_study_dir
+from .study import RunError, Study, Task, write_resolved
 from .taskfile import check_task_file, corrupt_copies, move_aside
 
 __all__ = [
@@ -210,7 +210,7 @@ def resolve_task_function(task_fn: Callable | str | None = None) -> Callable:
     try:
         fn = getattr(importlib.import_module(mod), attr or "run_task")
     except (ImportError, AttributeError) as e:
-        raise StudyError("task function", spec, f"cannot be imported ({type(e).__name__}: "
+        raise RunError("task function", spec, f"cannot be imported ({type(e).__name__}: "
                          f"{e}); expected 'module:function'") from None
     return fn
 
@@ -504,7 +504,7 @@ def open_client(scheduler: str = "", workers: int = 2, *, source: str = "--sched
             else:
                 client = Client(scheduler, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError, ValueError) as e:
-            raise StudyError(source, None, f"cannot connect to the dask scheduler "
+            raise RunError(source, None, f"cannot connect to the dask scheduler "
                              f"{scheduler!r} ({type(e).__name__}: {e}); expected the address "
                              "of a running scheduler, e.g. tcp://host:8786") from None
         return client, None
@@ -639,7 +639,7 @@ def _select(study: Study, sdir: Path, force: bool, stream: TextIO | None
             try:
                 moved = move_aside(p["nc"])
             except OSError as e:
-                raise StudyError(str(p["nc"]), None, f"{problem}, and it cannot be moved aside "
+                raise OutputError(str(p["nc"]), None, f"{problem}, and it cannot be moved aside "
                                  f"({type(e).__name__}: {e}); expected a writable tasks/ "
                                  "folder") from None
             corrupt[t.name] = str(moved)

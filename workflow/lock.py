@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Callable, Iterator
 
 from .atomic import create_exclusive
-from .study import StudyError
+from .study import HopperError
 
 __all__ = ["LOCK_NAME", "LockError", "LockInfo", "lock_path", "read_lock", "acquire",
            "release", "study_lock", "unlock", "describe"]
@@ -38,7 +38,7 @@ LOCK_NAME = "hopper.lock"
 log = logging.getLogger("hopperflow")
 
 
-class LockError(StudyError):
+class LockError(HopperError):
     """The study is locked by another run (or the lock cannot be taken or removed)."""
 
 

@@ -16,12 +16,12 @@ import os
 import tempfile
 from pathlib import Path
 
-from .study import StudyError
+from .study import HopperError
 
 __all__ = ["OutputError", "prepare_study_dir", "probe_writable"]
 
 
-class OutputError(StudyError):
+class OutputError(HopperError):
     """The output path cannot hold the study's outputs."""
 
 

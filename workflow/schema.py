@@ -18,6 +18,8 @@ import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from sim.hopper import MIN_LATTICE_SPACING
+
 __all__ = [
     "Check", "Field", "FIELDS", "FIELD_BY_NAME", "SECTIONS", "TASK_SECTIONS", "TOP_LEVEL",
     "GRID_SHORTHANDS", "CROSS_CHECKS", "WALL_INHERITED", "field", "check_value", "cross_check",
@@ -297,7 +299,7 @@ def _rule_orifice(p: dict) -> tuple[str, str] | None:
 
 
 def _rule_lattice(p: dict) -> tuple[str, str] | None:
-    lim = 2.0 * (1.0 + p["grains.polydispersity"]) * 1.05
+    lim = MIN_LATTICE_SPACING * (1.0 + p["grains.polydispersity"])    # the engine's rule
     if not p["protocol.lattice_spacing"] >= lim:
         return ("protocol.lattice_spacing",
                 f"expected lattice_spacing ≥ 2·(1+p)·1.05 = {lim:.6g} R (grains must not "

@@ -38,7 +38,7 @@ from . import schema
 from .schema import FIELD_BY_NAME, FIELDS, GRID_SHORTHANDS, SECTIONS, TOP_LEVEL
 
 __all__ = [
-    "StudyError", "Study", "Task", "load_study", "parse_study", "canonical_json", "param_hash",
+    "HopperError", "StudyError", "RunError", "Study", "Task", "load_study", "parse_study", "canonical_json", "param_hash",
     "derive_seed", "task_name", "dim_name", "write_resolved", "TASK_PARAMETERS",
 ]
 
@@ -47,8 +47,13 @@ TASK_PARAMETERS: tuple[str, ...] = tuple(f.name for f in FIELDS if f.is_task_par
 _DIM_OF_FIELD = {v: k for k, v in GRID_SHORTHANDS.items()}
 
 
-class StudyError(Exception):
-    """A user error in a study file: one or more ``(file, field, message)`` problems."""
+class HopperError(Exception):
+    """A problem hopper reports without a traceback: one or more ``(where, field, message)``
+    problems, printed as ``hopper: <label>: <where>: <field>: <message>``; the command exits
+    with :attr:`exit_status`."""
+
+    exit_status = 2
+    label = "error"
 
     def __init__(self, file: str | os.PathLike, field: str | None = None,
                  message: str = "", problems: Iterable[tuple[str, str | None, str]] = ()):
@@ -66,6 +71,19 @@ class StudyError(Exception):
 
     def __str__(self) -> str:
         return "\n".join(self.lines())
+
+
+class StudyError(HopperError):
+    """A user error in a study file (exit status 2)."""
+
+
+class RunError(HopperError):
+    """A run-time failure that is not an error in the study file: a dask scheduler that
+    cannot be reached, a task function or module that cannot be imported (exit status 1,
+    printed as ``hopper: run failed: ...``)."""
+
+    exit_status = 1
+    label = "run failed"
 
 
 # ----------------------------------------------------------------------------- hashing, seeds
