@@ -34,6 +34,9 @@ from .kernels.binning import accumulate_sample, accumulate_wall_contacts
 #: surface among them wins): "uniform" is the paper's (one random position on the top
 #: surface), "lowest" fills the lowest parts of the surface first
 REINSERTION_CANDIDATES = {"uniform": 1, "lowest": 8}
+#: smallest spacing of the initial lattice, in units of the largest grain radius: the largest
+#: grains start 5 % of their diameter apart (one rule, used by the study schema too)
+MIN_LATTICE_SPACING = 2.1
 #: head room of the cone above the initial lattice, as a fraction of the lattice height
 HEADROOM = 1.0
 #: time series recorded at every snapshot (and at the opening)
@@ -132,8 +135,9 @@ class HopperConfig:
              f"> the largest grain diameter {2 * rmax:g} m"),
             ("dt", self.dt > 0, "> 0 s"),
             ("integrator", self.integrator in INTEGRATORS, f"one of {sorted(INTEGRATORS)}"),
-            ("lattice_spacing", self.lattice_spacing >= 2.05 * rmax,
-             f">= 2.05 x the largest radius ({2.05 * rmax:g} m)"),
+            ("lattice_spacing", self.lattice_spacing >= MIN_LATTICE_SPACING * rmax,
+             f">= {MIN_LATTICE_SPACING:g} x the largest radius "
+             f"({MIN_LATTICE_SPACING * rmax:g} m)"),
             ("settle_time", self.settle_time >= 0, ">= 0 s"),
             ("duration", self.duration > 0, "> 0 s"),
             ("reinsert_interval", self.reinsert_interval > 0, "> 0 s"),
@@ -147,6 +151,8 @@ class HopperConfig:
              "an integer >= 1"),
             ("reinsertion", self.reinsertion in REINSERTION_CANDIDATES,
              f"one of {sorted(REINSERTION_CANDIDATES)}"),
+            # one block is a valid run for the engine; the study schema asks for >= 2
+            # because its batch-means errors need two
             ("n_blocks", isinstance(self.n_blocks, (int, np.integer)) and self.n_blocks >= 1,
              "an integer >= 1"),
             ("gravity", self.gravity > 0, "> 0 m s-2"),
