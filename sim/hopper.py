@@ -297,6 +297,21 @@ def bin_edges(cfg: HopperConfig, height: float):
     return rho_edges, r_edges, z_edges
 
 
+def velocity_accumulators(n_blocks: int, nrho: int, nr: int, nz: int, nphi: int) -> dict:
+    """Zeroed sums and counts of the binned velocities, in the argument order of
+    :func:`sim.kernels.binning.accumulate_sample` (pass ``*acc.values()``)."""
+    B = n_blocks
+    return {
+        "center_n": np.zeros((B, nrho)), "center_sum_v": np.zeros((B, nrho, 3)),
+        "center_sum_v2": np.zeros((B, nrho, 3)), "center_sum_speed": np.zeros((B, nrho)),
+        "wall_n": np.zeros((B, nrho)), "wall_sum_v": np.zeros((B, nrho, 3)),
+        "wall_sum_v2": np.zeros((B, nrho, 3)), "wall_sum_speed": np.zeros((B, nrho)),
+        "field_n": np.zeros((B, nr, nz)), "field_sum_v": np.zeros((B, nr, nz, 3)),
+        "grid_n": np.zeros((B, nrho, nphi)), "grid_sum_v": np.zeros((B, nrho, nphi, 3)),
+        "grid_sum_speed": np.zeros((B, nrho, nphi)),
+    }
+
+
 # -------------------------------------------------------------------- the run
 
 class HopperRun:
@@ -352,16 +367,7 @@ class HopperRun:
         nr, nz = len(self.r_edges) - 1, len(self.z_edges) - 1
         nphi = cfg.phi_cells
         self.phi_edges = np.linspace(0.0, cfg.phi_wall, nphi + 1)
-        # the accumulators, in the argument order of the binning kernels
-        self.acc = {
-            "center_n": np.zeros((B, nrho)), "center_sum_v": np.zeros((B, nrho, 3)),
-            "center_sum_v2": np.zeros((B, nrho, 3)), "center_sum_speed": np.zeros((B, nrho)),
-            "wall_n": np.zeros((B, nrho)), "wall_sum_v": np.zeros((B, nrho, 3)),
-            "wall_sum_v2": np.zeros((B, nrho, 3)), "wall_sum_speed": np.zeros((B, nrho)),
-            "field_n": np.zeros((B, nr, nz)), "field_sum_v": np.zeros((B, nr, nz, 3)),
-            "grid_n": np.zeros((B, nrho, nphi)), "grid_sum_v": np.zeros((B, nrho, nphi, 3)),
-            "grid_sum_speed": np.zeros((B, nrho, nphi)),
-        }
+        self.acc = velocity_accumulators(B, nrho, nr, nz, nphi)
         self.wall_acc = {k: np.zeros((B, nrho)) for k in
                          ("wallc_n", "wallc_sum_ratio", "wallc_sliding", "wallc_sum_fn")}
         self.settle_steps = cfg.steps(cfg.settle_time)
