@@ -33,346 +33,22 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-import os
-import platform
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-ENV_FLAG = "_HOPPERFLOW_COMPARE_LAMMPS_ENV"
-THREAD_VARS = ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS", "OPENBLAS_NUM_THREADS",
-               "MKL_NUM_THREADS")
-INSTALL_HINT = ("install the LAMMPS extra: pip install -e '.[lammps]' "
-                "(or: pip install lammps mpich)")
+sys.path.insert(0, str(Path(__file__).resolve().parent))     # peers, peer_profiles
 
-DT = 1e-6
+from peers import (DT, Case, HopperflowEngine, LammpsEngine, ensure_environment,  # noqa: E402
+                   load_average, machine_info, open_lammps)
+
 WARMUP_STEPS = 200
 FLOW_UNTIMED = 2000
 ENGINES = ("gear4", "verlet", "granular", "hertz_history")
 LABELS = {"gear4": "hopperflow gear4", "verlet": "hopperflow verlet",
           "granular": "LAMMPS granular", "hertz_history": "LAMMPS gran/hertz/history"}
-
-
-# ----------------------------------------------------------------------------- environment
-def _mpich_libdir():
-    """Folder holding the libmpi.so.12 of the PyPI package mpich, or None."""
-    try:
-        from importlib import metadata
-        dist = metadata.distribution("mpich")
-    except Exception:
-        return None
-    for f in dist.files or ():
-        if f.name.startswith("libmpi.so"):
-            return str(Path(dist.locate_file(f)).resolve().parent)
-    return None
-
-
-def ensure_environment():
-    """Check that LAMMPS is installed; re-execute with LD_LIBRARY_PATH (mpich's lib folder)
-    and one thread everywhere if the current environment lacks them."""
-    import importlib.util
-    if importlib.util.find_spec("lammps") is None:
-        sys.exit(f"compare_lammps: the LAMMPS Python module is not installed in "
-                 f"{sys.prefix}; {INSTALL_HINT}")
-    libdir = _mpich_libdir()
-    if libdir is None:
-        sys.exit(f"compare_lammps: the PyPI package 'mpich' (libmpi.so.12, needed by the "
-                 f"PyPI build of LAMMPS) is not installed in {sys.prefix}; {INSTALL_HINT}")
-    ldp = [p for p in os.environ.get("LD_LIBRARY_PATH", "").split(":") if p]
-    ok = libdir in ldp and all(os.environ.get(v) == "1" for v in THREAD_VARS)
-    if ok:
-        return
-    if os.environ.get(ENV_FLAG):
-        sys.exit("compare_lammps: could not set up the environment (LD_LIBRARY_PATH, "
-                 "OMP_NUM_THREADS) by re-executing; set them by hand")
-    env = dict(os.environ)
-    env["LD_LIBRARY_PATH"] = ":".join([libdir] + ldp)
-    for v in THREAD_VARS:
-        env[v] = "1"
-    env[ENV_FLAG] = "1"
-    sys.stdout.flush()
-    os.execve(sys.executable, [sys.executable, os.path.abspath(__file__)] + sys.argv[1:], env)
-
-
-def open_lammps():
-    try:
-        from lammps import lammps
-        return lammps(cmdargs=["-nocite", "-log", "none", "-screen", "none"])
-    except Exception as e:                                   # noqa: BLE001
-        sys.exit(f"compare_lammps: LAMMPS does not load ({type(e).__name__}: {e}); "
-                 f"{INSTALL_HINT}")
-
-
-def machine_info():
-    model = platform.processor() or "unknown"
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
-        for line in out.splitlines():
-            if line.strip().startswith("Model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except Exception:                                        # noqa: BLE001
-        pass
-    return {"cpu": model, "cores": os.cpu_count(), "python": platform.python_version()}
-
-
-def load_average():
-    try:
-        return [round(x, 2) for x in os.getloadavg()]
-    except OSError:
-        return None
-
-
-# ----------------------------------------------------------------------------- the case
-class Case:
-    """The standard bench case: grains, geometry and the paper's parameters."""
-
-    def __init__(self, n_grains, log):
-        import numpy as np
-        from workflow.bench import settled_bed, standard_config
-        self.cfg = cfg = standard_config(n_grains)
-        pos, rad, height, _cached = settled_bed(n_grains, log=log)
-        self.pos = np.ascontiguousarray(pos, dtype=float)
-        self.rad = np.ascontiguousarray(rad, dtype=float)
-        self.height = float(height)
-        self.n = len(self.rad)
-        self.model = cfg.model
-        self.density = cfg.density
-        self.g = cfg.gravity
-        self.R = cfg.radius
-        self.tan_a = cfg.tan_alpha
-        self.z_o = cfg.z_orifice
-        self.D = cfg.orifice_diameter
-        self.r_top = self.height / self.tan_a
-        self.mass = self.density * 4.0 / 3.0 * math.pi * self.rad ** 3
-        self.skin = 0.2 * float(self.rad.mean())            # hopperflow's default skin
-        self.typical = self._typical_contacts()
-
-    def _typical_contacts(self):
-        """Contact radii a = sqrt(R_eff delta) and effective masses in the settled bed."""
-        import numpy as np
-        from scipy.spatial import cKDTree
-        x, r, m = self.pos, self.rad, self.mass
-        pairs = cKDTree(x).query_pairs(2.0 * r.max(), output_type="ndarray")
-        i, j = pairs[:, 0], pairs[:, 1]
-        d = np.linalg.norm(x[i] - x[j], axis=1)
-        delta = r[i] + r[j] - d
-        c = delta > 0
-        i, j, delta = i[c], j[c], delta[c]
-        reff = r[i] * r[j] / (r[i] + r[j])
-        a_pair = np.sqrt(reff * delta)
-        meff = m[i] * m[j] / (m[i] + m[j])
-        # cone: normal distance to the line r = z / tan(alpha) in the meridional plane
-        sa = math.sin(math.atan(self.tan_a))
-        ca = math.cos(math.atan(self.tan_a))
-        rr = np.hypot(x[:, 0], x[:, 1])
-        dc = x[:, 2] * ca - rr * sa
-        dcone = r - dc
-        cc = dcone > 0
-        dlid = r - (x[:, 2] - self.z_o)
-        cl = dlid > 0
-        a_cone = np.sqrt(r[cc] * dcone[cc])
-        a_lid = np.sqrt(r[cl] * dlid[cl])
-
-        def stats(a):
-            if len(a) == 0:
-                return {"n": 0}
-            q = np.percentile(a, [10, 50, 90])
-            return {"n": int(len(a)), "p10": float(q[0]), "median": float(q[1]),
-                    "p90": float(q[2]), "mean": float(a.mean())}
-
-        return {
-            "pair_a": stats(a_pair), "cone_a": stats(a_cone), "lid_a": stats(a_lid),
-            "pair_meff": stats(meff), "cone_m": stats(m[cc]), "lid_m": stats(m[cl]),
-            "pair_delta_over_reff": stats(delta / reff),
-            "contacts_per_grain": 2.0 * len(delta) / self.n,
-        }
-
-    # -------------------------------------------------------- LAMMPS coefficients
-    def lammps_coefficients(self, mu):
-        """The mapping of the paper's model onto both LAMMPS styles (README: line by line)."""
-        E_eff, A, kt, gt = self.model.E_eff, self.model.A, self.model.kt, self.model.gamma_t
-        t = self.typical
-        a_p, a_c = t["pair_a"]["median"], t["cone_a"]["median"]
-        a_l = t["lid_a"]["median"] if t["lid_a"]["n"] else a_c
-        m_p = t["pair_meff"]["median"]
-        m_c = t["cone_m"]["median"]
-        m_l = t["lid_m"]["median"] if t["lid_m"]["n"] else m_c
-        out = {"mu": mu, "a_typ": {"pair": a_p, "cone": a_c, "lid": a_l},
-               "m_typ": {"pair": m_p, "cone": m_c, "lid": m_l}}
-        for key, a, m in (("pair", a_p, m_p), ("cone", a_c, m_c), ("lid", a_l, m_l)):
-            eta_n0 = E_eff * A / m                          # viscoelastic: eta = eta_n0 a m_eff
-            out[key] = {
-                # pair_style granular: hertz k_n / damping viscoelastic eta_n0 /
-                # tangential linear_history k_t x_gammat mu
-                "granular": {"kn": E_eff, "eta_n0": eta_n0, "kt": kt,
-                             "x_gammat": gt / (eta_n0 * a * m), "mu": mu},
-                # pair_style gran/hertz/history Kn Kt gamma_n gamma_t xmu dampflag:
-                # F = a [(Kn delta - m_eff gamma_n v_n) - (Kt s + m_eff gamma_t v_t)]
-                "hertz_history": {"Kn": E_eff, "Kt": kt / a, "gamma_n": eta_n0,
-                                  "gamma_t": gt / (a * m), "xmu": mu, "dampflag": 1},
-            }
-        return out
-
-
-# ----------------------------------------------------------------------------- engines
-class HopperflowEngine:
-    def __init__(self, case, integrator, velocity=None, walls=True, gravity=True):
-        import sim
-        from sim.hopper import hopper_walls
-        self.case = case
-        cone, lid = hopper_walls(case.cfg, case.height)
-        self.lid = lid
-        self.s = sim.Simulation(case.pos, case.rad, case.model, density=case.density,
-                                velocity=velocity, walls=[cone, lid] if walls else [],
-                                gravity=(0.0, 0.0, -case.g if gravity else 0.0), dt=DT,
-                                integrator=integrator)
-
-    def run(self, n):
-        self.s.run(n)
-
-    def open(self):
-        self.s.set_wall_active(self.lid, False)
-
-    def z(self):
-        return self.s.position[:, 2]
-
-    def mass(self):
-        return self.s.mass
-
-    def pair_contacts(self):
-        return self.s.n_contacts[0]
-
-    def force(self):
-        return self.s.force
-
-    def close(self):
-        self.s = None
-
-
-class LammpsEngine:
-    """The case in LAMMPS (units si, atom_style sphere), one instance per engine."""
-
-    def __init__(self, case, style, coeffs, workdir, velocity=None, angular=None,
-                 walls=True, gravity=True, positions=None, radii=None):
-        import numpy as np
-        self.case = case
-        self.L = L = open_lammps()
-        self.version = L.version()
-        pos = case.pos if positions is None else np.asarray(positions, float)
-        rad = case.rad if radii is None else np.asarray(radii, float)
-        n = len(rad)
-        pad = 4.0 * case.R
-        lo = [-case.r_top - pad, -case.r_top - pad, min(case.z_o, pos[:, 2].min()) - pad]
-        hi = [case.r_top + pad, case.r_top + pad, max(case.height, pos[:, 2].max()) + pad]
-        data = Path(workdir) / f"grains-{style}-{n}.data"
-        with open(data, "w") as fh:
-            fh.write("hopperflow standard bed (compare_lammps.py)\n\n")
-            fh.write(f"{n} atoms\n1 atom types\n")
-            for k, ax in enumerate("xyz"):
-                fh.write(f"{lo[k]:.17g} {hi[k]:.17g} {ax}lo {ax}hi\n")
-            fh.write("\nAtoms # sphere\n\n")
-            for k in range(n):
-                fh.write(f"{k + 1} 1 {2.0 * rad[k]:.17g} {case.density:.17g} "
-                         f"{pos[k, 0]:.17g} {pos[k, 1]:.17g} {pos[k, 2]:.17g}\n")
-            if velocity is not None or angular is not None:
-                v = np.zeros((n, 3)) if velocity is None else np.asarray(velocity, float)
-                w = np.zeros((n, 3)) if angular is None else np.asarray(angular, float)
-                fh.write("\nVelocities\n\n")
-                for k in range(n):
-                    fh.write(f"{k + 1} {v[k, 0]:.17g} {v[k, 1]:.17g} {v[k, 2]:.17g} "
-                             f"{w[k, 0]:.17g} {w[k, 1]:.17g} {w[k, 2]:.17g}\n")
-        c = coeffs
-        if style == "granular":
-            def model(key):
-                p = c[key]["granular"]
-                return (f"hertz {p['kn']:.17g} {p['eta_n0']:.17g} damping viscoelastic "
-                        f"tangential linear_history {p['kt']:.17g} {p['x_gammat']:.17g} "
-                        f"{p['mu']:.17g} limit_damping")
-            pair = ["pair_style granular", f"pair_coeff * * {model('pair')}"]
-            cone = f"fix cone all wall/gran/region granular {model('cone')} region hopper"
-            lid = f"fix lid all wall/gran granular {model('lid')} zplane {case.z_o:.17g} NULL"
-        elif style == "hertz_history":
-            def model(key):
-                p = c[key]["hertz_history"]
-                return (f"{p['Kn']:.17g} {p['Kt']:.17g} {p['gamma_n']:.17g} "
-                        f"{p['gamma_t']:.17g} {p['xmu']:.17g} {p['dampflag']}")
-            pair = [f"pair_style gran/hertz/history {model('pair')} limit_damping",
-                    "pair_coeff * *"]
-            cone = (f"fix cone all wall/gran/region hertz/history {model('cone')} "
-                    f"limit_damping region hopper")
-            lid = (f"fix lid all wall/gran hertz/history {model('lid')} limit_damping "
-                   f"zplane {case.z_o:.17g} NULL")
-        else:
-            raise ValueError(style)
-        cmds = [
-            "units si",
-            "atom_style sphere",
-            "atom_modify map array",
-            "boundary m m m",
-            "comm_modify vel yes",
-            f"read_data {data}",
-            *pair,
-            f"neighbor {case.skin:.17g} bin",
-            "neigh_modify delay 0 every 1 check yes",
-            f"timestep {DT:.17g}",
-            "compute cn all contact/atom",
-            "compute cns all reduce sum c_cn",
-            "thermo_style custom step atoms c_cns",
-            "thermo 0",
-        ]
-        if walls:
-            cmds += [
-                f"region hopper cone z 0 0 {0.5 * case.D:.17g} {case.r_top:.17g} "
-                f"{case.z_o:.17g} {case.height:.17g} side in units box open 1 open 2",
-                cone,
-                lid,
-            ]
-        if gravity:
-            cmds.append(f"fix grav all gravity {case.g:.17g} vector 0 0 -1")
-        cmds.append("fix integrate all nve/sphere")
-        self.commands = cmds
-        for cmd in cmds:
-            L.command(cmd)
-        self._setup = True
-        self.walls = walls
-
-    def run(self, n):
-        self.L.command(f"run {int(n)} pre {'yes' if self._setup else 'no'} post no")
-        self._setup = False
-
-    def open(self):
-        self.L.command("unfix lid")
-        self._setup = True
-
-    def _sorted(self, name):
-        import numpy as np
-        ids = np.array(self.L.numpy.extract_atom("id"), copy=True)
-        a = np.array(self.L.numpy.extract_atom(name), copy=True)
-        return a[np.argsort(ids)]
-
-    def z(self):
-        return self._sorted("x")[:, 2]
-
-    def mass(self):
-        return self._sorted("rmass")
-
-    def force(self):
-        return self._sorted("f")
-
-    def pair_contacts(self):
-        try:
-            return int(round(self.L.last_thermo()["c_cns"] / 2.0))
-        except Exception:                                    # noqa: BLE001
-            return None
-
-    def close(self):
-        self.L.close()
-        self.L = None
 
 
 # ----------------------------------------------------------------------------- checks
@@ -426,8 +102,20 @@ def mapping_check(case, coeffs, workdir):
 
 
 # ----------------------------------------------------------------------------- protocol
-def run_engine(name, case, coeffs, workdir, steps, repeats, flow_time, sample, log):
-    """Settled and flowing timings, then (flow_time > 0) the discharge series."""
+def run_engine(name, case, coeffs, workdir, steps, repeats, flow_time, sample, log,
+               profile_window=None):
+    """Settled and flowing timings, then (flow_time > 0) the discharge series; with
+    ``profile_window = (t_start, t_end)`` the velocities are binned every 0.005 s in that
+    window after the opening (``res["profiles"]``, a :class:`peer_profiles.ProfileSampler`)."""
+    if workdir is None:                                      # in a worker process
+        with tempfile.TemporaryDirectory(prefix="compare_lammps-") as tmp:
+            return run_engine(name, case, coeffs, tmp, steps, repeats, flow_time, sample,
+                              log or _log, profile_window)
+    sampler = None
+    if profile_window is not None and flow_time > 0:
+        from peer_profiles import ProfileSampler
+        sampler = ProfileSampler(case.cfg, case.height, profile_window[0],
+                                 min(profile_window[1], flow_time), DT)
     if name in ("gear4", "verlet"):
         eng = HopperflowEngine(case, name)
     else:
@@ -448,15 +136,20 @@ def run_engine(name, case, coeffs, workdir, steps, repeats, flow_time, sample, l
     eng.open()
     mass = eng.mass()
     z_o = case.z_o
-    series_t, series_m = [0.0], [float(mass[eng.z() < z_o].sum())]
+    below = eng.z() < z_o
+    series_t, series_m, series_n = [0.0], [float(mass[below].sum())], [int((~below).sum())]
     since = 0
 
     def advance(n, time_it=False):
         nonlocal since
         rate = timed(n) if time_it else (eng.run(n) or None)
         since += n
+        below = eng.z() < z_o
         series_t.append(since * DT)
-        series_m.append(float(mass[eng.z() < z_o].sum()))
+        series_m.append(float(mass[below].sum()))
+        series_n.append(int((~below).sum()))
+        if sampler is not None and sampler.next_sample(since) == since:
+            sampler.add(since, eng.position(), eng.velocity())
         return rate
 
     left = FLOW_UNTIMED
@@ -478,8 +171,15 @@ def run_engine(name, case, coeffs, workdir, steps, repeats, flow_time, sample, l
         t0 = time.perf_counter()
         total = int(round(flow_time / DT))
         last_log = t0
+        if sampler is not None and sampler.start_step < since:
+            raise ValueError(f"the profile window starts at {sampler.t_start} s, before the "
+                             f"discharge sampling does ({since * DT} s after the opening)")
         while since < total:
-            advance(min(sample, total - since))
+            k = min(sample, total - since)
+            nxt = None if sampler is None else sampler.next_sample(since + 1)
+            if nxt is not None:
+                k = min(k, nxt - since)
+            advance(k)
             if time.perf_counter() - last_log > 60:
                 last_log = time.perf_counter()
                 log(f"    {LABELS[name]}: t = {since * DT:.4f} s after opening, "
@@ -487,8 +187,16 @@ def run_engine(name, case, coeffs, workdir, steps, repeats, flow_time, sample, l
         res["discharge_wall_s"] = time.perf_counter() - t0
         res["series_t"] = series_t
         res["series_m"] = series_m
+        res["series_n"] = series_n
+        if sampler is not None:
+            res["profiles"] = sampler
+            res["final"] = (eng.position(), eng.velocity())
     eng.close()
     return res
+
+
+def _log(*x):
+    print(*x, flush=True)
 
 
 def discharge_rate(t, m, t_from):
@@ -590,6 +298,63 @@ def report(out):
     return "\n".join(lines)
 
 
+def run_engines(order, case, coeffs, workdir, a, engines, discharge, profile_window, log):
+    """Run the engines one after the other, or (``a.jobs`` > 1) in worker processes side by
+    side; yields (name, result) in ``order``."""
+    jobs = []
+    for name in order:
+        reps = a.repeats if name in engines else 0
+        flow = a.flow_time if name in discharge else 0.0
+        jobs.append((name, (name, case, coeffs, workdir, a.steps, reps, flow, a.sample, log,
+                            profile_window)))
+    if a.jobs <= 1:
+        for name, args in jobs:
+            log(f"running {LABELS[name]} ...")
+            yield name, run_engine(*args)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    with ProcessPoolExecutor(max_workers=a.jobs,
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = []
+        for name, args in jobs:
+            log(f"running {LABELS[name]} (in a worker process) ...")
+            futures.append((name, pool.submit(run_engine, *args[:3], None, *args[4:8], None,
+                                              args[9])))
+        for name, fut in futures:
+            yield name, fut.result()
+
+
+def profiles_section(out, raws, a):
+    """Derive, compare, store (JSON, NetCDF) and draw the engines' velocity profiles; returns
+    the Markdown."""
+    import peer_profiles as pp
+    derived, window = pp.derive_all(raws)
+    names = list(derived)
+    ref = names[0]
+    comparison = {f"{LABELS[b]} vs {LABELS[ref]}": pp.bin_comparison(derived, ref, b, window)
+                  for b in names[1:]}
+    text = pp.report(derived, LABELS, window, comparison)
+    out["velocity_profiles"] = {
+        "window_s": [a.profile_from, a.flow_time], "sample_interval_s": pp.SAMPLE_INTERVAL,
+        "snapshots": {k: int(v.attrs["snapshots"]) for k, v in raws.items()},
+        "rho_window_m": {p: list(pp.window_of(window, p)) for p in analysis_profiles(derived)},
+        "summary": pp.summary_rows(derived),
+        "bin_by_bin": comparison, "profiles": pp.profile_arrays(derived),
+        "report_markdown": text}
+    if a.figure:
+        pp.figure(derived, LABELS, window, a.figure,
+                  title=f"N = {out['grains']}, D = 8R, alpha = 60 deg, velocities every "
+                        f"{pp.SAMPLE_INTERVAL} s over {a.profile_from}-{a.flow_time} s after "
+                        "the opening")
+    return text
+
+
+def analysis_profiles(derived):
+    from workflow.analysis import PROFILE
+    return [str(p) for p in next(iter(derived.values()))[PROFILE].values]
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--grains", type=int, default=20000, help="grains (default 20000)")
@@ -617,6 +382,19 @@ def main(argv=None):
                         "every engine; default 0)")
     p.add_argument("--no-check", action="store_true", help="skip the single-contact check")
     p.add_argument("--json", metavar="FILE", help="write every figure to FILE")
+    p.add_argument("--profile-from", type=float, default=0.1,
+                   help="velocity profiles: bin every engine's velocities every 0.005 s from "
+                        "this time after the opening to --flow-time (default 0.1 s)")
+    p.add_argument("--no-profiles", action="store_true",
+                   help="no velocity profiles (the discharge clock only)")
+    p.add_argument("--figure", metavar="PNG",
+                   help="velocity profiles: write the side-by-side figure to PNG")
+    p.add_argument("--profiles-nc", metavar="DIR",
+                   help="velocity profiles: write each engine's task-like dataset to "
+                        "DIR/<engine>.nc (for workflow.analysis)")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="run the engines in this many processes side by side (needs "
+                        "--repeats 0: timings want a core each, alone; default 1)")
     a = p.parse_args(argv)
     engines = [e for e in a.engines.split(",") if e]
     discharge = [e for e in a.discharge.split(",") if e] if a.flow_time > 0 else []
@@ -625,7 +403,16 @@ def main(argv=None):
             p.error(f"unknown engine {e!r}: expected one of {', '.join(ENGINES)}")
     if a.grains < 100 or a.steps < 1 or a.repeats < 0 or a.sample < 1:
         p.error("expected --grains >= 100, --steps >= 1, --repeats >= 0, --sample >= 1")
-    ensure_environment()
+    if a.jobs < 1 or (a.jobs > 1 and a.repeats > 0):
+        p.error("--jobs > 1 needs --repeats 0 (timings run alone, one core each)")
+    profile_window = None
+    if discharge and not a.no_profiles:
+        untimed = FLOW_UNTIMED + a.repeats * a.steps          # steps before the discharge loop
+        if a.profile_from < untimed * DT - 1e-12 or a.profile_from >= a.flow_time:
+            p.error(f"--profile-from must lie in [{untimed * DT:g}, --flow-time) s (the "
+                    f"timings and the untimed steps come first), or use --no-profiles")
+        profile_window = (a.profile_from, a.flow_time)
+    ensure_environment(__file__)
     rate_from = a.flow_time / 4 if a.rate_from is None else a.rate_from
 
     import sim
@@ -668,13 +455,20 @@ def main(argv=None):
             out["mapping_check"] = mapping_check(case, coeffs, workdir)
         order = [e for e in ENGINES
                  if (e in engines and a.repeats > 0) or e in discharge]
-        for name in order:
-            log(f"running {LABELS[name]} ...")
-            reps = a.repeats if name in engines else 0
-            r = run_engine(name, case, coeffs, workdir, a.steps, reps,
-                           a.flow_time if name in discharge else 0.0, a.sample, log)
+        raws = {}
+        for name, r in run_engines(order, case, coeffs, workdir, a, engines, discharge,
+                                   profile_window, log):
             out["engines"].append({k: v for k, v in r.items()
-                                   if k not in ("series_t", "series_m")})
+                                   if k not in ("series_t", "series_m", "series_n",
+                                                "profiles", "final")})
+            if "profiles" in r:
+                from peer_profiles import profile_dataset
+                raws[name] = profile_dataset(
+                    r["profiles"], r["series_t"], r["series_m"], r["series_n"], case.rad,
+                    *r["final"], engine=name, source=LABELS[name])
+                if a.profiles_nc:                    # before the analysis: the sums are kept
+                    from workflow.task import write_atomic
+                    write_atomic(raws[name], Path(a.profiles_nc) / f"{name}.nc")
             if "series_t" in r:
                 rate = discharge_rate(r["series_t"], r["series_m"], rate_from)
                 ts, ms = np.array(r["series_t"]), np.array(r["series_m"])
@@ -695,6 +489,8 @@ def main(argv=None):
         out["discharge_agreement"] = {
             k: v["rate"] / dis["gear4"]["rate"] for k, v in dis.items() if v["rate"]}
     text = report(out)
+    if raws:
+        text += "\n\n" + profiles_section(out, raws, a)
     print()
     print(text)
     print(f"\n(total {out['total_wall_s']:.0f} s)")
