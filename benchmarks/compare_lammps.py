@@ -22,7 +22,18 @@ core (OMP_NUM_THREADS=1, one MPI rank, no Numba threads):
 * discharge: the engines in ``--discharge`` go on to ``--flow-time`` seconds after the
   opening; the mass below the orifice plane z_o is recorded every ``--sample`` steps (no
   grain is reinserted, so it is the net mass through z_o) and the rate is the least-squares
-  slope from ``--rate-from`` seconds on.
+  slope from ``--rate-from`` seconds on;
+* velocity profiles (issue 9): during the discharge every engine's velocities are binned
+  every 0.005 s from ``--profile-from`` to ``--flow-time`` by hopperflow's own kernel
+  (``sim.kernels.binning.accumulate_sample``, the bins of ``standard_config``: radial bin and
+  band width 2R, cell 2R, 10 phi columns, 10 time blocks), the sums become a task-shaped
+  dataset and ``workflow.analysis.derive`` gives v_c, v_w, I_LMF, I_MF, the exponents and W
+  under both profile definitions (grid, band), over one rho window for all engines; printed
+  with a bin-by-bin comparison, stored in the JSON, drawn with ``--figure``
+  (benchmarks/peer_profiles.py).
+
+The engine adapters and the LAMMPS environment are in benchmarks/peers.py. ``--jobs 2`` runs
+the engines in worker processes side by side (discharge only, ``--repeats 0``).
 
 Usage: ``python benchmarks/compare_lammps.py [--grains 20000] [--flow-time 0.2] [--json F]``.
 LAMMPS: ``pip install -e '.[lammps]'`` (the PyPI packages ``lammps`` and ``mpich``); the
@@ -411,6 +422,9 @@ def main(argv=None):
         if a.profile_from < untimed * DT - 1e-12 or a.profile_from >= a.flow_time:
             p.error(f"--profile-from must lie in [{untimed * DT:g}, --flow-time) s (the "
                     f"timings and the untimed steps come first), or use --no-profiles")
+        every = round(0.005 / DT)
+        if abs(a.profile_from / DT - every * round(a.profile_from / DT / every)) > 1e-6:
+            p.error("--profile-from must be a multiple of the 0.005 s sample interval")
         profile_window = (a.profile_from, a.flow_time)
     ensure_environment(__file__)
     rate_from = a.flow_time / 4 if a.rate_from is None else a.rate_from
