@@ -249,6 +249,8 @@ def figure(derived: dict, labels: dict, window, path, title=""):
     """2 x 2 panels, one row per definition (grid, band): v_c (solid) and v_w (dashed) on
     log-log axes per engine, and I_LMF per engine; the rho window dotted. Written atomically
     in the house style (workflow.plotstyle)."""
+    from matplotlib.ticker import FormatStrFormatter, NullFormatter
+
     from workflow import plotstyle as ps
     engines = list(derived)
     colors = dict(zip(engines, ps._colors(len(engines))))
@@ -275,6 +277,12 @@ def figure(derived: dict, labels: dict, window, path, title=""):
                 ax.set_xlabel(r"$\rho$ (m)")
             ax_v.set_xscale("log")
             ax_v.set_yscale("log")
+            lo, hi = ax_v.get_xlim()                # plain tick labels, no crowded minor ones
+            ax_v.set_xticks([t for t in (0.02, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5, 1.0)
+                             if lo <= t <= hi])
+            ax_v.xaxis.set_major_formatter(FormatStrFormatter("%g"))
+            ax_v.xaxis.set_minor_formatter(NullFormatter())
+            ax_v.set_xlim(lo, hi)
             ax_v.set_ylabel("v (m/s)")
             ax_i.set_ylabel(r"$I_{LMF} = v_w / v_c$")
             ax_i.set_ylim(bottom=0)
