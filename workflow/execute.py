@@ -40,6 +40,7 @@ from typing import Any, Callable, TextIO
 from .atomic import write_text_atomic
 from .lock import describe as describe_lock, read_lock, study_lock
 from .outdir import OutputError, prepare_study_dir
+from .timefmt import format_seconds
 from .study import RunError, Study, Task, write_resolved
 from .taskfile import check_task_file, corrupt_copies, move_aside
 
@@ -156,19 +157,6 @@ def plan(study: Study, output: str | os.PathLike = "outputs") -> tuple[list[Plan
     return rows, rate, source
 
 
-def _fmt_s(s: float | None) -> str:
-    if s is None or not math.isfinite(s):
-        return "?"
-    s = max(0.0, s)
-    if s < 60:
-        return f"{s:.1f} s"
-    if s < 3600:
-        return f"{int(s // 60)}m{int(s % 60):02d}s"
-    if s < 86400 * 2:
-        return f"{int(s // 3600)}h{int(s % 3600 // 60):02d}m"
-    return f"{s / 86400:.1f} d"
-
-
 def _table(header: list[str], rows: list[list[str]]) -> str:
     w = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)]
     line = lambda cells: "  ".join(c.ljust(w[i]) for i, c in enumerate(cells)).rstrip()  # noqa: E731
@@ -189,12 +177,12 @@ def format_plan(study: Study, output: str | os.PathLike = "outputs",
             + f"throughput: {rate:.3g} particle-steps/s per task ({source})\n")
     body = _table(["task", "state", "grains", "particle-steps", "est. wall", "note"],
                   [[r.task.name, r.state, str(r.task.params["grains.count"]),
-                    f"{r.particle_steps:.3g}", _fmt_s(r.wall_s), r.note] for r in rows])
+                    f"{r.particle_steps:.3g}", format_seconds(r.wall_s), r.note] for r in rows])
     todo = [r for r in rows if r.state != "done"]
     tot_steps = sum(r.particle_steps for r in todo)
     tot_wall = sum(r.wall_s for r in todo)
-    tail = (f"\nto run: {len(todo)} tasks, {tot_steps:.3g} particle-steps, {_fmt_s(tot_wall)} "
-            f"of task time, about {_fmt_s(tot_wall / max(1, min(workers, len(todo) or 1)))} "
+    tail = (f"\nto run: {len(todo)} tasks, {tot_steps:.3g} particle-steps, {format_seconds(tot_wall)} "
+            f"of task time, about {format_seconds(tot_wall / max(1, min(workers, len(todo) or 1)))} "
             f"on {workers} worker{'s' * (workers != 1)} (partial tasks counted in full)")
     return head + body + tail
 
@@ -389,7 +377,7 @@ class ProgressBoard:
         text = "[hopper] " + ", ".join(parts)
         if run:
             text += " | " + "; ".join(run)
-        return text + f" | ETA {_fmt_s(eta)}"
+        return text + f" | ETA {format_seconds(eta)}"
 
     def render(self, force: bool = False) -> None:
         if self.stream is None:
@@ -473,7 +461,7 @@ class RunResult:
             moved = f"corrupt output moved to {Path(r.corrupt).name}" if r.corrupt else ""
             return "; ".join(x for x in (moved, r.reason[:100]) if x)
 
-        rows = [[r.name, r.state, str(r.attempts), _fmt_s(r.wall_s) if r.wall_s else "",
+        rows = [[r.name, r.state, str(r.attempts), format_seconds(r.wall_s) if r.wall_s else "",
                  reason(r)] for r in self.records]
         head = (f"study {self.study.name}: {len(self.ran)} ran, {len(self.skipped)} skipped "
                 f"(already done), {len(self.failed)} failed — {self.study_dir}")
@@ -751,7 +739,7 @@ def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, 
                                                      worker=res.get("worker", ""),
                                                      corrupt=moved)
                         board.finished(t.name, True, res["wall_s"])
-                        board.say(f"[hopper] done {t.name} in {_fmt_s(res['wall_s'])}")
+                        board.say(f"[hopper] done {t.name} in {format_seconds(res['wall_s'])}")
                         continue
                 else:
                     err = _failure(fut)

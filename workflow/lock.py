@@ -30,6 +30,7 @@ from typing import Callable, Iterator
 
 from .atomic import create_exclusive
 from .study import HopperError
+from .timefmt import format_seconds
 
 __all__ = ["LOCK_NAME", "LockError", "LockInfo", "lock_path", "read_lock", "acquire",
            "release", "study_lock", "unlock", "describe"]
@@ -112,21 +113,10 @@ class LockInfo:
         since = self.started
         try:
             age = _dt.datetime.now(_dt.timezone.utc) - _dt.datetime.fromisoformat(self.started)
-            since += f", {_age(age.total_seconds())} ago"
+            since += f", {format_seconds(age.total_seconds())} ago"
         except (TypeError, ValueError):
             pass
         return f"pid {self.pid} on host {self.host} (started {since}; command: {self.command})"
-
-
-def _age(s: float) -> str:
-    s = max(0, int(s))
-    if s < 120:
-        return f"{s} s"
-    if s < 7200:
-        return f"{s // 60} min"
-    if s < 2 * 86400:
-        return f"{s // 3600} h {s % 3600 // 60} min"
-    return f"{s // 86400} days"
 
 
 def read_lock(sdir: str | os.PathLike) -> LockInfo | None:
