@@ -625,11 +625,16 @@ class HopperRun:
         state["meta"] = np.array(json.dumps(meta))
         state["above"] = self.above
         tmp = f"{path}.tmp-{os.getpid()}"
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **state)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        try:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **state)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:           # a full disk, an interrupt: no half-written file stays
+            if os.path.exists(tmp):
+                os.remove(tmp)
+            raise
 
     def _load_checkpoint(self, path):
         with np.load(path, allow_pickle=False) as z:

@@ -278,3 +278,23 @@ def test_uniform_reinsertion_is_uniform_over_the_cross_section(seed):
 
     assert 0.01 < dispersion("uniform") < 0.99
     assert dispersion("lowest") < 0.01
+
+
+def test_failed_checkpoint_write_leaves_no_file(tmp_path, monkeypatch):
+    """A full disk while the checkpoint is written: the error propagates, the previous
+    checkpoint stays as it was and no temporary file is left behind."""
+    import errno
+    cfg = small_config(n_grains=100, settle_time=0.002, duration=0.004, average_start=0.0,
+                       sample_interval=0.002, reinsert_interval=0.002)
+    run = HopperRun(cfg)
+    ckpt = tmp_path / "x.ckpt"
+    run.save_checkpoint(ckpt)
+    before = ckpt.read_bytes()
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(np, "savez", full)
+    with pytest.raises(OSError):
+        run.save_checkpoint(ckpt)
+    assert ckpt.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["x.ckpt"]
