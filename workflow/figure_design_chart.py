@@ -44,8 +44,8 @@ def _map(ax, chart: xr.Dataset, key: str, window: str, norm, delta: float, marks
             if not marker:
                 continue
             jj, ii = np.nonzero(reg == code)
-            ax.scatter(a[ii], m[jj], marker=marker, s=14, facecolors="none" if marker != "x"
-                       else "k", edgecolors="k", linewidths=0.8)
+            colours = {"c": "k"} if marker == "x" else {"facecolors": "none", "edgecolors": "k"}
+            ax.scatter(a[ii], m[jj], marker=marker, s=14, linewidths=0.8, **colours)
     lo = float(np.nanmean(chart["fit_rho_min"].sel(window=window)))
     hi = float(np.nanmean(chart["fit_rho_max"].sel(window=window)))
     return mesh, f"{window} window, ρ = {lo:.2f}–{hi:.2f} m"
