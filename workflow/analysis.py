@@ -615,6 +615,15 @@ def exponents(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
     return xr.Dataset(out)
 
 
+def window_ends(ilmf: xr.DataArray, bins: int = 3) -> tuple[xr.DataArray, xr.DataArray]:
+    """Means of an I_LMF profile already cut to the window (NaN outside) over its first and
+    its last ``bins`` defined rho bins."""
+    rank = ilmf.notnull().cumsum("rho").where(ilmf.notnull())
+    count = ilmf.notnull().sum("rho")
+    return (ilmf.where(rank <= bins).mean("rho"),
+            ilmf.where(rank > count - bins).mean("rho"))
+
+
 def ilmf_window_ends(ds: xr.Dataset, rho_min=None, rho_max=None, bins: int = 3
                      ) -> xr.Dataset:
     """I_LMF near the orifice and at the top of the rho window: the means of I_LMF over the
@@ -627,11 +636,7 @@ def ilmf_window_ends(ds: xr.Dataset, rho_min=None, rho_max=None, bins: int = 3
     """
     prof = profiles(ds)
     lo, hi = resolve_window(ds, rho_min, rho_max)
-    ilmf = prof["I_LMF"].where(in_window(prof["rho"], lo, hi))
-    rank = ilmf.notnull().cumsum("rho").where(ilmf.notnull())
-    count = ilmf.notnull().sum("rho")
-    low = ilmf.where(rank <= bins).mean("rho")
-    top = ilmf.where(rank > count - bins).mean("rho")
+    low, top = window_ends(prof["I_LMF"].where(in_window(prof["rho"], lo, hi)), bins)
     where = f"mean over the first {bins} rho bins of the window"
     return xr.Dataset({
         "I_LMF_low": low.assign_attrs(units="1", long_name=f"I_LMF near the orifice ({where})"),

@@ -66,8 +66,8 @@ def ilmf_regime(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.DataArray:
     prof = analysis.profiles(ds)
     lo, hi = analysis.resolve_window(ds, rho_min, rho_max)
     ilmf = prof["I_LMF"].where(analysis.in_window(prof["rho"], lo, hi))
-    ends = analysis.ilmf_window_ends(ds, lo, hi)
-    reg = xr.apply_ufunc(_regime_1d, ilmf, ends["I_LMF_low"], ends["I_LMF_top"],
+    low, top = analysis.window_ends(ilmf)
+    reg = xr.apply_ufunc(_regime_1d, ilmf, low, top,
                          input_core_dims=[["rho"], [], []], vectorize=True,
                          output_dtypes=[np.int8])
     return reg.astype(np.int8).rename("ilmf_regime").assign_attrs(

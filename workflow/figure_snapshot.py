@@ -16,32 +16,35 @@ SLAB = 2.0
 PAPER_D, PAPER_ALPHA = 8.0, 60.0
 
 
-def _nearest_point(cube: xr.Dataset, var: str) -> tuple[xr.DataArray, list[str]]:
-    """`var` at the grid point nearest D = 8R, alpha = 60 deg with data (other grid dims at
-    their first value, replica 0), and notes naming the choice."""
-    da, notes = cube[var], []
+def _nearest_point(cube: xr.Dataset) -> tuple[xr.Dataset, list[str]]:
+    """The final positions, velocities and radii at the grid point nearest D = 8R,
+    alpha = 60 deg that has them (other grid dims at their first value, replica 0), in one
+    selection, and notes naming the choice."""
+    ds, notes = cube[["final_position", "final_velocity", "grain_radius"]], []
+    have_data = ds["final_position"].notnull()
     for dim, want in (("D", PAPER_D), ("alpha", PAPER_ALPHA)):
-        if dim in da.dims:
-            have = da[dim].values[da.notnull().any([d for d in da.dims if d != dim]).values]
+        if dim in ds.dims:
+            have = ds[dim].values[have_data.any([d for d in have_data.dims if d != dim]).values]
             if have.size == 0:
-                raise ValueError(f"{var}: no task of the cube has it")
-            da = da.sel({dim: have[np.argmin(np.abs(have.astype(float) - want))]})
-    for dim in [d for d in da.dims if d not in ("grain", "xyz")]:
-        notes.append(f"{dim} = {da[dim].values[0]}" if dim != "replica" else "replica 0")
-        da = da.isel({dim: 0})
-    return da, notes
+                raise ValueError("final_position: no task of the cube has it")
+            pick = {dim: have[np.argmin(np.abs(have.astype(float) - want))]}
+            ds, have_data = ds.sel(pick), have_data.sel(pick)
+    for dim in [d for d in ds["final_position"].dims if d not in ("grain", "xyz")]:
+        notes.append(f"{dim} = {ds[dim].values[0]}" if dim != "replica" else "replica 0")
+        ds = ds.isel({dim: 0})
+    return ds, notes
 
 
 def figure_snapshot(cube: xr.Dataset, notes: list[str] = ()) -> Figure | None:
-    """Grains with |y| < R in the x-z plane at the end of the run, coloured by speed (log
+    """Grains with |y| < SLAB R in the x-z plane at the end of the run, coloured by speed (log
     scale), drawn to scale, with the cone wall and the orifice. None without positions."""
     if "final_position" not in cube:
         return None
-    pos, extra = _nearest_point(cube, "final_position")
-    vel, _ = _nearest_point(cube, "final_velocity")
-    rad, _ = _nearest_point(cube, "grain_radius")
-    ok = rad.notnull().values
-    x, v, r = pos.values[ok], vel.values[ok], rad.values[ok]
+    point, extra = _nearest_point(cube)
+    pos = point["final_position"]
+    ok = point["grain_radius"].notnull().values
+    x, v, r = (pos.values[ok], point["final_velocity"].values[ok],
+               point["grain_radius"].values[ok])
     D = float(pos["D"]) if "D" in pos.coords else float(analysis.parameter(cube, "hopper.D"))
     alpha = float(pos["alpha"]) if "alpha" in pos.coords else \
         float(analysis.parameter(cube, "hopper.alpha"))
