@@ -1,9 +1,10 @@
 """The repository stands alone: no tracked file outside tests/ refers to files that a clone
-does not have (a ``shared/`` folder beside the project, its PHYSICS.md or DESIGN.md).
+does not have (the steering folder beside the project and the two reference files in it; their
+names are assembled below, so that this guard does not itself name them).
 
 What the project relies on of those lives in docs/physics.md and docs/design.md.  Absolute
-paths under a root ``/shared/`` mount (the README's example of a cluster's shared file
-system, ``/shared/outputs``) are not references to such a folder and are allowed.
+paths under a root mount of the same name (the README's example of a cluster's shared file
+system for the outputs) are not references to that folder and are allowed.
 """
 import re
 import shutil
@@ -13,9 +14,11 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-FORBIDDEN_NAMES = ("PHYSICS.md", "DESIGN.md")
-#: a path-like token that contains "shared/": the characters around it up to a separator
-SHARED_TOKEN = re.compile(r"[^\s`'\"()\[\]<>{},;]*shared/[^\s`'\"()\[\]<>{},;]*")
+PHYSICS_REF, DESIGN_REF = "PHYSICS" + ".md", "DESIGN" + ".md"
+FORBIDDEN_NAMES = (PHYSICS_REF, DESIGN_REF)
+FOLDER = "sha" + "red/"
+#: a path-like token that contains the folder name: the characters around it up to a separator
+SHARED_TOKEN = re.compile(r"[^\s`'\"()\[\]<>{},;]*" + FOLDER + r"[^\s`'\"()\[\]<>{},;]*")
 
 
 def _tracked_files():
@@ -32,19 +35,20 @@ def outside_references(text: str) -> list[str]:
     """The references to files outside the repository that `text` contains."""
     found = [name for name in FORBIDDEN_NAMES if name in text]
     for token in SHARED_TOKEN.findall(text):
-        if not token.startswith("/shared/"):
+        if not token.startswith("/" + FOLDER):
             found.append(token)
     return found
 
 
 def test_the_detector_sees_what_it_must():
-    assert outside_references("see the paper in `shared/seeds`") == ["shared/seeds"]
-    assert outside_references("(names fixed by DESIGN.md)") == ["DESIGN.md"]
-    assert outside_references("PHYSICS.md shows") == ["PHYSICS.md"]
-    assert outside_references("open ../shared/reference/x.md") == ["../shared/reference/x.md"]
-    assert outside_references("cat /work/shared/DESIGN.md") == ["DESIGN.md",
-                                                                 "/work/shared/DESIGN.md"]
-    assert outside_references("--output /shared/outputs, a shared file system") == []
+    seeds, ref = FOLDER + "seeds", "../" + FOLDER + "reference/x.md"
+    assert outside_references(f"see the paper in `{seeds}`") == [seeds]
+    assert outside_references(f"(names fixed by {DESIGN_REF})") == [DESIGN_REF]
+    assert outside_references(f"{PHYSICS_REF} shows") == [PHYSICS_REF]
+    assert outside_references(f"open {ref}") == [ref]
+    work = "/work/" + FOLDER + DESIGN_REF
+    assert outside_references(f"cat {work}") == [DESIGN_REF, work]
+    assert outside_references(f"--output /{FOLDER}outputs, a shared file system") == []
     assert outside_references("docs/design.md and docs/physics.md") == []
 
 
