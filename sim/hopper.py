@@ -643,7 +643,7 @@ class HopperRun:
                 raise ValueError(f"checkpoint {path} belongs to other parameters; remove it "
                                  f"or run with the parameters it was made with")
             sim_state = {k[5:]: z[k] for k in z.files if k.startswith("sim__")}
-            for k in ("step", "t0", "needs_rebuild"):
+            for k in ("step", "needs_rebuild"):
                 sim_state[k] = sim_state[k].item()
             self.sim.load_state_dict(sim_state)
             for acc in (self.acc, self.wall_acc):

@@ -1,8 +1,10 @@
-"""The thin Python API around the kernels: validation, allocation, growth, diagnostics.
+"""The thin Python API around the kernels: validation, the step loop's growth protocol,
+diagnostics. The engine's arrays, their allocation, growth and checkpoint dict are in
+:mod:`sim.state`.
 
-Grains live in *slots* that are re-sorted by cell at every neighbour-list rebuild; ``ids[p]``
-is the original index of the grain in slot p. Every public array is returned in the original
-order, so callers never see the sorting.
+Grains live in *slots* that are re-sorted by cell at every neighbour-list rebuild;
+``state.grains.ids[p]`` is the original index of the grain in slot p. Every public array is
+returned in the original order, so callers never see the sorting.
 """
 from __future__ import annotations
 
@@ -16,8 +18,9 @@ from .model import ContactModel
 from .walls import pack_walls, Wall
 from .kernels import neighbors as nbk
 from .kernels.stepper import run_steps, GEAR, VERLET
-from .kernels.forces import compute_forces, partition, CW_SIZE
+from .kernels.forces import compute_forces, partition
 from .kernels.wallstats import wall_contact_state
+from .state import EngineState
 
 #: integrator names → (kernel method, number of stored values)
 INTEGRATORS = {"gear4": (GEAR, 5), "verlet": (VERLET, 3)}
@@ -64,6 +67,13 @@ class Simulation:
         Threads of the force and integration kernels (default 1, serial). With T > 1 the grains
         are split into T chunks computed on Numba's threads without write conflicts; results
         differ from the serial run only by the order of floating-point additions.
+
+    Attributes
+    ----------
+    state : sim.state.EngineState
+        The engine's arrays in five containers (grains, contacts, walls, work, status), each
+        field described in :mod:`sim.state`. Internal: code outside ``sim`` uses the
+        properties, :meth:`stats`, :meth:`state_dict` and :meth:`load_state_dict`.
     """
 
     def __init__(self, position, radius, model=None, density=8000.0, velocity=None,
@@ -116,162 +126,96 @@ class Simulation:
         self.rebuild_every_step = bool(rebuild_every_step)
         self.gc = np.array((gear_c0,) + GEAR_C[1:], dtype=np.float64)
         self.step = 0
-        self.t0 = 0.0
 
         mass = density * 4.0 / 3.0 * np.pi * rad ** 3
         inertia = 0.4 * mass * rad ** 2          # solid sphere, I = (2/5) m R^2
         inv_inertia = 1.0 / inertia if rotation else np.zeros(n)
-        self.gp = np.ascontiguousarray(np.stack([rad, 1.0 / mass, inv_inertia], axis=1))
-        self.ids = np.arange(n, dtype=np.int64)
+        gp = np.ascontiguousarray(np.stack([rad, 1.0 / mass, inv_inertia], axis=1))
         vel = _as_vectors("velocity", velocity, n)
         omg = _as_vectors("angular_velocity", angular_velocity, n)
-        self.tq = np.zeros((nvals, n, 3))
-        self.rq = np.zeros((nvals, n, 3))
-        self.tq[0] = pos
+        tq = np.zeros((nvals, n, 3))
+        rq = np.zeros((nvals, n, 3))
+        tq[0] = pos
         # units of the stored derivatives: Gear keeps dt * v and dt^2/2 * a (scaled values),
         # Verlet keeps v and a
         self._vunit = self.dt if self._method == GEAR else 1.0
         self._aunit = 0.5 * self.dt * self.dt if self._method == GEAR else 1.0
-        self.tq[1] = vel * self._vunit
-        self.rq[1] = omg * self._vunit
+        tq[1] = vel * self._vunit
+        rq[1] = omg * self._vunit
         self.mp = self.model.as_array(self.dt)
-
-        self.wkind, self.wpar = pack_walls(self.walls)
-        nw = len(self.walls)
-        self.wact = np.ones(nw, dtype=np.int8)
-        self.wnear = np.zeros((n, nw), dtype=np.int8)
-        self.whist = np.zeros((n, nw, 3))
-        self.wst = np.zeros((n, nw), dtype=np.int8)
-
-        self.f = np.zeros((n, 3))
-        self.tau = np.zeros((n, 3))
-        self.xref = pos.copy()
-        self._alloc_neighbors(8)
-        self.max_cells = max(2 * n, 4096)
-        self.grid = np.zeros(7)
-        self.cell_start = np.zeros(self.max_cells + 2, dtype=np.int64)
-        self.cell_of = np.zeros(n, dtype=np.int64)
-        self.order = np.zeros(n, dtype=np.int64)
-        self.new_of_old = np.zeros(n, dtype=np.int64)
-        self.scratch = np.zeros((n, 3))
-        self.iscratch = np.zeros(n, dtype=np.int64)
-        self._alloc_buffer(2 * n + 64)
-        self.cw_i = np.zeros((self.threads, CW_SIZE), dtype=np.int64)
-        self.cw_f = np.zeros((self.threads, CW_SIZE))
-        # row chunks of the kernels: [lo, hi, spill rows], balanced at every rebuild
-        self.chunk = np.zeros((self.threads, 3), dtype=np.int64)
-        self.chunk[:, 0] = np.arange(self.threads) * n // self.threads
-        self.chunk[:, 1] = np.arange(1, self.threads + 1) * n // self.threads
-        self._alloc_spill(0 if self.threads == 1 else max(64, n // (4 * self.threads)))
-        self.status = np.zeros(nbk.STATUS_SIZE, dtype=np.int64)
-        self.errval = np.zeros(4)
-        self.track = np.zeros(4)
+        wkind, wpar = pack_walls(self.walls)
+        #: the engine's arrays (:class:`sim.state.EngineState`; the fields are described there)
+        self.state = EngineState(tq, rq, gp, pos, wkind, wpar, self.threads)
         self._needs_rebuild = True
         self._start()
 
     # ------------------------------------------------------------------ allocation
-    def _alloc_neighbors(self, k):
-        n = self.n
-        self.nb = np.zeros((n, k), dtype=np.int32)
-        self.nbc = np.zeros(n, dtype=np.int32)
-        self.hist = np.zeros((n, k, 3))
-        self.hst = np.zeros((n, k), dtype=np.int8)
-
-    def _alloc_buffer(self, m):
-        self.cb_i = np.zeros(m, dtype=np.int32)
-        self.cb_j = np.zeros(m, dtype=np.int32)
-        self.cb_z = np.zeros((m, 3))
-        self.cb_s = np.zeros(m, dtype=np.int8)
-
-    def _alloc_spill(self, rows):
-        self.spf = np.zeros((self.threads, rows, 3))
-        self.spt = np.zeros((self.threads, rows, 3))
-
     def _check_spill(self):
-        need = partition(self.nb, self.nbc, self.hst, self.chunk)
-        if need > self.spf.shape[1]:
-            self._alloc_spill(int(need * 1.25) + 16)
+        st = self.state
+        need = partition(st.contacts, st.work)
+        if need > st.work.spf.shape[1]:
+            st.grow_spill(int(need * 1.25) + 16)
 
     @property
     def cutoff(self):
         """Smallest cell side of the neighbour search, m."""
-        return 2.0 * float(self.gp[:, 0].max()) + self.skin
+        return 2.0 * float(self.state.grains.gp[:, 0].max()) + self.skin
 
     # ------------------------------------------------------------------ stepping
-    def _kernel_args(self, force_rebuild):
-        return (self.tq, self.rq, self.gp, self.ids, self.xref, self.f, self.tau,
-                self.nb, self.nbc, self.hist, self.hst, self.wkind, self.wpar, self.wact,
-                self.wnear, self.whist, self.wst, self.mp, self.gravity, self.skin,
-                self.cutoff, self.max_cells, self.grid, self.cell_start, self.cell_of,
-                self.order, self.new_of_old, self.scratch, self.iscratch, self.cb_i,
-                self.cb_j, self.cb_z, self.cb_s, self.spf, self.spt, self.chunk,
-                self.cw_i, self.cw_f, self.status, self.errval, self.track,
-                force_rebuild, self.rebuild_every_step, self.threads > 1,
-                bool(self.status[nbk.ST_PREDICTED]))
-
     def _rebuild_now(self):
         """Rebuild the list at the current positions (growing arrays as needed)."""
+        st = self.state
         while True:
-            code = nbk.prepare_rebuild(self.tq, self.rq, self.gp, self.ids, self.whist,
-                                       self.wst, self.nb, self.nbc, self.hist, self.hst,
-                                       self.cutoff, self.max_cells, self.grid,
-                                       self.cell_start, self.cell_of, self.order,
-                                       self.new_of_old, self.scratch, self.iscratch,
-                                       self.cb_i, self.cb_j, self.cb_z, self.cb_s,
-                                       self.status)
+            code = nbk.prepare_rebuild(*st.containers(), self.cutoff, st.max_cells)
             if code == nbk.OVERFLOW_BUFFER:
-                self._alloc_buffer(int(self.status[nbk.ST_NEED_M] * 1.5) + 64)
+                st.grow_buffer(int(st.status.status[nbk.ST_NEED_M] * 1.5) + 64)
                 continue
             break
         self._finish_rebuild()
 
     def _finish_rebuild(self):
+        st = self.state
         while True:
-            code = nbk.build_and_scatter(self.tq, self.gp, self.skin, self.grid,
-                                         self.cell_start, self.cell_of, self.nb, self.nbc,
-                                         self.hist, self.hst, self.wkind, self.wpar,
-                                         self.wact, self.wnear, self.wst, self.xref,
-                                         self.cb_i, self.cb_j, self.cb_z, self.cb_s,
-                                         self.status)
+            code = nbk.build_and_scatter(*st.containers(), self.skin)
             if code == nbk.OVERFLOW_NEIGHBORS:
-                need = int(self.status[nbk.ST_NEED_K])
-                self._alloc_neighbors(max(need + 2, int(self.nb.shape[1] * 1.5)))
+                need = int(st.status.status[nbk.ST_NEED_K])
+                st.grow_neighbors(max(need + 2, int(st.contacts.nb.shape[1] * 1.5)))
                 continue
             if code != nbk.OK:
                 self._raise(code)
             break
         self._check_spill()
-        self.track[0] = 0.0
+        st.status.track[0] = 0.0
         self._needs_rebuild = False
 
     def _start(self):
         """Initial forces, so that the integrator starts consistently (Gear: q2 = dt^2/2 a)."""
         self._rebuild_now()
         a, alpha = self._accelerations(update_history=False)
-        self.tq[2] = self._aunit * a
-        self.rq[2] = self._aunit * alpha
+        g = self.state.grains
+        g.tq[2] = self._aunit * a
+        g.rq[2] = self._aunit * alpha
         if self._method == GEAR:
-            self.tq[3:] = 0.0
-            self.rq[3:] = 0.0
-        self.track[1] = float(np.max(np.sum(self.tq[1] ** 2, axis=1))) / self._vunit ** 2
+            g.tq[3:] = 0.0
+            g.rq[3:] = 0.0
+        self.state.status.track[1] = (float(np.max(np.sum(g.tq[1] ** 2, axis=1)))
+                                      / self._vunit ** 2)
 
     def _accelerations(self, update_history=True):
         """Accelerations (m s-2) and angular accelerations (rad s-2) in slot order, (N, 3)."""
+        st = self.state
+        c, w = st.contacts, st.walls
         saved = None
         if not update_history:
-            saved = (self.hist.copy(), self.hst.copy(), self.whist.copy(), self.wst.copy())
-        vscale = 1.0 / self._vunit
-        code = compute_forces(self.tq[0], self.tq[1], self.rq[1], vscale, self.gp, self.nb,
-                              self.nbc, self.hist, self.hst, self.wkind, self.wpar, self.wact,
-                              self.wnear, self.whist, self.wst, self.mp, self.dt, self.f,
-                              self.tau, self.spf, self.spt, self.chunk, self.cw_i,
-                              self.cw_f, self.status, self.errval)
+            saved = (c.hist.copy(), c.hst.copy(), w.whist.copy(), w.wst.copy())
+        code = compute_forces(*st.containers(), 1.0 / self._vunit, self.mp, self.dt)
         if saved is not None:
-            self.hist[...], self.hst[...], self.whist[...], self.wst[...] = saved
+            c.hist[...], c.hst[...], w.whist[...], w.wst[...] = saved
         if code != nbk.OK:
             self._raise(code)
-        a = self.f * self.gp[:, 1:2] + self.gravity
-        alpha = self.tau * self.gp[:, 2:3]
+        g = st.grains
+        a = g.f * g.gp[:, 1:2] + self.gravity
+        alpha = g.tau * g.gp[:, 2:3]
         return a, alpha
 
     def run(self, n_steps):
@@ -283,38 +227,45 @@ class Simulation:
         force = self._needs_rebuild
         if self.threads > 1:
             numba.set_num_threads(self.threads)
+        st = self.state
+        cutoff = self.cutoff
         while left > 0:
-            done = run_steps(self._method, left, self.dt, self.gc, *self._kernel_args(force))
+            status = st.status.status
+            done = run_steps(self._method, left, self.dt, self.gc, self.mp, self.gravity,
+                             self.skin, cutoff, st.max_cells, *st.containers(), force,
+                             self.rebuild_every_step, self.threads > 1,
+                             bool(status[nbk.ST_PREDICTED]))
             self.step += done
             left -= done
             force = False
-            code = int(self.status[nbk.ST_CODE])
+            code = int(status[nbk.ST_CODE])
             if code == nbk.OK:
                 continue
             if code == nbk.OVERFLOW_BUFFER:
-                self._alloc_buffer(int(self.status[nbk.ST_NEED_M] * 1.5) + 64)
+                st.grow_buffer(int(status[nbk.ST_NEED_M] * 1.5) + 64)
                 force = True
             elif code == nbk.OVERFLOW_NEIGHBORS:
                 self._finish_rebuild()
             elif code == nbk.OVERFLOW_SPILL:
-                self._alloc_spill(int(self.status[nbk.ST_NEED_S] * 1.25) + 16)
+                st.grow_spill(int(status[nbk.ST_NEED_S] * 1.25) + 16)
             else:
                 self._raise(code)
         self._needs_rebuild = False
         return self
 
     def _raise(self, code):
-        st, ev = self.status, self.errval
+        st, ev = self.state.status.status, self.state.status.errval
+        ids = self.state.grains.ids
         step = self.step + (int(st[nbk.ST_STEP]) if code != nbk.ERR_LOST_CONTACT else 0)
-        t = self.t0 + step * self.dt
-        i = int(self.ids[st[nbk.ST_I]])
+        t = step * self.dt
+        i = int(ids[st[nbk.ST_I]])
         where = f"at step {step} (t = {t:.6g} s)"
         if code == nbk.ERR_NAN:
             raise SimulationError(f"non-finite position or velocity of grain {i} {where}; "
                                   f"the time step may be too large for the damping "
                                   f"(dt = {self.dt:g} s)", step, t, (i,))
         if code == nbk.ERR_OVERLAP:
-            j = int(self.ids[st[nbk.ST_J]])
+            j = int(ids[st[nbk.ST_J]])
             raise SimulationError(
                 f"overlap of grains {i} and {j} is {ev[0]:.4g} m = {ev[0] / ev[1]:.3f} R_eff "
                 f"{where}, beyond the limit {self.model.max_overlap} R_eff", step, t, (i, j),
@@ -326,7 +277,7 @@ class Simulation:
                 f"{ev[0] / ev[1]:.3f} R {where}, beyond the limit {self.model.max_overlap} R "
                 f"(did it pass through the wall?)", step, t, (i,), ev[0])
         if code == nbk.ERR_LOST_CONTACT:
-            j = int(self.ids[st[nbk.ST_J]])
+            j = int(ids[st[nbk.ST_J]])
             raise SimulationError(f"contact of grains {i} and {j} found no neighbour slot "
                                   f"{where} (internal error)", step, t, (i, j))
         raise SimulationError(f"kernel returned unknown status {code} {where}", step, t)
@@ -334,68 +285,71 @@ class Simulation:
     # ------------------------------------------------------------------ views
     def _unsort(self, a):
         out = np.empty_like(a)
-        out[self.ids] = a
+        out[self.state.grains.ids] = a
         return out
 
     @property
     def time(self):
         """Simulated time, s."""
-        return self.t0 + self.step * self.dt
+        return self.step * self.dt
 
     @property
     def position(self):
         """Grain centres, (N, 3), m."""
-        return self._unsort(self.tq[0])
+        return self._unsort(self.state.grains.tq[0])
 
     @property
     def velocity(self):
         """Grain velocities, (N, 3), m s-1."""
-        return self._unsort(self.tq[1] / self._vunit)
+        return self._unsort(self.state.grains.tq[1] / self._vunit)
 
     @property
     def angular_velocity(self):
         """Angular velocities, (N, 3), rad s-1."""
-        return self._unsort(self.rq[1] / self._vunit)
+        return self._unsort(self.state.grains.rq[1] / self._vunit)
 
     @property
     def radius(self):
         """Radii, (N,), m."""
-        return self._unsort(self.gp[:, 0])
+        return self._unsort(self.state.grains.gp[:, 0])
 
     @property
     def mass(self):
         """Masses, (N,), kg."""
-        return self._unsort(1.0 / self.gp[:, 1])
+        return self._unsort(1.0 / self.state.grains.gp[:, 1])
 
     @property
     def force(self):
         """Contact force on each grain at the last evaluation, (N, 3), N."""
-        return self._unsort(self.f)
+        return self._unsort(self.state.grains.f)
 
     def kinetic_energy(self):
         """Translational + rotational kinetic energy, J."""
-        v = self.tq[1] / self._vunit
-        w = self.rq[1] / self._vunit
-        m = 1.0 / self.gp[:, 1]
-        inertia = 0.4 * m * self.gp[:, 0] ** 2
+        g = self.state.grains
+        v = g.tq[1] / self._vunit
+        w = g.rq[1] / self._vunit
+        m = 1.0 / g.gp[:, 1]
+        inertia = 0.4 * m * g.gp[:, 0] ** 2
         return float(0.5 * np.sum(m * np.sum(v * v, axis=1))
                      + 0.5 * np.sum(inertia * np.sum(w * w, axis=1)))
 
     def contacts(self):
         """Grain–grain pairs in contact at the last force evaluation, (P, 2) int, original
         indices with i < j."""
-        k = np.arange(self.nb.shape[1])[None, :]
-        live = (self.hst != 0) & (k < self.nbc[:, None])
+        c, ids = self.state.contacts, self.state.grains.ids
+        k = np.arange(c.nb.shape[1])[None, :]
+        live = (c.hst != 0) & (k < c.nbc[:, None])
         rows, cols = np.nonzero(live)
-        a = self.ids[rows]
-        b = self.ids[self.nb[rows, cols]]
+        a = ids[rows]
+        b = ids[c.nb[rows, cols]]
         pairs = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
         return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))] if len(pairs) else pairs
 
     @property
     def n_contacts(self):
         """(grain–grain, grain–wall) contacts at the last force evaluation."""
-        return int(self.status[nbk.ST_PAIR_CONTACTS]), int(self.status[nbk.ST_WALL_CONTACTS])
+        st = self.state.status.status
+        return int(st[nbk.ST_PAIR_CONTACTS]), int(st[nbk.ST_WALL_CONTACTS])
 
     def wall_contacts(self, wall):
         """The contacts of the grains with ``wall`` (a wall or its index) at the current state.
@@ -411,19 +365,18 @@ class Simulation:
         """
         k = self._wall_index(wall)
         out = np.zeros((self.n, 3))
-        wall_contact_state(self.tq[0], self.tq[1], self.rq[1], 1.0 / self._vunit, self.gp,
-                           self.ids, self.wkind, self.wpar, k, self.whist, self.wst, self.mp,
+        wall_contact_state(self.state.grains, self.state.walls, k, 1.0 / self._vunit, self.mp,
                            out)
         return out[:, 0], out[:, 1], out[:, 2] > 0.5
 
     def state_nbytes(self):
-        """Bytes held by the per-grain state arrays (engine memory, excluding Python)."""
-        arrays = [self.tq, self.rq, self.gp, self.ids, self.xref, self.f, self.tau, self.nb,
-                  self.nbc, self.hist, self.hst, self.wnear, self.whist, self.wst,
-                  self.cell_start, self.cell_of, self.order, self.new_of_old, self.scratch,
-                  self.iscratch, self.cb_i, self.cb_j, self.cb_z, self.cb_s, self.spf,
-                  self.spt]
-        return int(sum(a.nbytes for a in arrays))
+        """Bytes held by the engine's arrays (excluding Python objects)."""
+        return self.state.nbytes()
+
+    def stats(self):
+        """The engine's bookkeeping: rebuilds, neighbour slots, buffer sizes, contacts and
+        memory, as a :class:`sim.state.EngineStats`."""
+        return self.state.stats()
 
     # ------------------------------------------------------------------ changes
     def _wall_index(self, wall):
@@ -440,10 +393,11 @@ class Simulation:
         """Switch a wall on or off (e.g. open the orifice lid). Its contact histories are
         cleared; the neighbour list is rebuilt at the next step."""
         k = self._wall_index(wall)
-        self.wact[k] = 1 if active else 0
-        self.whist[:, k, :] = 0.0
-        self.wst[:, k] = 0
-        self.wnear[:, k] = 0
+        w = self.state.walls
+        w.wact[k] = 1 if active else 0
+        w.whist[:, k, :] = 0.0
+        w.wst[:, k] = 0
+        w.wnear[:, k] = 0
         self._needs_rebuild = True
 
     def place(self, indices, position, velocity=None):
@@ -455,50 +409,50 @@ class Simulation:
         pos = _as_vectors("position", position, idx.size)
         vel = _as_vectors("velocity", velocity, idx.size)
         inv = np.empty(self.n, dtype=np.int64)
-        inv[self.ids] = np.arange(self.n)
+        g, c, w = self.state.grains, self.state.contacts, self.state.walls
+        inv[g.ids] = np.arange(self.n)
         slots = inv[idx]
-        self.tq[0, slots] = pos
-        self.tq[1, slots] = vel * self._vunit
-        self.tq[2, slots] = self._aunit * self.gravity
-        self.tq[3:, slots] = 0.0
-        self.rq[:, slots] = 0.0
-        self.whist[slots] = 0.0
-        self.wst[slots] = 0
+        g.tq[0, slots] = pos
+        g.tq[1, slots] = vel * self._vunit
+        g.tq[2, slots] = self._aunit * self.gravity
+        g.tq[3:, slots] = 0.0
+        g.rq[:, slots] = 0.0
+        w.whist[slots] = 0.0
+        w.wst[slots] = 0
         moved = np.zeros(self.n, dtype=bool)
         moved[slots] = True
-        k = np.arange(self.nb.shape[1])[None, :]
-        touch = (moved[:, None] | moved[self.nb]) & (k < self.nbc[:, None])
-        self.hst[touch] = 0
-        self.hist[touch] = 0.0
+        k = np.arange(c.nb.shape[1])[None, :]
+        touch = (moved[:, None] | moved[c.nb]) & (k < c.nbc[:, None])
+        c.hst[touch] = 0
+        c.hist[touch] = 0.0
         self._needs_rebuild = True
-        self.track[1] = max(self.track[1], float(np.max(np.sum(vel ** 2, axis=1))))
+        track = self.state.status.track
+        track[1] = max(track[1], float(np.max(np.sum(vel ** 2, axis=1))))
 
     # ------------------------------------------------------------------ checkpoints
-    _STATE = ("tq", "rq", "gp", "ids", "xref", "f", "tau", "nb", "nbc", "hist", "hst",
-              "wact", "wnear", "whist", "wst", "grid", "track", "status")
-
     def state_dict(self):
-        """Everything needed to continue the run bit for bit (a dict of arrays/scalars)."""
-        d = {k: getattr(self, k).copy() for k in self._STATE}
-        d["chunk"] = self.chunk.copy()
-        d.update(step=self.step, t0=self.t0, needs_rebuild=self._needs_rebuild)
+        """Everything needed to continue the run bit for bit: a dict of array copies (the
+        fields of :data:`sim.state.CHECKPOINT`, keyed by field name) and the scalars ``step``
+        and ``needs_rebuild``."""
+        d = self.state.state_dict()
+        d.update(step=self.step, needs_rebuild=self._needs_rebuild)
         return d
 
     def load_state_dict(self, d):
-        """Restore a state from :meth:`state_dict` (same grains, walls and settings)."""
-        if d["tq"].shape != self.tq.shape or d["gp"].shape != self.gp.shape:
-            raise ValueError("checkpoint does not match this simulation's size/integrator")
-        if d["whist"].shape != self.whist.shape:
-            raise ValueError("checkpoint does not match this simulation's walls")
-        for k in self._STATE:
-            setattr(self, k, np.array(d[k], dtype=getattr(self, k).dtype, copy=True))
+        """Restore a state from :meth:`state_dict` (same grains, walls and settings).
+
+        Scalars may be 0-d arrays (as read back from an ``.npz``). A ``t0`` entry, written by
+        earlier versions and always 0, is accepted when it is 0."""
+        if float(d.get("t0", 0.0)) != 0.0:
+            raise ValueError(f"checkpoint has t0 = {float(d['t0'])!r}: a start time other "
+                             f"than 0 is not supported")
+        same_chunks = self.state.load_state_dict(d)
         self.step = int(d["step"])
-        self.t0 = float(d["t0"])
         self._needs_rebuild = bool(d["needs_rebuild"])
-        chunk = d.get("chunk")
-        if chunk is not None and np.shape(chunk) == self.chunk.shape:
-            self.chunk = np.array(chunk, dtype=np.int64)   # the same chunks: bit-exact resume
-            if self.chunk[:, 2].max() > self.spf.shape[1]:
-                self._alloc_spill(int(self.chunk[:, 2].max() * 1.25) + 16)
+        work = self.state.work
+        if same_chunks:                       # the same chunks: bit-exact resume
+            most = int(work.chunk[:, 2].max())
+            if most > work.spf.shape[1]:
+                self.state.grow_spill(int(most * 1.25) + 16)
         else:
-            self._check_spill()       # another thread count: new chunks
+            self._check_spill()               # another thread count: new chunks

@@ -59,7 +59,7 @@ def test_neighbour_search_finds_exactly_the_brute_force_contacts_every_step():
     s = sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
                        angular_velocity=omg, gravity=(0, 0, 0), dt=2e-6, integrator="verlet",
                        skin=0.1 * R)
-    s._alloc_neighbors(1)            # force the overflow/growth path
+    s.state.grow_neighbors(1)        # force the overflow/growth path
     s._needs_rebuild = True
     n_checked = 0
     for _ in range(300):
@@ -68,8 +68,9 @@ def test_neighbour_search_finds_exactly_the_brute_force_contacts_every_step():
         got = s.contacts()
         assert got.shape == ref.shape and np.array_equal(got, ref)
         n_checked += len(ref)
-    assert s.nb.shape[1] > 1
-    assert s.status[6] > 3            # several rebuilds happened (ST_REBUILDS)
+    stats = s.stats()
+    assert stats.neighbour_slots > 1 and s.state.contacts.nb.shape[1] == stats.neighbour_slots
+    assert stats.rebuilds > 3         # several rebuilds happened
     assert n_checked > 300 * len(pos)
 
 
@@ -78,9 +79,9 @@ def test_gear_contacts_match_brute_force_on_predicted_positions():
     s = sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
                        angular_velocity=omg, gravity=(0, 0, 0), dt=1e-6, skin=0.1 * R)
     for _ in range(100):
-        q = s.tq
+        q = s.state.grains.tq
         predicted = np.empty_like(q[0])
-        predicted[s.ids] = q[0] + q[1] + q[2] + q[3] + q[4]     # Gear predictor
+        predicted[s.state.grains.ids] = q[0] + q[1] + q[2] + q[3] + q[4]     # Gear predictor
         s.run(1)
         ref = _sorted_pairs(brute_force_contacts(predicted, s.radius))
         assert np.array_equal(s.contacts(), ref)
@@ -103,10 +104,10 @@ def test_rebuild_every_step_gives_the_same_trajectory(integrator):
     for _ in range(12):
         a.run(2500)
         b.run(2500)
-    sliding = int((a.hst == 2).sum())
+    sliding = int((a.state.contacts.hst == 2).sum())
     assert a.n_contacts[0] > 50 and a.n_contacts[1] > 10       # friction history in play
-    assert sliding + int((a.hst == 1).sum()) > 50
-    assert 3 < a.status[6] < b.status[6]                       # rebuild counts
+    assert sliding + int((a.state.contacts.hst == 1).sum()) > 50
+    assert 3 < a.stats().rebuilds < b.stats().rebuilds         # rebuild counts
     assert np.allclose(a.position, b.position, rtol=0, atol=1e-12)
     assert np.allclose(a.velocity, b.velocity, rtol=0, atol=1e-9)
     assert np.allclose(a.angular_velocity, b.angular_velocity, rtol=0, atol=1e-6)
@@ -119,8 +120,8 @@ def test_dropping_history_at_rebuild_would_be_detected():
     b = _settling_pile(False)
     a.run(10000)
     b.run(10000)
-    b.hist[...] = 0.0
-    b.hst[...] = 0
+    b.state.contacts.hist[...] = 0.0
+    b.state.contacts.hst[...] = 0
     a.run(10000)
     b.run(10000)
     assert np.max(np.abs(a.position - b.position)) > 1e-9
@@ -142,7 +143,7 @@ def test_overlap_guard_names_grains_and_step():
 def test_nan_guard():
     s = sim.Simulation([[0, 0, 0], [2.1 * R, 0, 0]], [R, R], sim.ContactModel(),
                        gravity=(0, 0, 0))
-    s.tq[1, 0, 0] = np.nan
+    s.state.grains.tq[1, 0, 0] = np.nan
     with pytest.raises(sim.SimulationError, match="non-finite"):
         s.run(10)
 

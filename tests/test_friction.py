@@ -27,7 +27,7 @@ def test_sliding_sphere_ends_rolling_at_five_sevenths():
     chunk = 200
     while s.time < 4.0 * t_roll:                  # let the stuck spring ring down
         s.run(chunk)
-        if slip_end is None and s.wst[0, 0] == 1:   # the wall contact sticks (STICKING)
+        if slip_end is None and s.state.walls.wst[0, 0] == 1:   # the wall contact sticks (STICKING)
             slip_end = s.time
     assert s.velocity[0, 0] == pytest.approx(5.0 / 7.0 * v0, rel=1e-2)
     assert s.angular_velocity[0, 1] * R == pytest.approx(5.0 / 7.0 * v0, rel=1e-2)

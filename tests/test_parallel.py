@@ -31,7 +31,7 @@ def test_parallel_kernels_match_serial(integrator):
         assert np.allclose(par.position, serial.position, rtol=0, atol=1e-12)
         assert np.allclose(par.velocity, serial.velocity, rtol=0, atol=1e-9)
     assert serial.n_contacts[0] > 500           # a dense pile: many pairs across chunks
-    assert par.chunk[0, 2] > 0                  # pairs did reach into the next chunk
+    assert par.state.work.chunk[0, 2] > 0                  # pairs did reach into the next chunk
     # the springs are the same contact by contact
     assert np.array_equal(serial.contacts(), par.contacts())
 

@@ -63,7 +63,7 @@ def test_sphere_slides_on_the_cone_with_the_wall_friction():
     slip_end = None
     while s.time < 1.5 * t_roll:
         s.run(200)
-        if slip_end is None and s.wst[0, 0] == 1:
+        if slip_end is None and s.state.walls.wst[0, 0] == 1:
             slip_end = s.time
     assert slip_end == pytest.approx(t_roll, rel=3e-2)
     assert s.velocity[0, 0] == pytest.approx(5 / 7 * v0, rel=2e-2)

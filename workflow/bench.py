@@ -123,6 +123,7 @@ def run_bench(n_grains=20000, steps=1000, repeats=5, threads=1, log=print) -> di
     settled, flowing, contacts_settled, s = _phases(pos, rad, height, n_grains, steps,
                                                     repeats, threads)
     pairs, walls = s.n_contacts
+    stats = s.stats()
     extra = {}
     if threads > 1:
         s1, f1, _, _ = _phases(pos, rad, height, n_grains, steps, repeats, 1)
@@ -143,11 +144,11 @@ def run_bench(n_grains=20000, steps=1000, repeats=5, threads=1, log=print) -> di
         "dt": 1e-6,
         "contacts_per_grain": (2 * pairs + walls) / n_grains,
         "contacts_per_grain_settled": (2 * contacts_settled[0] + contacts_settled[1]) / n_grains,
-        "neighbour_slots": int(s.nb.shape[1]),
-        "rebuilds": int(s.status[6]),
+        "neighbour_slots": stats.neighbour_slots,
+        "rebuilds": stats.rebuilds,
         "compile_s": t_compile,
         "bed_from_cache": cached,
-        "engine_bytes_per_grain": s.state_nbytes() / n_grains,
+        "engine_bytes_per_grain": stats.nbytes / n_grains,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "hopperflow_version": sim.__version__,
         **extra,

@@ -6,8 +6,11 @@ built. Every rebuild also sorts the grains by cell (memory locality): all per-gr
 permuted and the contact histories are carried over to the new slots, so a contact keeps its
 spring through any number of rebuilds.
 
-Fixed-size arrays never drop anything: when the list (``nb``, K slots per grain) or the
-contact buffer (``cb_*``) is too small, the kernel stops before writing past the end, sets
+The kernels take the engine's containers (:mod:`sim.state`: Grains, Contacts, Walls, Work,
+Status), whose docstrings describe every array.
+
+Fixed-size arrays never drop anything: when the list (``Contacts.nb``, K slots per grain) or
+the contact buffer (``Work.cb_*``) is too small, the kernel stops before writing past the end, sets
 ``status[ST_CODE]`` and the size it needs, and Python grows the array and resumes.
 
 Status array layout (int64): see the ``ST_*`` indices below.
@@ -115,29 +118,22 @@ def _permute_int_rows(a, order, iscratch):
 
 
 @njit(cache=True)
-def prepare_rebuild(tq, rq, gp, ids, whist, wst, nb, nbc, hist, hst,
-                    cutoff, max_cells, grid, cell_start, cell_of, order, new_of_old,
-                    scratch, iscratch, cb_i, cb_j, cb_z, cb_s, status):
+def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
     """First half of a rebuild: buffer the live contacts, sort the grains by cell, permute.
 
     Parameters
     ----------
-    tq, rq : (V, N, 3) float64
-        Translational and rotational integrator state (all V values are permuted).
-    gp : (N, 3) float64
-        Per-grain constants [radius m, 1/mass kg-1, 1/inertia kg-1 m-2].
-    ids : (N,) int64
-        Original index of the grain in each slot.
-    whist : (N, W, 3) float64, wst : (N, W) int8
-        Grain–wall springs and states.
-    nb, nbc, hist, hst : the current half list (N, K) int32, counts (N,) int32, springs
-        (N, K, 3) float64 and states (N, K) int8.
+    grains, contacts, walls, work, stat : Grains, Contacts, Walls, Work, Status
+        The engine's containers (:mod:`sim.state`, where every field is described). Read:
+        ``contacts`` (the current list) and the positions ``grains.tq[0]``. Permuted into the
+        new slot order: every array of ``grains`` and ``walls.whist``, ``walls.wst``. Written:
+        ``work.grid``, ``work.cell_start``, ``work.cell_of`` (the cells after return),
+        ``work.order``, ``work.new_of_old`` and the contact buffer ``work.cb_*``, which after
+        return holds the live contacts in the *new* numbering.
     cutoff : float
         Smallest cell side, m (``2 R_max + skin``).
-    grid : (7,) float64, cell_start : (C + 2,) int64, cell_of, order, new_of_old : (N,) int64
-        Work arrays; ``grid`` and ``cell_of`` describe the cells after return.
-    cb_i, cb_j : (M,) int32, cb_z : (M, 3), cb_s : (M,) int8
-        Contact buffer; after return it holds the live contacts in the *new* numbering.
+    max_cells : int
+        Most cells of the grid (C); the cell side grows beyond ``cutoff`` to stay within it.
 
     Returns
     -------
@@ -145,6 +141,13 @@ def prepare_rebuild(tq, rq, gp, ids, whist, wst, nb, nbc, hist, hst,
         ``OK`` or ``OVERFLOW_BUFFER`` (nothing was changed then; ``status[ST_NEED_M]`` says
         how many contacts must fit).
     """
+    tq, rq, gp, ids = grains.tq, grains.rq, grains.gp, grains.ids
+    nb, nbc, hist, hst = contacts.nb, contacts.nbc, contacts.hist, contacts.hst
+    whist, wst = walls.whist, walls.wst
+    grid, cell_start, cell_of = work.grid, work.cell_start, work.cell_of
+    order, new_of_old, scratch, iscratch = work.order, work.new_of_old, work.scratch, work.iscratch
+    cb_i, cb_j, cb_z, cb_s = work.cb_i, work.cb_j, work.cb_z, work.cb_s
+    status = stat.status
     n = gp.shape[0]
     # 1. buffer the live contacts (old numbering)
     m = 0
@@ -212,20 +215,25 @@ def prepare_rebuild(tq, rq, gp, ids, whist, wst, nb, nbc, hist, hst,
 
 
 @njit(cache=True)
-def build_and_scatter(tq, gp, skin, grid, cell_start, cell_of, nb, nbc, hist, hst,
-                      wkind, wpar, wact, wnear, wst, xref,
-                      cb_i, cb_j, cb_z, cb_s, status):
+def build_and_scatter(grains, contacts, walls, work, stat, skin):
     """Second half of a rebuild: build the half list on the sorted grains, restore histories.
 
     Grains in a cell are contiguous after :func:`prepare_rebuild`, so each cell is the slot
     range ``cell_start[c+1]:cell_start[c+2]``. A pair (p, q > p) enters row p when
-    ``|x_p - x_q| < R_p + R_q + skin``. Grain–wall candidates (``wnear``) are those within
-    ``R + skin`` of an active wall.
+    ``|x_p - x_q| < R_p + R_q + skin`` (``skin`` in m). Grain–wall candidates
+    (``walls.wnear``) are those within ``R + skin`` of an active wall. Writes ``contacts``,
+    ``walls.wnear`` and ``grains.xref`` (containers of :mod:`sim.state`).
 
     Returns ``OK``, ``OVERFLOW_NEIGHBORS`` (``status[ST_NEED_K]`` = the longest row; call
-    again with a larger ``nb``) or ``ERR_LOST_CONTACT`` (a live contact found no slot: a bug
-    guard that cannot trigger while the list covers the cutoff).
+    again with a larger ``contacts.nb``) or ``ERR_LOST_CONTACT`` (a live contact found no slot:
+    a bug guard that cannot trigger while the list covers the cutoff).
     """
+    tq, gp, xref = grains.tq, grains.gp, grains.xref
+    nb, nbc, hist, hst = contacts.nb, contacts.nbc, contacts.hist, contacts.hst
+    wkind, wpar, wact, wnear, wst = walls.wkind, walls.wpar, walls.wact, walls.wnear, walls.wst
+    grid, cell_start, cell_of = work.grid, work.cell_start, work.cell_of
+    cb_i, cb_j, cb_z, cb_s = work.cb_i, work.cb_j, work.cb_z, work.cb_s
+    status = stat.status
     n = gp.shape[0]
     kmax = nb.shape[1]
     pos = tq[0]

@@ -8,8 +8,9 @@ SimulationError that names the step, the grains and the values).
 The neighbour list is rebuilt at the start of a step when a grain may have moved more than
 half the skin by the end of it: ``sqrt(max |x - x_ref|^2) + 2 v_max dt > skin/2``.
 
-With ``parallel`` the force and integration kernels run in C = ``cw_i.shape[0]`` chunks on
-Numba's threads (see :mod:`sim.kernels.forces`); the rebuild stays serial.
+The arrays come in the engine's five containers (:mod:`sim.state`). With ``parallel`` the
+force and integration kernels run in T = ``work.cw_i.shape[0]`` chunks on Numba's threads
+(see :mod:`sim.kernels.forces`); the rebuild stays serial.
 """
 from __future__ import annotations
 
@@ -29,20 +30,37 @@ VERLET = 1
 
 
 @njit(cache=True)
-def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
-              nb, nbc, hist, hst, wkind, wpar, wact, wnear, whist, wst,
-              mp, grav, skin, cutoff, max_cells, grid, cell_start, cell_of, order, new_of_old,
-              scratch, iscratch, cb_i, cb_j, cb_z, cb_s, spf, spt, chunk, cw_i, cw_f,
-              status, errval, track, force_rebuild, rebuild_every_step, parallel, predicted):
+def run_steps(method, n_steps, dt, gc, mp, grav, skin, cutoff, max_cells,
+              grains, contacts, walls, work, stat,
+              force_rebuild, rebuild_every_step, parallel, predicted):
     """Advance the state by up to ``n_steps`` steps of ``dt`` (s) with ``method`` (GEAR or
-    VERLET), serially or (``parallel``) on Numba's threads. Array arguments are described in
-    :mod:`sim.kernels.neighbors`, :mod:`sim.kernels.forces` and
-    :mod:`sim.kernels.integrators`; all are updated in place.
+    VERLET), serially or (``parallel``) on Numba's threads.
+
+    Parameters
+    ----------
+    gc : (5,) float64
+        Gear corrector coefficients.
+    mp : float64 array
+        Contact parameters (:meth:`sim.ContactModel.as_array`).
+    grav : (3,) float64
+        Gravity, m s-2.
+    skin, cutoff : float
+        Verlet skin and smallest cell side, m.
+    max_cells : int
+        Most cells of the rebuild grid.
+    grains, contacts, walls, work, stat : Grains, Contacts, Walls, Work, Status
+        The engine's containers (:mod:`sim.state` describes every field); updated in place.
+    force_rebuild, rebuild_every_step : bool
+        Rebuild the list at the first step / at every step.
 
     Gear fuses each step's corrector with the next step's predictor (one pass over memory);
     ``predicted`` says that the state handed in is already predicted, and
     ``status[ST_PREDICTED]`` says so of the state handed back (only when the call stops early
     for Python to grow an array: a completed call always ends corrected)."""
+    tq, rq, gp, xref, f, tau = (grains.tq, grains.rq, grains.gp, grains.xref, grains.f,
+                                grains.tau)
+    chunk, cw_f = work.chunk, work.cw_f
+    status, track = stat.status, stat.track
     status[ST_CODE] = OK
     status[ST_PREDICTED] = 1 if predicted else 0
     for s in range(n_steps):
@@ -50,22 +68,18 @@ def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
         if not need:
             need = math.sqrt(track[0]) + 2.0 * math.sqrt(track[1]) * dt > 0.5 * skin
         if need:
-            code = prepare_rebuild(tq, rq, gp, ids, whist, wst, nb, nbc, hist, hst, cutoff,
-                                   max_cells, grid, cell_start, cell_of, order, new_of_old,
-                                   scratch, iscratch, cb_i, cb_j, cb_z, cb_s, status)
+            code = prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells)
             if code != OK:
                 status[ST_STEP] = s
                 return s
-            code = build_and_scatter(tq, gp, skin, grid, cell_start, cell_of, nb, nbc, hist,
-                                     hst, wkind, wpar, wact, wnear, wst, xref,
-                                     cb_i, cb_j, cb_z, cb_s, status)
+            code = build_and_scatter(grains, contacts, walls, work, stat, skin)
             if code != OK:
                 status[ST_STEP] = s
                 return s
             track[0] = 0.0
             force_rebuild = False
-            widest = partition(nb, nbc, hst, chunk)
-            if widest > spf.shape[1]:
+            widest = partition(contacts, work)
+            if widest > work.spf.shape[1]:
                 status[ST_CODE] = OVERFLOW_SPILL
                 status[ST_NEED_S] = widest
                 status[ST_STEP] = s
@@ -75,17 +89,13 @@ def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
                 if not predicted:
                     gear_predict_parallel(tq)
                     gear_predict_parallel(rq)
-                code = compute_forces_parallel(tq[0], tq[1], rq[1], 1.0 / dt, gp, nb, nbc,
-                                               hist, hst, wkind, wpar, wact, wnear, whist, wst,
-                                               mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f,
-                                               status, errval)
+                code = compute_forces_parallel(grains, contacts, walls, work, stat, 1.0 / dt,
+                                               mp, dt)
             else:
                 if not predicted:
                     gear_predict(tq)
                     gear_predict(rq)
-                code = compute_forces(tq[0], tq[1], rq[1], 1.0 / dt, gp, nb, nbc, hist, hst,
-                                      wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
-                                      spf, spt, chunk, cw_i, cw_f, status, errval)
+                code = compute_forces(grains, contacts, walls, work, stat, 1.0 / dt, mp, dt)
             if code != OK:
                 status[ST_STEP] = s
                 return s
@@ -99,15 +109,10 @@ def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
         else:
             if parallel:
                 verlet_first_half_parallel(tq, rq, dt)
-                code = compute_forces_parallel(tq[0], tq[1], rq[1], 1.0, gp, nb, nbc, hist,
-                                               hst, wkind, wpar, wact, wnear, whist, wst, mp,
-                                               dt, f, tau, spf, spt, chunk, cw_i, cw_f,
-                                               status, errval)
+                code = compute_forces_parallel(grains, contacts, walls, work, stat, 1.0, mp, dt)
             else:
                 verlet_first_half(tq, rq, dt)
-                code = compute_forces(tq[0], tq[1], rq[1], 1.0, gp, nb, nbc, hist, hst,
-                                      wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
-                                      spf, spt, chunk, cw_i, cw_f, status, errval)
+                code = compute_forces(grains, contacts, walls, work, stat, 1.0, mp, dt)
             if code != OK:
                 status[ST_STEP] = s
                 return s

@@ -17,13 +17,17 @@ from .wallgeom import wall_distance
 
 
 @njit(cache=True)
-def wall_contact_state(pos, vel, omega, vscale, gp, ids, wkind, wpar, w, whist, wst, mp, out):
+def wall_contact_state(grains, walls, w, vscale, mp, out):
     """Fill ``out`` (N, 3), in original grain order, with ``[f_n (N), |F_t| (N), sliding]``
     of each grain's contact with wall ``w``; zeros for grains not touching it.
 
-    ``pos``, ``vel``, ``omega`` (N, 3) are in slot order (``ids[slot]`` is the original index);
-    ``vel * vscale`` and ``omega * vscale`` are m s-1 and rad s-1.
+    ``grains``, ``walls``: the engine's containers (:mod:`sim.state`), in slot order
+    (``grains.ids[slot]`` is the original index); ``tq[1] * vscale`` and ``rq[1] * vscale``
+    are m s-1 and rad s-1; ``mp`` the contact parameters.
     """
+    pos, vel, omega = grains.tq[0], grains.tq[1], grains.rq[1]
+    gp, ids = grains.gp, grains.ids
+    wkind, wpar, whist, wst = walls.wkind, walls.wpar, walls.whist, walls.wst
     E_wall = mp[MP_E_WALL]
     A_w = mp[MP_W_A]
     kt_w = mp[MP_W_KT]

@@ -1,0 +1,346 @@
+"""The engine's state: five named containers of arrays, their allocation, growth and checkpoint.
+
+Every array the kernels read or write belongs to exactly one of these NamedTuples (Numba
+accepts them as kernel arguments; the kernels read their fields by name). Each class
+docstring is the legend of its fields: meaning, unit, dtype and shape. Shapes use
+
+* N: grains; V: stored integrator values (5 for Gear, 3 for Verlet);
+* K: neighbour slots per grain (grows); W: walls; P: wall parameters
+  (:func:`sim.walls.pack_walls`);
+* M: contact-buffer rows (grows); C: cells allowed (``max_cells``);
+* T: row chunks = threads; S: spill rows per chunk (grows).
+
+Grains live in *slots* that are re-sorted by cell at every neighbour-list rebuild: every
+per-grain array is in slot order, and ``Grains.ids[p]`` is the original index of the grain in
+slot p.
+
+A fixed-size array never drops anything: a kernel that would write past its end stops, sets an
+``OVERFLOW_*`` code and the size it needs in ``Status.status`` (see :mod:`sim.kernels.neighbors`),
+and :class:`EngineState` replaces the array by a larger one (``NamedTuple._replace``) before
+the kernel is called again.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from .kernels import neighbors as nbk
+from .kernels.forces import CW_SIZE
+
+
+class Grains(NamedTuple):
+    """Per-grain state, slot order.
+
+    Fields
+    ------
+    tq : (V, N, 3) float64
+        Translational integrator state. Gear: scaled derivatives ``tq[k] = dt^k/k! d^k x/dt^k``
+        (m), so ``tq[0]`` is the position (m), ``tq[1] = dt v``, ``tq[2] = dt^2/2 a``. Verlet:
+        ``tq[0]`` position (m), ``tq[1]`` velocity (m s-1), ``tq[2]`` acceleration (m s-2).
+    rq : (V, N, 3) float64
+        Rotational state, the same scheme on a rotation vector (rad): Gear ``rq[1] = dt omega``,
+        Verlet ``rq[1] = omega`` (rad s-1), ``rq[2] = d omega/dt`` (rad s-2). ``rq[0]`` has no
+        physical use for spheres.
+    gp : (N, 3) float64
+        Grain constants ``[radius (m), 1/mass (kg-1), 1/moment of inertia (kg-1 m-2)]``; the
+        last is 0 for grains whose rotation is locked.
+    ids : (N,) int64
+        Original index of the grain in each slot.
+    xref : (N, 3) float64
+        Positions at the last neighbour-list rebuild, m (the skin criterion).
+    f : (N, 3) float64
+        Contact force on each grain at the last evaluation, N (gravity excluded).
+    tau : (N, 3) float64
+        Contact torque on each grain at the last evaluation, N m.
+    """
+    tq: np.ndarray
+    rq: np.ndarray
+    gp: np.ndarray
+    ids: np.ndarray
+    xref: np.ndarray
+    f: np.ndarray
+    tau: np.ndarray
+
+
+class Contacts(NamedTuple):
+    """The Verlet half list and the grain–grain contact springs, slot order.
+
+    Row p holds the grains q > p closer than ``R_p + R_q + skin`` at the last rebuild; a pair's
+    spring lives in the row of its lower slot.
+
+    Fields
+    ------
+    nb : (N, K) int32
+        Neighbour slots of each row (the first ``nbc[p]`` are valid).
+    nbc : (N,) int32
+        Number of valid entries of each row.
+    hist : (N, K, 3) float64
+        Tangential spring ``zeta`` of the pair (p, nb[p, k]), m (paper eq. 4); 0 without
+        contact.
+    hst : (N, K) int8
+        State of that contact: 0 no contact, 1 sticking, 2 sliding
+        (:data:`sim.kernels.contact.NO_CONTACT`, ``STICKING``, ``SLIDING``).
+    """
+    nb: np.ndarray
+    nbc: np.ndarray
+    hist: np.ndarray
+    hst: np.ndarray
+
+
+class Walls(NamedTuple):
+    """The walls and the grain–wall contacts.
+
+    Fields
+    ------
+    wkind : (W,) int64
+        Geometry code of each wall (:mod:`sim.kernels.wallgeom`).
+    wpar : (W, P) float64
+        Geometry parameters of each wall (m, or unit vectors; :func:`sim.walls.pack_walls`).
+    wact : (W,) int8
+        1 for an active wall, 0 for a switched-off one (an opened lid).
+    wnear : (N, W) int8
+        1 where the grain was within ``R + skin`` of the wall at the last rebuild (or in
+        contact with it): only these pairs are evaluated.
+    whist : (N, W, 3) float64
+        Tangential spring of each grain–wall contact, m.
+    wst : (N, W) int8
+        State of each grain–wall contact: 0 none, 1 sticking, 2 sliding.
+    """
+    wkind: np.ndarray
+    wpar: np.ndarray
+    wact: np.ndarray
+    wnear: np.ndarray
+    whist: np.ndarray
+    wst: np.ndarray
+
+
+class Work(NamedTuple):
+    """Work arrays of the rebuild and of the threaded force kernels (no physical state, except
+    ``grid`` and ``chunk``, which a bit-exact resume needs).
+
+    Fields
+    ------
+    grid : (7,) float64
+        Cell grid of the last rebuild, ``[x0, y0, z0 (m), cell side (m), nx, ny, nz]``.
+    cell_start : (C + 2,) int64
+        After a rebuild the grains of cell c are the slots ``cell_start[c+1]:cell_start[c+2]``.
+    cell_of : (N,) int64
+        Cell of each slot.
+    order : (N,) int64
+        Sorting permutation of the last rebuild: new slot p <- old slot ``order[p]``.
+    new_of_old : (N,) int64
+        Its inverse.
+    scratch : (N, 3) float64
+        Scratch rows of the permutation (floating-point arrays).
+    iscratch : (N,) int64
+        Scratch row of the permutation (integer arrays).
+    cb_i, cb_j : (M,) int32
+        Contact buffer: the slots of each live contact, carried through a rebuild.
+    cb_z : (M, 3) float64
+        Its spring, m.
+    cb_s : (M,) int8
+        Its state (as ``Contacts.hst``).
+    spf, spt : (T, S, 3) float64
+        Spill buffers of each chunk: force (N) and torque (N m) on rows of later chunks.
+    chunk : (T, 3) int64
+        Row chunks of the kernels, ``[lo, hi, spill rows]``, balanced at every rebuild
+        (:func:`sim.kernels.forces.partition`).
+    cw_i : (T, CW_SIZE) int64
+        Per-chunk results: ``[code, grain i, grain j or wall, pair contacts, wall contacts, ...]``
+        (``CW_*`` in :mod:`sim.kernels.forces`).
+    cw_f : (T, CW_SIZE) float64
+        Per-chunk values: the error's overlap and radius (m), then the integrators' maxima
+        ``[.., .., max |x - x_ref|^2 (m2), max speed^2 (scaled), bad row]``.
+    """
+    grid: np.ndarray
+    cell_start: np.ndarray
+    cell_of: np.ndarray
+    order: np.ndarray
+    new_of_old: np.ndarray
+    scratch: np.ndarray
+    iscratch: np.ndarray
+    cb_i: np.ndarray
+    cb_j: np.ndarray
+    cb_z: np.ndarray
+    cb_s: np.ndarray
+    spf: np.ndarray
+    spt: np.ndarray
+    chunk: np.ndarray
+    cw_i: np.ndarray
+    cw_f: np.ndarray
+
+
+class Status(NamedTuple):
+    """What the kernels report back to Python, and the rebuild criterion.
+
+    Fields
+    ------
+    status : (STATUS_SIZE,) int64
+        Codes, counters and sizes at the ``ST_*`` indices of :mod:`sim.kernels.neighbors`:
+        the result code (``OK``, ``OVERFLOW_*``, ``ERR_*``), the step it happened at, the
+        grains and wall involved, the sizes an overflow needs (K, M, S), the rebuild count,
+        the buffered contacts, the contacts at the last force evaluation and whether the
+        stored Gear state is already predicted.
+    errval : (4,) float64
+        Values of an error: the overlap (m) and the radius it is measured against (m).
+    track : (4,) float64
+        ``[max |x - x_ref|^2 (m2), max speed^2 (m2 s-2), non-finite row or -1, 0]`` after the
+        last step: the rebuild criterion ``sqrt(track[0]) + 2 sqrt(track[1]) dt > skin/2``.
+    """
+    status: np.ndarray
+    errval: np.ndarray
+    track: np.ndarray
+
+
+#: the fields a checkpoint holds, by container (everything else is rebuilt or constant)
+CHECKPOINT = {
+    "grains": Grains._fields,
+    "contacts": Contacts._fields,
+    "walls": ("wact", "wnear", "whist", "wst"),
+    "work": ("grid", "chunk"),
+    "status": ("status", "track"),
+}
+
+
+@dataclass(frozen=True)
+class EngineStats:
+    """A small public view of the engine's bookkeeping (:meth:`sim.Simulation.stats`).
+
+    Attributes
+    ----------
+    rebuilds : int
+        Neighbour-list rebuilds so far (the initial one included).
+    neighbour_slots : int
+        Neighbour slots per grain, K (grows on overflow).
+    buffer_rows : int
+        Rows of the contact buffer, M.
+    spill_rows : int
+        Spill rows per chunk, S (0 for a serial engine).
+    pair_contacts, wall_contacts : int
+        Grain–grain and grain–wall contacts at the last force evaluation.
+    nbytes : int
+        Bytes held by the engine's arrays.
+    """
+    rebuilds: int
+    neighbour_slots: int
+    buffer_rows: int
+    spill_rows: int
+    pair_contacts: int
+    wall_contacts: int
+    nbytes: int
+
+
+class EngineState:
+    """The five containers of one simulation; allocation, growth and the checkpoint dict.
+
+    Attributes
+    ----------
+    grains : Grains
+    contacts : Contacts
+    walls : Walls
+    work : Work
+    status : Status
+    """
+
+    def __init__(self, tq, rq, gp, pos, wkind, wpar, threads, k=8):
+        n = gp.shape[0]
+        nw = wkind.shape[0]
+        self.n = n
+        self.threads = threads
+        self.max_cells = max(2 * n, 4096)
+        self.grains = Grains(tq=tq, rq=rq, gp=gp, ids=np.arange(n, dtype=np.int64),
+                             xref=pos.copy(), f=np.zeros((n, 3)), tau=np.zeros((n, 3)))
+        self.contacts = self._new_contacts(k)
+        self.walls = Walls(wkind=wkind, wpar=wpar, wact=np.ones(nw, dtype=np.int8),
+                           wnear=np.zeros((n, nw), dtype=np.int8), whist=np.zeros((n, nw, 3)),
+                           wst=np.zeros((n, nw), dtype=np.int8))
+        chunk = np.zeros((threads, 3), dtype=np.int64)
+        chunk[:, 0] = np.arange(threads) * n // threads
+        chunk[:, 1] = np.arange(1, threads + 1) * n // threads
+        m = 2 * n + 64
+        rows = 0 if threads == 1 else max(64, n // (4 * threads))
+        self.work = Work(grid=np.zeros(7), cell_start=np.zeros(self.max_cells + 2, dtype=np.int64),
+                         cell_of=np.zeros(n, dtype=np.int64), order=np.zeros(n, dtype=np.int64),
+                         new_of_old=np.zeros(n, dtype=np.int64), scratch=np.zeros((n, 3)),
+                         iscratch=np.zeros(n, dtype=np.int64),
+                         cb_i=np.zeros(m, dtype=np.int32), cb_j=np.zeros(m, dtype=np.int32),
+                         cb_z=np.zeros((m, 3)), cb_s=np.zeros(m, dtype=np.int8),
+                         spf=np.zeros((threads, rows, 3)), spt=np.zeros((threads, rows, 3)),
+                         chunk=chunk, cw_i=np.zeros((threads, CW_SIZE), dtype=np.int64),
+                         cw_f=np.zeros((threads, CW_SIZE)))
+        self.status = Status(status=np.zeros(nbk.STATUS_SIZE, dtype=np.int64),
+                             errval=np.zeros(4), track=np.zeros(4))
+
+    def containers(self):
+        """``(grains, contacts, walls, work, status)``, the kernels' arguments."""
+        return self.grains, self.contacts, self.walls, self.work, self.status
+
+    # ------------------------------------------------------------------ growth
+    def _new_contacts(self, k):
+        n = self.n
+        return Contacts(nb=np.zeros((n, k), dtype=np.int32), nbc=np.zeros(n, dtype=np.int32),
+                        hist=np.zeros((n, k, 3)), hst=np.zeros((n, k), dtype=np.int8))
+
+    def grow_neighbors(self, k):
+        """New, empty neighbour list with ``k`` slots per grain (the caller rebuilds it; the
+        live springs are in the contact buffer)."""
+        self.contacts = self._new_contacts(int(k))
+
+    def grow_buffer(self, m):
+        """A contact buffer of ``m`` rows (its content is not kept: it is filled afresh)."""
+        m = int(m)
+        self.work = self.work._replace(cb_i=np.zeros(m, dtype=np.int32),
+                                       cb_j=np.zeros(m, dtype=np.int32), cb_z=np.zeros((m, 3)),
+                                       cb_s=np.zeros(m, dtype=np.int8))
+
+    def grow_spill(self, rows):
+        """Spill buffers of ``rows`` rows per chunk (zeroed by the force kernel every step)."""
+        rows = int(rows)
+        self.work = self.work._replace(spf=np.zeros((self.threads, rows, 3)),
+                                       spt=np.zeros((self.threads, rows, 3)))
+
+    # ------------------------------------------------------------------ views
+    def nbytes(self):
+        """Bytes held by the engine's arrays."""
+        return int(sum(a.nbytes for box in self.containers() for a in box))
+
+    def stats(self):
+        """An :class:`EngineStats`."""
+        st = self.status.status
+        return EngineStats(rebuilds=int(st[nbk.ST_REBUILDS]),
+                           neighbour_slots=int(self.contacts.nb.shape[1]),
+                           buffer_rows=int(self.work.cb_i.shape[0]),
+                           spill_rows=int(self.work.spf.shape[1]),
+                           pair_contacts=int(st[nbk.ST_PAIR_CONTACTS]),
+                           wall_contacts=int(st[nbk.ST_WALL_CONTACTS]),
+                           nbytes=self.nbytes())
+
+    # ------------------------------------------------------------------ checkpoints
+    def state_dict(self):
+        """Copies of the :data:`CHECKPOINT` fields, keyed by field name."""
+        d = {}
+        for box, names in CHECKPOINT.items():
+            arrays = getattr(self, box)
+            for name in names:
+                d[name] = getattr(arrays, name).copy()
+        return d
+
+    def load_state_dict(self, d):
+        """Replace the :data:`CHECKPOINT` fields by copies of ``d[name]`` (dtypes kept);
+        ``chunk`` only when ``d`` has one of the same shape (the same thread count). Returns
+        whether ``chunk`` was taken."""
+        g, w = self.grains, self.walls
+        if np.shape(d["tq"]) != g.tq.shape or np.shape(d["gp"]) != g.gp.shape:
+            raise ValueError("checkpoint does not match this simulation's size/integrator")
+        if np.shape(d["whist"]) != w.whist.shape:
+            raise ValueError("checkpoint does not match this simulation's walls")
+        chunk = d.get("chunk")
+        same_chunks = chunk is not None and np.shape(chunk) == self.work.chunk.shape
+        for box, names in CHECKPOINT.items():
+            arrays = getattr(self, box)
+            new = {name: np.array(d[name], dtype=getattr(arrays, name).dtype, copy=True)
+                   for name in names if name != "chunk" or same_chunks}
+            setattr(self, box, arrays._replace(**new))
+        return same_chunks

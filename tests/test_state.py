@@ -1,0 +1,89 @@
+"""The engine's state containers (sim.state): the legend, checkpoints through an .npz (with the
+keys of earlier versions), growth inside the containers, and the statistics view."""
+import io
+import re
+
+import numpy as np
+import pytest
+
+import sim
+from sim import state as st
+
+R = 0.005
+
+
+def _pile(integrator="gear4", threads=1):
+    rng = np.random.default_rng(4)
+    g = np.arange(5) * 2.02 * R                   # a dense block: contacts from the start
+    pos = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    pos += rng.uniform(-0.03 * R, 0.03 * R, pos.shape)
+    pos[:, 2] += 1.1 * R
+    rad = R * rng.uniform(0.95, 1.05, len(pos))
+    vel = rng.normal(0.0, 0.2, pos.shape)
+    return sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
+                          walls=[sim.Plane()],
+                          dt=1e-6, integrator=integrator, skin=0.1 * R, threads=threads)
+
+
+def _same(a, b):
+    return (np.array_equal(a.position, b.position) and np.array_equal(a.velocity, b.velocity)
+            and np.array_equal(a.angular_velocity, b.angular_velocity)
+            and np.array_equal(a.contacts(), b.contacts()))
+
+
+@pytest.mark.parametrize("box", [st.Grains, st.Contacts, st.Walls, st.Work, st.Status])
+def test_every_field_has_a_legend_entry(box):
+    """Each container's docstring names every field with its shape and dtype."""
+    doc = box.__doc__
+    for name in box._fields:
+        assert re.search(rf"^    (\w+, )*{name}\b[\w, ]* : \(", doc, re.M), (box, name)
+
+
+def test_checkpoint_through_npz_continues_bit_for_bit_and_reads_old_keys():
+    a = _pile()
+    a.run(8000)
+    d = a.state_dict()
+    assert "t0" not in d and {"tq", "rq", "gp", "ids", "hist", "hst", "whist", "wst",
+                              "status", "track", "chunk", "step"} <= set(d)
+    d["t0"] = 0.0                                  # what earlier versions wrote
+    buf = io.BytesIO()
+    np.savez(buf, **{k: np.asarray(v) for k, v in d.items()})
+    buf.seek(0)
+    with np.load(buf) as z:
+        loaded = {k: z[k] for k in z.files}        # scalars come back as 0-d arrays
+    b = _pile()
+    b.load_state_dict(loaded)
+    assert b.step == a.step and b.time == a.time
+    a.run(4000)
+    b.run(4000)
+    assert a.n_contacts[0] > 20 and _same(a, b)
+    loaded["t0"] = np.array(0.5)
+    with pytest.raises(ValueError, match="t0"):
+        _pile().load_state_dict(loaded)
+
+
+def test_buffer_growth_inside_the_container_changes_nothing():
+    """A contact buffer of one row overflows at the next rebuild; run() replaces it in the
+    Work container and the trajectory is the same bit for bit."""
+    a = _pile()
+    b = _pile()
+    a.run(3000)
+    b.run(3000)
+    b.state.grow_buffer(1)
+    b._needs_rebuild = True
+    a._needs_rebuild = True
+    a.run(3000)
+    b.run(3000)
+    assert b.stats().buffer_rows > 1 and a.stats().rebuilds == b.stats().rebuilds
+    assert a.n_contacts[0] > 20 and _same(a, b)
+
+
+def test_stats_view():
+    s = _pile()
+    s.run(2000)
+    k = s.stats()
+    assert isinstance(k, st.EngineStats)
+    assert (k.pair_contacts, k.wall_contacts) == s.n_contacts
+    assert k.neighbour_slots == s.state.contacts.nb.shape[1]
+    assert k.rebuilds >= 1 and k.spill_rows == 0
+    assert k.nbytes == s.state_nbytes() > s.n * 100
