@@ -8,7 +8,10 @@ steps (and compiles the kernels or loads them from its own cache). Then the driv
 *in turn*, old, new, old, new, ..., to run ``--steps`` steps, so that a changing load on the
 machine hits both alike; only one worker runs at a time. It prints every timing, the medians
 in particle-steps per second, the new/old ratio of the medians and the median of the ratios of
-back-to-back pairs (the more robust figure on a loaded machine).
+back-to-back pairs (the more robust figure on a loaded machine), and the same per second of
+the worker's CPU time (``time.process_time``: time spent waiting for a core is not counted,
+which makes it the least noisy figure on a machine shared with other work; with
+``--threads`` > 1 it adds the threads' CPU time).
 
 Both workers run the same steps from the same state, so at the end their positions, velocities
 and contact lists must be bit-for-bit identical; the script checks that (a digest of each) and
@@ -53,10 +56,11 @@ print(json.dumps({"ready": time.perf_counter() - t0, "sim": sim.__file__}), flus
 for line in sys.stdin:
     cmd = json.loads(line)
     if cmd["op"] == "run":
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         s.run(cmd["steps"])
-        dt = time.perf_counter() - t
-        print(json.dumps({"rate": s.n * cmd["steps"] / dt}), flush=True)
+        dt, dc = time.perf_counter() - t, time.process_time() - c
+        print(json.dumps({"rate": s.n * cmd["steps"] / dt, "cpu_rate": s.n * cmd["steps"] / dc}),
+              flush=True)
     elif cmd["op"] == "digest":
         h = hashlib.sha256()
         for a in (s.position, s.velocity, s.angular_velocity, s.contacts()):
@@ -98,11 +102,15 @@ def main(argv=None) -> int:
         ready = json.loads(workers[name].stdout.readline())
         print(f"{name}: {ready['sim']} ready in {time.perf_counter() - t:.0f} s", flush=True)
     rates = {"old": [], "new": []}
+    cpu = {"old": [], "new": []}
     for r in range(a.repeats):
         for name in (("old", "new") if r % 2 == 0 else ("new", "old")):
-            rates[name].append(_ask(workers[name], op="run", steps=a.steps)["rate"])
+            got = _ask(workers[name], op="run", steps=a.steps)
+            rates[name].append(got["rate"])
+            cpu[name].append(got["cpu_rate"])
         print(f"  repeat {r + 1}: old {rates['old'][-1] / 1e6:.3f}  "
-              f"new {rates['new'][-1] / 1e6:.3f} M particle-steps/s", flush=True)
+              f"new {rates['new'][-1] / 1e6:.3f} M particle-steps/s (wall); per CPU second "
+              f"old {cpu['old'][-1] / 1e6:.3f}  new {cpu['new'][-1] / 1e6:.3f}", flush=True)
     digests = {name: _ask(w, op="digest") for name, w in workers.items()}
     for w in workers.values():
         w.stdin.write(json.dumps({"op": "quit"}) + "\n")
@@ -119,6 +127,12 @@ def main(argv=None) -> int:
     pairs = [new / old for old, new in zip(rates["old"], rates["new"])]
     print(f"  new/old {med['new'] / med['old']:.3f} (ratio of the medians); median of the "
           f"{len(pairs)} back-to-back ratios {statistics.median(pairs):.3f}")
+    cmed = {k: statistics.median(v) for k, v in cpu.items()}
+    cpairs = [new / old for old, new in zip(cpu["old"], cpu["new"])]
+    print(f"  per CPU second (process time, less sensitive to the load): old median "
+          f"{cmed['old'] / 1e6:.3f}, new median {cmed['new'] / 1e6:.3f} M particle-steps/s, "
+          f"new/old {cmed['new'] / cmed['old']:.3f}; median of the back-to-back ratios "
+          f"{statistics.median(cpairs):.3f}")
     print(f"  final state (step {digests['new']['step']}, contacts "
           f"{digests['new']['contacts']}): {'bit-for-bit identical' if same else 'DIFFERENT'}")
     return 0 if same else 1
