@@ -18,7 +18,7 @@ from .model import ContactModel
 from .walls import pack_walls, Wall
 from .kernels import neighbors as nbk
 from .kernels.stepper import run_steps, GEAR, VERLET
-from .kernels.forces import compute_forces, partition
+from .kernels.forces import forces_of, partition
 from .kernels.wallstats import wall_contact_state
 from .state import EngineState
 
@@ -208,7 +208,7 @@ class Simulation:
         saved = None
         if not update_history:
             saved = (c.hist.copy(), c.hst.copy(), w.whist.copy(), w.wst.copy())
-        code = compute_forces(*st.containers(), 1.0 / self._vunit, self.mp, self.dt)
+        code = forces_of(*st.containers(), 1.0 / self._vunit, self.mp, self.dt, False)
         if saved is not None:
             c.hist[...], c.hst[...], w.whist[...], w.wst[...] = saved
         if code != nbk.OK:

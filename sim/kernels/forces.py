@@ -252,51 +252,67 @@ def _finish(f, tau, spf, spt, chunk, cw_i, cw_f, status, errval):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def compute_forces(grains, contacts, walls, work, stat, vscale, mp, dt):
-    """Accumulate contact forces ``grains.f`` (N) and torques ``grains.tau`` (N m), both
-    (N, 3), and advance every contact spring (``contacts.hist``, ``walls.whist``) by one step
-    ``dt`` (s); serial, over the chunks of ``work.chunk`` in turn.
+def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar, wact,
+                   wnear, whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f,
+                   status, errval):
+    """Accumulate contact forces ``f`` (N) and torques ``tau`` (N m), both (N, 3), and advance
+    every contact spring (``hist``, ``whist``) by one step ``dt`` (s); serial, over the chunks
+    of ``chunk`` in turn.
 
-    The containers are those of :mod:`sim.state`. ``tq[1] * vscale`` and ``rq[1] * vscale``
-    are the velocities (m s-1, rad s-1): Gear passes its scaled derivatives with
-    ``vscale = 1/dt``, Verlet its velocities with ``vscale = 1``. ``mp`` are the contact
-    parameters (:meth:`sim.ContactModel.as_array`). The rows are split into
-    T = ``work.cw_i.shape[0]`` chunks, ``chunk[c] = [lo, hi, spill rows]`` (from
-    :func:`partition`); pairs reaching into a later chunk go through the spill buffers.
-    Returns ``OK`` or an error code (``stat.status``/``stat.errval`` name the grains and the
-    overlap).
+    The arrays are fields of the engine's containers, named as there (:mod:`sim.state` gives
+    their units and shapes); :func:`forces_of` hands them over from the containers.
+    ``pos = tq[0]``; ``vel * vscale`` and ``omega * vscale`` (``tq[1]``, ``rq[1]``) are the
+    velocities (m s-1, rad s-1): Gear passes its scaled derivatives with ``vscale = 1/dt``,
+    Verlet its velocities with ``vscale = 1``. ``mp`` are the contact parameters
+    (:meth:`sim.ContactModel.as_array`). The rows are split into T = ``cw_i.shape[0]`` chunks,
+    ``chunk[c] = [lo, hi, spill rows]`` (from :func:`partition`); pairs reaching into a later
+    chunk go through the spill buffers ``spf``, ``spt``. Returns ``OK`` or an error code
+    (``status``/``errval`` name the grains and the overlap).
     """
-    tq, rq, gp, f, tau = grains.tq, grains.rq, grains.gp, grains.f, grains.tau
-    pos, vel, omega = tq[0], tq[1], rq[1]
-    nb, nbc, hist, hst = contacts.nb, contacts.nbc, contacts.hist, contacts.hst
-    wkind, wpar, wact, wnear, whist, wst = (walls.wkind, walls.wpar, walls.wact, walls.wnear,
-                                            walls.whist, walls.wst)
-    spf, spt, chunk, cw_i, cw_f = work.spf, work.spt, work.chunk, work.cw_i, work.cw_f
     nchunk = cw_i.shape[0]
     for c in range(nchunk):
         _force_rows(c, chunk[c, 0], chunk[c, 1], pos, vel, omega, vscale, gp,
                     nb, nbc, hist, hst, wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
                     spf, spt, chunk, cw_i, cw_f)
-    return _finish(f, tau, spf, spt, chunk, cw_i, cw_f, stat.status, stat.errval)
+    return _finish(f, tau, spf, spt, chunk, cw_i, cw_f, status, errval)
 
 
 @njit(cache=True, fastmath=FASTMATH, parallel=True)
-def compute_forces_parallel(grains, contacts, walls, work, stat, vscale, mp, dt):
+def compute_forces_parallel(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
+                            wact, wnear, whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i,
+                            cw_f, status, errval):
     """:func:`compute_forces` with the chunks on parallel threads. No two threads write the
     same memory: a chunk writes its own rows, its own contact slots (the half list stores a
     pair in the row of its lower index) and its own spill buffer."""
-    tq, rq, gp, f, tau = grains.tq, grains.rq, grains.gp, grains.f, grains.tau
-    pos, vel, omega = tq[0], tq[1], rq[1]
-    nb, nbc, hist, hst = contacts.nb, contacts.nbc, contacts.hist, contacts.hst
-    wkind, wpar, wact, wnear, whist, wst = (walls.wkind, walls.wpar, walls.wact, walls.wnear,
-                                            walls.whist, walls.wst)
-    spf, spt, chunk, cw_i, cw_f = work.spf, work.spt, work.chunk, work.cw_i, work.cw_f
     nchunk = cw_i.shape[0]
     for c in prange(nchunk):
         _force_rows(c, chunk[c, 0], chunk[c, 1], pos, vel, omega, vscale, gp,
                     nb, nbc, hist, hst, wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
                     spf, spt, chunk, cw_i, cw_f)
-    return _finish(f, tau, spf, spt, chunk, cw_i, cw_f, stat.status, stat.errval)
+    return _finish(f, tau, spf, spt, chunk, cw_i, cw_f, status, errval)
+
+
+@njit(cache=True)
+def forces_of(grains, contacts, walls, work, stat, vscale, mp, dt, parallel):
+    """:func:`compute_forces` (or, with ``parallel``, :func:`compute_forces_parallel`) on the
+    engine's containers (:mod:`sim.state`): ``pos``, ``vel``, ``omega`` are ``grains.tq[0]``,
+    ``grains.tq[1]``, ``grains.rq[1]``; the other arrays are the fields of the same names.
+
+    The force kernels themselves take the arrays one by one: handing them the containers made
+    the hot loop about 3 % slower (measured with ``benchmarks/state_ab.py``)."""
+    tq, rq = grains.tq, grains.rq
+    if parallel:
+        return compute_forces_parallel(tq[0], tq[1], rq[1], vscale, grains.gp, contacts.nb,
+                                       contacts.nbc, contacts.hist, contacts.hst, walls.wkind,
+                                       walls.wpar, walls.wact, walls.wnear, walls.whist,
+                                       walls.wst, mp, dt, grains.f, grains.tau, work.spf,
+                                       work.spt, work.chunk, work.cw_i, work.cw_f, stat.status,
+                                       stat.errval)
+    return compute_forces(tq[0], tq[1], rq[1], vscale, grains.gp, contacts.nb, contacts.nbc,
+                          contacts.hist, contacts.hst, walls.wkind, walls.wpar, walls.wact,
+                          walls.wnear, walls.whist, walls.wst, mp, dt, grains.f, grains.tau,
+                          work.spf, work.spt, work.chunk, work.cw_i, work.cw_f, stat.status,
+                          stat.errval)
 
 
 @njit(cache=True)

@@ -18,7 +18,7 @@ import math
 
 from numba import njit
 
-from .forces import compute_forces, compute_forces_parallel, partition
+from .forces import forces_of, partition
 from .integrators import (gear_correct, gear_correct_parallel, gear_predict,
                           gear_predict_parallel, verlet_first_half, verlet_first_half_parallel,
                           verlet_second_half, verlet_second_half_parallel)
@@ -89,13 +89,11 @@ def run_steps(method, n_steps, dt, gc, mp, grav, skin, cutoff, max_cells,
                 if not predicted:
                     gear_predict_parallel(tq)
                     gear_predict_parallel(rq)
-                code = compute_forces_parallel(grains, contacts, walls, work, stat, 1.0 / dt,
-                                               mp, dt)
             else:
                 if not predicted:
                     gear_predict(tq)
                     gear_predict(rq)
-                code = compute_forces(grains, contacts, walls, work, stat, 1.0 / dt, mp, dt)
+            code = forces_of(grains, contacts, walls, work, stat, 1.0 / dt, mp, dt, parallel)
             if code != OK:
                 status[ST_STEP] = s
                 return s
@@ -109,10 +107,9 @@ def run_steps(method, n_steps, dt, gc, mp, grav, skin, cutoff, max_cells,
         else:
             if parallel:
                 verlet_first_half_parallel(tq, rq, dt)
-                code = compute_forces_parallel(grains, contacts, walls, work, stat, 1.0, mp, dt)
             else:
                 verlet_first_half(tq, rq, dt)
-                code = compute_forces(grains, contacts, walls, work, stat, 1.0, mp, dt)
+            code = forces_of(grains, contacts, walls, work, stat, 1.0, mp, dt, parallel)
             if code != OK:
                 status[ST_STEP] = s
                 return s
