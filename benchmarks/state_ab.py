@@ -3,8 +3,9 @@
 Two worker processes are started, one importing ``sim`` from ``--old`` (a checkout of another
 commit, e.g. ``git worktree add /tmp/old-hf 1fa9fda``) and one from this tree. Each builds the
 ``hopper bench`` standard case (alpha = 60 deg, D = 8R, the settled bed of ``--grains`` grains
-from the bench cache, paper model, Gear, dt = 1e-6 s), removes the lid and runs 2000 untimed
-steps (and compiles the kernels or loads them from its own cache). Then the driver asks them
+from the bench cache, paper model, Gear, dt = 1e-6 s), runs 200 untimed steps and, for the
+flowing phase (the default), removes the lid and runs 2000 more (compiling the kernels or
+loading them from its own cache). Then the driver asks them
 *in turn*, old, new, old, new, ..., to run ``--steps`` steps, so that a changing load on the
 machine hits both alike; only one worker runs at a time. It prints every timing, the medians
 in particle-steps per second, the new/old ratio of the medians and the median of the ratios of
@@ -42,7 +43,7 @@ import sim
 from sim.hopper import hopper_walls
 from workflow.bench import settled_bed, standard_config
 
-n, threads = int(sys.argv[1]), int(sys.argv[2])
+n, threads, phase = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
 pos, rad, height, _ = settled_bed(n, log=lambda *a: print(*a, file=sys.stderr))
 cfg = standard_config(n)
 cone, lid = hopper_walls(cfg, height)
@@ -50,8 +51,9 @@ t0 = time.perf_counter()
 s = sim.Simulation(pos, rad, cfg.model, walls=[cone, lid], dt=1e-6, integrator="gear4",
                    threads=threads)
 s.run(200)
-s.set_wall_active(lid, False)
-s.run(2000)
+if phase == "flowing":
+    s.set_wall_active(lid, False)
+    s.run(2000)
 print(json.dumps({"ready": time.perf_counter() - t0, "sim": sim.__file__}), flush=True)
 for line in sys.stdin:
     cmd = json.loads(line)
@@ -72,9 +74,9 @@ for line in sys.stdin:
 """
 
 
-def _start(tree: Path, grains: int, threads: int) -> subprocess.Popen:
+def _start(tree: Path, grains: int, threads: int, phase: str) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(tree))
-    return subprocess.Popen([sys.executable, "-c", WORKER, str(grains), str(threads)],
+    return subprocess.Popen([sys.executable, "-c", WORKER, str(grains), str(threads), phase],
                             cwd=str(tree), env=env, stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, text=True)
 
@@ -93,12 +95,15 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=500, help="steps per timed repetition")
     ap.add_argument("--repeats", type=int, default=11, help="timed repetitions per side (>= 5)")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--phase", choices=("flowing", "settled"), default="flowing",
+                    help="flowing: the lid removed and 2000 steps run first (default); "
+                         "settled: the bed at rest on the closed lid")
     a = ap.parse_args(argv)
     trees = {"old": Path(a.old).resolve(), "new": Path(a.new).resolve()}
     workers = {}
     for name, tree in trees.items():          # one at a time: compilation competes for cores
         t = time.perf_counter()
-        workers[name] = _start(tree, a.grains, a.threads)
+        workers[name] = _start(tree, a.grains, a.threads, a.phase)
         ready = json.loads(workers[name].stdout.readline())
         print(f"{name}: {ready['sim']} ready in {time.perf_counter() - t:.0f} s", flush=True)
     rates = {"old": [], "new": []}
@@ -119,7 +124,7 @@ def main(argv=None) -> int:
     med = {k: statistics.median(v) for k, v in rates.items()}
     same = digests["old"]["digest"] == digests["new"]["digest"]
     print(f"grains {a.grains}, threads {a.threads}, {a.repeats} x {a.steps} steps each, "
-          f"interleaved (flowing phase, after 2000 steps)")
+          f"interleaved ({a.phase} phase)")
     print(f"  old median {med['old'] / 1e6:.3f} M particle-steps/s "
           f"(min {min(rates['old']) / 1e6:.3f}, max {max(rates['old']) / 1e6:.3f})")
     print(f"  new median {med['new'] / 1e6:.3f} M particle-steps/s "

@@ -149,7 +149,7 @@ class Simulation:
         self._needs_rebuild = True
         self._start()
 
-    # ------------------------------------------------------------------ allocation
+    # ------------------------------------------------------------------ growth
     def _check_spill(self):
         st = self.state
         need = partition(st.contacts, st.work)

@@ -14,10 +14,10 @@ Grains live in *slots* that are re-sorted by cell at every neighbour-list rebuil
 per-grain array is in slot order, and ``Grains.ids[p]`` is the original index of the grain in
 slot p.
 
-A fixed-size array never drops anything: a kernel that would write past its end stops, sets an
-``OVERFLOW_*`` code and the size it needs in ``Status.status`` (see :mod:`sim.kernels.neighbors`),
-and :class:`EngineState` replaces the array by a larger one (``NamedTuple._replace``) before
-the kernel is called again.
+A fixed-size array never drops anything: a kernel that would write past its end stops, sets
+an ``OVERFLOW_*`` code and the size it needs in ``Status.status`` (see
+:mod:`sim.kernels.neighbors`), and :class:`EngineState` replaces the array by a larger one
+(``NamedTuple._replace``) before the kernel is called again.
 """
 from __future__ import annotations
 
@@ -235,6 +235,21 @@ class EngineStats:
 class EngineState:
     """The five containers of one simulation; allocation, growth and the checkpoint dict.
 
+    Parameters
+    ----------
+    tq, rq : (V, N, 3) float64
+        Initial integrator states (become ``grains.tq``, ``grains.rq``).
+    gp : (N, 3) float64
+        Grain constants (``grains.gp``).
+    pos : (N, 3) float64
+        Initial positions, m (the first ``grains.xref``).
+    wkind, wpar : (W,) int64, (W, P) float64
+        Packed walls (:func:`sim.walls.pack_walls`).
+    threads : int
+        Row chunks T of the kernels.
+    k : int
+        Initial neighbour slots per grain (grown on overflow).
+
     Attributes
     ----------
     grains : Grains
@@ -242,6 +257,10 @@ class EngineState:
     walls : Walls
     work : Work
     status : Status
+        The containers; growth replaces a container by a copy with a new array
+        (``_replace``), so hold the container, not its fields, across a run.
+    max_cells : int
+        Most cells of the rebuild grid, C.
     """
 
     def __init__(self, tq, rq, gp, pos, wkind, wpar, threads, k=8):
