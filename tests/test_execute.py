@@ -18,7 +18,10 @@ import xarray as xr
 
 import fake_task
 from workflow.cli import main
-from workflow.execute import ProgressBoard, format_plan, plan, run_study, task_state
+from workflow.execute import run_study
+from workflow.layout import task_state
+from workflow.plan import format_plan, plan
+from workflow.progress import ProgressBoard
 from workflow.study import load_study
 
 

@@ -18,7 +18,8 @@ import pytest
 import fake_task
 from workflow.atomic import create_exclusive
 from workflow.cli import main
-from workflow.execute import format_plan, run_study
+from workflow.execute import run_study
+from workflow.plan import format_plan
 from workflow.lock import LockError, LockInfo, _pid_start, read_lock
 from workflow.study import load_study
 

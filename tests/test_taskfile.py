@@ -11,7 +11,8 @@ import xarray as xr
 
 import fake_task
 from workflow.cube import build_cube
-from workflow.execute import format_plan, plan, run_study
+from workflow.execute import run_study
+from workflow.plan import format_plan, plan
 from workflow.study import load_study
 from workflow.taskfile import check_task_file, move_aside
 

@@ -17,7 +17,6 @@ interrupted run exits with 130 (run the same command again to continue).  Set
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import shlex
 import sys
@@ -92,11 +91,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # ------------------------------------------------------------------------------ helpers
-def _import(module: str, what: str):
-    try:
-        return importlib.import_module(module)
-    except ImportError as e:
-        raise RunError(module, None, f"{what} is not available ({e})") from None
+# The post-processing modules are imported where they are used, not at the top: matplotlib
+# (workflow.figures) alone takes about a second, which `hopper --help`, `hopper plan` and
+# `hopper run` before its tasks finish need not wait for.
+def _unavailable(module: str, what: str, e: ImportError) -> RunError:
+    return RunError(module, None, f"{what} is not available ({e})")
 
 
 def _cube(study, output: str):
@@ -111,23 +110,31 @@ def _cube(study, output: str):
 
 
 def _tables(cube, sdir: Path) -> None:
-    tables = _import("workflow.tables", "writing tables (workflow.tables.write_tables)")
-    texts = tables.write_tables(cube, sdir / "tables")
+    try:
+        from .tables import write_tables
+    except ImportError as e:
+        raise _unavailable("workflow.tables", "writing tables (workflow.tables.write_tables)",
+                           e) from None
+    texts = write_tables(cube, sdir / "tables")
     for name, text in texts.items():
         print(f"\n## {name}\n\n{text.rstrip()}")
     print(f"\n[hopper] tables written to {sdir / 'tables'}")
 
 
 def _figures(cube, sdir: Path) -> None:
-    figures = _import("workflow.figures", "drawing figures (workflow.figures.make_figures)")
-    paths = figures.make_figures(cube, sdir / "figures")
+    try:
+        from .figures import make_figures
+    except ImportError as e:
+        raise _unavailable("workflow.figures", "drawing figures (workflow.figures.make_figures)",
+                           e) from None
+    paths = make_figures(cube, sdir / "figures")
     for p in paths or []:
         print(f"[hopper] figure {p}")
 
 
 # ------------------------------------------------------------------------------ verbs
 def _cmd_plan(args) -> int:
-    from .execute import format_plan
+    from .plan import format_plan
 
     study = load_study(args.study)
     print(format_plan(study, args.output, args.workers))
@@ -148,7 +155,7 @@ def _cmd_unlock(study, args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .execute import study_dir
+    from .layout import study_dir
     from .lock import study_lock
     from .outdir import prepare_study_dir
 
@@ -208,8 +215,11 @@ def _cmd_plot(args) -> int:
 
 
 def _cmd_bench(argv: list[str]) -> int:
-    bench = _import("workflow.bench", "the benchmark (workflow.bench.main)")
-    rc = bench.main(argv)
+    try:
+        from .bench import main as bench_main
+    except ImportError as e:
+        raise _unavailable("workflow.bench", "the benchmark (workflow.bench.main)", e) from None
+    rc = bench_main(argv)
     return int(rc or 0)
 
 

@@ -5,18 +5,20 @@ show progress fed from the workers, end with a summary.
 >>> result = run_study(load_study("studies/tiny.toml"), "outputs")
 >>> print(result.summary()); result.exit_code
 
-Layout under ``<output>/<study>/``: ``study.toml`` (the resolved manifest), ``hopper.lock``
-(while a run holds the study, :mod:`workflow.lock`), and in ``tasks/`` per task ``<task>.nc``
-(written by the task function, atomically), ``<task>.ckpt`` (its checkpoint while it runs),
-``<task>.failed.json`` (why it failed, written here) and ``<task>.nc.corrupt-<UTC time>`` (a
-task file that failed the check of :mod:`workflow.taskfile`, moved aside; the task reran).
+Layout under ``<output>/<study>/``: see :mod:`workflow.layout` (``study.toml``,
+``hopper.lock``, and per task in ``tasks/`` ``<task>.nc`` written by the task function,
+atomically, ``<task>.ckpt`` its checkpoint while it runs, ``<task>.failed.json`` why it
+failed, written here, and ``<task>.nc.corrupt-<UTC time>``, a task file that failed the check
+of :mod:`workflow.taskfile`, moved aside; the task reran).  The cost plan (``hopper plan``) is
+:mod:`workflow.plan`, the progress display :mod:`workflow.progress`.
 
-The task function (default :func:`workflow.task.run_task`, imported lazily; or the
-``module:function`` named by the environment variable ``HOPPER_TASK_FUNCTION``) is called on a
-worker as ``task_fn(params, task_dir, name, progress=cb, checkpoint_interval=s, threads=n)``
-(plus ``coords={dim: value}`` when it accepts that keyword).  ``cb(dict)`` forwards the dict to
-the client as a dask worker event on a topic private to this run; the client's handler feeds
-the progress display (and an optional ``on_event`` hook).
+The task function is :func:`workflow.task.run_task` (imported plainly below), or a callable
+passed as ``task_fn``; the tests swap in fakes through the hook of
+:func:`resolve_task_function`.  It is called on a worker as
+``task_fn(params, task_dir, name, progress=cb, checkpoint_interval=s, threads=n)`` (plus
+``coords={dim: value}`` when it accepts that keyword).  ``cb(dict)`` forwards the dict to the
+client as a dask worker event on a topic private to this run; the client's handler feeds the
+progress display (and an optional ``on_event`` hook).
 """
 from __future__ import annotations
 
@@ -27,10 +29,8 @@ import importlib
 import inspect
 import json
 import logging
-import math
 import os
 import sys
-import threading
 import time
 import traceback
 import uuid
@@ -38,22 +38,29 @@ from pathlib import Path
 from typing import Any, Callable, TextIO
 
 from .atomic import write_text_atomic
-from .lock import describe as describe_lock, read_lock, study_lock
+from .layout import study_dir, study_hint, task_paths
+from .lock import study_lock
 from .outdir import OutputError, prepare_study_dir
-from .timefmt import format_seconds
+from .progress import ProgressBoard
 from .study import RunError, Study, Task, write_resolved
-from .taskfile import check_task_file, corrupt_copies, move_aside
+# The real task function, imported at module level: it brings numba, xarray and sim, which
+# `hopper --help` and the other verbs load anyway (workflow.schema imports sim.hopper,
+# workflow.accessor xarray), so this costs the CLI a few milliseconds; the dask scheduler
+# process never imports this module.
+from .task import run_task
+from .taskfile import check_task_file, move_aside
+from .texttable import format_table
+from .timefmt import format_seconds
 
-__all__ = [
-    "DEFAULT_THROUGHPUT", "RunResult", "TaskRecord", "PlanRow", "Interrupted", "run_study",
-    "plan", "format_plan", "task_state", "task_paths", "read_throughput",
-    "resolve_task_function", "open_client", "study_dir",
-]
+__all__ = ["RunResult", "TaskRecord", "Interrupted", "run_study", "resolve_task_function",
+           "open_client", "TASK_FUNCTION_ENV"]
 
 CONNECT_TIMEOUT = "20s"       # how long to try reaching an existing scheduler
-DEFAULT_THROUGHPUT = 4e6      # particle-steps per second per task, when nothing was measured
 SLOT_RECOUNT_S = 5.0          # how often a run recounts the worker threads (for the ETA)
-_THROUGHPUT_KEYS = ("particle_steps_per_s", "particle_steps_per_second", "throughput")
+#: test hook: the environment variable naming a ``module:function`` to run instead of
+#: :func:`workflow.task.run_task` (the CLI tests run fake tasks through it, in-process and in
+#: subprocesses); unset in production
+TASK_FUNCTION_ENV = "HOPPER_TASK_FUNCTION"
 log = logging.getLogger("hopperflow")
 
 
@@ -61,139 +68,32 @@ class Interrupted(Exception):
     """``hopper run`` was interrupted; checkpoints are kept and a rerun continues."""
 
 
-# ------------------------------------------------------------------------------ paths, state
-def study_dir(study: Study, output: str | os.PathLike = "outputs") -> Path:
-    return Path(output) / study.name
-
-
-def task_paths(sdir: Path, name: str) -> dict[str, Path]:
-    tdir = Path(sdir) / "tasks"
-    return {"nc": tdir / f"{name}.nc", "ckpt": tdir / f"{name}.ckpt",
-            "failed": tdir / f"{name}.failed.json"}
-
-
-def task_state(sdir: Path, name: str, task: Task | None = None) -> str:
-    """``done`` (output exists), ``failed`` (failure record), ``partial`` (checkpoint exists)
-    or ``pending``; given the ``task``, an output that fails :func:`check_task_file` is
-    ``corrupt``."""
-    p = task_paths(sdir, name)
-    if p["nc"].exists():
-        if task is not None and check_task_file(p["nc"], task) is not None:
-            return "corrupt"
-        return "done"
-    if p["failed"].exists():
-        return "failed"
-    if p["ckpt"].exists():
-        return "partial"
-    return "pending"
-
-
-def _read_failure(path: Path) -> dict:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return {}
-
-
 def _now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
 
-# ------------------------------------------------------------------------------ plan
-def read_throughput(output: str | os.PathLike = "outputs") -> tuple[float, str]:
-    """Particle-steps per second for cost estimates, and where the number came from.
-
-    Read from ``<output>/.bench.json`` (key ``particle_steps_per_s``; also accepted:
-    ``particle_steps_per_second``, ``throughput``), else :data:`DEFAULT_THROUGHPUT`.
-    """
-    path = Path(output) / ".bench.json"
-    if path.exists():
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-            for k in _THROUGHPUT_KEYS:
-                v = data.get(k) if isinstance(data, dict) else None
-                if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
-                    return float(v), f"measured, from {path}"
-        except (OSError, ValueError):
-            pass
-        return DEFAULT_THROUGHPUT, (f"default; {path} has no usable "
-                                    f"'{_THROUGHPUT_KEYS[0]}' — run `hopper bench`")
-    return DEFAULT_THROUGHPUT, "default; run `hopper bench` to measure this machine"
-
-
-@dataclasses.dataclass
-class PlanRow:
-    task: Task
-    state: str
-    particle_steps: float
-    wall_s: float
-    note: str = ""
-
-
-def plan(study: Study, output: str | os.PathLike = "outputs") -> tuple[list[PlanRow], float, str]:
-    """Every task with its state and cost: ``(rows, throughput, throughput_source)``."""
-    sdir = study_dir(study, output)
-    rate, source = read_throughput(output)
-    rows = []
-    for t in study.tasks():
-        paths = task_paths(sdir, t.name)
-        problem = check_task_file(paths["nc"], t) if paths["nc"].exists() else None
-        st = "corrupt" if problem else task_state(sdir, t.name)
-        note = ""
-        if st == "corrupt":
-            note = f"{paths['nc'].name} {problem}; `hopper run` moves it aside and reruns"
-        elif st == "failed":
-            note = _read_failure(paths["failed"]).get("reason", "")
-            if paths["ckpt"].exists():
-                note = "checkpoint kept; " + note
-        elif st == "partial":
-            note = "resumes from its checkpoint"
-        moved = corrupt_copies(paths["nc"])
-        if moved and st != "corrupt":
-            note = "; ".join(x for x in (note, f"corrupt output moved aside to {moved[-1].name}")
-                             if x)
-        cost = t.cost()
-        rows.append(PlanRow(t, st, cost, cost / rate, note))
-    return rows, rate, source
-
-
-def _table(header: list[str], rows: list[list[str]]) -> str:
-    w = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)]
-    line = lambda cells: "  ".join(c.ljust(w[i]) for i, c in enumerate(cells)).rstrip()  # noqa: E731
-    return "\n".join([line(header), line(["-" * x for x in w])] + [line(r) for r in rows])
-
-
-def format_plan(study: Study, output: str | os.PathLike = "outputs",
-                workers: int | None = None) -> str:
-    rows, rate, source = plan(study, output)
-    workers = workers or study.execution["workers"]
-    counts = {s: sum(r.state == s for r in rows) for s in ("done", "partial", "pending", "failed")}
-    n_corrupt = sum(r.state == "corrupt" for r in rows)
-    lock = describe_lock(read_lock(study_dir(study, output)), _study_hint(study, output))
-    head = (f"study {study.name}: {len(rows)} tasks over {' x '.join(study.dims) or 'no grid'} "
-            f"({', '.join(f'{n} {s}' for s, n in counts.items())}"
-            f"{f', {n_corrupt} corrupt' if n_corrupt else ''}) -> {study_dir(study, output)}\n"
-            + (f"{lock}\n" if lock else "")
-            + f"throughput: {rate:.3g} particle-steps/s per task ({source})\n")
-    body = _table(["task", "state", "grains", "particle-steps", "est. wall", "note"],
-                  [[r.task.name, r.state, str(r.task.params["grains.count"]),
-                    f"{r.particle_steps:.3g}", format_seconds(r.wall_s), r.note] for r in rows])
-    todo = [r for r in rows if r.state != "done"]
-    tot_steps = sum(r.particle_steps for r in todo)
-    tot_wall = sum(r.wall_s for r in todo)
-    tail = (f"\nto run: {len(todo)} tasks, {tot_steps:.3g} particle-steps, {format_seconds(tot_wall)} "
-            f"of task time, about {format_seconds(tot_wall / max(1, min(workers, len(todo) or 1)))} "
-            f"on {workers} worker{'s' * (workers != 1)} (partial tasks counted in full)")
-    return head + body + tail
-
-
 # ------------------------------------------------------------------------------ task function
 def resolve_task_function(task_fn: Callable | str | None = None) -> Callable:
-    """The task function: given, a ``"module:function"`` string, ``$HOPPER_TASK_FUNCTION``,
-    or :func:`workflow.task.run_task`."""
+    """The task function to run.
+
+    Parameters
+    ----------
+    task_fn : callable, str or None
+        A callable is returned as it is.  Otherwise -- the test hook -- a ``"module:function"``
+        string, else the one named by the environment variable ``$HOPPER_TASK_FUNCTION``
+        (:data:`TASK_FUNCTION_ENV`), is imported by name; with neither, the real
+        :func:`workflow.task.run_task`.
+
+    Raises
+    ------
+    RunError
+        The named function cannot be imported.
+    """
     if callable(task_fn):
         return task_fn
-    spec = task_fn or os.environ.get("HOPPER_TASK_FUNCTION") or "workflow.task:run_task"
+    spec = task_fn or os.environ.get(TASK_FUNCTION_ENV)
+    if not spec:
+        return run_task
     mod, _, attr = spec.partition(":")
     try:
         fn = getattr(importlib.import_module(mod), attr or "run_task")
@@ -261,156 +161,6 @@ def _execute_task(task_fn: Callable, params: dict, task_dir: str, name: str, top
     return {"path": str(path) if path is not None else None, "wall_s": wall, "worker": address}
 
 
-# ------------------------------------------------------------------------------ progress
-class ProgressBoard:
-    """The study-wide progress display: tasks done, simulated time per running task, ETA."""
-
-    def __init__(self, n_total: int, n_skipped: int, slots: int | None, stream: TextIO | None,
-                 interval: float | None = None, tty: bool | None = None):
-        """``slots``: tasks that run at once (worker threads); ``None`` when unknown, and then
-        the ETA is unknown too (``?``) rather than a guess."""
-        self.n_total, self.n_skipped = n_total, n_skipped
-        self.slots = slots if slots and slots > 0 else None
-        self.stream = stream
-        self.tty = (stream is not None and hasattr(stream, "isatty") and stream.isatty()) \
-            if tty is None else tty
-        self.interval = interval if interval is not None else (1.0 if self.tty else 30.0)
-        self.lock = threading.Lock()
-        self.running: dict[str, dict] = {}     # task -> {"first": msg, "last": msg}
-        self.walls: list[float] = []           # full wall times of tasks finished this run
-        self.n_done = self.n_failed = 0
-        self.n_left = n_total - n_skipped       # tasks of this run not finished yet
-        self.messages = 0
-        self._last_render = 0.0
-        self._drawn = False
-
-    # called from the client's event-loop thread
-    def on_message(self, msg: dict) -> None:
-        name = msg.get("task")
-        if not name:
-            return
-        with self.lock:
-            self.messages += 1
-            if msg.get("phase") == "finished":
-                self.running.pop(name, None)
-                return
-            ent = self.running.setdefault(name, {"first": msg, "last": msg})
-            if ent["first"].get("sim_time") in (None, 0.0) or msg.get("phase") == "started":
-                ent["first"] = msg
-            ent["last"] = msg
-
-    def set_slots(self, slots: int | None) -> None:
-        """A new count of the worker threads; ``None`` (not counted) keeps the last one."""
-        if slots and slots > 0:
-            with self.lock:
-                self.slots = slots
-
-    def attempt_failed(self, name: str) -> None:
-        with self.lock:
-            self.running.pop(name, None)
-
-    def finished(self, name: str, ok: bool, wall: float | None) -> None:
-        with self.lock:
-            self.running.pop(name, None)
-            self.n_left -= 1
-            if ok:
-                self.n_done += 1
-                if wall:
-                    self.walls.append(wall)
-            else:
-                self.n_failed += 1
-
-    @staticmethod
-    def _remaining(ent: dict) -> tuple[float | None, float | None]:
-        """(remaining wall s, full-task wall s) estimated from a running task's messages."""
-        a, b = ent["first"], ent["last"]
-        try:
-            ds = float(b["sim_time"]) - float(a["sim_time"])
-            dw = float(b["wall_s"]) - float(a["wall_s"])
-            total = float(b["total_time"])
-            if ds <= 0 or dw <= 0:
-                return None, None
-            rate = ds / dw
-            return (total - float(b["sim_time"])) / rate, total / rate
-        except (KeyError, TypeError, ValueError):
-            return None, None
-
-    def eta(self) -> float | None:
-        with self.lock:
-            if self.slots is None:
-                return None
-            est = [self._remaining(e) for e in self.running.values()]
-            fulls = [f for _, f in est if f] + self.walls
-            per_task = sum(fulls) / len(fulls) if fulls else None
-            remaining = 0.0
-            for rem, _ in est:
-                if rem is None:
-                    if per_task is None:
-                        return None
-                    rem = per_task / 2
-                remaining += rem
-            queued = max(0, self.n_left - len(self.running))
-            if queued:
-                if per_task is None:
-                    return None
-                remaining += queued * per_task
-            return remaining / self.slots
-
-    def line(self) -> str:
-        eta = self.eta()
-        with self.lock:
-            parts = [f"{self.n_done + self.n_skipped}/{self.n_total} done"]
-            if self.n_skipped:
-                parts[0] += f" ({self.n_skipped} skipped)"
-            if self.n_failed:
-                parts.append(f"{self.n_failed} failed")
-            parts.append(f"{len(self.running)} running")
-            run = []
-            for name, ent in sorted(self.running.items()):
-                m = ent["last"]
-                st, tt = m.get("sim_time"), m.get("total_time")
-                short = name.rsplit("-", 1)[0]
-                if isinstance(st, (int, float)) and isinstance(tt, (int, float)):
-                    run.append(f"{short} {m.get('phase', '')} {st:.3g}/{tt:.3g} s".replace("  ", " "))
-                else:
-                    run.append(f"{short} {m.get('phase', '')}".strip())
-        text = "[hopper] " + ", ".join(parts)
-        if run:
-            text += " | " + "; ".join(run)
-        return text + f" | ETA {format_seconds(eta)}"
-
-    def render(self, force: bool = False) -> None:
-        if self.stream is None:
-            return
-        now = time.monotonic()
-        if not force and now - self._last_render < self.interval:
-            return
-        self._last_render = now
-        text = self.line()
-        if self.tty:
-            self.stream.write("\r\033[K" + text)
-            self._drawn = True
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
-
-    def say(self, text: str) -> None:
-        """Print a line without garbling the live display."""
-        if self.stream is None:
-            return
-        if self.tty and self._drawn:
-            self.stream.write("\r\033[K")
-        self.stream.write(text + "\n")
-        self.stream.flush()
-        if self.tty and self._drawn:
-            self._last_render = 0.0
-
-    def close(self) -> None:
-        if self.stream is not None and self.tty and self._drawn:
-            self.stream.write("\r\033[K" + self.line() + "\n")
-            self.stream.flush()
-
-
 # ------------------------------------------------------------------------------ results
 @dataclasses.dataclass
 class TaskRecord:
@@ -465,7 +215,7 @@ class RunResult:
                  reason(r)] for r in self.records]
         head = (f"study {self.study.name}: {len(self.ran)} ran, {len(self.skipped)} skipped "
                 f"(already done), {len(self.failed)} failed — {self.study_dir}")
-        text = head + "\n" + _table(["task", "state", "attempts", "wall", "reason"], rows)
+        text = head + "\n" + format_table(["task", "state", "attempts", "wall", "reason"], rows)
         if self.corrupt:
             text += (f"\n{len(self.corrupt)} task file(s) were corrupt: moved aside to "
                      f"{self.study_dir / 'tasks'}/<task>.nc.corrupt-<UTC time> (kept, not "
@@ -572,12 +322,6 @@ def _note(stream: TextIO | None, text: str) -> None:
         stream.flush()
 
 
-def _study_hint(study: Study, output: str | os.PathLike) -> str:
-    """How to name this study on the command line, for advice in messages."""
-    hint = str(study.path)
-    return hint if Path(output) == Path("outputs") else f"{hint} --output {output}"
-
-
 def run_study(study: Study, output: str | os.PathLike = "outputs", *,
               workers: int | None = None, scheduler: str | None = None, force: bool = False,
               task_fn: Callable | str | None = None, client=None,
@@ -606,7 +350,7 @@ def run_study(study: Study, output: str | os.PathLike = "outputs", *,
                   display_interval=display_interval, poll=poll)
     if not lock:
         return _run_tasks(study, sdir, **kwargs)
-    with study_lock(sdir, command, study_hint=_study_hint(study, output),
+    with study_lock(sdir, command, study_hint=study_hint(study, output),
                     warn=lambda text: _note(stream, text)):
         return _run_tasks(study, sdir, **kwargs)
 
@@ -640,7 +384,7 @@ def _select(study: Study, sdir: Path, force: bool, stream: TextIO | None
     return records, todo, corrupt
 
 
-def _record_failure(path: Path, record: dict, board: "ProgressBoard") -> None:
+def _record_failure(path: Path, record: dict, board: ProgressBoard) -> None:
     """Write ``<task>.failed.json``; on a full disk (or any write error) say so and go on —
     the run's summary still lists the failure."""
     try:
@@ -648,6 +392,50 @@ def _record_failure(path: Path, record: dict, board: "ProgressBoard") -> None:
     except OSError as e:
         board.say(f"[hopper] warning: the failure record {path} could not be written "
                   f"({type(e).__name__}: {e})")
+
+
+def _settle_attempt(fut, t: Task, sdir: Path, attempts: list[dict], retries: int, moved: str,
+                    board: ProgressBoard) -> TaskRecord | None:
+    """Account for one finished attempt (the dask future ``fut``) of task ``t``: retry it or
+    record how the task ended.
+
+    An attempt succeeded when its future finished and the task file exists: the stale failure
+    record is removed and a ``done`` record returned.  Otherwise the attempt's failure (why,
+    and the traceback) is appended to ``attempts``; while at most ``retries`` attempts have
+    failed the function returns ``None`` and the caller submits the task again, else it writes
+    ``<task>.failed.json`` (:func:`_record_failure`) and returns a ``failed`` record.
+    ``moved`` is where the task's corrupt output was moved before it ran ("" if not); every
+    outcome is told to the progress ``board``.
+    """
+    p = task_paths(sdir, t.name)
+    if fut.status == "finished":
+        res = fut.result()
+        if p["nc"].exists():
+            p["failed"].unlink(missing_ok=True)
+            board.finished(t.name, True, res["wall_s"])
+            board.say(f"[hopper] done {t.name} in {format_seconds(res['wall_s'])}")
+            return TaskRecord(t.name, t.coords, "done", len(attempts) + 1, res["wall_s"],
+                              worker=res.get("worker", ""), corrupt=moved)
+        err: dict = {"error": f"the task function returned but wrote no output {p['nc'].name}",
+                     "traceback": "", "exception": ""}
+    else:
+        err = _failure(fut)
+    err.update(attempt=len(attempts) + 1, time=_now())
+    attempts.append(err)
+    board.attempt_failed(t.name)
+    if len(attempts) <= retries:
+        board.say(f"[hopper] {t.name} attempt {err['attempt']} failed: {err['error']} — "
+                  "retrying")
+        return None
+    board.finished(t.name, False, None)
+    record = {"task": t.name, "state": "failed", "reason": err["error"], "attempts": attempts,
+              "coords": t.coords, "params": t.params, "recorded": _now()}
+    if moved:
+        record["corrupt_output_moved_to"] = moved
+    _record_failure(p["failed"], record, board)
+    board.say(f"[hopper] FAILED {t.name} after {len(attempts)} attempt(s): {err['error']}")
+    return TaskRecord(t.name, t.coords, "failed", len(attempts), reason=err["error"],
+                      corrupt=moved)
 
 
 def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, client,
@@ -724,44 +512,12 @@ def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, 
             done_now = [f for f in list(pending) if f.done()]
             for fut in done_now:
                 t = pending.pop(fut)
-                p = task_paths(sdir, t.name)
-                moved = corrupt.get(t.name, "")
-                if fut.status == "finished":
-                    res = fut.result()
-                    if not p["nc"].exists():
-                        err: dict = {"error": "the task function returned but wrote no "
-                                              f"output {p['nc'].name}", "traceback": "",
-                                     "exception": ""}
-                    else:
-                        p["failed"].unlink(missing_ok=True)
-                        records[t.name] = TaskRecord(t.name, t.coords, "done",
-                                                     len(attempts[t.name]) + 1, res["wall_s"],
-                                                     worker=res.get("worker", ""),
-                                                     corrupt=moved)
-                        board.finished(t.name, True, res["wall_s"])
-                        board.say(f"[hopper] done {t.name} in {format_seconds(res['wall_s'])}")
-                        continue
-                else:
-                    err = _failure(fut)
-                err.update(attempt=len(attempts[t.name]) + 1, time=_now())
-                attempts[t.name].append(err)
-                board.attempt_failed(t.name)
-                if len(attempts[t.name]) <= int(ex["retries"]):
-                    board.say(f"[hopper] {t.name} attempt {err['attempt']} failed: "
-                              f"{err['error']} — retrying")
+                rec = _settle_attempt(fut, t, sdir, attempts[t.name], int(ex["retries"]),
+                                      corrupt.get(t.name, ""), board)
+                if rec is None:
                     submit(t)
-                    continue
-                board.finished(t.name, False, None)
-                record = {"task": t.name, "state": "failed", "reason": err["error"],
-                          "attempts": attempts[t.name], "coords": t.coords,
-                          "params": t.params, "recorded": _now()}
-                if moved:
-                    record["corrupt_output_moved_to"] = moved
-                _record_failure(p["failed"], record, board)
-                records[t.name] = TaskRecord(t.name, t.coords, "failed", len(attempts[t.name]),
-                                             reason=err["error"], corrupt=moved)
-                board.say(f"[hopper] FAILED {t.name} after {len(attempts[t.name])} "
-                          f"attempt(s): {err['error']}")
+                else:
+                    records[t.name] = rec
             board.render()
             if pending:
                 time.sleep(poll)

@@ -1,0 +1,62 @@
+"""Where a study's files live under the output root, and the state of each task read from them.
+
+Layout under ``<output>/<study>/``: ``study.toml`` (the resolved manifest), ``hopper.lock``
+(while a run holds the study, :mod:`workflow.lock`), and in ``tasks/`` per task ``<task>.nc``
+(its result), ``<task>.ckpt`` (its checkpoint while it runs), ``<task>.failed.json`` (why it
+failed) and ``<task>.nc.corrupt-<UTC time>`` (a task file that failed the check of
+:mod:`workflow.taskfile`, moved aside).  Used by the executor (:mod:`workflow.execute`) and by
+the cost plan (:mod:`workflow.plan`).
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from .study import Study, Task
+from .taskfile import check_task_file
+
+__all__ = ["study_dir", "task_paths", "task_state", "read_failure", "study_hint"]
+
+
+def study_dir(study: Study, output: str | os.PathLike = "outputs") -> Path:
+    """The folder of ``study`` under the output root ``output``: ``<output>/<study name>``."""
+    return Path(output) / study.name
+
+
+def task_paths(sdir: Path, name: str) -> dict[str, Path]:
+    """The files of task ``name`` in the study folder ``sdir``: keys ``nc`` (result),
+    ``ckpt`` (checkpoint) and ``failed`` (failure record)."""
+    tdir = Path(sdir) / "tasks"
+    return {"nc": tdir / f"{name}.nc", "ckpt": tdir / f"{name}.ckpt",
+            "failed": tdir / f"{name}.failed.json"}
+
+
+def task_state(sdir: Path, name: str, task: Task | None = None) -> str:
+    """``done`` (output exists), ``failed`` (failure record), ``partial`` (checkpoint exists)
+    or ``pending``; given the ``task``, an output that fails :func:`check_task_file` is
+    ``corrupt``."""
+    p = task_paths(sdir, name)
+    if p["nc"].exists():
+        if task is not None and check_task_file(p["nc"], task) is not None:
+            return "corrupt"
+        return "done"
+    if p["failed"].exists():
+        return "failed"
+    if p["ckpt"].exists():
+        return "partial"
+    return "pending"
+
+
+def read_failure(path: Path) -> dict:
+    """The failure record at ``path`` (a ``<task>.failed.json``), ``{}`` when unreadable."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+
+
+def study_hint(study: Study, output: str | os.PathLike) -> str:
+    """How to name this study on the command line, for advice in messages."""
+    hint = str(study.path)
+    return hint if Path(output) == Path("outputs") else f"{hint} --output {output}"
