@@ -3,7 +3,8 @@ and accumulate binned velocity fields and the discharged mass (paper, section 2)
 
 One :class:`HopperRun` is one task: a pure function of its :class:`HopperConfig` (seed
 included). It checkpoints its whole state atomically at a wall-clock interval and resumes
-from the checkpoint bit for bit. It knows nothing of studies, dask or NetCDF: the result is a
+from the checkpoint bit for bit (:mod:`sim.checkpoint`); where reinserted grains go is the
+pure function :func:`sim.reinsertion.reinsert_positions`. It knows nothing of studies, dask or NetCDF: the result is a
 :class:`HopperResult` of plain arrays.
 
 Timeline (steps of ``dt``)::
@@ -22,18 +23,16 @@ import time as _time
 from dataclasses import dataclass, field, asdict
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from .checkpoint import load_checkpoint, save_checkpoint
 from .errors import SimulationError
 from .model import ContactModel
+from .reinsertion import REINSERTION_CANDIDATES, HopperGeometry, ReinsertionError, \
+    reinsert_positions
 from .simulation import Simulation, INTEGRATORS
 from .walls import Cone, Disk
 from .kernels.binning import accumulate_sample, accumulate_wall_contacts
 
-#: reinsertion rules → random candidate positions per reinserted grain (the lowest local
-#: surface among them wins): "uniform" is the paper's (one random position on the top
-#: surface), "lowest" fills the lowest parts of the surface first
-REINSERTION_CANDIDATES = {"uniform": 1, "lowest": 8}
 #: smallest spacing of the initial lattice, in units of the largest grain radius: the largest
 #: grains start 5 % of their diameter apart (one rule, used by the study schema too)
 MIN_LATTICE_SPACING = 2.1
@@ -293,6 +292,13 @@ def hopper_walls(cfg: HopperConfig, height: float):
     return cone, lid
 
 
+def hopper_geometry(cfg: HopperConfig, height: float) -> HopperGeometry:
+    """The cone, orifice and grain sizes of ``cfg`` with a cone of ``height`` (m), as
+    :func:`sim.reinsertion.reinsert_positions` takes them."""
+    return HopperGeometry(alpha_deg=cfg.alpha_deg, z_orifice=cfg.z_orifice, height=height,
+                          radius=cfg.radius, r_max=cfg.r_max)
+
+
 def bin_edges(cfg: HopperConfig, height: float):
     """Edges of the rho bins and of the (r, z) field grid, m."""
     r_top = height / cfg.tan_alpha
@@ -349,7 +355,7 @@ class HopperRun:
         self._build(skin, threads)
         self.resumed = False
         if self.checkpoint_path and os.path.exists(self.checkpoint_path):
-            self._load_checkpoint(self.checkpoint_path)
+            load_checkpoint(self, self.checkpoint_path)
             self.resumed = True
 
     # ---------------------------------------------------------------- set-up
@@ -363,6 +369,7 @@ class HopperRun:
                                                n)
         vel = self.rng.normal(0.0, cfg.initial_speed, (n, 3))
         self.cone, self.lid = hopper_walls(cfg, self.height)
+        self.geometry = hopper_geometry(cfg, self.height)
         self.sim = Simulation(pos, radius, cfg.model, density=cfg.density, velocity=vel,
                               walls=[self.cone, self.lid], gravity=(0.0, 0.0, -cfg.gravity),
                               dt=cfg.dt, integrator=cfg.integrator, skin=skin,
@@ -430,67 +437,21 @@ class HopperRun:
         """Put every grain more than one diameter below the orifice back on the top surface
         of the material, at rest, overlapping nothing (paper, section 2). Returns the count.
 
-        Each grain goes just above the local surface (the highest grain within one diameter
-        horizontally, 2.05 R_max above it) at a random position of the cross-section, drawn
-        uniformly, where it fits inside the cone. ``reinsertion = "uniform"`` (the paper's)
-        takes one such position; ``"lowest"`` takes the lowest of 8, so that the feed fills the
-        lowest parts of the surface first and a uniform feed over a non-uniform outflow does
-        not pile grains up at the walls while a crater deepens at the centre.
+        Where each goes is :func:`sim.reinsertion.reinsert_positions` (the rule
+        ``cfg.reinsertion``, the run's random generator); a grain that finds no place stops
+        the run with a :class:`sim.SimulationError`.
         """
-        cfg = self.cfg
-        x = self.sim.position
-        rad = self.sim.radius
-        gone = np.flatnonzero(x[:, 2] < cfg.z_orifice - 2.0 * cfg.radius)
+        try:
+            gone, placed = reinsert_positions(self.sim.position, self.sim.radius, self.geometry,
+                                              self.cfg.reinsertion, self.rng)
+        except ReinsertionError as e:
+            raise SimulationError(
+                f"could not reinsert grain {e.grain} without overlap at t = "
+                f"{self.sim.time:.6g} s (highest grain at {e.top:.4g} m, cone top at "
+                f"{e.height:.4g} m): the hopper is too full for {self.cfg.n_grains} grains",
+                self.sim.step, self.sim.time, (e.grain,)) from None
         if gone.size == 0:
             return 0
-        stay = np.ones(len(x), dtype=bool)
-        stay[gone] = False
-        bed = x[stay & (x[:, 2] >= cfg.z_orifice)]
-        top = float(bed[:, 2].max()) if len(bed) else cfg.z_orifice
-        tree = cKDTree(x[stay]) if stay.any() else None
-        tree2d = cKDTree(bed[:, :2]) if len(bed) else None
-        rmax = cfg.r_max
-        sin_a = math.sin(math.radians(cfg.alpha_deg))
-        inset = 1.1 * rmax / sin_a                  # keep the grain clear of the wall
-        placed = np.empty((0, 3))
-        ncand = REINSERTION_CANDIDATES[cfg.reinsertion]
-        for i in gone:
-            for attempt in range(200):
-                z_ref = min(top, self.height - 3 * rmax)
-                r_allowed = max(z_ref / cfg.tan_alpha - inset, 0.0)
-                rr = r_allowed * np.sqrt(self.rng.uniform(size=ncand))
-                th = self.rng.uniform(0, 2 * np.pi, ncand)
-                cand = np.stack([rr * np.cos(th), rr * np.sin(th)], axis=1)
-                z_loc = np.full(ncand, cfg.z_orifice)
-                if tree2d is not None:
-                    for c, near in enumerate(tree2d.query_ball_point(cand, 2.0 * rmax)):
-                        if near:
-                            z_loc[c] = bed[near, 2].max()
-                if len(placed):
-                    d2 = ((placed[None, :, :2] - cand[:, None, :]) ** 2).sum(axis=2)
-                    close = d2 < (2.0 * rmax) ** 2
-                    z_loc = np.maximum(z_loc, np.where(close, placed[None, :, 2], -np.inf)
-                                       .max(axis=1))
-                # a candidate is usable if the grain fits inside the cone at its height
-                pz = z_loc + 2.05 * rmax
-                usable = (pz <= self.height - rmax) & (pz / cfg.tan_alpha - inset >= rr)
-                if not usable.any():
-                    continue
-                best = int(np.argmin(np.where(usable, z_loc, np.inf)))
-                p = np.array([cand[best, 0], cand[best, 1], pz[best]])
-                if tree is not None and tree.query_ball_point(p, rad[i] + rmax * 1.001):
-                    continue
-                if len(placed) and np.min(((placed - p) ** 2).sum(axis=1)) < (
-                        rad[i] + rmax * 1.001) ** 2:
-                    continue
-                placed = np.vstack([placed, p])
-                break
-            else:
-                raise SimulationError(
-                    f"could not reinsert grain {int(i)} without overlap at t = "
-                    f"{self.sim.time:.6g} s (highest grain at {top:.4g} m, cone top at "
-                    f"{self.height:.4g} m): the hopper is too full for {cfg.n_grains} grains",
-                    self.sim.step, self.sim.time, (int(i),))
         self.sim.place(gone, placed)
         self.above[gone] = True
         self.n_reinserted += int(gone.size)
@@ -608,53 +569,5 @@ class HopperRun:
 
     # ---------------------------------------------------------------- checkpoints
     def save_checkpoint(self, path, wall_s=0.0):
-        """Write the whole state to ``path`` atomically (temporary file, then rename)."""
-        state = {f"sim__{k}": np.asarray(v) for k, v in self.sim.state_dict().items()}
-        state.update({f"acc__{k}": v for k, v in {**self.acc, **self.wall_acc}.items()})
-        meta = {
-            "fingerprint": self.cfg.fingerprint(),
-            "rng": self.rng.bit_generator.state,
-            "opened": self.opened,
-            "discharged": self.discharged,
-            "crossed": self.crossed,
-            "n_reinserted": self.n_reinserted,
-            "ke_open": self.ke_open,
-            "series": self.series,
-            "wall_time": self.wall_time_before + wall_s,
-        }
-        state["meta"] = np.array(json.dumps(meta))
-        state["above"] = self.above
-        tmp = f"{path}.tmp-{os.getpid()}"
-        try:
-            with open(tmp, "wb") as fh:
-                np.savez(fh, **state)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:           # a full disk, an interrupt: no half-written file stays
-            if os.path.exists(tmp):
-                os.remove(tmp)
-            raise
-
-    def _load_checkpoint(self, path):
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(str(z["meta"]))
-            if meta["fingerprint"] != self.cfg.fingerprint():
-                raise ValueError(f"checkpoint {path} belongs to other parameters; remove it "
-                                 f"or run with the parameters it was made with")
-            sim_state = {k[5:]: z[k] for k in z.files if k.startswith("sim__")}
-            for k in ("step", "t0", "needs_rebuild"):
-                sim_state[k] = sim_state[k].item()
-            self.sim.load_state_dict(sim_state)
-            for acc in (self.acc, self.wall_acc):
-                for k in acc:
-                    acc[k] = np.array(z[f"acc__{k}"])
-            self.above = np.array(z["above"])
-        self.rng.bit_generator.state = meta["rng"]
-        self.opened = meta["opened"]
-        self.discharged = meta["discharged"]
-        self.crossed = meta["crossed"]
-        self.n_reinserted = meta["n_reinserted"]
-        self.ke_open = meta["ke_open"]
-        self.series = meta["series"]
-        self.wall_time_before = meta["wall_time"]
+        """Write the whole state to ``path`` atomically (:func:`sim.checkpoint.save_checkpoint`)."""
+        save_checkpoint(self, path, wall_s)

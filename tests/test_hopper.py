@@ -1,15 +1,16 @@
 """The hopper protocol: conservation, walls hold, nothing leaves while closed, reinsertion
 without overlap, binning against a NumPy reference, checkpoint/resume, the NetCDF file."""
+import dataclasses
 import math
 
 import numpy as np
 import pytest
-from scipy import stats
 from scipy.spatial import cKDTree
 
 import sim
 from sim.hopper import HopperConfig, HopperRun
 from sim.kernels.binning import accumulate_sample
+from sim.reinsertion import reinsert_positions
 
 R = 0.005
 
@@ -237,64 +238,38 @@ def test_grain_outside_the_hopper_stops_the_task():
         run.run()
 
 
-# ---------------------------------------------------------------- reinsertion rules
+# ---------------------------------------------------------------- reinsertion
+# The rules themselves (placement, overlap, uniformity) are tested on the pure function in
+# tests/test_reinsertion.py; here, that the run applies it.
 
-def _reinsert_on_flat_bed(rule, seed):
-    """A flat, dense bed layer (square lattice of 2.2 R at z = 0.13 m in a 60 deg cone) and
-    279 grains below the orifice; one reinsertion. Returns the reinserted grains' positions
-    and the radius of the cross-section they may use, m."""
-    cfg = HopperConfig(n_grains=400, radius=R, polydispersity=0.0, orifice_diameter=8 * R,
-                       alpha_deg=60.0, reinsertion=rule, seed=seed, dt=5e-6,
-                       integrator="verlet", settle_time=0.0, duration=0.01,
-                       sample_interval=0.005, average_start=0.0, reinsert_interval=0.005)
+@pytest.mark.parametrize("rule", ["uniform", "lowest"])
+def test_run_applies_the_pure_reinsertion(rule):
+    cfg = small_config(n_grains=100, settle_time=0.002, duration=0.004, average_start=0.0,
+                       sample_interval=0.002, reinsert_interval=0.002, reinsertion=rule)
     run = HopperRun(cfg)
-    sin_a, z_b = math.sin(math.radians(60.0)), 0.13
-    g = np.arange(-40, 41) * 2.2 * R
-    xx, yy = np.meshgrid(g, g)
-    keep = np.hypot(xx, yy) <= z_b / cfg.tan_alpha - 1.2 * R / sin_a
-    layer = np.stack([xx[keep], yy[keep], np.full(keep.sum(), z_b)], 1)
-    k = np.arange(cfg.n_grains - len(layer))
-    below = np.stack([(k % 20) * 2.5 * R, (k // 20) * 2.5 * R, np.full(k.size, -0.2)], 1)
-    run.sim.place(np.arange(cfg.n_grains), np.vstack([layer, below]))
-    assert run.reinsert() == k.size
-    return run.sim.position[len(layer):], z_b / cfg.tan_alpha - 1.1 * R / sin_a
+    x = run.sim.position
+    x[:7, 2] = cfg.z_orifice - 3 * R                  # seven grains left through the orifice
+    x[:7, 0] = np.arange(7) * 3 * R
+    x[:7, 1] = 0.0
+    run.sim.place(np.arange(7), x[:7])
+    rng = np.random.default_rng()
+    rng.bit_generator.state = run.rng.bit_generator.state
+    index, new = reinsert_positions(run.sim.position, run.sim.radius, run.geometry, rule, rng)
+    assert np.array_equal(index, np.arange(7))
+    assert run.reinsert() == 7 and run.n_reinserted == 7 and run.above[:7].all()
+    assert np.array_equal(run.sim.position[:7], new)
+    assert run.rng.bit_generator.state == rng.bit_generator.state
+    assert run.reinsert() == 0
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_uniform_reinsertion_is_uniform_over_the_cross_section(seed):
-    """Counts in 32 equal-area cells (4 rings x 8 sectors) of the top cross-section: the
-    uniform rule (the paper's) gives Poisson counts, chi-square with 31 degrees of freedom
-    inside its central 98 %; the "lowest" rule fills hollows first, so its counts are far too
-    even (chi-square below its 1 % quantile): the test tells the two apart."""
-    def dispersion(rule):
-        x, r_allowed = _reinsert_on_flat_bed(rule, seed)
-        r2 = (x[:, 0] ** 2 + x[:, 1] ** 2) / r_allowed ** 2
-        assert r2.max() <= 1.0 + 1e-9
-        ring = np.minimum((r2 * 4).astype(int), 3)
-        sector = ((np.arctan2(x[:, 1], x[:, 0]) + np.pi) / (np.pi / 4)).astype(int) % 8
-        counts = np.bincount(ring * 8 + sector, minlength=32)
-        expected = len(x) / 32
-        return stats.chi2.cdf(((counts - expected) ** 2 / expected).sum(), 31)
-
-    assert 0.01 < dispersion("uniform") < 0.99
-    assert dispersion("lowest") < 0.01
-
-
-def test_failed_checkpoint_write_leaves_no_file(tmp_path, monkeypatch):
-    """A full disk while the checkpoint is written: the error propagates, the previous
-    checkpoint stays as it was and no temporary file is left behind."""
-    import errno
+def test_a_full_hopper_stops_the_run_with_the_time():
     cfg = small_config(n_grains=100, settle_time=0.002, duration=0.004, average_start=0.0,
                        sample_interval=0.002, reinsert_interval=0.002)
     run = HopperRun(cfg)
-    ckpt = tmp_path / "x.ckpt"
-    run.save_checkpoint(ckpt)
-    before = ckpt.read_bytes()
-
-    def full(*a, **k):
-        raise OSError(errno.ENOSPC, "No space left on device")
-    monkeypatch.setattr(np, "savez", full)
-    with pytest.raises(OSError):
-        run.save_checkpoint(ckpt)
-    assert ckpt.read_bytes() == before
-    assert [p.name for p in tmp_path.iterdir()] == ["x.ckpt"]
+    run.geometry = dataclasses.replace(run.geometry, height=float(run.sim.position[:, 2].max()))
+    x = run.sim.position[:1]
+    x[0, 2] = cfg.z_orifice - 3 * R
+    run.sim.place([0], x)
+    with pytest.raises(sim.SimulationError, match=r"could not reinsert grain 0 without overlap "
+                                                  r"at t = 0 s .*too full for 100 grains"):
+        run.reinsert()

@@ -1,0 +1,162 @@
+"""Reinsertion: grains that left through the orifice go back on the top surface of the material
+(paper, section 2).
+
+A pure function of the grains' positions and radii, the hopper's geometry, the rule and a
+random generator: :func:`reinsert_positions` returns which grains move and where to; it needs
+no :class:`sim.Simulation` (:meth:`sim.hopper.HopperRun.reinsert` applies the result to one).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .errors import SimulationError
+
+__all__ = ["REINSERTION_CANDIDATES", "HopperGeometry", "ReinsertionError", "reinsert_positions"]
+
+#: reinsertion rules → random candidate positions per reinserted grain (the lowest local
+#: surface among them wins): "uniform" is the paper's (one random position on the top
+#: surface), "lowest" fills the lowest parts of the surface first
+REINSERTION_CANDIDATES = {"uniform": 1, "lowest": 8}
+#: draws of candidate positions per grain before reinsertion gives up
+MAX_ATTEMPTS = 200
+
+
+@dataclass(frozen=True)
+class HopperGeometry:
+    """The hopper as reinsertion sees it: a cone with its vertex at the origin, axis along z.
+
+    Attributes
+    ----------
+    alpha_deg : float
+        Wall angle from the horizontal, degrees.
+    z_orifice : float
+        Height of the orifice plane above the vertex, m.
+    height : float
+        Height of the cone's top above the vertex, m.
+    radius : float
+        Mean grain radius R, m: grains more than 2R below the orifice plane are reinserted.
+    r_max : float
+        Largest grain radius, m.
+    """
+
+    alpha_deg: float
+    z_orifice: float
+    height: float
+    radius: float
+    r_max: float
+
+    @property
+    def tan_alpha(self) -> float:
+        return math.tan(math.radians(self.alpha_deg))
+
+
+class ReinsertionError(SimulationError):
+    """No place without overlap was found for a grain: the hopper is too full.
+
+    Attributes ``grain`` (its index), ``top`` (height of the highest grain of the bed, m) and
+    ``height`` (the cone's top, m) carry the facts of the message; ``grains`` is ``(grain,)``.
+    """
+
+    def __init__(self, grain: int, top: float, height: float, n_grains: int):
+        super().__init__(f"could not reinsert grain {grain} without overlap (highest grain at "
+                         f"{top:.4g} m, cone top at {height:.4g} m): the hopper is too full "
+                         f"for {n_grains} grains", grains=(grain,))
+        self.grain, self.top, self.height = grain, top, height
+
+
+def reinsert_positions(position: np.ndarray, radius: np.ndarray, geometry: HopperGeometry,
+                       rule: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Where to put back every grain more than one diameter below the orifice: on the top
+    surface of the material, overlapping nothing.
+
+    Each grain goes just above the local surface (the highest grain within one diameter
+    horizontally, 2.05 R_max above it) at a random position of the cross-section, drawn
+    uniformly, where it fits inside the cone.  ``rule = "uniform"`` (the paper's) takes one
+    such position; ``"lowest"`` takes the lowest of 8, so that the feed fills the lowest parts
+    of the surface first and a uniform feed over a non-uniform outflow does not pile grains up
+    at the walls while a crater deepens at the centre.  Grains are placed one after the other,
+    each clear of the bed and of those placed before it.
+
+    Parameters
+    ----------
+    position : (N, 3) float ndarray
+        Grain centres, m (not modified).
+    radius : (N,) float ndarray
+        Grain radii, m.
+    geometry : HopperGeometry
+        The cone, the orifice and the grain sizes.
+    rule : str
+        ``"uniform"`` or ``"lowest"`` (the keys of :data:`REINSERTION_CANDIDATES`).
+    rng : numpy.random.Generator
+        The source of the random positions (advanced; the same state gives the same result).
+
+    Returns
+    -------
+    index : (K,) int ndarray
+        The grains to move: those with ``z < z_orifice - 2 R``, in increasing order.
+    new_position : (K, 3) float ndarray
+        Their new centres, m, in the order of ``index`` (``(0, 3)`` when none moves).
+
+    Raises
+    ------
+    ReinsertionError
+        A grain found no free place in :data:`MAX_ATTEMPTS` draws.
+    KeyError
+        ``rule`` is not a reinsertion rule.
+    """
+    x = position
+    rad = radius
+    g = geometry
+    ncand = REINSERTION_CANDIDATES[rule]
+    tan_alpha = g.tan_alpha
+    gone = np.flatnonzero(x[:, 2] < g.z_orifice - 2.0 * g.radius)
+    if gone.size == 0:
+        return gone, np.empty((0, 3))
+    stay = np.ones(len(x), dtype=bool)
+    stay[gone] = False
+    bed = x[stay & (x[:, 2] >= g.z_orifice)]
+    top = float(bed[:, 2].max()) if len(bed) else g.z_orifice
+    tree = cKDTree(x[stay]) if stay.any() else None
+    tree2d = cKDTree(bed[:, :2]) if len(bed) else None
+    rmax = g.r_max
+    sin_a = math.sin(math.radians(g.alpha_deg))
+    inset = 1.1 * rmax / sin_a                  # keep the grain clear of the wall
+    placed = np.empty((0, 3))
+    for i in gone:
+        for attempt in range(MAX_ATTEMPTS):
+            z_ref = min(top, g.height - 3 * rmax)
+            r_allowed = max(z_ref / tan_alpha - inset, 0.0)
+            rr = r_allowed * np.sqrt(rng.uniform(size=ncand))
+            th = rng.uniform(0, 2 * np.pi, ncand)
+            cand = np.stack([rr * np.cos(th), rr * np.sin(th)], axis=1)
+            z_loc = np.full(ncand, g.z_orifice)
+            if tree2d is not None:
+                for c, near in enumerate(tree2d.query_ball_point(cand, 2.0 * rmax)):
+                    if near:
+                        z_loc[c] = bed[near, 2].max()
+            if len(placed):
+                d2 = ((placed[None, :, :2] - cand[:, None, :]) ** 2).sum(axis=2)
+                close = d2 < (2.0 * rmax) ** 2
+                z_loc = np.maximum(z_loc, np.where(close, placed[None, :, 2], -np.inf)
+                                   .max(axis=1))
+            # a candidate is usable if the grain fits inside the cone at its height
+            pz = z_loc + 2.05 * rmax
+            usable = (pz <= g.height - rmax) & (pz / tan_alpha - inset >= rr)
+            if not usable.any():
+                continue
+            best = int(np.argmin(np.where(usable, z_loc, np.inf)))
+            p = np.array([cand[best, 0], cand[best, 1], pz[best]])
+            if tree is not None and tree.query_ball_point(p, rad[i] + rmax * 1.001):
+                continue
+            if len(placed) and np.min(((placed - p) ** 2).sum(axis=1)) < (
+                    rad[i] + rmax * 1.001) ** 2:
+                continue
+            placed = np.vstack([placed, p])
+            break
+        else:
+            raise ReinsertionError(int(i), top, g.height, len(x))
+    return gone, placed
