@@ -4,8 +4,8 @@ and accumulate binned velocity fields and the discharged mass (paper, section 2)
 One :class:`HopperRun` is one task: a pure function of its :class:`HopperConfig` (seed
 included). It checkpoints its whole state atomically at a wall-clock interval and resumes
 from the checkpoint bit for bit (:mod:`sim.checkpoint`); where reinserted grains go is the
-pure function :func:`sim.reinsertion.reinsert_positions`. It knows nothing of studies, dask or NetCDF: the result is a
-:class:`HopperResult` of plain arrays.
+pure function :func:`sim.reinsertion.reinsert_positions`. It knows nothing of studies, dask
+or NetCDF: the result is a :class:`HopperResult` of plain arrays.
 
 Timeline (steps of ``dt``)::
 
