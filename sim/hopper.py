@@ -66,7 +66,7 @@ class HopperConfig:
     dt : float
         Time step, s (paper: 1e-6).
     integrator : str
-        "gear4" (paper) or "verlet".
+        "gear4" (paper), "verlet" or "implicit" (see :class:`sim.Simulation`).
     lattice_spacing : float
         Spacing of the initial cubic lattice, m (paper: 3R to 4R).
     settle_time : float

@@ -145,15 +145,18 @@ class ContactModel:
         decay = math.exp(-dt / T)
         return decay, -T * math.expm1(-dt / T)
 
-    def as_array(self, dt: float = 0.0) -> np.ndarray:
+    def as_array(self, dt: float = 0.0, split: bool = False) -> np.ndarray:
         """Pack the parameters for the kernels (layout in :mod:`sim.kernels.contact`), shape
-        (15,); ``dt`` (s) sets the per-step constants of the wall spring's memory."""
+        (16,); ``dt`` (s) sets the per-step constants of the wall spring's memory; ``split``
+        marks the "implicit" integrator (elastic normal force in the force kernels, the dashpot
+        applied exactly by :mod:`sim.kernels.dissipation`)."""
         decay, dt_w = self.wall_spring_step(dt)
         return np.array([self.E_eff, self.E_eff_wall, self.A, self.kt, self.gamma_t,
                          self.mu_s, self.mu_d, self.max_overlap,
                          self.wall_value("A"), self.wall_value("kt"),
                          self.wall_value("gamma_t"), self.wall_value("mu_s"),
-                         self.wall_value("mu_d"), decay, dt_w], dtype=np.float64)
+                         self.wall_value("mu_d"), decay, dt_w, 1.0 if split else 0.0],
+                        dtype=np.float64)
 
     def to_dict(self) -> dict:
         return asdict(self)

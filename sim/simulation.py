@@ -15,12 +15,12 @@ from .errors import SimulationError
 from .model import ContactModel
 from .walls import pack_walls, Wall
 from .kernels import neighbors as nbk
-from .kernels.stepper import run_steps, GEAR, VERLET
+from .kernels.stepper import run_steps, GEAR, IMPLICIT, VERLET
 from .kernels.forces import compute_forces, partition, CW_SIZE
 from .kernels.wallstats import wall_contact_state
 
 #: integrator names → (kernel method, number of stored values)
-INTEGRATORS = {"gear4": (GEAR, 5), "verlet": (VERLET, 3)}
+INTEGRATORS = {"gear4": (GEAR, 5), "verlet": (VERLET, 3), "implicit": (IMPLICIT, 3)}
 GEAR_C = (19.0 / 90.0, 3.0 / 4.0, 1.0, 1.0 / 2.0, 1.0 / 12.0)
 
 
@@ -48,10 +48,12 @@ class Simulation:
     walls : list of Wall
     gravity : (3,) array, m s-2
     dt : float, s
-    integrator : {"gear4", "verlet"}
+    integrator : {"gear4", "verlet", "implicit"}
         "gear4" is the paper's fourth-order (5-value) Gear predictor–corrector; "verlet" is
         velocity Verlet (a wider stability region for the damping term; an option, not the
-        paper's scheme).
+        paper's scheme); "implicit" is velocity Verlet on the elastic and tangential forces
+        with each contact's normal dashpot integrated exactly over the step
+        (:mod:`sim.kernels.dissipation`): the paper's law without the dashpot's step limit.
     skin : float, m, optional
         Verlet-list skin; default 0.2 x the mean radius.
     gear_c0 : float
@@ -130,11 +132,11 @@ class Simulation:
         self.tq[0] = pos
         # units of the stored derivatives: Gear keeps dt * v and dt^2/2 * a (scaled values),
         # Verlet keeps v and a
-        self._vunit = self.dt if self._method == GEAR else 1.0
+        self._vunit = self.dt if self._method == GEAR else 1.0     # Verlet and implicit
         self._aunit = 0.5 * self.dt * self.dt if self._method == GEAR else 1.0
         self.tq[1] = vel * self._vunit
         self.rq[1] = omg * self._vunit
-        self.mp = self.model.as_array(self.dt)
+        self.mp = self.model.as_array(self.dt, split=self._method == IMPLICIT)
 
         self.wkind, self.wpar = pack_walls(self.walls)
         nw = len(self.walls)
@@ -142,6 +144,7 @@ class Simulation:
         self.wnear = np.zeros((n, nw), dtype=np.int8)
         self.whist = np.zeros((n, nw, 3))
         self.wst = np.zeros((n, nw), dtype=np.int8)
+        self.wlam = np.zeros((n, nw))
 
         self.f = np.zeros((n, 3))
         self.tau = np.zeros((n, 3))
@@ -176,6 +179,7 @@ class Simulation:
         self.nbc = np.zeros(n, dtype=np.int32)
         self.hist = np.zeros((n, k, 3))
         self.hst = np.zeros((n, k), dtype=np.int8)
+        self.lam = np.zeros((n, k))         # dashpot impulses of the implicit solve, N s
 
     def _alloc_buffer(self, m):
         self.cb_i = np.zeros(m, dtype=np.int32)
@@ -207,7 +211,7 @@ class Simulation:
                 self.cb_j, self.cb_z, self.cb_s, self.spf, self.spt, self.chunk,
                 self.cw_i, self.cw_f, self.status, self.errval, self.track,
                 force_rebuild, self.rebuild_every_step, self.threads > 1,
-                bool(self.status[nbk.ST_PREDICTED]))
+                bool(self.status[nbk.ST_PREDICTED]), self.lam, self.wlam)
 
     def _rebuild_now(self):
         """Rebuild the list at the current positions (growing arrays as needed)."""

@@ -11,9 +11,11 @@ Conventions (shared by grain–grain and grain–wall contacts)
 
 Model index of the parameter array ``mp`` (see :meth:`sim.ContactModel.as_array`):
 ``[E_eff_pair, E_eff_wall, A, kt, gamma_t, mu_s, mu_d, max_overlap,`` (grain–grain, shared)
-``A_w, kt_w, gamma_t_w, mu_s_w, mu_d_w, decay_w, dt_w]`` (grain–wall: the law's parameters, then
+``A_w, kt_w, gamma_t_w, mu_s_w, mu_d_w, decay_w, dt_w,`` (grain–wall: the law's parameters, then
 the wall spring's memory per step: ``zeta <- decay_w zeta + v_t dt_w``; 1 and dt for the paper's
-law).
+law) ``split]`` (1 with the "implicit" integrator: the force kernels apply only the elastic
+part of the normal force and :mod:`sim.kernels.dissipation` applies the dashpot exactly; 0 for
+the explicit schemes).
 """
 from __future__ import annotations
 
@@ -22,8 +24,8 @@ import math
 from numba import njit
 
 (MP_E_PAIR, MP_E_WALL, MP_A, MP_KT, MP_GT, MP_MUS, MP_MUD, MP_MAXOV,
- MP_W_A, MP_W_KT, MP_W_GT, MP_W_MUS, MP_W_MUD, MP_W_DECAY, MP_W_DT) = range(15)
-MP_SIZE = 15
+ MP_W_A, MP_W_KT, MP_W_GT, MP_W_MUS, MP_W_MUD, MP_W_DECAY, MP_W_DT, MP_SPLIT) = range(16)
+MP_SIZE = 16
 
 #: contact-slot state codes (int8)
 NO_CONTACT = 0
@@ -41,6 +43,47 @@ def normal_force(E_eff, sqrt_R_eff, xi, xi_dot, A):
     """
     f = E_eff * sqrt_R_eff * math.sqrt(xi) * (xi + A * xi_dot)
     return f if f > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always")
+def dashpot_impulse(u_free, c, f_el, m_eff, dt):
+    """The normal dashpot's impulse on grain i over one step, backward Euler, N s.
+
+    The paper's law ``f_n = max(0, f_el - c u)`` (eqs. 2–3; ``u = (v_i - v_j) . n`` the
+    separation speed, ``u = -dxi/dt``; ``f_el = E_eff sqrt(R_eff) xi^(3/2)``,
+    ``c = E_eff sqrt(R_eff) A sqrt(xi)``) splits into the elastic push, applied explicitly, and
+    the dashpot, taken at the end-of-step velocity: with ``u_free`` the separation speed that
+    the contact would have without its own dashpot impulse ``lam``,
+    ``u_new = u_free + lam/m_eff`` and ``lam = -dt c u_new``, so ::
+
+        lam = -dt c u_free / (1 + dt c/m_eff),    clamped to lam >= -dt f_el
+
+    (the clamp f_n >= 0: the dashpot may not pull harder than the spring pushes). The factor
+    ``1/(1 + dt c/m_eff)`` lies in (0, 1] for any dt, and a constant push f creeps at the exact
+    terminal speed f/c: no step limit from the dashpot.
+
+    Parameters: u_free in m s-1, c in kg s-1 (>= 0), f_el in N (>= 0), m_eff in kg, dt in s.
+    """
+    lam = -dt * c * u_free / (1.0 + dt * c / m_eff)
+    low = -dt * f_el
+    return lam if lam > low else low
+
+
+@njit(cache=True, inline="always")
+def split_normal_force(E_eff, sqrt_R_eff, xi, u, A, m_eff, dt):
+    """Normal forces of the "implicit" integrator, N: ``(f_el, f_step)``.
+
+    ``f_el = E_eff sqrt(R_eff) xi^(3/2)`` is the elastic part, applied by the force kernel;
+    ``f_step = max(0, f_el + lam/dt)``, with ``lam =`` :func:`dashpot_impulse` of the pair
+    taken alone at its current separation speed ``u``, estimates the step's normal force of the
+    paper's law (the dashpots themselves are solved by :mod:`sim.kernels.dissipation`); it sets
+    the Coulomb limit ``mu f_n`` of the tangential force. Units as in :func:`dashpot_impulse`.
+    """
+    k = E_eff * sqrt_R_eff
+    sx = math.sqrt(xi)
+    f_el = k * sx * xi
+    f_step = f_el + dashpot_impulse(u, k * A * sx, f_el, m_eff, dt) / dt
+    return f_el, (f_step if f_step > 0.0 else 0.0)
 
 
 @njit(cache=True, inline="always")

@@ -21,9 +21,9 @@ import math
 
 from numba import njit, prange
 
-from .contact import (normal_force, tangential_force, MP_E_PAIR, MP_E_WALL, MP_A, MP_KT,
+from .contact import (normal_force, split_normal_force, tangential_force, MP_E_PAIR, MP_E_WALL, MP_A, MP_KT,
                       MP_GT, MP_MUS, MP_MUD, MP_MAXOV, MP_W_A, MP_W_KT, MP_W_GT, MP_W_MUS,
-                      MP_W_MUD, MP_W_DECAY, MP_W_DT, NO_CONTACT)
+                      MP_W_MUD, MP_W_DECAY, MP_W_DT, MP_SPLIT, NO_CONTACT)
 from .neighbors import (ST_CODE, ST_I, ST_J, ST_WALL, ST_PAIR_CONTACTS, ST_WALL_CONTACTS,
                         ERR_OVERLAP, ERR_WALL_OVERLAP, OK)
 from .wallgeom import wall_distance
@@ -58,6 +58,7 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
     mud_w = mp[MP_W_MUD]
     decay_w = mp[MP_W_DECAY]
     dt_w = mp[MP_W_DT]
+    split = mp[MP_SPLIT] > 0.5      # "implicit": elastic normal force here, dashpot later
     nw = wkind.shape[0]
     for i in range(lo, hi):
         f[i, 0] = 0.0
@@ -131,7 +132,13 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
             vcy = vry - (wz * nx - wx * nz)
             vcz = vrz - (wx * ny - wy * nx)
             xi_dot = -(vrx * nx + vry * ny + vrz * nz)
-            fn = normal_force(E_pair, math.sqrt(reff), ov, xi_dot, A)
+            if split:
+                # applied: the elastic part; Coulomb limit: the step's mean normal force
+                fn_push, fn = split_normal_force(E_pair, math.sqrt(reff), ov, -xi_dot, A,
+                                                 1.0 / (gp[i, 1] + gp[j, 1]), dt)
+            else:
+                fn = normal_force(E_pair, math.sqrt(reff), ov, xi_dot, A)
+                fn_push = fn
             ftx, fty, ftz, zx, zy, zz, st = tangential_force(
                 nx, ny, nz, vcx, vcy, vcz, hist[i, k, 0], hist[i, k, 1], hist[i, k, 2],
                 hst[i, k], fn, dt, kt, gt, mus, mud)
@@ -139,9 +146,9 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
             hist[i, k, 1] = zy
             hist[i, k, 2] = zz
             hst[i, k] = st
-            fx = fn * nx + ftx
-            fy = fn * ny + fty
-            fz = fn * nz + ftz
+            fx = fn_push * nx + ftx
+            fy = fn_push * ny + fty
+            fz = fn_push * nz + ftz
             fxi += fx
             fyi += fy
             fzi += fz
@@ -193,7 +200,12 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
             vcy = viy - ai * (wiz * nx - wix * nz)
             vcz = viz - ai * (wix * ny - wiy * nx)
             xi_dot = -(vix * nx + viy * ny + viz * nz)
-            fn = normal_force(E_wall, math.sqrt(ri), ov, xi_dot, A_w)
+            if split:
+                fn_push, fn = split_normal_force(E_wall, math.sqrt(ri), ov, -xi_dot, A_w,
+                                                 1.0 / gp[i, 1], dt)
+            else:
+                fn = normal_force(E_wall, math.sqrt(ri), ov, xi_dot, A_w)
+                fn_push = fn
             # the wall spring's memory: zeta <- decay_w zeta + v_t dt_w (1 and dt: the paper)
             ftx, fty, ftz, zx, zy, zz, st = tangential_force(
                 nx, ny, nz, vcx, vcy, vcz, whist[i, w, 0] * decay_w, whist[i, w, 1] * decay_w,
@@ -202,9 +214,9 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
             whist[i, w, 1] = zy
             whist[i, w, 2] = zz
             wst[i, w] = st
-            fxi += fn * nx + ftx
-            fyi += fn * ny + fty
-            fzi += fn * nz + ftz
+            fxi += fn_push * nx + ftx
+            fyi += fn_push * ny + fty
+            fzi += fn_push * nz + ftz
             txi -= ai * (ny * ftz - nz * fty)
             tyi -= ai * (nz * ftx - nx * ftz)
             tzi -= ai * (nx * fty - ny * ftx)

@@ -186,6 +186,28 @@ def verlet_first_half_parallel(tq, rq, dt):
 
 
 @njit(cache=True, inline="always")
+def _drift_row(tq, rq, dt, i):
+    for c in range(3):
+        tq[0, i, c] += dt * tq[1, i, c]
+        rq[0, i, c] += dt * rq[1, i, c]
+
+
+@njit(cache=True)
+def verlet_drift(tq, rq, dt):
+    """The drift alone: x += v dt (and the rotation vector by w dt), in place; the first half
+    of the "implicit" integrator's step (:mod:`sim.kernels.dissipation`)."""
+    for i in range(tq.shape[1]):
+        _drift_row(tq, rq, dt, i)
+
+
+@njit(cache=True, parallel=True)
+def verlet_drift_parallel(tq, rq, dt):
+    """:func:`verlet_drift` on parallel threads."""
+    for i in prange(tq.shape[1]):
+        _drift_row(tq, rq, dt, i)
+
+
+@njit(cache=True, inline="always")
 def _verlet_second_rows(lo, hi, tq, rq, f, tau, gp, grav, dt, xref):
     hd = 0.5 * dt
     d2max = 0.0

@@ -17,15 +17,18 @@ import math
 
 from numba import njit
 
+from .dissipation import MAX_SWEEPS, TOL_V, solve_dashpots, solve_dashpots_parallel
 from .forces import compute_forces, compute_forces_parallel, partition
 from .integrators import (gear_correct, gear_correct_parallel, gear_predict,
-                          gear_predict_parallel, verlet_first_half, verlet_first_half_parallel,
-                          verlet_second_half, verlet_second_half_parallel)
+                          gear_predict_parallel, verlet_drift, verlet_drift_parallel,
+                          verlet_first_half, verlet_first_half_parallel, verlet_second_half,
+                          verlet_second_half_parallel)
 from .neighbors import (build_and_scatter, prepare_rebuild, ERR_NAN, OK, OVERFLOW_SPILL,
                         ST_CODE, ST_I, ST_NEED_S, ST_PREDICTED, ST_STEP)
 
 GEAR = 0
 VERLET = 1
+IMPLICIT = 2        # leapfrog on the elastic forces + backward-Euler dashpots
 
 
 @njit(cache=True)
@@ -33,9 +36,11 @@ def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
               nb, nbc, hist, hst, wkind, wpar, wact, wnear, whist, wst,
               mp, grav, skin, cutoff, max_cells, grid, cell_start, cell_of, order, new_of_old,
               scratch, iscratch, cb_i, cb_j, cb_z, cb_s, spf, spt, chunk, cw_i, cw_f,
-              status, errval, track, force_rebuild, rebuild_every_step, parallel, predicted):
-    """Advance the state by up to ``n_steps`` steps of ``dt`` (s) with ``method`` (GEAR or
-    VERLET), serially or (``parallel``) on Numba's threads. Array arguments are described in
+              status, errval, track, force_rebuild, rebuild_every_step, parallel, predicted,
+              lam, wlam):
+    """Advance the state by up to ``n_steps`` steps of ``dt`` (s) with ``method`` (GEAR,
+    VERLET or IMPLICIT: drift, forces without the normal dashpot, a whole kick, then the
+    dashpots solved implicitly by :mod:`sim.kernels.dissipation` in ``lam``, ``wlam``), serially or (``parallel``) on Numba's threads. Array arguments are described in
     :mod:`sim.kernels.neighbors`, :mod:`sim.kernels.forces` and
     :mod:`sim.kernels.integrators`; all are updated in place.
 
@@ -97,25 +102,42 @@ def run_steps(method, n_steps, dt, gc, tq, rq, gp, ids, xref, f, tau,
                 bad = gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track, predicted)
             status[ST_PREDICTED] = 1 if predicted else 0
         else:
-            if parallel:
+            if method == IMPLICIT:          # drift with the velocity of the last solve
+                if parallel:
+                    verlet_drift_parallel(tq, rq, dt)
+                else:
+                    verlet_drift(tq, rq, dt)
+            elif parallel:
                 verlet_first_half_parallel(tq, rq, dt)
+            else:
+                verlet_first_half(tq, rq, dt)
+            if parallel:
                 code = compute_forces_parallel(tq[0], tq[1], rq[1], 1.0, gp, nb, nbc, hist,
                                                hst, wkind, wpar, wact, wnear, whist, wst, mp,
                                                dt, f, tau, spf, spt, chunk, cw_i, cw_f,
                                                status, errval)
             else:
-                verlet_first_half(tq, rq, dt)
                 code = compute_forces(tq[0], tq[1], rq[1], 1.0, gp, nb, nbc, hist, hst,
                                       wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
                                       spf, spt, chunk, cw_i, cw_f, status, errval)
             if code != OK:
                 status[ST_STEP] = s
                 return s
+            # Verlet: the second half kick; implicit: a whole kick to the free velocities
+            kick = 2.0 * dt if method == IMPLICIT else dt
             if parallel:
-                bad = verlet_second_half_parallel(tq, rq, f, tau, gp, grav, dt, xref, track,
+                bad = verlet_second_half_parallel(tq, rq, f, tau, gp, grav, kick, xref, track,
                                                   chunk, cw_f)
             else:
-                bad = verlet_second_half(tq, rq, f, tau, gp, grav, dt, xref, track)
+                bad = verlet_second_half(tq, rq, f, tau, gp, grav, kick, xref, track)
+            if method == IMPLICIT and bad < 0:      # then the dashpots, implicitly
+                if parallel:
+                    solve_dashpots_parallel(tq[0], tq[1], gp, nb, nbc, hst, wkind, wpar, wnear,
+                                            wst, mp, dt, lam, wlam, track, TOL_V,
+                                            MAX_SWEEPS, chunk, cw_f)
+                else:
+                    solve_dashpots(tq[0], tq[1], gp, nb, nbc, hst, wkind, wpar, wnear, wst,
+                                   mp, dt, lam, wlam, track, TOL_V, MAX_SWEEPS)
         if bad >= 0:
             status[ST_CODE] = ERR_NAN
             status[ST_I] = bad

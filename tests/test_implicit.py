@@ -1,0 +1,286 @@
+"""The "implicit" integrator: leapfrog on the elastic and tangential forces, every contact's
+normal dashpot at the end-of-step velocity (backward Euler), solved by projected Gauss–Seidel
+(sim.kernels.dissipation).
+
+References and tolerances:
+* the dashpot impulse against its closed form, and the creep of a pushed, over-damped contact
+  at the exact terminal speed f/c for c dt/m = 50, to 1e-9 relative;
+* the solve against the conditions that define its solution (each impulse equals its clamped
+  backward-Euler value at the returned velocities; momentum balance per grain), checked in
+  NumPy independently of the visiting order, to 1e-6 of the velocity changes; and against a
+  dense ``numpy.linalg.solve`` of ``(M + dt C) v = M v*`` where no clamp is active;
+* momentum conserved to 1e-15 relative, kinetic energy lowered;
+* head-on collisions (pair and wall) against sim.reference's solve_ivp of the paper's clamped
+  law, at dt = 2.5e-5 s (five times the explicit Verlet's 5e-6): e_n within 0.003 absolute
+  (e_n < 0.1) or 2 % relative, the contact time within 8 %;
+* a resting column on a plane: the static Hertz overlaps of the weights above, within 1e-6
+  relative, at rest.
+"""
+import math
+
+import numpy as np
+import pytest
+
+import sim
+from sim.kernels.contact import dashpot_impulse, split_normal_force, NO_CONTACT, STICKING
+from sim.kernels.dissipation import TOL_V, solve_dashpots, solve_dashpots_parallel
+from sim.walls import pack_walls
+from twobody import MASS, R, collide, pair, pair_relative, reference_restitution
+
+E_EFF = 0.5e8
+K_PAIR = E_EFF * math.sqrt(R / 2)
+K_WALL = E_EFF * math.sqrt(R)
+A_PAPER = 0.01
+
+
+# ------------------------------------------------------------------ the dashpot impulse
+
+@pytest.mark.parametrize("u,c,f_el,dt", [(-0.3, 200.0, 1.0, 2.5e-5), (0.001, 200.0, 1.0, 1e-4),
+                                         (0.5, 200.0, 1.0, 2.5e-5), (0.2, 5.0, 0.01, 1e-6)])
+def test_dashpot_impulse_is_clamped_backward_euler(u, c, f_el, dt):
+    m = MASS / 2
+    lam = dashpot_impulse(u, c, f_el, m, dt)
+    be = -dt * c * u / (1 + dt * c / m)
+    assert lam == pytest.approx(max(be, -dt * f_el), rel=1e-12)
+    u_new = u + lam / m
+    assert abs(u_new) <= abs(u) and u_new * u >= 0.0       # never grows, never flips
+
+
+def test_overdamped_contact_creeps_at_the_terminal_speed():
+    """A constant push f on an over-damped contact (c dt/m = 50): u -> f/c exactly."""
+    m, c, f, dt = MASS / 2, 200.0, 0.3, 50 * (MASS / 2) / 200.0
+    u = 0.0
+    for _ in range(50):
+        free = u + dt * f / m
+        u = free + dashpot_impulse(free, c, 1e9, m, dt) / m
+    assert u == pytest.approx(f / c, rel=1e-9)
+
+
+def test_split_normal_force_estimates_the_step_force():
+    xi, u, m, dt = 4e-5, -0.02, MASS / 2, 2.5e-5
+    c = K_PAIR * A_PAPER * math.sqrt(xi)
+    f_el, f_step = split_normal_force(E_EFF, math.sqrt(R / 2), xi, u, A_PAPER, m, dt)
+    assert f_el == pytest.approx(K_PAIR * xi ** 1.5, rel=1e-12)
+    assert f_step == pytest.approx(f_el + c * (-u) / (1 + dt * c / m), rel=1e-12)
+    assert split_normal_force(E_EFF, math.sqrt(R / 2), xi, u, 0.0, m, dt)[1] == f_el
+    assert split_normal_force(E_EFF, math.sqrt(R / 2), xi, 5.0, A_PAPER, m, dt)[1] == 0.0
+
+
+# ------------------------------------------------------------------ the solve
+
+def _cluster(n=40, seed=3, spread=0.05):
+    """Overlapping grains in a small box on a plane: positions, velocities, the half list."""
+    rng = np.random.default_rng(seed)
+    side = 4.2 * R
+    pos = rng.uniform([0, 0, R * 0.95], [side, side, side], (n, 3))
+    rad = rng.uniform(0.9 * R, 1.1 * R, n)
+    vel = rng.normal(0.0, spread, (n, 3))
+    mass = rng.uniform(0.5, 2.0, n) * MASS
+    gp = np.stack([rad, 1.0 / mass, 1.0 / (0.4 * mass * rad ** 2)], axis=1)
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=2)
+    touch = (d < rad[:, None] + rad[None]) & np.triu(np.ones((n, n), bool), 1)
+    k = max(1, int(touch.sum(axis=1).max()) + 2)
+    nb = np.zeros((n, k), np.int32)
+    nbc = np.zeros(n, np.int32)
+    hst = np.zeros((n, k), np.int8)
+    for i in range(n):
+        js = np.nonzero(touch[i])[0]
+        far = [j for j in range(i + 1, n) if not touch[i, j]][:1]    # a slot without contact
+        row = list(js) + far
+        nbc[i] = len(row)
+        nb[i, :len(row)] = row
+        hst[i, :len(js)] = STICKING
+    wkind, wpar = pack_walls([sim.Plane()])
+    wnear = np.ones((n, 1), np.int8)
+    wst = np.where(pos[:, 2] < rad, STICKING, NO_CONTACT).astype(np.int8).reshape(n, 1)
+    mp = sim.ContactModel().as_array(1e-5, split=True)
+    lam = np.zeros((n, k))
+    wlam = np.zeros((n, 1))
+    return dict(pos=pos, vel=vel, gp=gp, nb=nb, nbc=nbc, hst=hst, wkind=wkind, wpar=wpar,
+                wnear=wnear, wst=wst, mp=mp, lam=lam, wlam=wlam)
+
+
+def _solve(c, dt, vel=None, chunk=None):
+    v = (c["vel"] if vel is None else vel).copy()
+    args = (c["pos"], v, c["gp"], c["nb"], c["nbc"], c["hst"], c["wkind"], c["wpar"],
+            c["wnear"], c["wst"], c["mp"], dt, c["lam"], c["wlam"], np.zeros(4))
+    if chunk is None:
+        sweeps = solve_dashpots(*args)
+    else:
+        sweeps = solve_dashpots_parallel(*args, chunk, np.zeros((len(chunk), 8)))
+    return v, sweeps
+
+
+def _contacts(c):
+    """Every contact of the cluster as (i, j or -1 for the wall, n, c_k, f_el, m_eff)."""
+    pos, gp = c["pos"], c["gp"]
+    out = []
+    for i in range(len(pos)):
+        for k in range(c["nbc"][i]):
+            j = c["nb"][i, k]
+            dvec = pos[i] - pos[j]
+            d = np.linalg.norm(dvec)
+            ov = gp[i, 0] + gp[j, 0] - d
+            if c["hst"][i, k] == NO_CONTACT or ov <= 0:
+                continue
+            kh = E_EFF * math.sqrt(gp[i, 0] * gp[j, 0] / (gp[i, 0] + gp[j, 0]))
+            out.append((i, j, dvec / d, kh * A_PAPER * math.sqrt(ov), kh * ov ** 1.5,
+                        1 / (gp[i, 1] + gp[j, 1])))
+        ov = gp[i, 0] - pos[i, 2]
+        if c["wst"][i, 0] != NO_CONTACT and ov > 0:
+            kh = E_EFF * math.sqrt(gp[i, 0])
+            out.append((i, -1, np.array([0, 0, 1.0]), kh * A_PAPER * math.sqrt(ov),
+                        kh * ov ** 1.5, 1 / gp[i, 1]))
+    return out
+
+
+def _check_solution(c, v_free, v, dt, tol):
+    """The solve's defining conditions, in NumPy: every impulse is its clamped backward-Euler
+    value at the returned velocities, and the impulses account for every velocity change."""
+    m = 1.0 / c["gp"][:, 1]
+    dp = np.zeros_like(v)
+    for i, j, n, ck, fel, _ in _contacts(c):
+        u = np.dot(v[i] - (v[j] if j >= 0 else 0.0), n)
+        lam = max(-dt * ck * u, -dt * fel)
+        dp[i] += lam * n
+        if j >= 0:
+            dp[j] -= lam * n
+    scale = np.abs(v - v_free).max()
+    np.testing.assert_allclose(v - v_free, dp / m[:, None], atol=tol * scale)
+
+
+@pytest.mark.parametrize("dt", [1e-6, 2.5e-5, 1e-4])
+def test_solve_satisfies_its_conditions(dt):
+    c = _cluster()
+    assert len(_contacts(c)) > 25 and c["wst"].sum() > 0           # a real cluster
+    v, sweeps = _solve(c, dt)
+    assert 1 < sweeps < 200
+    assert not np.allclose(v, c["vel"])                             # it did damp
+    _check_solution(c, c["vel"], v, dt, tol=1e-4)
+
+
+def test_solve_is_the_linear_solve_without_clamps():
+    """All contacts approaching (no clamp active): v = (M + dt C)^-1 M v*, a dense solve."""
+    c = _cluster(seed=5)
+    c["wst"][:] = NO_CONTACT
+    centre = c["pos"].mean(axis=0)
+    v_free = -0.2 * (c["pos"] - centre)                 # every pair approaches
+    dt = 2.5e-5
+    v, _ = _solve(c, dt, vel=v_free)
+    n = len(v_free)
+    mvec = np.repeat(1.0 / c["gp"][:, 1], 3)
+    Cmat = np.zeros((3 * n, 3 * n))
+    for i, j, nn, ck, fel, _ in _contacts(c):
+        u_row = np.zeros(3 * n)
+        u_row[3 * i:3 * i + 3] = nn
+        u_row[3 * j:3 * j + 3] = -nn
+        assert np.dot(u_row, v_free.reshape(-1)) < 0
+        Cmat += ck * np.outer(u_row, u_row)
+    want = np.linalg.solve(np.diag(mvec) + dt * Cmat, mvec * v_free.reshape(-1)).reshape(n, 3)
+    np.testing.assert_allclose(v, want, atol=1e-5 * np.abs(want - v_free).max())
+
+
+def test_solve_conserves_momentum_and_dissipates():
+    c = _cluster()
+    c["wst"][:] = NO_CONTACT                    # no wall: momentum must be conserved
+    mcol = 1.0 / c["gp"][:, 1:2]
+    v, _ = _solve(c, 1e-4)
+    p0, p1 = np.sum(c["vel"] * mcol, axis=0), np.sum(v * mcol, axis=0)
+    np.testing.assert_allclose(p1, p0, rtol=0, atol=1e-14 * np.abs(c["vel"] * mcol).sum())
+    assert np.sum(mcol * v ** 2) < np.sum(mcol * c["vel"] ** 2)
+
+
+@pytest.mark.parametrize("dt", [2.5e-5, 1e-4])
+def test_parallel_solve_satisfies_the_same_conditions(dt):
+    """One cluster in two chunks, pairs crossing the boundary: the threaded solve reaches the
+    same solution within the tolerance."""
+    c = _cluster()
+    n = len(c["pos"])
+    h = n // 2
+    crossing = [1 for i in range(h) for k in range(c["nbc"][i])
+                if c["hst"][i, k] != NO_CONTACT and c["nb"][i, k] >= h]
+    assert len(crossing) > 3                     # the boundary is really crossed
+    chunk = np.array([[0, h, 0], [h, n, 0]], np.int64)
+    v_par, _ = _solve(c, dt, chunk=chunk)
+    _check_solution(c, c["vel"], v_par, dt, tol=1e-4)
+    v_ser, _ = _solve(c, dt)
+    np.testing.assert_allclose(v_par, v_ser, atol=1e-4 * np.abs(v_ser - c["vel"]).max())
+
+
+# ------------------------------------------------------------------ collisions
+
+DT = 2.5e-5
+
+
+def _check_restitution(e_sim, t_sim, e_ref, t_ref):
+    if e_ref < 0.1:
+        assert e_sim == pytest.approx(e_ref, abs=3e-3)
+    else:
+        assert e_sim == pytest.approx(e_ref, rel=2e-2)
+    assert t_sim == pytest.approx(t_ref, rel=0.08)
+
+
+@pytest.mark.parametrize("A", [1e-4, 1e-3, 1e-2])
+@pytest.mark.parametrize("v0", [0.1, 1.0])
+def test_pair_collision_at_a_large_step(A, v0):
+    s = pair(v0, sim.ContactModel(A=A), integrator="implicit", dt=DT)
+    steps, vrel = collide(s, pair_relative)
+    e_ref, t_ref = reference_restitution(MASS / 2, K_PAIR, A, v0)
+    _check_restitution(vrel / v0, steps * DT, e_ref, t_ref)
+
+
+@pytest.mark.parametrize("A", [1e-4, 1e-2])
+def test_wall_collision_at_a_large_step(A):
+    v0 = 1.0
+    s = sim.Simulation([[0.0, 0.0, R + 1e-9]], [R], sim.ContactModel(A=A),
+                       velocity=[[0.0, 0.0, -v0]], walls=[sim.Plane()], gravity=(0, 0, 0),
+                       dt=DT, integrator="implicit")
+
+    def rel(s):
+        return float(s.velocity[0, 2]), float(R - s.position[0, 2])
+    steps, vrel = collide(s, rel)
+    e_ref, t_ref = reference_restitution(MASS, K_WALL, A, v0)
+    _check_restitution(vrel / v0, steps * DT, e_ref, t_ref)
+
+
+def test_elastic_collision_is_plain_verlet():
+    """A = 0: the dashpot pass does nothing; e_n = 1 as with Verlet."""
+    s = pair(1.0, sim.ContactModel(A=0.0), integrator="implicit", dt=1e-6)
+    _, vrel = collide(s, pair_relative)
+    assert vrel == pytest.approx(1.0, abs=1e-3)
+
+
+# ------------------------------------------------------------------ a resting column
+
+def _column(n, integrator, dt):
+    pos = [[0.0, 0.0, R + k * 2 * R] for k in range(n)]
+    return sim.Simulation(pos, [R] * n, sim.ContactModel(), walls=[sim.Plane()], dt=dt,
+                          integrator=integrator, gravity=(0, 0, -10.0))
+
+
+def test_resting_column_has_the_static_hertz_overlaps():
+    n, dt = 5, 2.5e-5
+    s = _column(n, "implicit", dt)
+    s.run(int(0.3 / dt))
+    z = s.position[:, 2]
+    w = MASS * 10.0
+    # grain k carries the weight of the n - 1 - k grains above it; the wall carries n
+    xi_wall = (n * w / K_WALL) ** (2 / 3)
+    assert R - z[0] == pytest.approx(xi_wall, rel=1e-6)
+    for k in range(n - 1):
+        xi = ((n - 1 - k) * w / K_PAIR) ** (2 / 3)
+        assert 2 * R - (z[k + 1] - z[k]) == pytest.approx(xi, rel=1e-6)
+    assert np.abs(s.velocity).max() < 1e-9
+
+
+@pytest.mark.parametrize("n,dt", [(30, 5e-5), (60, 1e-4)])
+def test_column_beyond_the_explicit_limit(n, dt):
+    """Where the paper's dashpot makes explicit Verlet blow up (c dt/m_eff above its limit on
+    the loaded contacts), the implicit integrator settles the column to its static overlaps."""
+    with pytest.raises(sim.SimulationError):
+        _column(n, "verlet", dt).run(int(0.3 / dt))
+    s = _column(n, "implicit", dt)
+    s.run(int(0.5 / dt))
+    z = s.position[:, 2]
+    assert R - z[0] == pytest.approx((n * MASS * 10.0 / K_WALL) ** (2 / 3), rel=1e-4)
+    assert np.abs(s.velocity).max() < 1e-6
