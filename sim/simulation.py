@@ -17,13 +17,13 @@ from .errors import SimulationError
 from .model import ContactModel
 from .walls import pack_walls, Wall
 from .kernels import neighbors as nbk
-from .kernels.stepper import run_steps, GEAR, VERLET
+from .kernels.stepper import run_steps, GEAR, IMPLICIT, VERLET
 from .kernels.forces import forces_of, partition
 from .kernels.wallstats import wall_contact_state
 from .state import EngineState
 
 #: integrator names → (kernel method, number of stored values)
-INTEGRATORS = {"gear4": (GEAR, 5), "verlet": (VERLET, 3)}
+INTEGRATORS = {"gear4": (GEAR, 5), "verlet": (VERLET, 3), "implicit": (IMPLICIT, 3)}
 GEAR_C = (19.0 / 90.0, 3.0 / 4.0, 1.0, 1.0 / 2.0, 1.0 / 12.0)
 
 
@@ -51,10 +51,13 @@ class Simulation:
     walls : list of Wall
     gravity : (3,) array, m s-2
     dt : float, s
-    integrator : {"gear4", "verlet"}
+    integrator : {"gear4", "verlet", "implicit"}
         "gear4" is the paper's fourth-order (5-value) Gear predictor–corrector; "verlet" is
         velocity Verlet (a wider stability region for the damping term; an option, not the
-        paper's scheme).
+        paper's scheme); "implicit" is leapfrog on the elastic and tangential forces with every
+        contact's normal dashpot taken implicitly (backward Euler, solved by projected
+        Gauss–Seidel; :mod:`sim.kernels.dissipation`): the paper's law without the dashpot's
+        step limit.
     skin : float, m, optional
         Verlet-list skin; default 0.2 x the mean radius.
     gear_c0 : float
@@ -138,14 +141,15 @@ class Simulation:
         tq[0] = pos
         # units of the stored derivatives: Gear keeps dt * v and dt^2/2 * a (scaled values),
         # Verlet keeps v and a
-        self._vunit = self.dt if self._method == GEAR else 1.0
+        self._vunit = self.dt if self._method == GEAR else 1.0     # Verlet and implicit
         self._aunit = 0.5 * self.dt * self.dt if self._method == GEAR else 1.0
         tq[1] = vel * self._vunit
         rq[1] = omg * self._vunit
-        self.mp = self.model.as_array(self.dt)
+        self.mp = self.model.as_array(self.dt, split=self._method == IMPLICIT)
         wkind, wpar = pack_walls(self.walls)
         #: the engine's arrays (:class:`sim.state.EngineState`; the fields are described there)
-        self.state = EngineState(tq, rq, gp, pos, wkind, wpar, self.threads)
+        self.state = EngineState(tq, rq, gp, pos, wkind, wpar, self.threads,
+                                 dashpots=self._method == IMPLICIT)
         self._needs_rebuild = True
         self._start()
 

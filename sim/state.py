@@ -82,11 +82,15 @@ class Contacts(NamedTuple):
     hst : (N, K) int8
         State of that contact: 0 no contact, 1 sticking, 2 sliding
         (:data:`sim.kernels.contact.NO_CONTACT`, ``STICKING``, ``SLIDING``).
+    lam : (N, K) float64, or (N, 0) for the explicit integrators
+        Work space of the "implicit" integrator: the normal dashpot impulse of the pair over
+        the current step, N s (:mod:`sim.kernels.dissipation`); not state, not checkpointed.
     """
     nb: np.ndarray
     nbc: np.ndarray
     hist: np.ndarray
     hst: np.ndarray
+    lam: np.ndarray
 
 
 class Walls(NamedTuple):
@@ -107,6 +111,9 @@ class Walls(NamedTuple):
         Tangential spring of each grain–wall contact, m.
     wst : (N, W) int8
         State of each grain–wall contact: 0 none, 1 sticking, 2 sliding.
+    wlam : (N, W) float64, or (N, 0) for the explicit integrators
+        The implicit integrator's work space for the grain–wall dashpot impulses, N s (as
+        ``Contacts.lam``).
     """
     wkind: np.ndarray
     wpar: np.ndarray
@@ -114,6 +121,7 @@ class Walls(NamedTuple):
     wnear: np.ndarray
     whist: np.ndarray
     wst: np.ndarray
+    wlam: np.ndarray
 
 
 class Work(NamedTuple):
@@ -186,8 +194,10 @@ class Status(NamedTuple):
     errval : (4,) float64
         Values of an error: the overlap (m) and the radius it is measured against (m).
     track : (4,) float64
-        ``[max |x - x_ref|^2 (m2), max speed^2 (m2 s-2), non-finite row or -1, 0]`` after the
-        last step: the rebuild criterion ``sqrt(track[0]) + 2 sqrt(track[1]) dt > skin/2``.
+        ``[max |x - x_ref|^2 (m2), max speed^2 (m2 s-2), non-finite row or -1, sweeps]`` after
+        the last step: the rebuild criterion ``sqrt(track[0]) + 2 sqrt(track[1]) dt > skin/2``;
+        ``sweeps`` is the most Gauss–Seidel sweeps one dashpot solve of the implicit
+        integrator needed since Python last reset it (0 for the explicit integrators).
     """
     status: np.ndarray
     errval: np.ndarray
@@ -249,6 +259,9 @@ class EngineState:
         Row chunks T of the kernels.
     k : int
         Initial neighbour slots per grain (grown on overflow).
+    dashpots : bool
+        Allocate the implicit integrator's impulse work space (``contacts.lam``,
+        ``walls.wlam``); without it they have no columns.
 
     Attributes
     ----------
@@ -263,10 +276,11 @@ class EngineState:
         Most cells of the rebuild grid, C.
     """
 
-    def __init__(self, tq, rq, gp, pos, wkind, wpar, threads, k=8):
+    def __init__(self, tq, rq, gp, pos, wkind, wpar, threads, k=8, dashpots=False):
         n = gp.shape[0]
         nw = wkind.shape[0]
         self.n = n
+        self.dashpots = bool(dashpots)      # the implicit integrator's impulse work space
         self.threads = threads
         self.max_cells = max(2 * n, 4096)
         self.grains = Grains(tq=tq, rq=rq, gp=gp, ids=np.arange(n, dtype=np.int64),
@@ -274,7 +288,8 @@ class EngineState:
         self.contacts = self._new_contacts(k)
         self.walls = Walls(wkind=wkind, wpar=wpar, wact=np.ones(nw, dtype=np.int8),
                            wnear=np.zeros((n, nw), dtype=np.int8), whist=np.zeros((n, nw, 3)),
-                           wst=np.zeros((n, nw), dtype=np.int8))
+                           wst=np.zeros((n, nw), dtype=np.int8),
+                           wlam=np.zeros((n, nw if self.dashpots else 0)))
         chunk = np.zeros((threads, 3), dtype=np.int64)
         chunk[:, 0] = np.arange(threads) * n // threads
         chunk[:, 1] = np.arange(1, threads + 1) * n // threads
@@ -300,7 +315,8 @@ class EngineState:
     def _new_contacts(self, k):
         n = self.n
         return Contacts(nb=np.zeros((n, k), dtype=np.int32), nbc=np.zeros(n, dtype=np.int32),
-                        hist=np.zeros((n, k, 3)), hst=np.zeros((n, k), dtype=np.int8))
+                        hist=np.zeros((n, k, 3)), hst=np.zeros((n, k), dtype=np.int8),
+                        lam=np.zeros((n, k if self.dashpots else 0)))
 
     def grow_neighbors(self, k):
         """New, empty neighbour list with ``k`` slots per grain (the caller rebuilds it; the

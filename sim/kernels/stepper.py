@@ -19,22 +19,29 @@ import math
 from numba import njit
 
 from .forces import forces_of, partition
+from .dissipation import dashpots_of
 from .integrators import (gear_correct, gear_correct_parallel, gear_predict,
-                          gear_predict_parallel, verlet_first_half, verlet_first_half_parallel,
-                          verlet_second_half, verlet_second_half_parallel)
+                          gear_predict_parallel, verlet_drift, verlet_drift_parallel,
+                          verlet_first_half, verlet_first_half_parallel, verlet_second_half,
+                          verlet_second_half_parallel)
 from .neighbors import (build_and_scatter, prepare_rebuild, ERR_NAN, OK, OVERFLOW_SPILL,
                         ST_CODE, ST_I, ST_NEED_S, ST_PREDICTED, ST_STEP)
 
 GEAR = 0
 VERLET = 1
+IMPLICIT = 2        # leapfrog on the elastic and tangential forces + implicit dashpots
 
 
 @njit(cache=True)
 def run_steps(method, n_steps, dt, gc, mp, grav, skin, cutoff, max_cells,
               grains, contacts, walls, work, stat,
               force_rebuild, rebuild_every_step, parallel, predicted):
-    """Advance the state by up to ``n_steps`` steps of ``dt`` (s) with ``method`` (GEAR or
-    VERLET), serially or (``parallel``) on Numba's threads.
+    """Advance the state by up to ``n_steps`` steps of ``dt`` (s) with ``method`` (GEAR,
+    VERLET or IMPLICIT), serially or (``parallel``) on Numba's threads.
+
+    IMPLICIT: drift with the last velocities, forces without the normal dashpot (``mp`` says
+    so), a whole kick to the free velocities, then every contact's dashpot solved at the
+    end-of-step velocities (:mod:`sim.kernels.dissipation`).
 
     Parameters
     ----------
@@ -105,7 +112,12 @@ def run_steps(method, n_steps, dt, gc, mp, grav, skin, cutoff, max_cells,
                 bad = gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track, predicted)
             status[ST_PREDICTED] = 1 if predicted else 0
         else:
-            if parallel:
+            if method == IMPLICIT:          # drift with the velocities of the last solve
+                if parallel:
+                    verlet_drift_parallel(tq, rq, dt)
+                else:
+                    verlet_drift(tq, rq, dt)
+            elif parallel:
                 verlet_first_half_parallel(tq, rq, dt)
             else:
                 verlet_first_half(tq, rq, dt)
@@ -113,11 +125,15 @@ def run_steps(method, n_steps, dt, gc, mp, grav, skin, cutoff, max_cells,
             if code != OK:
                 status[ST_STEP] = s
                 return s
+            # Verlet: the second half kick; implicit: a whole kick to the free velocities
+            kick = 2.0 * dt if method == IMPLICIT else dt
             if parallel:
-                bad = verlet_second_half_parallel(tq, rq, f, tau, gp, grav, dt, xref, track,
+                bad = verlet_second_half_parallel(tq, rq, f, tau, gp, grav, kick, xref, track,
                                                   chunk, cw_f)
             else:
-                bad = verlet_second_half(tq, rq, f, tau, gp, grav, dt, xref, track)
+                bad = verlet_second_half(tq, rq, f, tau, gp, grav, kick, xref, track)
+            if method == IMPLICIT and bad < 0:      # then the dashpots, implicitly
+                dashpots_of(grains, contacts, walls, work, stat, mp, dt, parallel)
         if bad >= 0:
             status[ST_CODE] = ERR_NAN
             status[ST_I] = bad
