@@ -377,10 +377,11 @@ class Simulation:
         """Bytes held by the engine's arrays (excluding Python objects)."""
         return self.state.nbytes()
 
-    def stats(self):
-        """The engine's bookkeeping: rebuilds, neighbour slots, buffer sizes, contacts and
-        memory, as a :class:`sim.state.EngineStats`."""
-        return self.state.stats()
+    def stats(self, reset=False):
+        """The engine's bookkeeping: rebuilds, neighbour slots, buffer sizes, contacts, memory
+        and (implicit integrator) dashpot sweeps, as a :class:`sim.state.EngineStats`;
+        ``reset`` restarts the sweep count."""
+        return self.state.stats(reset)
 
     # ------------------------------------------------------------------ changes
     def _wall_index(self, wall):

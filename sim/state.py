@@ -232,6 +232,9 @@ class EngineStats:
         Grain–grain and grain–wall contacts at the last force evaluation.
     nbytes : int
         Bytes held by the engine's arrays.
+    dashpot_sweeps : int
+        Implicit integrator: the most Gauss–Seidel sweeps one dashpot solve needed since the
+        start or the last ``stats(reset=True)`` (0 for the explicit integrators).
     """
     rebuilds: int
     neighbour_slots: int
@@ -240,6 +243,7 @@ class EngineStats:
     pair_contacts: int
     wall_contacts: int
     nbytes: int
+    dashpot_sweeps: int = 0
 
 
 class EngineState:
@@ -341,16 +345,20 @@ class EngineState:
         """Bytes held by the engine's arrays."""
         return int(sum(a.nbytes for box in self.containers() for a in box))
 
-    def stats(self):
-        """An :class:`EngineStats`."""
+    def stats(self, reset=False):
+        """An :class:`EngineStats`; ``reset`` restarts its ``dashpot_sweeps`` count."""
         st = self.status.status
-        return EngineStats(rebuilds=int(st[nbk.ST_REBUILDS]),
-                           neighbour_slots=int(self.contacts.nb.shape[1]),
-                           buffer_rows=int(self.work.cb_i.shape[0]),
-                           spill_rows=int(self.work.spf.shape[1]),
-                           pair_contacts=int(st[nbk.ST_PAIR_CONTACTS]),
-                           wall_contacts=int(st[nbk.ST_WALL_CONTACTS]),
-                           nbytes=self.nbytes())
+        out = EngineStats(rebuilds=int(st[nbk.ST_REBUILDS]),
+                          neighbour_slots=int(self.contacts.nb.shape[1]),
+                          buffer_rows=int(self.work.cb_i.shape[0]),
+                          spill_rows=int(self.work.spf.shape[1]),
+                          pair_contacts=int(st[nbk.ST_PAIR_CONTACTS]),
+                          wall_contacts=int(st[nbk.ST_WALL_CONTACTS]),
+                          nbytes=self.nbytes(),
+                          dashpot_sweeps=int(self.status.track[3]))
+        if reset:
+            self.status.track[3] = 0.0
+        return out
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self):

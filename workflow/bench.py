@@ -1,8 +1,8 @@
 """``hopper bench``: engine throughput on the standard hopper case.
 
 The case: the alpha = 60 deg, D = 8R hopper with the paper's grains and contact law, N grains
-(default 20000). The timed part always uses the paper's model, the Gear integrator and
-dt = 1e-6 s:
+(default 20000). The timed part uses the paper's model with the chosen integrator and step
+(default: the paper's Gear scheme at dt = 1e-6 s; ``--integrator``, ``--dt``):
 
 1. *settled*: the bed at rest on the closed lid;
 2. *flowing*: right after the lid is removed (the first 2000 steps after opening untimed).
@@ -84,7 +84,7 @@ def settled_bed(n_grains: int, log=print):
 def compile_time() -> float:
     """Seconds to compile (or load from cache) the kernels, measured on a tiny system."""
     t0 = time.perf_counter()
-    for integ in ("gear4", "verlet"):
+    for integ in sim.INTEGRATORS:
         s = sim.Simulation([[0, 0, 0.006], [0.0101, 0, 0.006]], [R, R], sim.ContactModel(),
                            walls=[sim.Plane(), sim.Disk(z=0.0, radius=0.1)], integrator=integ)
         s.run(2)
@@ -100,33 +100,35 @@ def _time_phase(s, steps, repeats):
     return rates
 
 
-def _phases(pos, rad, height, n_grains, steps, repeats, threads):
+def _phases(pos, rad, height, n_grains, steps, repeats, threads, integrator="gear4", dt=1e-6):
     """Time the settled and the flowing phase; returns (settled rates, flowing rates, sim)."""
     cfg = standard_config(n_grains)
     cone, lid = hopper_walls(cfg, height)
-    s = sim.Simulation(pos, rad, cfg.model, walls=[cone, lid], dt=1e-6, integrator="gear4",
+    s = sim.Simulation(pos, rad, cfg.model, walls=[cone, lid], dt=dt, integrator=integrator,
                        threads=threads)
     s.run(200)                                            # warm-up
     settled = _time_phase(s, steps, repeats)
     contacts_settled = s.n_contacts
     s.set_wall_active(lid, False)
     s.run(2000)
+    s.stats(reset=True)
     flowing = _time_phase(s, steps, repeats)
     return settled, flowing, contacts_settled, s
 
 
-def run_bench(n_grains=20000, steps=1000, repeats=5, threads=1, log=print) -> dict:
+def run_bench(n_grains=20000, steps=1000, repeats=5, threads=1, log=print, integrator="gear4",
+              dt=1e-6) -> dict:
     """Run the benchmark and return its figures (see the module docstring). With
     ``threads`` > 1 the serial engine is timed in the same run, for the speed-up."""
     t_compile = compile_time()
     pos, rad, height, cached = settled_bed(n_grains, log=log)
     settled, flowing, contacts_settled, s = _phases(pos, rad, height, n_grains, steps,
-                                                    repeats, threads)
+                                                    repeats, threads, integrator, dt)
     pairs, walls = s.n_contacts
     stats = s.stats()
     extra = {}
     if threads > 1:
-        s1, f1, _, _ = _phases(pos, rad, height, n_grains, steps, repeats, 1)
+        s1, f1, _, _ = _phases(pos, rad, height, n_grains, steps, repeats, 1, integrator, dt)
         extra = {"serial_particle_steps_per_s": statistics.median(f1),
                  "serial_settled_particle_steps_per_s": statistics.median(s1),
                  "threads_speedup": statistics.median(flowing) / statistics.median(f1),
@@ -139,9 +141,11 @@ def run_bench(n_grains=20000, steps=1000, repeats=5, threads=1, log=print) -> di
         "grains": n_grains,
         "steps": steps,
         "repeats": repeats,
-        "integrator": "gear4",
+        "integrator": integrator,
         "threads": threads,
-        "dt": 1e-6,
+        "dt": dt,
+        "simulated_s_per_wall_s": statistics.median(flowing) * dt / n_grains,
+        "dashpot_sweeps_max": stats.dashpot_sweeps,
         "contacts_per_grain": (2 * pairs + walls) / n_grains,
         "contacts_per_grain_settled": (2 * contacts_settled[0] + contacts_settled[1]) / n_grains,
         "neighbour_slots": stats.neighbour_slots,
@@ -163,6 +167,9 @@ def main(argv=None) -> int:
     p.add_argument("--threads", type=int, default=1,
                    help="engine threads; with more than 1 the serial engine is timed too and "
                         "the speed-up printed (default 1)")
+    p.add_argument("--integrator", default="gear4", choices=sorted(sim.INTEGRATORS),
+                   help="time integrator (default gear4, the paper's)")
+    p.add_argument("--dt", type=float, default=1e-6, help="time step, s (default 1e-6)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--output", default="outputs",
                    help="folder where .bench.json is saved for `hopper plan` (default outputs)")
@@ -171,11 +178,14 @@ def main(argv=None) -> int:
         p.error("--grains: expected at least 100")
     if a.steps < 1 or a.repeats < 1:
         p.error("--steps and --repeats: expected >= 1")
+    if not (a.dt > 0 and a.dt < 1e-3):
+        p.error(f"--dt: expected a step in s between 0 and 1e-3, got {a.dt!r}")
     import numba
     if not 1 <= a.threads <= numba.config.NUMBA_NUM_THREADS:
         p.error(f"--threads: expected 1 to {numba.config.NUMBA_NUM_THREADS}")
     log = (lambda *x: print(*x, file=sys.stderr)) if a.json else print
-    res = run_bench(a.grains, a.steps, a.repeats, a.threads, log=log)
+    res = run_bench(a.grains, a.steps, a.repeats, a.threads, log=log, integrator=a.integrator,
+                    dt=a.dt)
     out = Path(a.output)
     if out.is_dir():
         write_text_atomic(out / ".bench.json", json.dumps(res, indent=1))
@@ -183,9 +193,13 @@ def main(argv=None) -> int:
         print(json.dumps(res))
     else:
         print(f"hopper bench: alpha = 60 deg, D = 8R, {res['grains']} grains, paper model, "
-              f"gear4, dt = 1e-6 s, {a.threads} thread(s)")
+              f"{a.integrator}, dt = {a.dt:g} s, {a.threads} thread(s)")
         print(f"  flowing  {res['particle_steps_per_s'] / 1e6:8.2f} M particle-steps/s "
-              f"(median of {a.repeats} x {a.steps} steps)")
+              f"(median of {a.repeats} x {a.steps} steps), "
+              f"{res['simulated_s_per_wall_s'] * 3600:.2f} simulated s per wall hour")
+        if a.integrator == "implicit":
+            print(f"  dashpot solve: at most {res['dashpot_sweeps_max']} Gauss–Seidel sweeps "
+                  f"per step while flowing")
         print(f"  settled  {res['settled_particle_steps_per_s'] / 1e6:8.2f} M particle-steps/s")
         print(f"  contacts per grain {res['contacts_per_grain']:.2f} (settled "
               f"{res['contacts_per_grain_settled']:.2f}), compile/cache load "

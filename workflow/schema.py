@@ -177,8 +177,8 @@ FIELDS: tuple[Field, ...] = (
     F("protocol.dt", float, 1e-6, "s", POSITIVE, "integration time step"),
     F("protocol.integrator", str, "gear4", "—", one_of("gear4", "verlet", "implicit"),
       "time integrator (gear4: the paper's fourth-order Gear predictor–corrector; verlet: "
-      "velocity Verlet; implicit: velocity Verlet with each contact's normal dashpot "
-      "integrated exactly, for steps up to 2.5e-5 s)"),
+      "velocity Verlet; implicit: leapfrog with every contact's normal dashpot solved "
+      "implicitly — under development, correct but not yet faster, see the README)"),
     F("protocol.lattice_spacing", float, 3.5, "R", POSITIVE,
       "spacing of the initial cubic lattice; at least 2·(1+p)·1.05"),
     F("protocol.settle_time", float, 0.5, "s", NON_NEGATIVE,
