@@ -161,50 +161,29 @@ def _reduce_track(cw_f, track, vscale2):
 
 
 @njit(cache=True, inline="always")
-def _verlet_first_row(tq, rq, dt, i):
-    hd = 0.5 * dt
+def _verlet_first_row(tq, rq, dt, kick, i):
     for c in range(3):
-        v = tq[1, i, c] + hd * tq[2, i, c]
+        v = tq[1, i, c] + kick * tq[2, i, c]
         tq[1, i, c] = v
         tq[0, i, c] += dt * v
-        rq[1, i, c] += hd * rq[2, i, c]
+        rq[1, i, c] += kick * rq[2, i, c]
         rq[0, i, c] += dt * rq[1, i, c]
 
 
 @njit(cache=True)
-def verlet_first_half(tq, rq, dt):
-    """Kick by half a step and drift: v += a dt/2, w += dw/dt dt/2, x += v dt (in place)."""
+def verlet_first_half(tq, rq, dt, kick):
+    """Kick and drift: v += a kick, w += dw/dt kick, x += v dt (in place). Velocity Verlet
+    kicks by half a step (``kick = dt/2``); the "implicit" integrator only drifts
+    (``kick = 0``, :mod:`sim.kernels.dissipation`)."""
     for i in range(tq.shape[1]):
-        _verlet_first_row(tq, rq, dt, i)
+        _verlet_first_row(tq, rq, dt, kick, i)
 
 
 @njit(cache=True, parallel=True)
-def verlet_first_half_parallel(tq, rq, dt):
+def verlet_first_half_parallel(tq, rq, dt, kick):
     """:func:`verlet_first_half` on parallel threads."""
     for i in prange(tq.shape[1]):
-        _verlet_first_row(tq, rq, dt, i)
-
-
-@njit(cache=True, inline="always")
-def _drift_row(tq, rq, dt, i):
-    for c in range(3):
-        tq[0, i, c] += dt * tq[1, i, c]
-        rq[0, i, c] += dt * rq[1, i, c]
-
-
-@njit(cache=True)
-def verlet_drift(tq, rq, dt):
-    """The drift alone: x += v dt (and the rotation vector by w dt), in place; the first half
-    of the "implicit" integrator's step (:mod:`sim.kernels.dissipation`)."""
-    for i in range(tq.shape[1]):
-        _drift_row(tq, rq, dt, i)
-
-
-@njit(cache=True, parallel=True)
-def verlet_drift_parallel(tq, rq, dt):
-    """:func:`verlet_drift` on parallel threads."""
-    for i in prange(tq.shape[1]):
-        _drift_row(tq, rq, dt, i)
+        _verlet_first_row(tq, rq, dt, kick, i)
 
 
 @njit(cache=True, inline="always")

@@ -21,9 +21,8 @@ from numba import njit
 from .forces import forces_of, partition
 from .dissipation import dashpots_of
 from .integrators import (gear_correct, gear_correct_parallel, gear_predict,
-                          gear_predict_parallel, verlet_drift, verlet_drift_parallel,
-                          verlet_first_half, verlet_first_half_parallel, verlet_second_half,
-                          verlet_second_half_parallel)
+                          gear_predict_parallel, verlet_first_half, verlet_first_half_parallel,
+                          verlet_second_half, verlet_second_half_parallel)
 from .neighbors import (build_and_scatter, prepare_rebuild, ERR_NAN, OK, OVERFLOW_SPILL,
                         ST_CODE, ST_I, ST_NEED_S, ST_PREDICTED, ST_STEP)
 
@@ -112,15 +111,12 @@ def run_steps(method, n_steps, dt, gc, mp, grav, skin, cutoff, max_cells,
                 bad = gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track, predicted)
             status[ST_PREDICTED] = 1 if predicted else 0
         else:
-            if method == IMPLICIT:          # drift with the velocities of the last solve
-                if parallel:
-                    verlet_drift_parallel(tq, rq, dt)
-                else:
-                    verlet_drift(tq, rq, dt)
-            elif parallel:
-                verlet_first_half_parallel(tq, rq, dt)
+            # Verlet: half kick and drift; implicit: drift with the velocities of the last solve
+            half_kick = 0.0 if method == IMPLICIT else 0.5 * dt
+            if parallel:
+                verlet_first_half_parallel(tq, rq, dt, half_kick)
             else:
-                verlet_first_half(tq, rq, dt)
+                verlet_first_half(tq, rq, dt, half_kick)
             code = forces_of(grains, contacts, walls, work, stat, 1.0, mp, dt, parallel)
             if code != OK:
                 status[ST_STEP] = s
