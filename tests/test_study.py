@@ -113,7 +113,7 @@ REJECTIONS = [
     ("[protocol]\ndt = 0", "protocol.dt", "expected > 0 s, got 0.0"),
     ("[protocol]\ndt = -1e-6", "protocol.dt", "expected > 0 s, got -1e-06"),
     ('[protocol]\nintegrator = "euler"', "protocol.integrator",
-     'expected one of "gear4", "verlet", got \'euler\''),
+     'expected one of "gear4", "verlet", "implicit", got \'euler\''),
     ("[protocol]\nlattice_spacing = 2.0", "protocol.lattice_spacing",
      "expected lattice_spacing ≥ 2·(1+p)·1.05 = 2.205 R"),
     ("[protocol]\nduration = 1.0\naverage_start = 1.0", "protocol.average_start",

@@ -10,7 +10,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from . import analysis, design_chart as dc
-from .plotstyle import COLUMN_WIDTH, _new_figure, _panel_label, _title
+from .plotstyle import COLUMN_WIDTH, _new_figure, _title
 
 MARKERS = {1: ("o", "mass flow"), 0: ("s", "funnel-flow precursor"),
            -1: ("x", "funnel flow"), -2: ("", "undetermined")}
@@ -46,9 +46,17 @@ def _map(ax, chart: xr.Dataset, key: str, window: str, norm, delta: float, marks
             jj, ii = np.nonzero(reg == code)
             colours = {"c": "k"} if marker == "x" else {"facecolors": "none", "edgecolors": "k"}
             ax.scatter(a[ii], m[jj], marker=marker, s=14, linewidths=0.8, **colours)
-    lo = float(np.nanmean(chart["fit_rho_min"].sel(window=window)))
-    hi = float(np.nanmean(chart["fit_rho_max"].sel(window=window)))
-    return mesh, f"{window} window, ρ = {lo:.2f}–{hi:.2f} m"
+    return mesh, _window_text(chart, key, window, a)
+
+
+def _window_text(chart: xr.Dataset, key: str, window: str, alpha: np.ndarray) -> str:
+    """The window's rho range at the smallest and the largest alpha (it is set per point, and
+    grows with the bed height, so one range would misstate it), m."""
+    lo = chart["fit_rho_min"].sel(window=window).mean(key)
+    hi = chart["fit_rho_max"].sel(window=window).mean(key)
+    ends = [f"{float(lo.sel(alpha=x)):.2f}–{float(hi.sel(alpha=x)):.2f} m at {x:g}°"
+            for x in dict.fromkeys((alpha.min(), alpha.max()))]
+    return f"{window} window, ρ = " + "\n… ".join(ends)
 
 
 def figure_design_chart(cube: xr.Dataset, delta: float = dc.EFFECTIVE_FRICTION_DEG,
@@ -64,7 +72,8 @@ def figure_design_chart(cube: xr.Dataset, delta: float = dc.EFFECTIVE_FRICTION_D
     main = fig.add_subplot(grid[0, 0])
     mesh, text = _map(main, chart, key, "default", norm, delta, marks=True)
     main.set_ylabel(f"wall friction {key.split('.')[-1].replace('mu_', 'μ_')}")
-    _panel_label(main, f"(a) {text}")
+    main.set_title(f"(a) {text.replace(' window, ', ' window' + chr(10))}", loc="left",
+                   fontsize=7)
     for k, (name, tag) in enumerate((("lower half", "(b)"), ("upper half", "(c)"))):
         ax = fig.add_subplot(grid[0, 1 + k], sharey=main)
         _, text = _map(ax, chart, key, name, norm, delta, marks=False)
