@@ -14,6 +14,11 @@ conserved exactly. Grain–wall contacts use the same expressions with the wall 
 infinite mass at rest, ``R_eff = R_i``, the wall's parameters (``E_eff``, A, k_t, gamma_t, mu_s,
 mu_d; by default the grains') and the lever arm ``a = R_i - xi`` (the contact point lies on the
 wall surface).
+
+With the "implicit" integrator (``mp[MP_SPLIT]`` = 1) ``f_n`` in ``F`` is only the elastic push
+``E_eff sqrt(R_eff) xi^(3/2)``: the dashpot is solved afterwards by
+:mod:`sim.kernels.dissipation`, and the tangential force's Coulomb limit uses the step's
+estimated normal force (:func:`sim.kernels.contact.split_normal_force`).
 """
 from __future__ import annotations
 
@@ -21,9 +26,9 @@ import math
 
 from numba import njit, prange
 
-from .contact import (normal_force, split_normal_force, tangential_force, MP_E_PAIR, MP_E_WALL, MP_A, MP_KT,
-                      MP_GT, MP_MUS, MP_MUD, MP_MAXOV, MP_W_A, MP_W_KT, MP_W_GT, MP_W_MUS,
-                      MP_W_MUD, MP_W_DECAY, MP_W_DT, MP_SPLIT, NO_CONTACT)
+from .contact import (normal_force, split_normal_force, tangential_force, MP_E_PAIR,
+                      MP_E_WALL, MP_A, MP_KT, MP_GT, MP_MUS, MP_MUD, MP_MAXOV, MP_W_A, MP_W_KT,
+                      MP_W_GT, MP_W_MUS, MP_W_MUD, MP_W_DECAY, MP_W_DT, MP_SPLIT, NO_CONTACT)
 from .neighbors import (ST_CODE, ST_I, ST_J, ST_WALL, ST_PAIR_CONTACTS, ST_WALL_CONTACTS,
                         ERR_OVERLAP, ERR_WALL_OVERLAP, OK)
 from .wallgeom import wall_distance
