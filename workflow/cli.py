@@ -5,7 +5,8 @@
     hopper plan STUDY.toml [--output DIR]          tasks, their state, estimated cost
     hopper analyze STUDY.toml [--output DIR]       tables from the cube
     hopper plot STUDY.toml [--output DIR]          figures from the cube
-    hopper bench [--grains N] [--json]             engine throughput on the standard hopper case
+    hopper bench [--grains N] [--integrator I] [--dt S] [--json]
+                                                   engine throughput on the standard hopper case
 
 User errors (a bad study file, an unreachable scheduler, a missing cube, an output path that
 cannot be written, a study locked by another run) print
