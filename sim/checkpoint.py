@@ -66,10 +66,8 @@ def load_checkpoint(run: "HopperRun", path: str | os.PathLike) -> None:
         if meta["fingerprint"] != run.cfg.fingerprint():
             raise ValueError(f"checkpoint {path} belongs to other parameters; remove it "
                              f"or run with the parameters it was made with")
-        sim_state = {k[5:]: z[k] for k in z.files if k.startswith("sim__")}
-        for k in ("step", "needs_rebuild"):
-            sim_state[k] = sim_state[k].item()
-        run.sim.load_state_dict(sim_state)
+        # scalars come back as 0-d arrays, which Simulation.load_state_dict accepts
+        run.sim.load_state_dict({k[5:]: z[k] for k in z.files if k.startswith("sim__")})
         for acc in (run.acc, run.wall_acc):
             for k in acc:
                 acc[k] = np.array(z[f"acc__{k}"])

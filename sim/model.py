@@ -149,7 +149,7 @@ class ContactModel:
         """Pack the parameters for the kernels (layout in :mod:`sim.kernels.contact`), shape
         (16,); ``dt`` (s) sets the per-step constants of the wall spring's memory; ``split``
         marks the "implicit" integrator (elastic normal force in the force kernels, the dashpot
-        applied exactly by :mod:`sim.kernels.dissipation`)."""
+        solved implicitly by :mod:`sim.kernels.dissipation`)."""
         decay, dt_w = self.wall_spring_step(dt)
         return np.array([self.E_eff, self.E_eff_wall, self.A, self.kt, self.gamma_t,
                          self.mu_s, self.mu_d, self.max_overlap,

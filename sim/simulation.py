@@ -324,7 +324,8 @@ class Simulation:
 
     @property
     def force(self):
-        """Contact force on each grain at the last evaluation, (N, 3), N."""
+        """Contact force on each grain at the last evaluation, (N, 3), N (with the "implicit"
+        integrator without the normal dashpots, which it applies as impulses afterwards)."""
         return self._unsort(self.state.grains.f)
 
     def kinetic_energy(self):

@@ -14,7 +14,7 @@ Model index of the parameter array ``mp`` (see :meth:`sim.ContactModel.as_array`
 ``A_w, kt_w, gamma_t_w, mu_s_w, mu_d_w, decay_w, dt_w,`` (grain–wall: the law's parameters, then
 the wall spring's memory per step: ``zeta <- decay_w zeta + v_t dt_w``; 1 and dt for the paper's
 law) ``split]`` (1 with the "implicit" integrator: the force kernels apply only the elastic
-part of the normal force and :mod:`sim.kernels.dissipation` applies the dashpot exactly; 0 for
+part of the normal force and :mod:`sim.kernels.dissipation` solves the dashpot implicitly; 0 for
 the explicit schemes).
 """
 from __future__ import annotations

@@ -187,8 +187,7 @@ def verlet_first_half_parallel(tq, rq, dt, kick):
 
 
 @njit(cache=True, inline="always")
-def _verlet_second_rows(lo, hi, tq, rq, f, tau, gp, grav, dt, xref):
-    hd = 0.5 * dt
+def _verlet_second_rows(lo, hi, tq, rq, f, tau, gp, grav, kick, xref):
     d2max = 0.0
     v2max = 0.0
     bad = -1
@@ -200,11 +199,11 @@ def _verlet_second_rows(lo, hi, tq, rq, f, tau, gp, grav, dt, xref):
         for c in range(3):
             a = f[i, c] * im + grav[c]
             tq[2, i, c] = a
-            v = tq[1, i, c] + hd * a
+            v = tq[1, i, c] + kick * a
             tq[1, i, c] = v
             al = tau[i, c] * ii
             rq[2, i, c] = al
-            rq[1, i, c] += hd * al
+            rq[1, i, c] += kick * al
             e = tq[0, i, c] - xref[i, c]
             d2 += e * e
             v2 += v * v
@@ -218,10 +217,13 @@ def _verlet_second_rows(lo, hi, tq, rq, f, tau, gp, grav, dt, xref):
 
 
 @njit(cache=True)
-def verlet_second_half(tq, rq, f, tau, gp, grav, dt, xref, track):
-    """New accelerations from the forces and the second half kick (in place); ``track`` as in
-    :func:`gear_correct`. Returns the index of a non-finite grain or -1."""
-    d2max, v2max, bad = _verlet_second_rows(0, gp.shape[0], tq, rq, f, tau, gp, grav, dt, xref)
+def verlet_second_half(tq, rq, f, tau, gp, grav, kick, xref, track):
+    """New accelerations from the forces and the kick v += a kick, w += dw/dt kick (in place):
+    velocity Verlet's second half kick (``kick = dt/2``), or the "implicit" integrator's whole
+    kick to the free velocities (``kick = dt``). ``track`` as in :func:`gear_correct`. Returns
+    the index of a non-finite grain or -1."""
+    d2max, v2max, bad = _verlet_second_rows(0, gp.shape[0], tq, rq, f, tau, gp, grav, kick,
+                                            xref)
     track[0] = d2max
     track[1] = v2max
     track[2] = bad
@@ -229,12 +231,12 @@ def verlet_second_half(tq, rq, f, tau, gp, grav, dt, xref, track):
 
 
 @njit(cache=True, parallel=True)
-def verlet_second_half_parallel(tq, rq, f, tau, gp, grav, dt, xref, track, chunk, cw_f):
+def verlet_second_half_parallel(tq, rq, f, tau, gp, grav, kick, xref, track, chunk, cw_f):
     """:func:`verlet_second_half` in the row chunks of ``chunk`` on parallel threads."""
     nchunk = cw_f.shape[0]
     for c in prange(nchunk):
         d2, v2, b = _verlet_second_rows(chunk[c, 0], chunk[c, 1], tq, rq, f, tau,
-                                        gp, grav, dt, xref)
+                                        gp, grav, kick, xref)
         cw_f[c, 2] = d2
         cw_f[c, 3] = v2
         cw_f[c, 4] = b

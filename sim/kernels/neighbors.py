@@ -231,7 +231,7 @@ def build_and_scatter(grains, contacts, walls, work, stat, skin):
     tq, gp, xref = grains.tq, grains.gp, grains.xref
     nb, nbc, hist, hst = contacts.nb, contacts.nbc, contacts.hist, contacts.hst
     wkind, wpar, wact, wnear, wst = walls.wkind, walls.wpar, walls.wact, walls.wnear, walls.wst
-    grid, cell_start, cell_of = work.grid, work.cell_start, work.cell_of
+    grid, cell_start = work.grid, work.cell_start
     cb_i, cb_j, cb_z, cb_s = work.cb_i, work.cb_j, work.cb_z, work.cb_s
     status = stat.status
     n = gp.shape[0]

@@ -111,23 +111,22 @@ def run_steps(method, n_steps, dt, gc, mp, grav, skin, cutoff, max_cells,
                 bad = gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track, predicted)
             status[ST_PREDICTED] = 1 if predicted else 0
         else:
-            # Verlet: half kick and drift; implicit: drift with the velocities of the last solve
-            half_kick = 0.0 if method == IMPLICIT else 0.5 * dt
+            # Verlet: kick by dt/2 and drift, forces, kick by dt/2; implicit: drift with the
+            # velocities of the last solve, forces, kick by dt to the free velocities, solve
+            first_kick, second_kick = (0.0, dt) if method == IMPLICIT else (0.5 * dt, 0.5 * dt)
             if parallel:
-                verlet_first_half_parallel(tq, rq, dt, half_kick)
+                verlet_first_half_parallel(tq, rq, dt, first_kick)
             else:
-                verlet_first_half(tq, rq, dt, half_kick)
+                verlet_first_half(tq, rq, dt, first_kick)
             code = forces_of(grains, contacts, walls, work, stat, 1.0, mp, dt, parallel)
             if code != OK:
                 status[ST_STEP] = s
                 return s
-            # Verlet: the second half kick; implicit: a whole kick to the free velocities
-            kick = 2.0 * dt if method == IMPLICIT else dt
             if parallel:
-                bad = verlet_second_half_parallel(tq, rq, f, tau, gp, grav, kick, xref, track,
-                                                  chunk, cw_f)
+                bad = verlet_second_half_parallel(tq, rq, f, tau, gp, grav, second_kick, xref,
+                                                  track, chunk, cw_f)
             else:
-                bad = verlet_second_half(tq, rq, f, tau, gp, grav, kick, xref, track)
+                bad = verlet_second_half(tq, rq, f, tau, gp, grav, second_kick, xref, track)
             if method == IMPLICIT and bad < 0:      # then the dashpots, implicitly
                 dashpots_of(grains, contacts, walls, work, stat, mp, dt, parallel)
         if bad >= 0:
