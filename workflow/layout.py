@@ -16,7 +16,7 @@ from pathlib import Path
 from .study import Study, Task
 from .taskfile import check_task_file
 
-__all__ = ["study_dir", "task_paths", "task_state", "read_failure", "study_hint"]
+__all__ = ["study_dir", "task_files", "task_paths", "task_state", "read_failure", "study_hint"]
 
 
 def study_dir(study: Study, output: str | os.PathLike = "outputs") -> Path:
@@ -24,12 +24,18 @@ def study_dir(study: Study, output: str | os.PathLike = "outputs") -> Path:
     return Path(output) / study.name
 
 
-def task_paths(sdir: Path, name: str) -> dict[str, Path]:
-    """The files of task ``name`` in the study folder ``sdir``: keys ``nc`` (result),
+def task_files(task_dir: str | os.PathLike, name: str) -> dict[str, Path]:
+    """The files of task ``name`` in the tasks folder ``task_dir``: keys ``nc`` (result),
     ``ckpt`` (checkpoint) and ``failed`` (failure record)."""
-    tdir = Path(sdir) / "tasks"
+    tdir = Path(task_dir)
     return {"nc": tdir / f"{name}.nc", "ckpt": tdir / f"{name}.ckpt",
             "failed": tdir / f"{name}.failed.json"}
+
+
+def task_paths(sdir: Path, name: str) -> dict[str, Path]:
+    """The files of task ``name`` in the study folder ``sdir`` (:func:`task_files` of its
+    ``tasks/`` folder)."""
+    return task_files(Path(sdir) / "tasks", name)
 
 
 def task_state(sdir: Path, name: str, task: Task | None = None) -> str:

@@ -20,6 +20,7 @@ import sim
 from sim.hopper import HopperConfig, HopperRun, HopperResult
 
 from .atomic import atomic_path
+from .layout import task_files
 
 COMPONENTS = ["rho", "phi", "theta"]
 
@@ -229,7 +230,8 @@ def run_task(params: dict, task_dir, name: str, progress=None,
     task_dir = Path(task_dir)
     task_dir.mkdir(parents=True, exist_ok=True)
     cfg = config_from_params(params)
-    ckpt = task_dir / f"{name}.ckpt"
+    files = task_files(task_dir, name)
+    ckpt = files["ckpt"]
 
     def report(d):
         if progress is not None:
@@ -240,7 +242,7 @@ def run_task(params: dict, task_dir, name: str, progress=None,
                     progress=report, threads=threads)
     res = run.run()
     ds = result_to_dataset(res, params, coords, name)
-    out = write_atomic(ds, task_dir / f"{name}.nc")
+    out = write_atomic(ds, files["nc"])
     if ckpt.exists():
         ckpt.unlink()
     return out
