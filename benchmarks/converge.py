@@ -1,21 +1,23 @@
-"""Convergence of the paper's physics at a larger time step (Verlet) against the paper's scheme
-(Gear, dt = 1e-6 s).
+"""Convergence of the paper's physics at a larger time step (Verlet, or the implicit
+integrator) against the paper's scheme (Gear, dt = 1e-6 s).
 
 Usage::
 
     python benchmarks/converge.py [--study studies/demo.toml] [--D 8] [--alpha 60]
                                   [--grains 3000] [--duration 0.8] [--dts 5e-6,1e-5]
-                                  [--json FILE]
+                                  [--integrator verlet|implicit] [--As 1e-4,1e-3,1e-2]
+                                  [--skip-hopper] [--json FILE]
 
 Three comparisons, all with the paper's contact law:
 
-1. binary collisions (grain-grain, head-on, A from the study): e_n and the contact time at
-   0.01, 0.1 and 1 m/s against an independent solve_ivp integration;
+1. binary collisions (grain-grain, head-on; A from the study, or each of --As): e_n and the
+   contact time at 0.01, 0.1 and 1 m/s against an independent solve_ivp integration;
 2. one hopper task (the study's parameters at the chosen D and alpha, with --grains and
-   --duration) run with Gear at dt = 1e-6 s and with Verlet at each larger dt: the discharge
-   rate W with its batch-means error;
-3. the same runs' centre and wall profiles v_c(rho), v_w(rho) inside the analysis window:
-   z-scores of the differences per bin, the fraction within 2 sigma and chi^2 per bin.
+   --duration) run with Gear at dt = 1e-6 s and with --integrator at each larger dt: the
+   discharge rate W with its batch-means error;
+3. the same runs' centre and wall profiles v_c(rho), v_w(rho) inside the analysis window, for
+   both profile definitions (the paper's grid, the bands): z-scores of the differences per
+   bin, the fraction within 2 sigma and chi^2 per bin.
 
 The runs are independent realisations (the dynamics is chaotic), so agreement means agreement
 within the statistical errors, not bit for bit.
@@ -23,6 +25,7 @@ within the statistical errors, not bit for bit.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -73,22 +76,51 @@ def run_case(params, integrator, dt):
 
 
 def compare_profiles(ref, other):
-    """z-scores of v_c and v_w differences over the reference's analysis window."""
-    lo, hi = float(ref["fit_rho_min"]), float(ref["fit_rho_max"])
+    """z-scores of v_c and v_w differences over the reference's analysis window, per profile
+    definition: ``{profile: {band: {bins, within_2sigma, chi2_per_bin, median_rel_diff}}}``."""
     out = {}
-    for band in ("center", "wall"):
-        a, ea = ref[f"v_{band}"], ref[f"v_{band}_err"]
-        b, eb = other[f"v_{band}"], other[f"v_{band}_err"]
-        sel = (ref.rho >= lo) & (ref.rho <= hi) & np.isfinite(a) & np.isfinite(b) \
-            & np.isfinite(ea) & np.isfinite(eb) & (ea + eb > 0)
-        z = ((b - a) / np.sqrt(ea ** 2 + eb ** 2)).where(sel, drop=True).values
-        rel = ((b - a) / a).where(sel, drop=True).values
-        out[band] = {"bins": int(z.size), "within_2sigma": float(np.mean(np.abs(z) < 2))
-                     if z.size else float("nan"),
-                     "chi2_per_bin": float(np.mean(z ** 2)) if z.size else float("nan"),
-                     "median_rel_diff": float(np.median(np.abs(rel))) if z.size else
-                     float("nan")}
+    for prof in ref["profile"].values:
+        r, o = ref.sel(profile=prof), other.sel(profile=prof)
+        lo, hi = float(r["fit_rho_min"]), float(r["fit_rho_max"])
+        out[str(prof)] = {}
+        for band in ("center", "wall"):
+            a, ea = r[f"v_{band}"], r[f"v_{band}_err"]
+            b, eb = o[f"v_{band}"], o[f"v_{band}_err"]
+            sel = (r.rho >= lo) & (r.rho <= hi) & np.isfinite(a) & np.isfinite(b) \
+                & np.isfinite(ea) & np.isfinite(eb) & (ea + eb > 0)
+            z = ((b - a) / np.sqrt(ea ** 2 + eb ** 2)).where(sel, drop=True).values
+            rel = ((b - a) / a).where(sel, drop=True).values
+            out[str(prof)][band] = {
+                "bins": int(z.size),
+                "within_2sigma": float(np.mean(np.abs(z) < 2)) if z.size else float("nan"),
+                "chi2_per_bin": float(np.mean(z ** 2)) if z.size else float("nan"),
+                "median_rel_diff": float(np.median(np.abs(rel))) if z.size else float("nan")}
     return out
+
+
+def _collisions(params, integrator, dts, As, results):
+    R, rho_g = params["grains.radius"], params["grains.density"]
+    base = config_from_params(params).model
+    m_eff = rho_g * 4 / 3 * math.pi * R ** 3 / 2
+    k = base.E_eff * math.sqrt(R / 2)
+    schemes = [("gear4", 1e-6)] + [(integrator, d) for d in dts]
+    for A in As:
+        model = dataclasses.replace(base, A=A)
+        print(f"## Binary collisions (A = {A:g} s): e_n, and contact time / reference\n")
+        print("| v0 (m/s) | e_n reference | " + " | ".join(
+            f"{'Gear' if i == 'gear4' else i} {d:g}" for i, d in schemes) + " |")
+        print("|---" * (2 + len(schemes)) + "|")
+        for v0 in (0.01, 0.1, 1.0):
+            e_ref, t_ref = reference_restitution(m_eff, k, A, v0)
+            row = {"A": A, "v0": v0, "e_ref": e_ref, "t_ref": t_ref}
+            cells = []
+            for integ, dt in schemes:
+                e, tc = collision(model, R, rho_g, integ, dt, v0)
+                row[f"{integ}_{dt:g}"] = {"e_n": e, "t_c": tc}
+                cells.append(f"{e:.4f}, {tc / t_ref:.3f}")
+            results["collisions"].append(row)
+            print(f"| {v0:g} | {e_ref:.4f} | " + " | ".join(cells) + " |")
+        print()
 
 
 def main(argv=None):
@@ -98,7 +130,12 @@ def main(argv=None):
     ap.add_argument("--alpha", type=float, default=60.0, help="wall angle, deg (default 60)")
     ap.add_argument("--grains", type=int, default=3000)
     ap.add_argument("--duration", type=float, default=0.8, help="flow time, s")
-    ap.add_argument("--dts", default="5e-6,1e-5", help="Verlet time steps to test, s")
+    ap.add_argument("--dts", default="5e-6,1e-5", help="time steps to test, s")
+    ap.add_argument("--integrator", default="verlet", choices=("verlet", "implicit"),
+                    help="the scheme tested at --dts (default verlet)")
+    ap.add_argument("--As", default=None,
+                    help="dashpot times A (s) of the collision tests (default: the study's)")
+    ap.add_argument("--skip-hopper", action="store_true", help="only the collisions")
     ap.add_argument("--json", help="write the results to this file")
     a = ap.parse_args(argv)
     study = load_study(a.study)
@@ -107,53 +144,46 @@ def main(argv=None):
                    "protocol.duration": a.duration})
     params["protocol.average_start"] = min(params["protocol.average_start"], 0.5 * a.duration)
     dts = [float(x) for x in a.dts.split(",")]
-    results = {"params": params, "collisions": [], "runs": []}
+    As = ([float(x) for x in a.As.split(",")] if a.As
+          else [config_from_params(params).model.A])
+    results = {"params": params, "integrator": a.integrator, "collisions": [], "runs": []}
+    _collisions(params, a.integrator, dts, As, results)
+    if a.skip_hopper:
+        if a.json:
+            Path(a.json).write_text(json.dumps(results, indent=1, default=float))
+        return 0
 
-    R, rho_g = params["grains.radius"], params["grains.density"]
-    model = config_from_params(params).model
-    m_eff = rho_g * 4 / 3 * math.pi * R ** 3 / 2
-    k = model.E_eff * math.sqrt(R / 2)
-    print(f"## Binary collisions (A = {model.A} s)\n")
-    print("| v0 (m/s) | e_n reference | " + " | ".join(
-        ["Gear 1e-6"] + [f"Verlet {dt:g}" for dt in dts]) + " |")
-    print("|---" * (2 + len(dts) + 1) + "|")
-    for v0 in (0.01, 0.1, 1.0):
-        e_ref, t_ref = reference_restitution(m_eff, k, model.A, v0)
-        row = {"v0": v0, "e_ref": e_ref, "t_ref": t_ref}
-        cells = []
-        for integ, dt in [("gear4", 1e-6)] + [("verlet", d) for d in dts]:
-            e, tc = collision(model, R, rho_g, integ, dt, v0)
-            row[f"{integ}_{dt:g}"] = {"e_n": e, "t_c": tc}
-            cells.append(f"{e:.4f}")
-        results["collisions"].append(row)
-        print(f"| {v0:g} | {e_ref:.4f} | " + " | ".join(cells) + " |")
-
-    print(f"\n## Hopper task D = {a.D:g}R, alpha = {a.alpha:g} deg, {a.grains} grains, "
+    print(f"## Hopper task D = {a.D:g}R, alpha = {a.alpha:g} deg, {a.grains} grains, "
           f"{a.duration} s of flow\n")
     ref, wall = run_case(params, "gear4", 1e-6)
     runs = [("gear4", 1e-6, ref, wall)]
     for dt in dts:
-        ds, w = run_case(params, "verlet", dt)
-        runs.append(("verlet", dt, ds, w))
-    print("| integrator | dt (s) | wall (s) | W (kg/s) | n_c | n_w | I_MF | v_c within 2σ | "
-          "v_w within 2σ | χ²/bin (c, w) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+        ds, w = run_case(params, a.integrator, dt)
+        runs.append((a.integrator, dt, ds, w))
+        print(f"[converge] {a.integrator} {dt:g}: {w:.0f} s", file=sys.stderr, flush=True)
+    print("| integrator | dt (s) | wall (s) | W (kg/s) | profile | n_c | n_w | I_MF | "
+          "v_c within 2σ | v_w within 2σ | χ²/bin (c, w) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    f = analysis.format_value_err
     for integ, dt, ds, w in runs:
         cmp = compare_profiles(ref, ds)
-        f = analysis.format_value_err
         row = {"integrator": integ, "dt": dt, "wall_s": w,
                "flow_rate": float(ds.flow_rate), "flow_rate_err": float(ds.flow_rate_err),
-               "exponent_center": float(ds.exponent_center),
-               "exponent_wall": float(ds.exponent_wall), "I_MF": float(ds.I_MF),
-               "profiles_vs_gear": cmp}
+               "profiles": {}, "profiles_vs_gear": cmp}
+        for prof in ds["profile"].values:
+            d = ds.sel(profile=prof)
+            c = cmp[str(prof)]
+            row["profiles"][str(prof)] = {
+                "exponent_center": float(d.exponent_center),
+                "exponent_wall": float(d.exponent_wall), "I_MF": float(d.I_MF)}
+            print(f"| {integ} | {dt:g} | {w:.0f} | {f(row['flow_rate'], row['flow_rate_err'])} | "
+                  f"{prof} | {f(float(d.exponent_center), float(d.exponent_center_err))} | "
+                  f"{f(float(d.exponent_wall), float(d.exponent_wall_err))} | "
+                  f"{f(float(d.I_MF), float(d.I_MF_err))} | "
+                  f"{c['center']['within_2sigma']:.2f} of {c['center']['bins']} | "
+                  f"{c['wall']['within_2sigma']:.2f} of {c['wall']['bins']} | "
+                  f"{c['center']['chi2_per_bin']:.2f}, {c['wall']['chi2_per_bin']:.2f} |")
         results["runs"].append(row)
-        print(f"| {integ} | {dt:g} | {w:.0f} | {f(row['flow_rate'], row['flow_rate_err'])} | "
-              f"{f(row['exponent_center'], float(ds.exponent_center_err))} | "
-              f"{f(row['exponent_wall'], float(ds.exponent_wall_err))} | "
-              f"{f(row['I_MF'], float(ds.I_MF_err))} | "
-              f"{cmp['center']['within_2sigma']:.2f} of {cmp['center']['bins']} | "
-              f"{cmp['wall']['within_2sigma']:.2f} of {cmp['wall']['bins']} | "
-              f"{cmp['center']['chi2_per_bin']:.2f}, {cmp['wall']['chi2_per_bin']:.2f} |")
     if a.json:
         Path(a.json).write_text(json.dumps(results, indent=1, default=float))
     return 0

@@ -18,6 +18,7 @@ from .model import ContactModel
 from .walls import pack_walls, Wall
 from .kernels import neighbors as nbk
 from .kernels.stepper import run_steps, GEAR, IMPLICIT, VERLET
+from .kernels.dissipation import dashpot_list_need
 from .kernels.forces import forces_of, partition
 from .kernels.wallstats import wall_contact_state
 from .state import EngineState
@@ -159,6 +160,15 @@ class Simulation:
         need = partition(st.contacts, st.work)
         if need > st.work.spf.shape[1]:
             st.grow_spill(int(need * 1.25) + 16)
+        if st.dashpots:
+            self._check_dashpot_list()
+
+    def _check_dashpot_list(self):
+        st = self.state
+        need = dashpot_list_need(st.contacts.nbc, st.walls.wnear, st.work.chunk, st.work.dp_sec)
+        if need > st.work.dp_ij.shape[0]:
+            st.grow_dashpot_list(int(need * 1.25) + 64)
+        st.status.status[nbk.ST_NEED_D] = 0
 
     @property
     def cutoff(self):
@@ -243,6 +253,8 @@ class Simulation:
             left -= done
             force = False
             code = int(status[nbk.ST_CODE])
+            if status[nbk.ST_NEED_D] > 0:        # a solve found the list short (see dashpots_of)
+                self._check_dashpot_list()
             if code == nbk.OK:
                 continue
             if code == nbk.OVERFLOW_BUFFER:
@@ -252,6 +264,8 @@ class Simulation:
                 self._finish_rebuild()
             elif code == nbk.OVERFLOW_SPILL:
                 st.grow_spill(int(status[nbk.ST_NEED_S] * 1.25) + 16)
+            elif code == nbk.OVERFLOW_DASHPOT:
+                self._check_dashpot_list()
             else:
                 self._raise(code)
         self._needs_rebuild = False
@@ -404,6 +418,8 @@ class Simulation:
         w.whist[:, k, :] = 0.0
         w.wst[:, k] = 0
         w.wnear[:, k] = 0
+        if self.state.dashpots:
+            w.wlam[:, k] = 0.0
         self._needs_rebuild = True
 
     def place(self, indices, position, velocity=None):
@@ -431,6 +447,9 @@ class Simulation:
         touch = (moved[:, None] | moved[c.nb]) & (k < c.nbc[:, None])
         c.hst[touch] = 0
         c.hist[touch] = 0.0
+        if self.state.dashpots:
+            c.lam[touch] = 0.0
+            w.wlam[slots] = 0.0
         self._needs_rebuild = True
         track = self.state.status.track
         track[1] = max(track[1], float(np.max(np.sum(vel ** 2, axis=1))))

@@ -83,8 +83,9 @@ class Contacts(NamedTuple):
         State of that contact: 0 no contact, 1 sticking, 2 sliding
         (:data:`sim.kernels.contact.NO_CONTACT`, ``STICKING``, ``SLIDING``).
     lam : (N, K) float64, or (N, 0) for the explicit integrators
-        Work space of the "implicit" integrator: the normal dashpot impulse of the pair over
-        the current step, N s (:mod:`sim.kernels.dissipation`); not state, not checkpointed.
+        The "implicit" integrator's normal dashpot impulse of the pair over the last step, N s
+        (:mod:`sim.kernels.dissipation`): the next solve's warm start, carried through
+        rebuilds with the spring and checkpointed (0 without contact).
     """
     nb: np.ndarray
     nbc: np.ndarray
@@ -112,7 +113,7 @@ class Walls(NamedTuple):
     wst : (N, W) int8
         State of each grain–wall contact: 0 none, 1 sticking, 2 sliding.
     wlam : (N, W) float64, or (N, 0) for the explicit integrators
-        The implicit integrator's work space for the grain–wall dashpot impulses, N s (as
+        The implicit integrator's grain–wall dashpot impulses over the last step, N s (as
         ``Contacts.lam``).
     """
     wkind: np.ndarray
@@ -146,10 +147,19 @@ class Work(NamedTuple):
         Scratch row of the permutation (integer arrays).
     cb_i, cb_j : (M,) int32
         Contact buffer: the slots of each live contact, carried through a rebuild.
-    cb_z : (M, 3) float64
-        Its spring, m.
+    cb_z : (M, 4) float64
+        Its spring (m), and its dashpot impulse (N s; the implicit integrator's warm start).
     cb_s : (M,) int8
         Its state (as ``Contacts.hst``).
+    dp_ij : (D, 3) int32
+        The implicit integrator's compact contact list, one row per live contact of the step:
+        ``[i, j (a grain) or -1 - w (wall w), slot k of row i or w]``; D (grown on overflow)
+        bounds every slot and wall candidate (:func:`sim.kernels.dissipation.dashpot_list_need`);
+        no rows for the explicit integrators.
+    dp_f : (D, 7) float64
+        Its geometry and impulses (columns ``DP_*`` of :mod:`sim.kernels.dissipation`).
+    dp_sec : (T, 4) int64
+        Each chunk's part of that list: ``[first row, rows, internal entries, crossing entries]``.
     spf, spt : (T, S, 3) float64
         Spill buffers of each chunk: force (N) and torque (N m) on rows of later chunks.
     chunk : (T, 3) int64
@@ -173,6 +183,9 @@ class Work(NamedTuple):
     cb_j: np.ndarray
     cb_z: np.ndarray
     cb_s: np.ndarray
+    dp_ij: np.ndarray
+    dp_f: np.ndarray
+    dp_sec: np.ndarray
     spf: np.ndarray
     spt: np.ndarray
     chunk: np.ndarray
@@ -208,10 +221,12 @@ class Status(NamedTuple):
 CHECKPOINT = {
     "grains": Grains._fields,
     "contacts": Contacts._fields,
-    "walls": ("wact", "wnear", "whist", "wst"),
+    "walls": ("wact", "wnear", "whist", "wst", "wlam"),
     "work": ("grid", "chunk"),
     "status": ("status", "track"),
 }
+#: checkpoint fields that older checkpoints lack (their arrays then keep their zeros)
+OPTIONAL = ("wlam",)
 
 
 @dataclass(frozen=True)
@@ -298,13 +313,16 @@ class EngineState:
         chunk[:, 0] = np.arange(threads) * n // threads
         chunk[:, 1] = np.arange(1, threads + 1) * n // threads
         m = 2 * n + 64
+        d = 4 * n + 64 if self.dashpots else 0      # the compact dashpot list (grows)
         rows = 0 if threads == 1 else max(64, n // (4 * threads))
         self.work = Work(grid=np.zeros(7), cell_start=np.zeros(self.max_cells + 2, dtype=np.int64),
                          cell_of=np.zeros(n, dtype=np.int64), order=np.zeros(n, dtype=np.int64),
                          new_of_old=np.zeros(n, dtype=np.int64), scratch=np.zeros((n, 3)),
                          iscratch=np.zeros(n, dtype=np.int64),
                          cb_i=np.zeros(m, dtype=np.int32), cb_j=np.zeros(m, dtype=np.int32),
-                         cb_z=np.zeros((m, 3)), cb_s=np.zeros(m, dtype=np.int8),
+                         cb_z=np.zeros((m, 4)), cb_s=np.zeros(m, dtype=np.int8),
+                         dp_ij=np.zeros((d, 3), dtype=np.int32), dp_f=np.zeros((d, 7)),
+                         dp_sec=np.zeros((threads, 4), dtype=np.int64),
                          spf=np.zeros((threads, rows, 3)), spt=np.zeros((threads, rows, 3)),
                          chunk=chunk, cw_i=np.zeros((threads, CW_SIZE), dtype=np.int64),
                          cw_f=np.zeros((threads, CW_SIZE)))
@@ -331,8 +349,14 @@ class EngineState:
         """A contact buffer of ``m`` rows (its content is not kept: it is filled afresh)."""
         m = int(m)
         self.work = self.work._replace(cb_i=np.zeros(m, dtype=np.int32),
-                                       cb_j=np.zeros(m, dtype=np.int32), cb_z=np.zeros((m, 3)),
+                                       cb_j=np.zeros(m, dtype=np.int32), cb_z=np.zeros((m, 4)),
                                        cb_s=np.zeros(m, dtype=np.int8))
+
+    def grow_dashpot_list(self, d):
+        """A compact dashpot list of ``d`` rows (filled afresh at every solve)."""
+        d = int(d)
+        self.work = self.work._replace(dp_ij=np.zeros((d, 3), dtype=np.int32),
+                                       dp_f=np.zeros((d, 7)))
 
     def grow_spill(self, rows):
         """Spill buffers of ``rows`` rows per chunk (zeroed by the force kernel every step)."""
@@ -372,18 +396,22 @@ class EngineState:
 
     def load_state_dict(self, d):
         """Replace the :data:`CHECKPOINT` fields by copies of ``d[name]`` (dtypes kept);
-        ``chunk`` only when ``d`` has one of the same shape (the same thread count). Returns
-        whether ``chunk`` was taken."""
+        ``chunk`` only when ``d`` has one of the same shape (the same thread count), the
+        :data:`OPTIONAL` ones only when ``d`` has them. Returns whether ``chunk`` was taken."""
         g, w = self.grains, self.walls
         if np.shape(d["tq"]) != g.tq.shape or np.shape(d["gp"]) != g.gp.shape:
             raise ValueError("checkpoint does not match this simulation's size/integrator")
         if np.shape(d["whist"]) != w.whist.shape:
             raise ValueError("checkpoint does not match this simulation's walls")
+        if (np.shape(d["lam"])[1] > 0) != self.dashpots:
+            raise ValueError("checkpoint does not match this simulation's integrator "
+                             "(implicit against explicit)")
         chunk = d.get("chunk")
         same_chunks = chunk is not None and np.shape(chunk) == self.work.chunk.shape
         for box, names in CHECKPOINT.items():
             arrays = getattr(self, box)
             new = {name: np.array(d[name], dtype=getattr(arrays, name).dtype, copy=True)
-                   for name in names if name != "chunk" or same_chunks}
+                   for name in names if (name != "chunk" or same_chunks)
+                   and (name in d or name not in OPTIONAL)}
             setattr(self, box, arrays._replace(**new))
         return same_chunks

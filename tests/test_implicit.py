@@ -15,16 +15,23 @@ References and tolerances:
   1e-2 s, at 1e-5 s for A = 1e-3 s: e_n within 0.003 absolute (e_n < 0.1) or 3 % relative, the
   contact time within 8 %;
 * a resting column on a plane: the static Hertz overlaps of the weights above, within 1e-6
-  relative, at rest.
+  relative, at rest;
+* the stepper's compact, warm-started solve against the slot-order reference solve (the same
+  unique solution, to 1e-4 of the velocity changes), its warm start from a solution converging
+  in one sweep, its impulses carried through a rebuild exactly, a checkpoint continuing bit for
+  bit, and 1 and 2 threads agreeing within 1e-9 m over 100 steps (each solve converges to
+  TOL_V = 1e-7 m/s whatever the visiting order, so the threads differ by far less).
 """
 import math
 
+import numba
 import numpy as np
 import pytest
 
 import sim
 from sim.kernels.contact import dashpot_impulse, split_normal_force, NO_CONTACT, STICKING
-from sim.kernels.dissipation import solve_dashpots, solve_dashpots_parallel
+from sim.kernels.dissipation import (dashpot_list_need, solve_compact, solve_compact_parallel,
+                                     solve_dashpots, solve_dashpots_parallel, DP_COLUMNS)
 from sim.walls import pack_walls
 from twobody import MASS, R, collide, pair, pair_relative, reference_restitution
 
@@ -211,6 +218,128 @@ def test_parallel_solve_satisfies_the_same_conditions(dt):
     _check_solution(c, c["vel"], v_par, dt, tol=1e-4)
     v_ser, _ = _solve(c, dt)
     np.testing.assert_allclose(v_par, v_ser, atol=1e-4 * np.abs(v_ser - c["vel"]).max())
+
+
+def _compact(c, dt, vel=None, chunk=None, lam=None, wlam=None):
+    """The stepper's solve on the cluster; returns (v, sweeps, lam, wlam)."""
+    v = (c["vel"] if vel is None else vel).copy()
+    lam = np.zeros_like(c["lam"]) if lam is None else lam.copy()
+    wlam = np.zeros_like(c["wlam"]) if wlam is None else wlam.copy()
+    n = len(v)
+    chunks = np.array([[0, n, 0]], np.int64) if chunk is None else chunk
+    dp_sec = np.zeros((len(chunks), 4), np.int64)
+    need = dashpot_list_need(c["nbc"], c["wnear"], chunks, dp_sec)
+    dp_ij = np.zeros((need, 3), np.int32)
+    dp_f = np.zeros((need, DP_COLUMNS))
+    args = (c["pos"], v, c["gp"], c["nb"], c["nbc"], c["hst"], c["wkind"], c["wpar"],
+            c["wnear"], c["wst"], c["mp"], dt, lam, wlam, np.zeros(4), SOLVE_TOL, SOLVE_SWEEPS)
+    if chunk is None:
+        sweeps = solve_compact(*args, dp_ij, dp_f, dp_sec)
+    else:
+        sweeps = solve_compact_parallel(*args, chunks, np.zeros((len(chunks), 8)), dp_ij, dp_f,
+                                        dp_sec)
+    return v, sweeps, lam, wlam
+
+
+@pytest.mark.parametrize("dt", [2.5e-5, 1e-4])
+@pytest.mark.parametrize("chunked", [False, True])
+def test_compact_solve_matches_the_reference(dt, chunked):
+    """The stepper's solve (compact list, threads by chunk) reaches the reference's solution."""
+    c = _cluster()
+    n = len(c["pos"])
+    chunk = np.array([[0, n // 2, 0], [n // 2, n, 0]], np.int64) if chunked else None
+    v, sweeps, lam, wlam = _compact(c, dt, chunk=chunk)
+    assert 1 < sweeps < SOLVE_SWEEPS
+    _check_solution(c, c["vel"], v, dt, tol=1e-4)
+    v_ref, _ = _solve(c, dt)
+    np.testing.assert_allclose(v, v_ref, atol=1e-4 * np.abs(v_ref - c["vel"]).max())
+    live = c["hst"] != NO_CONTACT
+    assert np.all(lam[~live] == 0.0) and np.count_nonzero(lam[live]) > 20   # kept per slot
+
+
+def test_warm_start_from_the_solution_converges_at_once():
+    c = _cluster()
+    dt = 2.5e-5
+    v, _, lam, wlam = _compact(c, dt)
+    v2, sweeps, lam2, _ = _compact(c, dt, lam=lam, wlam=wlam)
+    assert sweeps == 1
+    np.testing.assert_allclose(v2, v, atol=1e-9 * np.abs(v - c["vel"]).max())
+    np.testing.assert_allclose(lam2, lam, atol=1e-9 * np.abs(lam).max())
+
+
+def _implicit_pile(threads=1, dt=2.5e-5):
+    rng = np.random.default_rng(4)
+    g = np.arange(5) * 2.02 * R                   # a dense block: contacts from the start
+    pos = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    pos += rng.uniform(-0.03 * R, 0.03 * R, pos.shape)
+    pos[:, 2] += 1.1 * R
+    rad = R * rng.uniform(0.95, 1.05, len(pos))
+    vel = rng.normal(0.0, 0.2, pos.shape)
+    return sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
+                          walls=[sim.Plane()], dt=dt, integrator="implicit", skin=0.1 * R,
+                          threads=threads)
+
+
+def _impulses(s):
+    """{(id_i, id_j): dashpot impulse} of the live pairs, and the wall impulses by id."""
+    c, ids = s.state.contacts, s.state.grains.ids
+    out = {}
+    for i in range(s.n):
+        for k in range(c.nbc[i]):
+            if c.hst[i, k] != NO_CONTACT:
+                a, b = ids[i], ids[c.nb[i, k]]
+                out[(min(a, b), max(a, b))] = c.lam[i, k]
+    wl = np.zeros_like(s.state.walls.wlam)
+    wl[ids] = s.state.walls.wlam
+    return out, wl
+
+
+def test_impulses_are_carried_through_a_rebuild():
+    s = _implicit_pile()
+    s.run(200)
+    before, wall_before = _impulses(s)
+    assert len(before) > 20 and sum(v != 0 for v in before.values()) > 20
+    s.state.grains.tq[0] += 1e-9                  # move the grains, so the sort may permute
+    s._rebuild_now()
+    after, wall_after = _impulses(s)
+    assert after == before and np.array_equal(wall_after, wall_before)
+
+
+def test_implicit_checkpoint_continues_bit_for_bit():
+    a = _implicit_pile()
+    a.run(300)
+    b = _implicit_pile()
+    b.load_state_dict(a.state_dict())
+    a.run(300)
+    b.run(300)
+    assert np.array_equal(a.position, b.position) and np.array_equal(a.velocity, b.velocity)
+    with pytest.raises(ValueError, match="integrator"):
+        _implicit_pile().load_state_dict(_column(3, "verlet", 1e-5).state_dict())
+
+
+def test_dashpot_list_grows_and_changes_nothing():
+    """A list of one row overflows at the first rebuild; run() grows it and the trajectory is
+    that of a run that never overflowed."""
+    a = _implicit_pile()
+    b = _implicit_pile()
+    b.state.grow_dashpot_list(1)
+    b._needs_rebuild = True
+    a._needs_rebuild = True
+    a.run(200)
+    b.run(200)
+    assert b.state.work.dp_ij.shape[0] > 1
+    assert np.array_equal(a.position, b.position) and np.array_equal(a.velocity, b.velocity)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 Numba threads")
+def test_one_and_two_threads_agree():
+    one = _implicit_pile(threads=1)
+    two = _implicit_pile(threads=2)
+    one.run(100)
+    two.run(100)
+    assert one.n_contacts[0] > 20
+    np.testing.assert_allclose(two.position, one.position, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(two.velocity, one.velocity, rtol=0, atol=1e-5)
 
 
 # ------------------------------------------------------------------ collisions

@@ -49,6 +49,7 @@ from numba import njit, prange
 
 from .contact import dashpot_impulse, MP_A, MP_E_PAIR, MP_E_WALL, MP_W_A, NO_CONTACT
 from .forces import FASTMATH
+from .neighbors import ST_NEED_D
 from .wallgeom import wall_distance
 
 #: default convergence: a sweep that moves no velocity by more than this ends the solve, m s-1
@@ -218,17 +219,310 @@ def solve_dashpots_parallel(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst,
     return sweeps
 
 
+# ------------------------------------------------------------------ the compact solve
+# The solve the stepper uses. Once per step a gather pass writes every live contact's geometry
+# into a compact list (``dp_ij``, ``dp_f``), so that a sweep touches only those rows: no
+# square roots, no inactive slots, no wall geometry. Its impulses start from the last step's
+# (``lam``, ``wlam``, carried through rebuilds like the springs): a warm start. The solution
+# is the same as :func:`solve_dashpots`' (the problem is strictly convex: one minimiser), to
+# the tolerance; :func:`solve_dashpots` stays as the slow reference the tests compare with.
+
+#: columns of ``dp_f``: the unit normal n (from j, or the wall, to i), ``G = dt c /
+#: (1 + dt c/m_eff)`` (kg), ``G/m_eff`` (1), the clamp ``-dt f_el`` (N s) and the impulse (N s)
+DP_NX, DP_NY, DP_NZ, DP_G, DP_GM, DP_LOW, DP_LAM = range(7)
+DP_COLUMNS = 7
+#: columns of ``dp_sec`` (one row per chunk): the chunk's first row of the list, its rows
+#: (an upper bound: its slots and wall candidates), its internal entries (from the first row
+#: on) and its crossing entries (ending at the last row)
+SEC_BASE, SEC_CAP, SEC_INT, SEC_CROSS = range(4)
+
+
+@njit(cache=True, inline="always")
+def _chunk_slots(lo, hi, nbc, wnear):
+    """Neighbour slots plus wall candidates of rows lo:hi: the most entries they can have."""
+    total = 0
+    nw = wnear.shape[1]
+    for i in range(lo, hi):
+        total += nbc[i]
+        for w in range(nw):
+            if wnear[i, w] != 0:
+                total += 1
+    return total
+
+
+@njit(cache=True)
+def dashpot_list_need(nbc, wnear, chunk, dp_sec):
+    """Lay out the compact list over the chunks (``dp_sec[:, SEC_BASE]``, ``SEC_CAP``) and
+    return the rows it needs (an upper bound on the live contacts: every slot and wall
+    candidate). Called at every rebuild and every solve."""
+    base = 0
+    for c in range(chunk.shape[0]):
+        cap = _chunk_slots(chunk[c, 0], chunk[c, 1], nbc, wnear)
+        dp_sec[c, SEC_BASE] = base
+        dp_sec[c, SEC_CAP] = cap
+        base += cap
+    return base
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _gather_rows(c, lo, hi, pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam,
+                 wlam, dp_ij, dp_f, dp_sec):
+    """Write the live contacts of rows lo:hi into chunk c's part of the compact list, with
+    their warm-start impulses; zero the impulse of every slot without contact."""
+    E_pair = mp[MP_E_PAIR]
+    A = mp[MP_A]
+    E_wall = mp[MP_E_WALL]
+    A_w = mp[MP_W_A]
+    nw = wkind.shape[0]
+    e = dp_sec[c, SEC_BASE]
+    x = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP]         # crossing entries fill from the end
+    for i in range(lo, hi):
+        ri = gp[i, 0]
+        im_i = gp[i, 1]
+        for k in range(nbc[i]):
+            if hst[i, k] == NO_CONTACT:
+                lam[i, k] = 0.0
+                continue
+            j = nb[i, k]
+            dx = pos[i, 0] - pos[j, 0]
+            dy = pos[i, 1] - pos[j, 1]
+            dz = pos[i, 2] - pos[j, 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            rs = ri + gp[j, 0]
+            if d2 >= rs * rs or d2 == 0.0:
+                lam[i, k] = 0.0
+                continue
+            d = math.sqrt(d2)
+            ov = rs - d
+            k_h = E_pair * math.sqrt(ri * gp[j, 0] / rs)
+            sx = math.sqrt(ov)
+            m_eff = 1.0 / (im_i + gp[j, 1])
+            cdt = dt * k_h * A * sx
+            g = cdt / (1.0 + cdt / m_eff)
+            if j < hi:
+                q = e
+                e += 1
+            else:
+                x -= 1
+                q = x
+            dp_ij[q, 0] = i
+            dp_ij[q, 1] = j
+            dp_ij[q, 2] = k
+            dp_f[q, DP_NX] = dx / d
+            dp_f[q, DP_NY] = dy / d
+            dp_f[q, DP_NZ] = dz / d
+            dp_f[q, DP_G] = g
+            dp_f[q, DP_GM] = g / m_eff
+            dp_f[q, DP_LOW] = -dt * k_h * sx * ov
+            dp_f[q, DP_LAM] = lam[i, k]
+        for w in range(nw):
+            if wnear[i, w] == 0:
+                continue
+            if wst[i, w] == NO_CONTACT:
+                wlam[i, w] = 0.0
+                continue
+            dist, nx, ny, nz = wall_distance(wkind, wpar, w, pos[i, 0], pos[i, 1], pos[i, 2])
+            ov = ri - dist
+            if ov <= 0.0:
+                wlam[i, w] = 0.0
+                continue
+            k_h = E_wall * math.sqrt(ri)
+            sx = math.sqrt(ov)
+            m = 1.0 / im_i
+            cdt = dt * k_h * A_w * sx
+            g = cdt / (1.0 + cdt / m)
+            q = e
+            e += 1
+            dp_ij[q, 0] = i
+            dp_ij[q, 1] = -1 - w
+            dp_ij[q, 2] = w
+            dp_f[q, DP_NX] = nx
+            dp_f[q, DP_NY] = ny
+            dp_f[q, DP_NZ] = nz
+            dp_f[q, DP_G] = g
+            dp_f[q, DP_GM] = g / m
+            dp_f[q, DP_LOW] = -dt * k_h * sx * ov
+            dp_f[q, DP_LAM] = wlam[i, w]
+    dp_sec[c, SEC_INT] = e - dp_sec[c, SEC_BASE]
+    dp_sec[c, SEC_CROSS] = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP] - x
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _apply(q, lam_q, vel, gp, dp_ij, dp_f):
+    """Add the impulse ``lam_q`` (N s) of entry q to its grains' velocities."""
+    i = dp_ij[q, 0]
+    j = dp_ij[q, 1]
+    nx = dp_f[q, DP_NX]
+    ny = dp_f[q, DP_NY]
+    nz = dp_f[q, DP_NZ]
+    a = lam_q * gp[i, 1]
+    vel[i, 0] += a * nx
+    vel[i, 1] += a * ny
+    vel[i, 2] += a * nz
+    if j >= 0:
+        b = lam_q * gp[j, 1]
+        vel[j, 0] -= b * nx
+        vel[j, 1] -= b * ny
+        vel[j, 2] -= b * nz
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _warm(start, stop, vel, gp, dp_ij, dp_f):
+    for q in range(start, stop):
+        _apply(q, dp_f[q, DP_LAM], vel, gp, dp_ij, dp_f)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _sweep_list(start, stop, vel, gp, dp_ij, dp_f):
+    """One Gauss–Seidel pass over entries start:stop of the compact list: each impulse set to
+    its exact value given the others, ``lam = max(-G u_free, -dt f_el)`` with
+    ``u_free = u - lam_old/m_eff`` (:func:`sim.kernels.contact.dashpot_impulse`). Returns the
+    largest change of a separation speed, m s-1."""
+    most = 0.0
+    for q in range(start, stop):
+        i = dp_ij[q, 0]
+        j = dp_ij[q, 1]
+        nx = dp_f[q, DP_NX]
+        ny = dp_f[q, DP_NY]
+        nz = dp_f[q, DP_NZ]
+        im_i = gp[i, 1]
+        if j >= 0:
+            im_j = gp[j, 1]
+            u = ((vel[i, 0] - vel[j, 0]) * nx + (vel[i, 1] - vel[j, 1]) * ny
+                 + (vel[i, 2] - vel[j, 2]) * nz)
+        else:
+            im_j = 0.0
+            u = vel[i, 0] * nx + vel[i, 1] * ny + vel[i, 2] * nz
+        old = dp_f[q, DP_LAM]
+        new = -dp_f[q, DP_G] * u + dp_f[q, DP_GM] * old
+        low = dp_f[q, DP_LOW]
+        if new < low:
+            new = low
+        step = new - old
+        dp_f[q, DP_LAM] = new
+        a = step * im_i
+        vel[i, 0] += a * nx
+        vel[i, 1] += a * ny
+        vel[i, 2] += a * nz
+        if j >= 0:
+            b = step * im_j
+            vel[j, 0] -= b * nx
+            vel[j, 1] -= b * ny
+            vel[j, 2] -= b * nz
+        ch = abs(step) * (im_i + im_j)
+        if ch > most:
+            most = ch
+    return most
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _store(start, stop, lam, wlam, dp_ij, dp_f):
+    """Keep each entry's impulse in its slot: the next step's warm start."""
+    for q in range(start, stop):
+        i = dp_ij[q, 0]
+        if dp_ij[q, 1] >= 0:
+            lam[i, dp_ij[q, 2]] = dp_f[q, DP_LAM]
+        else:
+            wlam[i, dp_ij[q, 2]] = dp_f[q, DP_LAM]
+
+
+@njit(cache=True, fastmath=FASTMATH, parallel=True)
+def solve_compact_parallel(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam,
+                           wlam, track, tol, max_sweeps, chunk, cw_f, dp_ij, dp_f, dp_sec):
+    """The stepper's dashpot solve on the chunks' threads, through the compact list, warm
+    started from ``lam``/``wlam`` (which hold the solution on return). Per sweep: each
+    chunk's internal entries (pairs within its rows, its rows' wall contacts) in parallel,
+    then the pairs across chunk boundaries serially. ``dp_ij`` (D, 3) int32, ``dp_f``
+    (D, DP_COLUMNS), ``dp_sec`` (T, 4): the list, laid out by :func:`dashpot_list_need`,
+    whose return value D must not exceed (the caller checks). Returns the sweeps."""
+    nchunk = chunk.shape[0]
+    for c in prange(nchunk):
+        _gather_rows(c, chunk[c, 0], chunk[c, 1], pos, gp, nb, nbc, hst, wkind, wpar, wnear,
+                     wst, mp, dt, lam, wlam, dp_ij, dp_f, dp_sec)
+    for c in prange(nchunk):
+        b = dp_sec[c, SEC_BASE]
+        _warm(b, b + dp_sec[c, SEC_INT], vel, gp, dp_ij, dp_f)
+    for c in range(nchunk):
+        e = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP]
+        _warm(e - dp_sec[c, SEC_CROSS], e, vel, gp, dp_ij, dp_f)
+    sweeps = 0
+    while sweeps < max_sweeps:
+        sweeps += 1
+        for c in prange(nchunk):
+            b = dp_sec[c, SEC_BASE]
+            cw_f[c, 6] = _sweep_list(b, b + dp_sec[c, SEC_INT], vel, gp, dp_ij, dp_f)
+        most = 0.0
+        for c in range(nchunk):
+            most = max(most, cw_f[c, 6])
+            e = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP]
+            most = max(most, _sweep_list(e - dp_sec[c, SEC_CROSS], e, vel, gp, dp_ij, dp_f))
+        if most <= tol:
+            break
+    for c in prange(nchunk):
+        b = dp_sec[c, SEC_BASE]
+        e = b + dp_sec[c, SEC_CAP]
+        _store(b, b + dp_sec[c, SEC_INT], lam, wlam, dp_ij, dp_f)
+        _store(e - dp_sec[c, SEC_CROSS], e, lam, wlam, dp_ij, dp_f)
+    _finish(pos, vel, track, sweeps)
+    return sweeps
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def solve_compact(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam,
+                  track, tol, max_sweeps, dp_ij, dp_f, dp_sec):
+    """:func:`solve_compact_parallel` on one thread: all rows one chunk (``dp_sec`` row 0,
+    laid out by :func:`dashpot_list_need` with ``chunk = [[0, N, 0]]``)."""
+    n = pos.shape[0]
+    _gather_rows(0, 0, n, pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam,
+                 dp_ij, dp_f, dp_sec)
+    b = dp_sec[0, SEC_BASE]
+    stop = b + dp_sec[0, SEC_INT]
+    _warm(b, stop, vel, gp, dp_ij, dp_f)
+    sweeps = 0
+    while sweeps < max_sweeps:
+        sweeps += 1
+        if _sweep_list(b, stop, vel, gp, dp_ij, dp_f) <= tol:
+            break
+    _store(b, stop, lam, wlam, dp_ij, dp_f)
+    _finish(pos, vel, track, sweeps)
+    return sweeps
+
+
 @njit(cache=True)
 def dashpots_of(grains, contacts, walls, work, stat, mp, dt, parallel):
-    """:func:`solve_dashpots` (or, with ``parallel``, :func:`solve_dashpots_parallel`) on the
-    engine's containers (:mod:`sim.state`), to :data:`TOL_V` in at most :data:`MAX_SWEEPS`
-    sweeps. Returns the number of sweeps."""
+    """The step's dashpot solve on the engine's containers (:mod:`sim.state`):
+    :func:`solve_compact` (or, with ``parallel``, :func:`solve_compact_parallel`) to
+    :data:`TOL_V` in at most :data:`MAX_SWEEPS` sweeps. Returns the number of sweeps.
+
+    The stepper sizes the compact list at every rebuild (``OVERFLOW_DASHPOT``), so it always
+    fits; should it not (a rebuild outside the stepper that nobody checked), the step is solved
+    by the slot-order reference solver instead, cold started, and ``status[ST_NEED_D]`` asks
+    Python to grow the list: never a contact dropped."""
     pos, vel = grains.tq[0], grains.tq[1]
+    dp_sec = work.dp_sec
     if parallel:
-        return solve_dashpots_parallel(pos, vel, grains.gp, contacts.nb, contacts.nbc,
-                                       contacts.hst, walls.wkind, walls.wpar, walls.wnear,
-                                       walls.wst, mp, dt, contacts.lam, walls.wlam, stat.track,
-                                       TOL_V, MAX_SWEEPS, work.chunk, work.cw_f)
-    return solve_dashpots(pos, vel, grains.gp, contacts.nb, contacts.nbc, contacts.hst,
-                          walls.wkind, walls.wpar, walls.wnear, walls.wst, mp, dt, contacts.lam,
-                          walls.wlam, stat.track, TOL_V, MAX_SWEEPS)
+        need = dashpot_list_need(contacts.nbc, walls.wnear, work.chunk, dp_sec)
+    else:
+        dp_sec[0, SEC_BASE] = 0
+        need = _chunk_slots(0, pos.shape[0], contacts.nbc, walls.wnear)
+        dp_sec[0, SEC_CAP] = need
+    if need > work.dp_ij.shape[0]:
+        stat.status[ST_NEED_D] = need
+        if parallel:
+            return solve_dashpots_parallel(pos, vel, grains.gp, contacts.nb, contacts.nbc,
+                                           contacts.hst, walls.wkind, walls.wpar, walls.wnear,
+                                           walls.wst, mp, dt, contacts.lam, walls.wlam,
+                                           stat.track, TOL_V, MAX_SWEEPS, work.chunk, work.cw_f)
+        return solve_dashpots(pos, vel, grains.gp, contacts.nb, contacts.nbc, contacts.hst,
+                              walls.wkind, walls.wpar, walls.wnear, walls.wst, mp, dt,
+                              contacts.lam, walls.wlam, stat.track, TOL_V, MAX_SWEEPS)
+    if parallel:
+        return solve_compact_parallel(pos, vel, grains.gp, contacts.nb, contacts.nbc,
+                                      contacts.hst, walls.wkind, walls.wpar, walls.wnear,
+                                      walls.wst, mp, dt, contacts.lam, walls.wlam, stat.track,
+                                      TOL_V, MAX_SWEEPS, work.chunk, work.cw_f, work.dp_ij,
+                                      work.dp_f, dp_sec)
+    return solve_compact(pos, vel, grains.gp, contacts.nb, contacts.nbc, contacts.hst,
+                         walls.wkind, walls.wpar, walls.wnear, walls.wst, mp, dt, contacts.lam,
+                         walls.wlam, stat.track, TOL_V, MAX_SWEEPS, work.dp_ij, work.dp_f,
+                         dp_sec)

@@ -25,7 +25,7 @@ from .wallgeom import wall_distance
 
 # status indices
 ST_CODE, ST_STEP, ST_I, ST_J, ST_NEED_K, ST_NEED_M, ST_REBUILDS, ST_BUFFERED, \
-    ST_PAIR_CONTACTS, ST_WALL_CONTACTS, ST_WALL, ST_NEED_S, ST_PREDICTED = range(13)
+    ST_PAIR_CONTACTS, ST_WALL_CONTACTS, ST_WALL, ST_NEED_S, ST_PREDICTED, ST_NEED_D = range(14)
 STATUS_SIZE = 16
 
 # status codes
@@ -33,6 +33,7 @@ OK = 0
 OVERFLOW_NEIGHBORS = 1
 OVERFLOW_BUFFER = 2
 OVERFLOW_SPILL = 3
+OVERFLOW_DASHPOT = 4
 ERR_NAN = 10
 ERR_OVERLAP = 11
 ERR_LOST_CONTACT = 12
@@ -126,9 +127,9 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
     grains, contacts, walls, work, stat : Grains, Contacts, Walls, Work, Status
         The engine's containers (:mod:`sim.state`, where every field is described). Read:
         ``contacts`` (the current list) and the positions ``grains.tq[0]``. Permuted into the
-        new slot order: every array of ``grains`` and ``walls.whist``, ``walls.wst``. Written:
-        ``work.grid``, ``work.cell_start``, ``work.cell_of`` (the cells after return),
-        ``work.order``, ``work.new_of_old`` and the contact buffer ``work.cb_*``, which after
+        new slot order: every array of ``grains`` and ``walls.whist``, ``walls.wst``,
+        ``walls.wlam``. Written: ``work.grid``, ``work.cell_start``, ``work.cell_of`` (the
+        cells after return), ``work.order``, ``work.new_of_old`` and the contact buffer ``work.cb_*``, which after
         return holds the live contacts in the *new* numbering.
     cutoff : float
         Smallest cell side, m (``2 R_max + skin``).
@@ -142,8 +143,9 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
         how many contacts must fit).
     """
     tq, rq, gp, ids = grains.tq, grains.rq, grains.gp, grains.ids
-    nb, nbc, hist, hst = contacts.nb, contacts.nbc, contacts.hist, contacts.hst
-    whist, wst = walls.whist, walls.wst
+    nb, nbc, hist, hst, lam = contacts.nb, contacts.nbc, contacts.hist, contacts.hst, contacts.lam
+    whist, wst, wlam = walls.whist, walls.wst, walls.wlam
+    carry_lam = lam.shape[1] > 0
     grid, cell_start, cell_of = work.grid, work.cell_start, work.cell_of
     order, new_of_old, scratch, iscratch = work.order, work.new_of_old, work.scratch, work.iscratch
     cb_i, cb_j, cb_z, cb_s = work.cb_i, work.cb_j, work.cb_z, work.cb_s
@@ -169,6 +171,7 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
                 cb_z[m, 0] = hist[i, k, 0]
                 cb_z[m, 1] = hist[i, k, 1]
                 cb_z[m, 2] = hist[i, k, 2]
+                cb_z[m, 3] = lam[i, k] if carry_lam else 0.0
                 cb_s[m] = hst[i, k]
                 m += 1
     status[ST_BUFFERED] = m
@@ -201,6 +204,8 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
     nw = whist.shape[1]
     for w in range(nw):
         _permute_rows(whist[:, w, :], order, scratch)
+    for w in range(wlam.shape[1]):
+        _permute_rows(wlam[:, w:w + 1], order, scratch)
     _permute_int_rows(wst, order, iscratch)
     _permute_int(ids, order, iscratch)
     _permute_int(cell_of, order, iscratch)
@@ -229,7 +234,8 @@ def build_and_scatter(grains, contacts, walls, work, stat, skin):
     a bug guard that cannot trigger while the list covers the cutoff).
     """
     tq, gp, xref = grains.tq, grains.gp, grains.xref
-    nb, nbc, hist, hst = contacts.nb, contacts.nbc, contacts.hist, contacts.hst
+    nb, nbc, hist, hst, lam = contacts.nb, contacts.nbc, contacts.hist, contacts.hst, contacts.lam
+    carry_lam = lam.shape[1] > 0
     wkind, wpar, wact, wnear, wst = walls.wkind, walls.wpar, walls.wact, walls.wnear, walls.wst
     grid, cell_start = work.grid, work.cell_start
     cb_i, cb_j, cb_z, cb_s = work.cb_i, work.cb_j, work.cb_z, work.cb_s
@@ -276,6 +282,8 @@ def build_and_scatter(grains, contacts, walls, work, stat, skin):
                                 hist[p, cnt, 0] = 0.0
                                 hist[p, cnt, 1] = 0.0
                                 hist[p, cnt, 2] = 0.0
+                                if carry_lam:
+                                    lam[p, cnt] = 0.0
                             cnt += 1
         if cnt > longest:
             longest = cnt
@@ -298,6 +306,8 @@ def build_and_scatter(grains, contacts, walls, work, stat, skin):
                 hist[lo, k, 0] = s * cb_z[q, 0]
                 hist[lo, k, 1] = s * cb_z[q, 1]
                 hist[lo, k, 2] = s * cb_z[q, 2]
+                if carry_lam:
+                    lam[lo, k] = cb_z[q, 3]     # the dashpot impulse: symmetric in (i, j)
                 hst[lo, k] = cb_s[q]
                 found = True
                 break

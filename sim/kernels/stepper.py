@@ -19,12 +19,13 @@ import math
 from numba import njit
 
 from .forces import forces_of, partition
-from .dissipation import dashpots_of
+from .dissipation import dashpot_list_need, dashpots_of
 from .integrators import (gear_correct, gear_correct_parallel, gear_predict,
                           gear_predict_parallel, verlet_first_half, verlet_first_half_parallel,
                           verlet_second_half, verlet_second_half_parallel)
-from .neighbors import (build_and_scatter, prepare_rebuild, ERR_NAN, OK, OVERFLOW_SPILL,
-                        ST_CODE, ST_I, ST_NEED_S, ST_PREDICTED, ST_STEP)
+from .neighbors import (build_and_scatter, prepare_rebuild, ERR_NAN, OK, OVERFLOW_DASHPOT,
+                        OVERFLOW_SPILL, ST_CODE, ST_I, ST_NEED_D, ST_NEED_S, ST_PREDICTED,
+                        ST_STEP)
 
 GEAR = 0
 VERLET = 1
@@ -90,6 +91,13 @@ def run_steps(method, n_steps, dt, gc, mp, grav, skin, cutoff, max_cells,
                 status[ST_NEED_S] = widest
                 status[ST_STEP] = s
                 return s
+            if method == IMPLICIT:              # the compact dashpot list must hold them all
+                need = dashpot_list_need(contacts.nbc, walls.wnear, work.chunk, work.dp_sec)
+                if need > work.dp_ij.shape[0]:
+                    status[ST_CODE] = OVERFLOW_DASHPOT
+                    status[ST_NEED_D] = need
+                    status[ST_STEP] = s
+                    return s
         if method == GEAR:
             if parallel:
                 if not predicted:
