@@ -6,7 +6,7 @@ Usage::
     python benchmarks/converge.py [--study studies/demo.toml] [--D 8] [--alpha 60]
                                   [--grains 3000] [--duration 0.8] [--dts 5e-6,1e-5]
                                   [--integrator verlet|implicit] [--As 1e-4,1e-3,1e-2]
-                                  [--skip-hopper] [--json FILE]
+                                  [--skip-hopper] [--reference FILE.nc] [--json FILE]
 
 Three comparisons, all with the paper's contact law:
 
@@ -19,6 +19,10 @@ Three comparisons, all with the paper's contact law:
    both profile definitions (the paper's grid, the bands): z-scores of the differences per
    bin, the fraction within 2 sigma and chi^2 per bin.
 
+``--reference FILE.nc`` keeps the Gear run: read from the file when it exists (and matches
+the parameters), otherwise run and written there, so that several candidates can be compared
+with one reference.
+
 The runs are independent realisations (the dynamics is chaotic), so agreement means agreement
 within the statistical errors, not bit for bit.
 """
@@ -28,11 +32,13 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+import xarray as xr
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -98,6 +104,26 @@ def compare_profiles(ref, other):
     return out
 
 
+def _reference(params, path):
+    """The Gear 1e-6 s run: from ``path`` when it holds one with these parameters, else run
+    (and saved to ``path``). Returns (dataset, wall time in s)."""
+    key = json.dumps(params, sort_keys=True, default=float)
+    if path is not None and path.exists():
+        ds = xr.load_dataset(path)
+        if ds.attrs.get("converge_params") == key:
+            print(f"[converge] Gear reference from {path}", file=sys.stderr, flush=True)
+            return ds, float(ds.attrs["converge_wall_s"])
+        raise SystemExit(f"{path}: a reference run with other parameters; remove it or "
+                         "choose another file")
+    ds, wall = run_case(params, "gear4", 1e-6)
+    if path is not None:
+        out = ds.assign_attrs(converge_params=key, converge_wall_s=wall)
+        tmp = path.with_name(path.name + ".tmp")
+        out.to_netcdf(tmp)
+        os.replace(tmp, path)
+    return ds, wall
+
+
 def _collisions(params, integrator, dts, As, results):
     R, rho_g = params["grains.radius"], params["grains.density"]
     base = config_from_params(params).model
@@ -136,6 +162,8 @@ def main(argv=None):
     ap.add_argument("--As", default=None,
                     help="dashpot times A (s) of the collision tests (default: the study's)")
     ap.add_argument("--skip-hopper", action="store_true", help="only the collisions")
+    ap.add_argument("--reference", type=Path, default=None,
+                    help="NetCDF file of the Gear reference run (read if present, else written)")
     ap.add_argument("--json", help="write the results to this file")
     a = ap.parse_args(argv)
     study = load_study(a.study)
@@ -155,7 +183,7 @@ def main(argv=None):
 
     print(f"## Hopper task D = {a.D:g}R, alpha = {a.alpha:g} deg, {a.grains} grains, "
           f"{a.duration} s of flow\n")
-    ref, wall = run_case(params, "gear4", 1e-6)
+    ref, wall = _reference(params, a.reference)
     runs = [("gear4", 1e-6, ref, wall)]
     for dt in dts:
         ds, w = run_case(params, a.integrator, dt)

@@ -64,14 +64,14 @@ def test_overdamped_contact_creeps_at_the_terminal_speed():
     assert u == pytest.approx(f / c, rel=1e-9)
 
 
-def test_split_normal_force_estimates_the_step_force():
-    xi, u, m, dt = 4e-5, -0.02, MASS / 2, 2.5e-5
-    c = K_PAIR * A_PAPER * math.sqrt(xi)
-    f_el, f_step = split_normal_force(E_EFF, math.sqrt(R / 2), xi, u, A_PAPER, m, dt)
-    assert f_el == pytest.approx(K_PAIR * xi ** 1.5, rel=1e-12)
-    assert f_step == pytest.approx(f_el + c * (-u) / (1 + dt * c / m), rel=1e-12)
-    assert split_normal_force(E_EFF, math.sqrt(R / 2), xi, u, 0.0, m, dt)[1] == f_el
-    assert split_normal_force(E_EFF, math.sqrt(R / 2), xi, 5.0, A_PAPER, m, dt)[1] == 0.0
+def test_split_normal_force_is_the_elastic_push_and_the_papers_law():
+    xi = 4e-5
+    for xi_dot in (0.02, 0.0, -0.002, -5.0):
+        f_el, f_n = split_normal_force(E_EFF, math.sqrt(R / 2), xi, xi_dot, A_PAPER)
+        assert f_el == pytest.approx(K_PAIR * xi ** 1.5, rel=1e-12)
+        assert f_n == pytest.approx(max(0.0, K_PAIR * math.sqrt(xi) * (xi + A_PAPER * xi_dot)),
+                                    rel=1e-12, abs=1e-15)
+    assert split_normal_force(E_EFF, math.sqrt(R / 2), xi, -5.0, A_PAPER)[1] == 0.0  # pulls
 
 
 # ------------------------------------------------------------------ the solve

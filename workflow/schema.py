@@ -178,7 +178,8 @@ FIELDS: tuple[Field, ...] = (
     F("protocol.integrator", str, "gear4", "—", one_of("gear4", "verlet", "implicit"),
       "time integrator (gear4: the paper's fourth-order Gear predictor–corrector; verlet: "
       "velocity Verlet; implicit: leapfrog with every contact's normal dashpot solved "
-      "implicitly — under development, correct but not yet faster, see the README)"),
+      "implicitly, the same physics as gear4 up to dt = 5e-5 s in the convergence test, see the "
+      "README)"),
     F("protocol.lattice_spacing", float, 3.5, "R", POSITIVE,
       "spacing of the initial cubic lattice; at least 2·(1+p)·1.05"),
     F("protocol.settle_time", float, 0.5, "s", NON_NEGATIVE,

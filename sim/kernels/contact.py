@@ -70,20 +70,21 @@ def dashpot_impulse(u_free, c, f_el, m_eff, dt):
 
 
 @njit(cache=True, inline="always")
-def split_normal_force(E_eff, sqrt_R_eff, xi, u, A, m_eff, dt):
-    """Normal forces of the "implicit" integrator, N: ``(f_el, f_step)``.
+def split_normal_force(E_eff, sqrt_R_eff, xi, xi_dot, A):
+    """Normal forces of the "implicit" integrator, N: ``(f_el, f_n)``.
 
-    ``f_el = E_eff sqrt(R_eff) xi^(3/2)`` is the elastic part, applied by the force kernel;
-    ``f_step = max(0, f_el + lam/dt)``, with ``lam =`` :func:`dashpot_impulse` of the pair
-    taken alone at its current separation speed ``u``, estimates the step's normal force of the
-    paper's law (the dashpots themselves are solved by :mod:`sim.kernels.dissipation`); it sets
-    the Coulomb limit ``mu f_n`` of the tangential force. Units as in :func:`dashpot_impulse`.
+    ``f_el = E_eff sqrt(R_eff) xi^(3/2)`` is the elastic part, applied by the force kernel (the
+    dashpots are solved afterwards by :mod:`sim.kernels.dissipation`). ``f_n`` is the paper's
+    law (:func:`normal_force`) at the current rate ``xi_dot`` — the velocities of the last
+    dashpot solve — and sets the Coulomb limit ``mu f_n`` of the tangential force: where the
+    dashpot's pull exceeds the spring's push (a separating contact), ``f_n = 0`` and the
+    contact exerts no friction, as under the paper's law. Units as in :func:`normal_force`.
     """
     k = E_eff * sqrt_R_eff
     sx = math.sqrt(xi)
     f_el = k * sx * xi
-    f_step = f_el + dashpot_impulse(u, k * A * sx, f_el, m_eff, dt) / dt
-    return f_el, (f_step if f_step > 0.0 else 0.0)
+    f = k * sx * (xi + A * xi_dot)
+    return f_el, (f if f > 0.0 else 0.0)
 
 
 @njit(cache=True, inline="always")

@@ -18,7 +18,8 @@ wall surface).
 With the "implicit" integrator (``mp[MP_SPLIT]`` = 1) ``f_n`` in ``F`` is only the elastic push
 ``E_eff sqrt(R_eff) xi^(3/2)``: the dashpot is solved afterwards by
 :mod:`sim.kernels.dissipation`, and the tangential force's Coulomb limit uses the step's
-estimated normal force (:func:`sim.kernels.contact.split_normal_force`).
+paper's normal force at the current velocity
+(:func:`sim.kernels.contact.split_normal_force`).
 """
 from __future__ import annotations
 
@@ -138,9 +139,8 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
             vcz = vrz - (wx * ny - wy * nx)
             xi_dot = -(vrx * nx + vry * ny + vrz * nz)
             if split:
-                # applied: the elastic part; Coulomb limit: the step's mean normal force
-                fn_push, fn = split_normal_force(E_pair, math.sqrt(reff), ov, -xi_dot, A,
-                                                 1.0 / (gp[i, 1] + gp[j, 1]), dt)
+                # applied: the elastic part; Coulomb limit: the paper's law at this velocity
+                fn_push, fn = split_normal_force(E_pair, math.sqrt(reff), ov, xi_dot, A)
             else:
                 fn = normal_force(E_pair, math.sqrt(reff), ov, xi_dot, A)
                 fn_push = fn
@@ -206,8 +206,7 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
             vcz = viz - ai * (wix * ny - wiy * nx)
             xi_dot = -(vix * nx + viy * ny + viz * nz)
             if split:
-                fn_push, fn = split_normal_force(E_wall, math.sqrt(ri), ov, -xi_dot, A_w,
-                                                 1.0 / gp[i, 1], dt)
+                fn_push, fn = split_normal_force(E_wall, math.sqrt(ri), ov, xi_dot, A_w)
             else:
                 fn = normal_force(E_wall, math.sqrt(ri), ov, xi_dot, A_w)
                 fn_push = fn
