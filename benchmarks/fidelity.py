@@ -4,11 +4,13 @@ rho window, the flow rate and the friction the wall exerts; the same with the me
 <|v|> in place of |<v>|; and the spread over time blocks (stationarity).
 
     python benchmarks/fidelity.py studies/fidelity_alpha60.toml [...] [--output outputs]
-                                  [--write docs/fidelity]
+                                  [--write docs/fidelity] [--window RHO_MIN RHO_MAX]
 
 It reads the task files of each study (a partial study is fine: missing tasks are skipped),
 derives everything with workflow.analysis and prints Markdown; ``--write`` also writes
-``<study>.md`` and ``<study>.csv`` there (atomically).
+``<study>.md`` and ``<study>.csv`` there (atomically). ``--window`` (m) replaces the default
+rho window (:func:`workflow.analysis.default_window`) for every task, so that runs whose
+default windows differ can be compared over the same range.
 """
 from __future__ import annotations
 
@@ -50,15 +52,19 @@ def _wall_at_window(wf: xr.Dataset, lo: float, hi: float) -> tuple[float, float,
     return float(mob[:3].mean()), float(mob[-3:].mean()), slide
 
 
-def rows_for(study_path: str, output: str) -> list[dict]:
+def rows_for(study_path: str, output: str, window=(None, None)) -> list[dict]:
+    """One row per finished task, profile definition and kind of average; ``window`` is
+    ``(rho_min, rho_max)`` in m, ``None`` for the default."""
+    lo_w, hi_w = window
     study = load_study(study_path)
     raw = merge_tasks(study, output)
     done = raw["task_done"] if "task_done" in raw else None
     dims = [d for d in study.dims if d != "replica"]
     rows = []
-    derived = {avg: analysis.derive(raw if avg == "vector" else analysis.mean_speed_view(raw))
+    derived = {avg: analysis.derive(raw if avg == "vector" else analysis.mean_speed_view(raw),
+                                    lo_w, hi_w)
                for avg in AVERAGES}
-    series = block_series(raw)
+    series = block_series(raw, lo_w, hi_w)
     wf = analysis.wall_friction(raw)
     for combo in itertools.product(*[raw[d].values for d in dims]):
         point = dict(zip(dims, combo))
@@ -92,11 +98,14 @@ def rows_for(study_path: str, output: str) -> list[dict]:
     return rows
 
 
-def markdown(name: str, rows: list[dict], dims: list[str]) -> str:
+def markdown(name: str, rows: list[dict], dims: list[str], window=(None, None)) -> str:
     head = [*dims, "profile", "velocity", "n centre", "n wall", "I_MF", "I_LMF low",
             "I_LMF top", "W (kg/s)"]
-    out = [f"### {name}", "", "| " + " | ".join(head) + " |",
-           "|" + "---|" * len(head)]
+    out = [f"### {name}", ""]
+    if window[0] is not None:
+        out += [f"Window rho = {window[0]:g}-{window[1]:g} m for every task (given, not the "
+                "default).", ""]
+    out += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         out.append("| " + " | ".join(
             [f"{r[d]:g}" for d in dims] + [r["profile"], r["average"],
@@ -125,12 +134,17 @@ def main(argv=None) -> int:
     ap.add_argument("studies", nargs="+")
     ap.add_argument("--output", default="outputs")
     ap.add_argument("--write", type=Path, default=None)
+    ap.add_argument("--window", type=float, nargs=2, default=(None, None),
+                    metavar=("RHO_MIN", "RHO_MAX"), help="rho window in m (default: each "
+                    "task's default window)")
     args = ap.parse_args(argv)
+    if args.window[0] is not None and not 0 <= args.window[0] < args.window[1]:
+        ap.error("--window: expected 0 <= RHO_MIN < RHO_MAX (m)")
     for path in args.studies:
         study = load_study(path)
-        rows = rows_for(path, args.output)
+        rows = rows_for(path, args.output, tuple(args.window))
         dims = [d for d in study.dims if d != "replica"]
-        md = markdown(study.name, rows, dims)
+        md = markdown(study.name, rows, dims, tuple(args.window))
         print(md)
         if args.write is not None:
             args.write.mkdir(parents=True, exist_ok=True)
