@@ -1,9 +1,15 @@
-"""``hopper bench`` runs the integrator and step it is asked for and reports them."""
+"""``hopper bench`` runs the integrator and step it is asked for and reports them; its record
+keeps one entry per integrator and step, and ``hopper plan`` estimates each study with the
+entry of its own integrator and step."""
 import json
 
 import pytest
+from conftest import TINY
 
 from workflow import bench
+from workflow.benchrecord import read_entries, save_entry
+from workflow.plan import DEFAULT_THROUGHPUT, format_plan, plan, read_throughput
+from workflow.study import load_study
 
 
 def _bench(tmp_path, monkeypatch, capsys, *flags):
@@ -21,9 +27,14 @@ def test_bench_runs_the_requested_integrator_and_step(tmp_path, monkeypatch, cap
         res["particle_steps_per_s"] * 2e-5 / 150, rel=1e-12)
     assert res["dashpot_sweeps_max"] >= 1                   # the implicit solve ran
     saved = json.loads((tmp_path / ".bench.json").read_text())
-    assert saved["integrator"] == "implicit"
-    res = _bench(tmp_path, monkeypatch, capsys, "--integrator", "verlet", "--dt", "5e-6")
-    assert res["integrator"] == "verlet" and res["dashpot_sweeps_max"] == 0
+    assert [(e["integrator"], e["dt"]) for e in saved["entries"]] == [("implicit", 2e-5)]
+    res2 = _bench(tmp_path, monkeypatch, capsys, "--integrator", "verlet", "--dt", "5e-6")
+    assert res2["integrator"] == "verlet" and res2["dashpot_sweeps_max"] == 0
+    # the verlet bench is added beside the implicit one, not written over it
+    saved = {(e["integrator"], e["dt"]): e["particle_steps_per_s"]
+             for e in read_entries(tmp_path / ".bench.json")}
+    assert saved == {("implicit", 2e-5): res["particle_steps_per_s"],
+                     ("verlet", 5e-6): res2["particle_steps_per_s"]}
 
 
 @pytest.mark.parametrize("flags", [["--dt", "0"], ["--dt", "-1e-6"], ["--integrator", "rk4"]])
@@ -31,3 +42,104 @@ def test_bench_rejects_bad_flags(flags, capsys):
     with pytest.raises(SystemExit) as e:
         bench.main(flags)
     assert e.value.code == 2
+
+
+# ------------------------------------------------------------------------------ the record
+def _entry(integrator, dt, rate, **extra):
+    return {"integrator": integrator, "dt": dt, "particle_steps_per_s": rate, "grains": 20000,
+            "threads": 1, **extra}
+
+
+def _study(make_study, integrator=None, dt=None, grid=""):
+    """The tiny study of conftest with ``protocol.integrator`` and ``protocol.dt`` set
+    (where given)."""
+    lines = ([f'integrator = "{integrator}"'] if integrator else []) + \
+        ([f"dt = {dt!r}"] if dt else [])
+    text = TINY.format(name="b", count=200, retries=1, grid=grid, top="").replace(
+        "[protocol]\n", "[protocol]\n" + "".join(x + "\n" for x in lines))
+    return load_study(make_study(text=text))
+
+
+def test_save_entry_replaces_the_same_integrator_and_step_only(tmp_path):
+    save_entry(tmp_path, _entry("gear4", 1e-6, 7e6))
+    save_entry(tmp_path, _entry("implicit", 2e-5, 5e5))
+    path, n = save_entry(tmp_path, _entry("gear4", 1e-6, 6e6))
+    assert n == 2 and path == tmp_path / ".bench.json"
+    data = json.loads(path.read_text())
+    assert data["version"] == 2
+    assert {(e["integrator"], e["dt"]): e["particle_steps_per_s"] for e in data["entries"]} \
+        == {("gear4", 1e-6): 6e6, ("implicit", 2e-5): 5e5}
+    assert not [p for p in tmp_path.iterdir() if p.name != ".bench.json"]   # no temp file left
+
+
+def test_save_entry_upgrades_an_old_file_and_replaces_an_unreadable_one(tmp_path):
+    (tmp_path / ".bench.json").write_text(json.dumps({"particle_steps_per_s": 7e6}))
+    save_entry(tmp_path, _entry("verlet", 5e-6, 9e6))
+    entries = read_entries(tmp_path / ".bench.json")
+    assert [(e["integrator"], e["dt"], e["particle_steps_per_s"]) for e in entries] == \
+        [("gear4", 1e-6, 7e6), ("verlet", 5e-6, 9e6)]
+    (tmp_path / ".bench.json").write_text("{not json")
+    said = []
+    assert save_entry(tmp_path, _entry("verlet", 5e-6, 8e6), log=said.append)[1] == 1
+    assert "unreadable" in said[0]
+
+
+def test_plan_uses_the_entry_of_the_study_integrator(tmp_path, make_study):
+    out = tmp_path / "out"
+    save_entry(out, _entry("verlet", 5e-6, 9e6))
+    save_entry(out, _entry("implicit", 5e-6, 8e5))          # ~10x slower per step
+    verlet = _study(make_study, "verlet", 5e-6)
+    implicit = _study(make_study, "implicit", 5e-6)
+    rows, tp = plan(verlet, out)
+    assert list(tp) == [("verlet", 5e-6)] and tp[("verlet", 5e-6)][0] == 9e6
+    assert rows[0].throughput == 9e6 and rows[0].wall_s == pytest.approx(rows[0].particle_steps
+                                                                         / 9e6)
+    rows, tp = plan(implicit, out)
+    assert tp[("implicit", 5e-6)][0] == 8e5
+    assert rows[0].wall_s == pytest.approx(rows[0].particle_steps / 8e5)
+    text = format_plan(implicit, out)
+    assert "throughput: 8e+05 particle-steps/s per task (measured, from" in text
+    assert "implicit at dt = 5e-06 s, 20000 grains, 1 thread)" in text
+
+
+def test_plan_falls_back_to_the_nearest_step_then_to_the_default(tmp_path, make_study):
+    out = tmp_path / "out"
+    save_entry(out, _entry("verlet", 5e-6, 9e6))
+    save_entry(out, _entry("verlet", 2e-5, 1.1e7))
+    rate, source = read_throughput(out, "verlet", 1e-5)      # 2x from both: the smaller step
+    assert rate == 9e6 and "verlet at dt = 5e-06 s" in source
+    assert "the nearest recorded step to dt = 1e-05 s" in source
+    assert "`hopper bench --integrator verlet --dt 1e-05`" in source
+    assert read_throughput(out, "verlet", 1.5e-5)[0] == 1.1e7
+    text = format_plan(_study(make_study, "implicit", 5e-6), out)
+    assert "throughput: 4e+06 particle-steps/s per task (default;" in text
+    assert "has no record for implicit (recorded: verlet at dt = 5e-06 s, verlet at dt = " \
+        "2e-05 s) — run `hopper bench --integrator implicit --dt 5e-06`" in text
+
+
+def test_an_old_single_entry_file_is_the_default_integrator(tmp_path, make_study):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / ".bench.json").write_text(json.dumps({"particle_steps_per_s": 7e6}))
+    rows, tp = plan(_study(make_study), out)                 # gear4 at 1e-6 s: the default
+    assert tp[("gear4", 1e-6)][0] == 7e6 and rows[0].throughput == 7e6
+    assert "an old single-entry record, taken as gear4 at dt = 1e-06 s" in tp[("gear4", 1e-6)][1]
+    assert read_throughput(out, "verlet", 5e-6)[0] == DEFAULT_THROUGHPUT
+    # a single-entry file written by `hopper bench --integrator ...` before the record kept
+    # several names its own integrator and step
+    (out / ".bench.json").write_text(json.dumps(_entry("implicit", 2e-5, 5e5)))
+    assert read_throughput(out)[0] == DEFAULT_THROUGHPUT
+    assert read_throughput(out, "implicit", 2e-5)[0] == 5e5
+
+
+def test_plan_of_a_grid_over_integrators_uses_each_entry(tmp_path, make_study):
+    out = tmp_path / "out"
+    save_entry(out, _entry("verlet", 5e-6, 9e6))
+    save_entry(out, _entry("implicit", 5e-6, 8e5))
+    study = _study(make_study, dt=5e-6, grid='"protocol.integrator" = ["verlet", "implicit"]')
+    rows, tp = plan(study, out)
+    assert {r.task.params["protocol.integrator"]: r.throughput for r in rows} == \
+        {"verlet": 9e6, "implicit": 8e5}
+    text = format_plan(study, out)
+    assert "throughput by integrator and step:\n  verlet at dt = 5e-06 s: 9e+06" in text
+    assert "\n  implicit at dt = 5e-06 s: 8e+05 particle-steps/s per task (measured" in text

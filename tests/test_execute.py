@@ -76,7 +76,7 @@ def test_failure_is_recorded_retried_and_others_complete(tmp_path, make_study, d
         assert task_state(out / "t", rec.name) == "failed"
     text = r.summary()
     assert "2 ran, 0 skipped (already done), 2 failed" in text and "simulated blow-up" in text
-    rows, _, _ = plan(study, out)
+    rows, _ = plan(study, out)
     assert sorted(row.state for row in rows) == ["done", "done", "failed", "failed"]
 
 
@@ -268,14 +268,16 @@ def test_cli_run_merges_analyzes_plots_and_plan_reports(tmp_path, make_study, mo
 def test_plan_cost_uses_measured_throughput(tmp_path, make_study):
     study = load_study(make_study())
     out = tmp_path / "out"
-    rows, rate, source = plan(study, out)
+    rows, throughputs = plan(study, out)
+    rate, source = throughputs[("gear4", 1e-6)]
     assert rate == 4e6 and source.startswith("default")
     steps = 200 * (0.02 + 0.05) / 1e-6
     assert [r.particle_steps for r in rows] == pytest.approx([steps] * 4)
     assert [r.state for r in rows] == ["pending"] * 4
     out.mkdir()
     (out / ".bench.json").write_text(json.dumps({"particle_steps_per_s": 7e6}))
-    rows, rate, source = plan(study, out)
+    rows, throughputs = plan(study, out)
+    rate, source = throughputs[("gear4", 1e-6)]
     assert rate == 7e6 and source.startswith("measured") and rows[0].wall_s == \
         pytest.approx(steps / 7e6)
     tdir = out / "t" / "tasks"

@@ -9,7 +9,9 @@ The case: the alpha = 60 deg, D = 8R hopper with the paper's grains and contact 
 
 Each phase is timed ``--repeats`` times for ``--steps`` steps; the medians are reported in
 particle-steps per second (grains x steps / wall second). Numba compilation (or loading its
-cache) is timed separately, before anything else.
+cache) is timed separately, before anything else. The result is added to
+``<output>/.bench.json`` for ``hopper plan``, one entry per integrator and step
+(:mod:`workflow.benchrecord`): a bench of another integrator or step keeps the others.
 
 Settling the bed with the paper's protocol (a sparse lattice, 0.5 s at dt = 1e-6 s) would take
 far longer than the benchmark itself, so the bed is settled once with a documented cheaper
@@ -33,7 +35,8 @@ import numpy as np
 import sim
 from sim.hopper import HopperConfig, hopper_walls, lattice_fill
 
-from .atomic import atomic_path, write_text_atomic
+from .atomic import atomic_path
+from .benchrecord import DEFAULT_DT, DEFAULT_INTEGRATOR, describe_key, save_entry
 
 R = 0.005
 SETTLE_DT = 5e-6
@@ -100,7 +103,8 @@ def _time_phase(s, steps, repeats):
     return rates
 
 
-def _phases(pos, rad, height, n_grains, steps, repeats, threads, integrator="gear4", dt=1e-6):
+def _phases(pos, rad, height, n_grains, steps, repeats, threads, integrator=DEFAULT_INTEGRATOR,
+            dt=DEFAULT_DT):
     """Time the settled and the flowing phase; returns (settled rates, flowing rates, sim)."""
     cfg = standard_config(n_grains)
     cone, lid = hopper_walls(cfg, height)
@@ -116,8 +120,8 @@ def _phases(pos, rad, height, n_grains, steps, repeats, threads, integrator="gea
     return settled, flowing, contacts_settled, s
 
 
-def run_bench(n_grains=20000, steps=1000, repeats=5, threads=1, log=print, integrator="gear4",
-              dt=1e-6) -> dict:
+def run_bench(n_grains=20000, steps=1000, repeats=5, threads=1, log=print,
+              integrator=DEFAULT_INTEGRATOR, dt=DEFAULT_DT) -> dict:
     """Run the benchmark and return its figures (see the module docstring). With
     ``threads`` > 1 the serial engine is timed in the same run, for the speed-up."""
     t_compile = compile_time()
@@ -167,12 +171,14 @@ def main(argv=None) -> int:
     p.add_argument("--threads", type=int, default=1,
                    help="engine threads; with more than 1 the serial engine is timed too and "
                         "the speed-up printed (default 1)")
-    p.add_argument("--integrator", default="gear4", choices=sorted(sim.INTEGRATORS),
-                   help="time integrator (default gear4, the paper's)")
-    p.add_argument("--dt", type=float, default=1e-6, help="time step, s (default 1e-6)")
+    p.add_argument("--integrator", default=DEFAULT_INTEGRATOR, choices=sorted(sim.INTEGRATORS),
+                   help=f"time integrator (default {DEFAULT_INTEGRATOR}, the paper's)")
+    p.add_argument("--dt", type=float, default=DEFAULT_DT,
+                   help=f"time step, s (default {DEFAULT_DT:g})")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--output", default="outputs",
-                   help="folder where .bench.json is saved for `hopper plan` (default outputs)")
+                   help="folder whose .bench.json gets this result for `hopper plan`, one "
+                        "entry per integrator and step (default outputs)")
     a = p.parse_args(argv)
     if a.grains < 100:
         p.error("--grains: expected at least 100")
@@ -187,8 +193,7 @@ def main(argv=None) -> int:
     res = run_bench(a.grains, a.steps, a.repeats, a.threads, log=log, integrator=a.integrator,
                     dt=a.dt)
     out = Path(a.output)
-    if out.is_dir():
-        write_text_atomic(out / ".bench.json", json.dumps(res, indent=1))
+    saved = save_entry(out, res, log=log) if out.is_dir() else None
     if a.json:
         print(json.dumps(res))
     else:
@@ -210,6 +215,10 @@ def main(argv=None) -> int:
             print(f"  serial   {res['serial_particle_steps_per_s'] / 1e6:8.2f} M particle-steps/s"
                   f"  -> speed-up x{res['threads_speedup']:.2f} flowing, "
                   f"x{res['threads_speedup_settled']:.2f} settled")
+    if saved:
+        log(f"[hopper] saved as the {describe_key(a.integrator, a.dt)} entry of {saved[0]} "
+            f"({saved[1]} entr{'ies' if saved[1] != 1 else 'y'}; `hopper plan` uses the one of "
+            f"each study's integrator and step)")
     return 0
 
 

@@ -4,16 +4,19 @@
 >>> print(format_plan(load_study("studies/tiny.toml"), "outputs"))
 
 A task's cost is its particle-steps (:meth:`workflow.study.Task.cost`), its estimated wall
-time that cost over the throughput measured by ``hopper bench`` (:func:`read_throughput`).
-Nothing here runs a task or takes the study lock; the lock is only reported.
+time that cost over the throughput measured by ``hopper bench`` for the task's integrator and
+time step (:func:`read_throughput`). Nothing here runs a task or takes the study lock; the
+lock is only reported.
 """
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 from pathlib import Path
 
+from .benchrecord import (DEFAULT_DT, DEFAULT_INTEGRATOR, THROUGHPUT_KEYS, describe_key,
+                          entry_key, entry_throughput, read_entries, record_path, same_step,
+                          select_entry)
 from .layout import read_failure, study_dir, study_hint, task_paths, task_state
 from .lock import describe as describe_lock, read_lock
 from .study import Study, Task
@@ -24,40 +27,86 @@ from .timefmt import format_seconds
 __all__ = ["DEFAULT_THROUGHPUT", "PlanRow", "plan", "format_plan", "read_throughput"]
 
 DEFAULT_THROUGHPUT = 4e6      # particle-steps per second per task, when nothing was measured
-_THROUGHPUT_KEYS = ("particle_steps_per_s", "particle_steps_per_second", "throughput")
 
 
-def read_throughput(output: str | os.PathLike = "outputs") -> tuple[float, str]:
-    """Particle-steps per second for cost estimates, and where the number came from.
+def _bench_command(integrator: str, dt: float) -> str:
+    """The ``hopper bench`` command that measures ``integrator`` at step ``dt`` (s)."""
+    default = integrator == DEFAULT_INTEGRATOR and same_step(dt, DEFAULT_DT)
+    flags = "" if default else f" --integrator {integrator} --dt {dt:g}"
+    return f"hopper bench{flags}"
+
+
+def _load_record(output: str | os.PathLike) -> tuple[Path, list[dict] | None]:
+    """The bench record's path and usable entries; ``None`` when there is no record, ``[]``
+    when it cannot be read."""
+    path = record_path(output)
+    if not path.exists():
+        return path, None
+    try:
+        return path, read_entries(path)
+    except (OSError, ValueError):
+        return path, []
+
+
+def _entry_label(entry: dict) -> str:
+    """Which record a bench entry is: integrator, step, grains and threads."""
+    label = describe_key(*entry_key(entry))
+    if "integrator" not in entry:
+        return f"an old single-entry record, taken as {label}"
+    extra = [f"{entry['grains']} grains" if "grains" in entry else "",
+             f"{entry['threads']} thread{'s' * (entry['threads'] != 1)}"
+             if isinstance(entry.get("threads"), int) else ""]
+    return ", ".join([label] + [x for x in extra if x])
+
+
+def _throughput_from(path: Path, entries: list[dict] | None, integrator: str,
+                     dt: float) -> tuple[float, str]:
+    """:func:`read_throughput` from an already read record (:func:`_load_record`)."""
+    cmd = _bench_command(integrator, dt)
+    if entries is None:
+        return DEFAULT_THROUGHPUT, f"default; run `{cmd}` to measure this machine"
+    if not entries:
+        return DEFAULT_THROUGHPUT, (f"default; {path} has no usable "
+                                    f"'{THROUGHPUT_KEYS[0]}' — run `{cmd}`")
+    entry, exact = select_entry(entries, integrator, dt)
+    if entry is None:
+        have = ", ".join(describe_key(*entry_key(e)) for e in entries)
+        return DEFAULT_THROUGHPUT, (f"default; {path} has no record for {integrator} "
+                                    f"(recorded: {have}) — run `{cmd}`")
+    rate = entry_throughput(entry)
+    if exact:
+        return rate, f"measured, from {path}: {_entry_label(entry)}"
+    return rate, (f"measured, from {path}: {_entry_label(entry)}, the nearest recorded step "
+                  f"to dt = {dt:g} s — run `{cmd}` to measure this one")
+
+
+def read_throughput(output: str | os.PathLike = "outputs", integrator: str = DEFAULT_INTEGRATOR,
+                    dt: float = DEFAULT_DT) -> tuple[float, str]:
+    """Particle-steps per second for cost estimates of ``integrator`` at step ``dt``, and
+    where the number came from.
 
     Parameters
     ----------
     output : path-like
-        The output root; the number is read from ``<output>/.bench.json`` (key
-        ``particle_steps_per_s``; also accepted: ``particle_steps_per_second``,
-        ``throughput``).
+        The output root; the number is read from ``<output>/.bench.json``
+        (:mod:`workflow.benchrecord`; an old single-entry file describes the default, Gear
+        at dt = 1e-6 s).
+    integrator : str
+        The time integrator to estimate for (``protocol.integrator``; default ``gear4``).
+    dt : float
+        Its time step, s (``protocol.dt``; default 1e-6).
 
     Returns
     -------
     throughput : float
-        Particle-steps per second per task (grains x time steps / wall s);
-        :data:`DEFAULT_THROUGHPUT` when nothing usable was measured.
+        Particle-steps per second per task (grains x time steps / wall s): the record's entry
+        for ``integrator`` at ``dt``, else its entry for ``integrator`` at the nearest step;
+        :data:`DEFAULT_THROUGHPUT` when nothing usable was measured for ``integrator``.
     source : str
-        Where ``throughput`` came from, for the plan's header.
+        Where ``throughput`` came from (which record, or why the default), for the plan's
+        header.
     """
-    path = Path(output) / ".bench.json"
-    if path.exists():
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-            for k in _THROUGHPUT_KEYS:
-                v = data.get(k) if isinstance(data, dict) else None
-                if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
-                    return float(v), f"measured, from {path}"
-        except (OSError, ValueError):
-            pass
-        return DEFAULT_THROUGHPUT, (f"default; {path} has no usable "
-                                    f"'{_THROUGHPUT_KEYS[0]}' — run `hopper bench`")
-    return DEFAULT_THROUGHPUT, "default; run `hopper bench` to measure this machine"
+    return _throughput_from(*_load_record(output), integrator, dt)
 
 
 @dataclasses.dataclass
@@ -73,9 +122,12 @@ class PlanRow:
     particle_steps : float
         The task's cost, grains x time steps.
     wall_s : float
-        Its estimated wall time, s (``particle_steps`` / throughput).
+        Its estimated wall time, s (``particle_steps`` / ``throughput``).
     note : str
         What the plan says about it (a failure reason, a checkpoint, a corrupt file).
+    throughput : float
+        Particle-steps per second used for ``wall_s``, that of the task's integrator and step
+        (:func:`read_throughput`).
     """
 
     task: Task
@@ -83,9 +135,17 @@ class PlanRow:
     particle_steps: float
     wall_s: float
     note: str = ""
+    throughput: float = DEFAULT_THROUGHPUT
 
 
-def plan(study: Study, output: str | os.PathLike = "outputs") -> tuple[list[PlanRow], float, str]:
+def _task_key(params: dict) -> tuple[str, float]:
+    """``(integrator, dt)`` of a task's or a study's parameters, dt in s."""
+    return (str(params.get("protocol.integrator", DEFAULT_INTEGRATOR)),
+            float(params.get("protocol.dt", DEFAULT_DT)))
+
+
+def plan(study: Study, output: str | os.PathLike = "outputs"
+         ) -> tuple[list[PlanRow], dict[tuple[str, float], tuple[float, str]]]:
     """Every task of ``study`` with its state and cost.
 
     Parameters
@@ -98,15 +158,18 @@ def plan(study: Study, output: str | os.PathLike = "outputs") -> tuple[list[Plan
     -------
     rows : list of PlanRow
         One per task, in the study's task order.
-    throughput : float
-        Particle-steps per second per task used for ``wall_s`` (:func:`read_throughput`).
-    source : str
-        Where the throughput came from.
+    throughputs : dict
+        ``(integrator, dt in s)`` -> ``(particle-steps per second per task, where it came
+        from)`` (:func:`read_throughput`), one item per integrator and step of the study's
+        tasks, in task order (the study's own when it has no tasks).
     """
     sdir = study_dir(study, output)
-    rate, source = read_throughput(output)
+    path, entries = _load_record(output)
+    tasks = study.tasks()
+    throughputs = {k: _throughput_from(path, entries, *k)
+                   for k in [_task_key(t.params) for t in tasks] or [_task_key(study.base)]}
     rows = []
-    for t in study.tasks():
+    for t in tasks:
         paths = task_paths(sdir, t.name)
         problem = check_task_file(paths["nc"], t) if paths["nc"].exists() else None
         st = "corrupt" if problem else task_state(sdir, t.name)
@@ -124,14 +187,26 @@ def plan(study: Study, output: str | os.PathLike = "outputs") -> tuple[list[Plan
             note = "; ".join(x for x in (note, f"corrupt output moved aside to {moved[-1].name}")
                              if x)
         cost = t.cost()
-        rows.append(PlanRow(t, st, cost, cost / rate, note))
-    return rows, rate, source
+        rate = throughputs[_task_key(t.params)][0]
+        rows.append(PlanRow(t, st, cost, cost / rate, note, rate))
+    return rows, throughputs
+
+
+def _throughput_lines(throughputs: dict[tuple[str, float], tuple[float, str]]) -> str:
+    """The plan header's throughput line(s): one, or one per integrator and step."""
+    if len(throughputs) == 1:
+        rate, source = next(iter(throughputs.values()))
+        return f"throughput: {rate:.3g} particle-steps/s per task ({source})\n"
+    return "throughput by integrator and step:\n" + "".join(
+        f"  {describe_key(*k)}: {rate:.3g} particle-steps/s per task ({source})\n"
+        for k, (rate, source) in throughputs.items())
 
 
 def format_plan(study: Study, output: str | os.PathLike = "outputs",
                 workers: int | None = None) -> str:
     """The text of ``hopper plan``: a header (task counts by state, the lock, the
-    throughput), the table of :func:`plan` and the total still to run.
+    throughput of each integrator and step, and which bench record gave it), the table of
+    :func:`plan` and the total still to run.
 
     Parameters
     ----------
@@ -142,7 +217,7 @@ def format_plan(study: Study, output: str | os.PathLike = "outputs",
         Tasks assumed to run at once for the wall-time estimate (default: the study's
         ``[execution] workers``).
     """
-    rows, rate, source = plan(study, output)
+    rows, throughputs = plan(study, output)
     workers = workers or study.execution["workers"]
     counts = {s: sum(r.state == s for r in rows) for s in ("done", "partial", "pending", "failed")}
     n_corrupt = sum(r.state == "corrupt" for r in rows)
@@ -151,7 +226,7 @@ def format_plan(study: Study, output: str | os.PathLike = "outputs",
             f"({', '.join(f'{n} {s}' for s, n in counts.items())}"
             f"{f', {n_corrupt} corrupt' if n_corrupt else ''}) -> {study_dir(study, output)}\n"
             + (f"{lock}\n" if lock else "")
-            + f"throughput: {rate:.3g} particle-steps/s per task ({source})\n")
+            + _throughput_lines(throughputs))
     body = format_table(["task", "state", "grains", "particle-steps", "est. wall", "note"],
                         [[r.task.name, r.state, str(r.task.params["grains.count"]),
                           f"{r.particle_steps:.3g}", format_seconds(r.wall_s), r.note]
