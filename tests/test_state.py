@@ -62,6 +62,21 @@ def test_checkpoint_through_npz_continues_bit_for_bit_and_reads_old_keys():
         _pile().load_state_dict(loaded)
 
 
+def test_checkpoint_without_wall_impulses_loads():
+    """Checkpoints written before ``Walls.wlam`` was checkpointed still continue bit for bit
+    (an explicit integrator's wlam has no columns)."""
+    a = _pile("verlet")
+    a.run(2000)
+    d = a.state_dict()
+    assert "wlam" in d and d["wlam"].shape[1] == 0
+    del d["wlam"]
+    b = _pile("verlet")
+    b.load_state_dict(d)
+    a.run(2000)
+    b.run(2000)
+    assert a.n_contacts[0] > 20 and _same(a, b)
+
+
 def test_buffer_growth_inside_the_container_changes_nothing():
     """A contact buffer of one row overflows at the next rebuild; run() replaces it in the
     Work container and the trajectory is the same bit for bit."""
