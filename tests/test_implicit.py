@@ -33,6 +33,7 @@ from sim.kernels.contact import dashpot_impulse, split_normal_force, NO_CONTACT,
 from sim.kernels.dissipation import (dashpot_list_need, solve_compact, solve_compact_parallel,
                                      solve_dashpots, solve_dashpots_parallel, DP_COLUMNS)
 from sim.walls import pack_walls
+from test_state import _pile as dense_pile
 from twobody import MASS, R, collide, pair, pair_relative, reference_restitution
 
 E_EFF = 0.5e8
@@ -268,16 +269,7 @@ def test_warm_start_from_the_solution_converges_at_once():
 
 
 def _implicit_pile(threads=1, dt=2.5e-5):
-    rng = np.random.default_rng(4)
-    g = np.arange(5) * 2.02 * R                   # a dense block: contacts from the start
-    pos = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
-    pos += rng.uniform(-0.03 * R, 0.03 * R, pos.shape)
-    pos[:, 2] += 1.1 * R
-    rad = R * rng.uniform(0.95, 1.05, len(pos))
-    vel = rng.normal(0.0, 0.2, pos.shape)
-    return sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
-                          walls=[sim.Plane()], dt=dt, integrator="implicit", skin=0.1 * R,
-                          threads=threads)
+    return dense_pile("implicit", threads, dt)
 
 
 def _impulses(s):
