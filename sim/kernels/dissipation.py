@@ -32,12 +32,19 @@ grain or slot), then, serially, the pairs that cross into a later chunk (few: th
 sorted by cell). The result does not depend on thread timing; it differs from the serial
 sweep's only by the visiting order, within the tolerance.
 
+Two implementations of that solve: :func:`solve_compact` / :func:`solve_compact_parallel`, which
+the stepper uses (:func:`dashpots_of`: a compact list of the step's contacts, warm started from
+the last step's impulses), and the slot-order :func:`solve_dashpots` /
+:func:`solve_dashpots_parallel`, the slow reference the tests compare it with (and the fallback
+should the list ever be short).
+
 Array arguments: positions ``pos`` (N, 3) m and velocities ``vel`` (N, 3) m s-1 in slot order
 (``vel`` holds v* on entry and v on return); ``gp`` (N, 3) = [R (m), 1/m (kg-1), 1/I]; the half
 list ``nb``, ``nbc`` and slot states ``hst`` (N, K) int8 (non-zero: in contact at the last force
 evaluation); the walls ``wkind``, ``wpar``, ``wnear``, ``wst`` as in :mod:`sim.kernels.forces`;
 ``mp`` the model parameters (:mod:`sim.kernels.contact`); ``lam`` (N, K) and ``wlam`` (N, W),
-N s, work space for the impulses of the pair and wall slots; ``track[1]`` (m2 s-2), the largest
+N s, the impulses of the pair and wall slots (the compact solve reads them as its warm start;
+the reference solve starts from zero); ``track[1]`` (m2 s-2), the largest
 squared speed, raised where a grain speeds up, and ``track[3]``, the most sweeps a solve needed
 since Python last reset it.
 """
