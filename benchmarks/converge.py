@@ -32,7 +32,6 @@ import argparse
 import dataclasses
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -47,6 +46,7 @@ import sim  # noqa: E402
 from sim.hopper import HopperRun  # noqa: E402
 from sim.reference import reference_restitution  # noqa: E402
 from workflow import analysis  # noqa: E402
+from workflow.atomic import atomic_path, write_text_atomic  # noqa: E402
 from workflow.study import load_study  # noqa: E402
 from workflow.task import config_from_params, result_to_dataset  # noqa: E402
 
@@ -117,10 +117,8 @@ def _reference(params, path):
                          "choose another file")
     ds, wall = run_case(params, "gear4", 1e-6)
     if path is not None:
-        out = ds.assign_attrs(converge_params=key, converge_wall_s=wall)
-        tmp = path.with_name(path.name + ".tmp")
-        out.to_netcdf(tmp)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            ds.assign_attrs(converge_params=key, converge_wall_s=wall).to_netcdf(tmp)
     return ds, wall
 
 
@@ -178,7 +176,7 @@ def main(argv=None):
     _collisions(params, a.integrator, dts, As, results)
     if a.skip_hopper:
         if a.json:
-            Path(a.json).write_text(json.dumps(results, indent=1, default=float))
+            write_text_atomic(a.json, json.dumps(results, indent=1, default=float))
         return 0
 
     print(f"## Hopper task D = {a.D:g}R, alpha = {a.alpha:g} deg, {a.grains} grains, "
@@ -213,7 +211,7 @@ def main(argv=None):
                   f"{c['center']['chi2_per_bin']:.2f}, {c['wall']['chi2_per_bin']:.2f} |")
         results["runs"].append(row)
     if a.json:
-        Path(a.json).write_text(json.dumps(results, indent=1, default=float))
+        write_text_atomic(a.json, json.dumps(results, indent=1, default=float))
     return 0
 
 

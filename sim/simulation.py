@@ -253,9 +253,9 @@ class Simulation:
             left -= done
             force = False
             code = int(status[nbk.ST_CODE])
-            if status[nbk.ST_NEED_D] > 0:        # a solve found the list short (see dashpots_of)
-                self._check_dashpot_list()
             if code == nbk.OK:
+                if status[nbk.ST_NEED_D] > 0:    # a solve found the list short (dashpots_of)
+                    self._check_dashpot_list()
                 continue
             if code == nbk.OVERFLOW_BUFFER:
                 st.grow_buffer(int(status[nbk.ST_NEED_M] * 1.5) + 64)

@@ -27,6 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .kernels import neighbors as nbk
+from .kernels.dissipation import DP_COLUMNS
 from .kernels.forces import CW_SIZE
 
 
@@ -321,7 +322,7 @@ class EngineState:
                          iscratch=np.zeros(n, dtype=np.int64),
                          cb_i=np.zeros(m, dtype=np.int32), cb_j=np.zeros(m, dtype=np.int32),
                          cb_z=np.zeros((m, 4)), cb_s=np.zeros(m, dtype=np.int8),
-                         dp_ij=np.zeros((d, 3), dtype=np.int32), dp_f=np.zeros((d, 7)),
+                         dp_ij=np.zeros((d, 3), dtype=np.int32), dp_f=np.zeros((d, DP_COLUMNS)),
                          dp_sec=np.zeros((threads, 4), dtype=np.int64),
                          spf=np.zeros((threads, rows, 3)), spt=np.zeros((threads, rows, 3)),
                          chunk=chunk, cw_i=np.zeros((threads, CW_SIZE), dtype=np.int64),
@@ -356,7 +357,7 @@ class EngineState:
         """A compact dashpot list of ``d`` rows (filled afresh at every solve)."""
         d = int(d)
         self.work = self.work._replace(dp_ij=np.zeros((d, 3), dtype=np.int32),
-                                       dp_f=np.zeros((d, 7)))
+                                       dp_f=np.zeros((d, DP_COLUMNS)))
 
     def grow_spill(self, rows):
         """Spill buffers of ``rows`` rows per chunk (zeroed by the force kernel every step)."""

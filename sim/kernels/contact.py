@@ -80,11 +80,7 @@ def split_normal_force(E_eff, sqrt_R_eff, xi, xi_dot, A):
     dashpot's pull exceeds the spring's push (a separating contact), ``f_n = 0`` and the
     contact exerts no friction, as under the paper's law. Units as in :func:`normal_force`.
     """
-    k = E_eff * sqrt_R_eff
-    sx = math.sqrt(xi)
-    f_el = k * sx * xi
-    f = k * sx * (xi + A * xi_dot)
-    return f_el, (f if f > 0.0 else 0.0)
+    return E_eff * sqrt_R_eff * math.sqrt(xi) * xi, normal_force(E_eff, sqrt_R_eff, xi, xi_dot, A)
 
 
 @njit(cache=True, inline="always")

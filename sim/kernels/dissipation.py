@@ -73,26 +73,46 @@ def _raise_vmax(vel, i, track):
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
-def _visit_pair(i, k, j, pos, vel, gp, lam, E_pair, A, dt):
-    """Set the impulse of the pair slot (i, k) with partner j to its exact value given the
-    others; returns the change of the pair's separation speed, m s-1."""
+def _pair_geometry(i, j, pos, gp, E_pair):
+    """The dashpot's view of the pair (i, j): ``(touching, nx, ny, nz, k_h, sx, ov, m_eff)``
+    with n the unit normal from j to i, ``k_h = E_eff sqrt(R_eff)`` (N m-3/2), ``sx = sqrt(ov)``
+    (m^1/2), the overlap ``ov`` (m) and ``m_eff`` (kg); so ``c = k_h A sx`` and
+    ``f_el = k_h sx ov``. ``touching`` is False (and the rest zero) without overlap."""
     dx = pos[i, 0] - pos[j, 0]
     dy = pos[i, 1] - pos[j, 1]
     dz = pos[i, 2] - pos[j, 2]
     d2 = dx * dx + dy * dy + dz * dz
     rs = gp[i, 0] + gp[j, 0]
     if d2 >= rs * rs or d2 == 0.0:
-        return 0.0
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     d = math.sqrt(d2)
-    nx = dx / d
-    ny = dy / d
-    nz = dz / d
     ov = rs - d
     k_h = E_pair * math.sqrt(gp[i, 0] * gp[j, 0] / rs)
-    sx = math.sqrt(ov)
+    return (True, dx / d, dy / d, dz / d, k_h, math.sqrt(ov), ov,
+            1.0 / (gp[i, 1] + gp[j, 1]))
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _wall_geometry(i, w, pos, gp, wkind, wpar, E_wall):
+    """As :func:`_pair_geometry` for grain i and wall w: ``(touching, nx, ny, nz, k_h, sx,
+    ov)`` (the wall has infinite mass: m_eff = m_i)."""
+    dist, nx, ny, nz = wall_distance(wkind, wpar, w, pos[i, 0], pos[i, 1], pos[i, 2])
+    ri = gp[i, 0]
+    ov = ri - dist
+    if ov <= 0.0:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    return True, nx, ny, nz, E_wall * math.sqrt(ri), math.sqrt(ov), ov
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _visit_pair(i, k, j, pos, vel, gp, lam, E_pair, A, dt):
+    """Set the impulse of the pair slot (i, k) with partner j to its exact value given the
+    others; returns the change of the pair's separation speed, m s-1."""
+    touching, nx, ny, nz, k_h, sx, ov, m_eff = _pair_geometry(i, j, pos, gp, E_pair)
+    if not touching:
+        return 0.0
     im_i = gp[i, 1]
     im_j = gp[j, 1]
-    m_eff = 1.0 / (im_i + im_j)
     u = ((vel[i, 0] - vel[j, 0]) * nx + (vel[i, 1] - vel[j, 1]) * ny
          + (vel[i, 2] - vel[j, 2]) * nz)
     old = lam[i, k]
@@ -111,13 +131,9 @@ def _visit_pair(i, k, j, pos, vel, gp, lam, E_pair, A, dt):
 @njit(cache=True, fastmath=FASTMATH, inline="always")
 def _visit_wall(i, w, pos, vel, gp, wkind, wpar, wlam, E_wall, A_w, dt):
     """As :func:`_visit_pair` for grain i's contact with wall w (m_eff = m_i)."""
-    dist, nx, ny, nz = wall_distance(wkind, wpar, w, pos[i, 0], pos[i, 1], pos[i, 2])
-    ri = gp[i, 0]
-    ov = ri - dist
-    if ov <= 0.0:
+    touching, nx, ny, nz, k_h, sx, ov = _wall_geometry(i, w, pos, gp, wkind, wpar, E_wall)
+    if not touching:
         return 0.0
-    k_h = E_wall * math.sqrt(ri)
-    sx = math.sqrt(ov)
     im = gp[i, 1]
     m = 1.0 / im
     u = vel[i, 0] * nx + vel[i, 1] * ny + vel[i, 2] * nz
@@ -272,6 +288,20 @@ def dashpot_list_need(nbc, wnear, chunk, dp_sec):
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
+def _put(q, nx, ny, nz, cdt, low, m_eff, lam_q, dp_f):
+    """Row q of ``dp_f`` for a contact of normal n, ``c dt`` (kg), clamp ``low = -dt f_el``
+    (N s), effective mass (kg) and warm-start impulse (N s): ``G = c dt/(1 + c dt/m_eff)``."""
+    g = cdt / (1.0 + cdt / m_eff)
+    dp_f[q, DP_NX] = nx
+    dp_f[q, DP_NY] = ny
+    dp_f[q, DP_NZ] = nz
+    dp_f[q, DP_G] = g
+    dp_f[q, DP_GM] = g / m_eff
+    dp_f[q, DP_LOW] = low
+    dp_f[q, DP_LAM] = lam_q
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _gather_rows(c, lo, hi, pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam,
                  wlam, dp_ij, dp_f, dp_sec):
     """Write the live contacts of rows lo:hi into chunk c's part of the compact list, with
@@ -284,28 +314,15 @@ def _gather_rows(c, lo, hi, pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, 
     e = dp_sec[c, SEC_BASE]
     x = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP]         # crossing entries fill from the end
     for i in range(lo, hi):
-        ri = gp[i, 0]
-        im_i = gp[i, 1]
         for k in range(nbc[i]):
             if hst[i, k] == NO_CONTACT:
                 lam[i, k] = 0.0
                 continue
             j = nb[i, k]
-            dx = pos[i, 0] - pos[j, 0]
-            dy = pos[i, 1] - pos[j, 1]
-            dz = pos[i, 2] - pos[j, 2]
-            d2 = dx * dx + dy * dy + dz * dz
-            rs = ri + gp[j, 0]
-            if d2 >= rs * rs or d2 == 0.0:
+            touching, nx, ny, nz, k_h, sx, ov, m_eff = _pair_geometry(i, j, pos, gp, E_pair)
+            if not touching:
                 lam[i, k] = 0.0
                 continue
-            d = math.sqrt(d2)
-            ov = rs - d
-            k_h = E_pair * math.sqrt(ri * gp[j, 0] / rs)
-            sx = math.sqrt(ov)
-            m_eff = 1.0 / (im_i + gp[j, 1])
-            cdt = dt * k_h * A * sx
-            g = cdt / (1.0 + cdt / m_eff)
             if j < hi:
                 q = e
                 e += 1
@@ -315,41 +332,25 @@ def _gather_rows(c, lo, hi, pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, 
             dp_ij[q, 0] = i
             dp_ij[q, 1] = j
             dp_ij[q, 2] = k
-            dp_f[q, DP_NX] = dx / d
-            dp_f[q, DP_NY] = dy / d
-            dp_f[q, DP_NZ] = dz / d
-            dp_f[q, DP_G] = g
-            dp_f[q, DP_GM] = g / m_eff
-            dp_f[q, DP_LOW] = -dt * k_h * sx * ov
-            dp_f[q, DP_LAM] = lam[i, k]
+            _put(q, nx, ny, nz, dt * k_h * A * sx, -dt * k_h * sx * ov, m_eff, lam[i, k], dp_f)
         for w in range(nw):
             if wnear[i, w] == 0:
                 continue
             if wst[i, w] == NO_CONTACT:
                 wlam[i, w] = 0.0
                 continue
-            dist, nx, ny, nz = wall_distance(wkind, wpar, w, pos[i, 0], pos[i, 1], pos[i, 2])
-            ov = ri - dist
-            if ov <= 0.0:
+            touching, nx, ny, nz, k_h, sx, ov = _wall_geometry(i, w, pos, gp, wkind, wpar,
+                                                                E_wall)
+            if not touching:
                 wlam[i, w] = 0.0
                 continue
-            k_h = E_wall * math.sqrt(ri)
-            sx = math.sqrt(ov)
-            m = 1.0 / im_i
-            cdt = dt * k_h * A_w * sx
-            g = cdt / (1.0 + cdt / m)
             q = e
             e += 1
             dp_ij[q, 0] = i
             dp_ij[q, 1] = -1 - w
             dp_ij[q, 2] = w
-            dp_f[q, DP_NX] = nx
-            dp_f[q, DP_NY] = ny
-            dp_f[q, DP_NZ] = nz
-            dp_f[q, DP_G] = g
-            dp_f[q, DP_GM] = g / m
-            dp_f[q, DP_LOW] = -dt * k_h * sx * ov
-            dp_f[q, DP_LAM] = wlam[i, w]
+            _put(q, nx, ny, nz, dt * k_h * A_w * sx, -dt * k_h * sx * ov, 1.0 / gp[i, 1],
+                 wlam[i, w], dp_f)
     dp_sec[c, SEC_INT] = e - dp_sec[c, SEC_BASE]
     dp_sec[c, SEC_CROSS] = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP] - x
 
@@ -507,12 +508,8 @@ def dashpots_of(grains, contacts, walls, work, stat, mp, dt, parallel):
     Python to grow the list: never a contact dropped."""
     pos, vel = grains.tq[0], grains.tq[1]
     dp_sec = work.dp_sec
-    if parallel:
-        need = dashpot_list_need(contacts.nbc, walls.wnear, work.chunk, dp_sec)
-    else:
-        dp_sec[0, SEC_BASE] = 0
-        need = _chunk_slots(0, pos.shape[0], contacts.nbc, walls.wnear)
-        dp_sec[0, SEC_CAP] = need
+    # serially ``work.chunk`` is the one chunk [0, N], the rows of solve_compact
+    need = dashpot_list_need(contacts.nbc, walls.wnear, work.chunk, dp_sec)
     if need > work.dp_ij.shape[0]:
         stat.status[ST_NEED_D] = need
         if parallel:

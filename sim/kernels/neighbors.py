@@ -129,8 +129,8 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
         ``contacts`` (the current list) and the positions ``grains.tq[0]``. Permuted into the
         new slot order: every array of ``grains`` and ``walls.whist``, ``walls.wst``,
         ``walls.wlam``. Written: ``work.grid``, ``work.cell_start``, ``work.cell_of`` (the
-        cells after return), ``work.order``, ``work.new_of_old`` and the contact buffer ``work.cb_*``, which after
-        return holds the live contacts in the *new* numbering.
+        cells after return), ``work.order``, ``work.new_of_old`` and the contact buffer
+        ``work.cb_*``, which after return holds the live contacts in the *new* numbering.
     cutoff : float
         Smallest cell side, m (``2 R_max + skin``).
     max_cells : int
