@@ -475,10 +475,12 @@ class HopperRun:
                                      *self.wall_acc.values())
 
     def _next_event(self):
-        """Steps to run until the next snapshot, reinsertion, opening or the end."""
+        """Steps to run until the next snapshot, reinsertion, opening or the end. The settling
+        phase runs in chunks of one sample interval too, so that it reports progress, checks
+        the grains and checkpoints like the flow (a paper-size settle is minutes long)."""
         s = self.sim.step
         if s < self.settle_steps:
-            return self.settle_steps - s
+            return min(self.settle_steps - s, self.sample_every)
         f = self.flow_step
         to_sample = self.sample_every - f % self.sample_every
         to_reinsert = self.reinsert_every - f % self.reinsert_every

@@ -208,6 +208,44 @@ def test_resume_after_interruption_equals_uninterrupted_run(tmp_path):
     assert np.array_equal(HopperRun(cfg).sim.position, HopperRun(cfg).sim.position)
 
 
+def test_resume_during_settling_equals_uninterrupted_run(tmp_path):
+    """The settle runs in sample-interval chunks, so it checkpoints (and resumes) too."""
+    cfg = small_config(n_grains=200, settle_time=0.02, duration=0.01, sample_interval=0.0025,
+                       average_start=0.0)
+    straight = HopperRun(cfg).run()
+    ckpt = tmp_path / "task.ckpt"
+
+    def stop_while_settling(d):
+        if d["phase"] == "settle" and d["sim_time"] > 0.5 * cfg.settle_time:
+            raise Interrupt
+
+    first = HopperRun(cfg, checkpoint_path=ckpt, checkpoint_interval=0.0,
+                      progress=stop_while_settling, progress_interval=0.0)
+    with pytest.raises(Interrupt):
+        first.run()
+    second = HopperRun(cfg, checkpoint_path=ckpt, checkpoint_interval=0.0)
+    assert second.resumed and 0 < second.sim.step < second.settle_steps
+    resumed = second.run()
+    for k in ("center_n", "center_sum_v", "field_sum_v", "time", "discharged_mass",
+              "final_position", "final_velocity"):
+        assert np.array_equal(getattr(straight, k), getattr(resumed, k)), k
+
+
+def test_settling_reports_progress_every_sample_interval():
+    """A paper-size settle takes minutes: it must report progress while it runs, not once at
+    its end (it ran as one engine call before)."""
+    cfg = small_config(n_grains=100, settle_time=0.02, duration=0.005, sample_interval=0.0025,
+                       average_start=0.0)
+    times = []
+    run = HopperRun(cfg, progress=lambda d: times.append((d["phase"], d["sim_time"])),
+                    progress_interval=0.0)
+    run.run()
+    settle = [t for ph, t in times if ph == "settle"]
+    n_chunks = cfg.steps(cfg.settle_time) // cfg.steps(cfg.sample_interval)
+    assert len(settle) == n_chunks              # one report per chunk
+    assert np.all(np.diff(settle) > 0) and math.isclose(settle[-1], cfg.settle_time)
+
+
 def test_checkpoint_of_other_parameters_is_refused(tmp_path):
     cfg = small_config(n_grains=100, settle_time=0.002, duration=0.004, average_start=0.0,
                        sample_interval=0.002, reinsert_interval=0.002)
