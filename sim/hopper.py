@@ -237,6 +237,10 @@ class HopperResult:
     discharged_count: np.ndarray = None   # (NT,) net grains that crossed the orifice plane
     reinserted_count: np.ndarray = None   # (NT,) grains reinserted so far
     n_reinserted: int = 0
+    #: per phase ("settle", "flow") of the steps this process ran (since the resume, for a
+    #: resumed task): {"steps", "wall_s" (protocol included), "engine_s" (inside
+    #: Simulation.run), "rebuilds" (neighbour-list rebuilds)}
+    phase_timing: dict = None
     kinetic_energy_at_opening: float = 0.0
     cone_height: float = 0.0
     wall_time: float = 0.0
@@ -497,12 +501,21 @@ class HopperRun:
         last_ckpt = last_prog = t_wall0
         step0 = self.sim.step
         total_steps = self.settle_steps + self.flow_steps
+        timing = {ph: {"steps": 0, "wall_s": 0.0, "engine_s": 0.0, "rebuilds": 0}
+                  for ph in ("settle", "flow")}
+        t_loop = t_wall0
         while not self.done:
             if not self.opened and self.sim.step >= self.settle_steps:
                 self._open()
                 continue
+            phase = timing["flow" if self.opened else "settle"]
             n = self._next_event()
+            rebuilds0 = self.sim.stats().rebuilds
+            t_engine = _time.perf_counter()
             self.sim.run(n)
+            phase["engine_s"] += _time.perf_counter() - t_engine
+            phase["rebuilds"] += self.sim.stats().rebuilds - rebuilds0
+            phase["steps"] += n
             if self.opened:
                 f = self.flow_step
                 if f % self.reinsert_every == 0:
@@ -518,11 +531,14 @@ class HopperRun:
             if self.checkpoint_path and now - last_ckpt >= self.checkpoint_interval:
                 last_ckpt = now
                 self.save_checkpoint(self.checkpoint_path, now - t_wall0)
+            now = _time.perf_counter()
+            phase["wall_s"] += now - t_loop
+            t_loop = now
         wall = _time.perf_counter() - t_wall0
         steps_done = self.sim.step - step0
         if self.progress is not None:
             self._report("done", wall)
-        return self._result(wall, steps_done, total_steps)
+        return self._result(wall, steps_done, total_steps, timing)
 
     def _record(self, t, n_inside):
         self.series["time"].append(t)
@@ -550,7 +566,7 @@ class HopperRun:
             "kinetic_energy_at_opening": self.ke_open,
         })
 
-    def _result(self, wall, steps_done, total_steps):
+    def _result(self, wall, steps_done, total_steps, timing=None):
         cfg = self.cfg
         a = self.acc
         pss = cfg.n_grains * steps_done / wall if wall > 0 else float("nan")
@@ -564,7 +580,7 @@ class HopperRun:
             n_inside=np.array(self.series["n_inside"], dtype=np.int64),
             discharged_count=np.array(self.series["discharged_count"], dtype=np.int64),
             reinserted_count=np.array(self.series["reinserted_count"], dtype=np.int64),
-            n_reinserted=self.n_reinserted,
+            n_reinserted=self.n_reinserted, phase_timing=timing,
             kinetic_energy_at_opening=self.ke_open, cone_height=self.height,
             wall_time=wall + self.wall_time_before, particle_steps_per_s=pss,
             steps=total_steps, resumed=self.resumed)

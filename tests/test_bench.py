@@ -26,6 +26,11 @@ def test_bench_runs_the_requested_integrator_and_step(tmp_path, monkeypatch, cap
     assert res["simulated_s_per_wall_s"] == pytest.approx(
         res["particle_steps_per_s"] * 2e-5 / 150, rel=1e-12)
     assert res["dashpot_sweeps_max"] >= 1                   # the implicit solve ran
+    # the rebuilds while flowing are those of the timed flowing steps
+    assert 0 <= res["flowing_rebuilds"] < res["rebuilds"]
+    if res["flowing_rebuilds"]:
+        assert res["flowing_steps_per_rebuild"] == pytest.approx(
+            res["steps"] * res["repeats"] / res["flowing_rebuilds"])
     saved = json.loads((tmp_path / ".bench.json").read_text())
     assert [(e["integrator"], e["dt"]) for e in saved["entries"]] == [("implicit", 2e-5)]
     res2 = _bench(tmp_path, monkeypatch, capsys, "--integrator", "verlet", "--dt", "5e-6")

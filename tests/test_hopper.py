@@ -246,6 +246,21 @@ def test_settling_reports_progress_every_sample_interval():
     assert np.all(np.diff(settle) > 0) and math.isclose(settle[-1], cfg.settle_time)
 
 
+def test_phase_timing_counts_every_step_and_rebuild():
+    cfg = small_config(n_grains=100, settle_time=0.01, duration=0.01, average_start=0.0)
+    run = HopperRun(cfg)
+    rebuilds0 = run.sim.stats().rebuilds
+    res = run.run()
+    t = res.phase_timing
+    assert t["settle"]["steps"] == cfg.steps(cfg.settle_time)
+    assert t["flow"]["steps"] == cfg.steps(cfg.duration)
+    assert t["settle"]["rebuilds"] + t["flow"]["rebuilds"] == \
+        run.sim.stats().rebuilds - rebuilds0
+    for ph in t.values():
+        assert 0.0 < ph["engine_s"] <= ph["wall_s"]
+    assert t["settle"]["wall_s"] + t["flow"]["wall_s"] <= res.wall_time
+
+
 def test_checkpoint_of_other_parameters_is_refused(tmp_path):
     cfg = small_config(n_grains=100, settle_time=0.002, duration=0.004, average_start=0.0,
                        sample_interval=0.002, reinsert_interval=0.002)

@@ -35,6 +35,11 @@ def test_task_file_round_trips(two_tasks):
         assert key in ds.attrs, key
     assert ds.attrs["seed"] == t.params["seed"]
     assert ds.attrs["hopper.D"] == t.params["hopper.D"]
+    # the engine's share of each phase (hopper bench compares with the flow's throughput)
+    for phase in ("settle", "flow"):
+        assert 0.0 < ds.attrs[f"{phase}_engine_fraction"] <= 1.0, phase
+        assert ds.attrs[f"{phase}_steps_per_rebuild"] >= 1.0, phase
+        assert ds.attrs[f"{phase}_particle_steps_per_s"] > 0, phase
     for v in ds.data_vars:             # bounds inherit the units of their coordinate (CF)
         assert "units" in ds[v].attrs or v.endswith("_bnds"), v
     assert ds["rho"].attrs["bounds"] == "rho_bnds" and ds["rho_bnds"].dims == ("rho", "nv")

@@ -105,7 +105,8 @@ def _time_phase(s, steps, repeats):
 
 def _phases(pos, rad, height, n_grains, steps, repeats, threads, integrator=DEFAULT_INTEGRATOR,
             dt=DEFAULT_DT):
-    """Time the settled and the flowing phase; returns (settled rates, flowing rates, sim)."""
+    """Time the settled and the flowing phase; returns (settled rates, flowing rates, settled
+    (pair, wall) contacts, neighbour-list rebuilds while flowing was timed, sim)."""
     cfg = standard_config(n_grains)
     cone, lid = hopper_walls(cfg, height)
     s = sim.Simulation(pos, rad, cfg.model, walls=[cone, lid], dt=dt, integrator=integrator,
@@ -116,8 +117,10 @@ def _phases(pos, rad, height, n_grains, steps, repeats, threads, integrator=DEFA
     s.set_wall_active(lid, False)
     s.run(2000)
     s.stats(reset=True)
+    rebuilds0 = s.stats().rebuilds
     flowing = _time_phase(s, steps, repeats)
-    return settled, flowing, contacts_settled, s
+    flowing_rebuilds = s.stats().rebuilds - rebuilds0
+    return settled, flowing, contacts_settled, flowing_rebuilds, s
 
 
 def run_bench(n_grains=20000, steps=1000, repeats=5, threads=1, log=print,
@@ -126,13 +129,13 @@ def run_bench(n_grains=20000, steps=1000, repeats=5, threads=1, log=print,
     ``threads`` > 1 the serial engine is timed in the same run, for the speed-up."""
     t_compile = compile_time()
     pos, rad, height, cached = settled_bed(n_grains, log=log)
-    settled, flowing, contacts_settled, s = _phases(pos, rad, height, n_grains, steps,
-                                                    repeats, threads, integrator, dt)
+    settled, flowing, contacts_settled, flowing_rebuilds, s = _phases(
+        pos, rad, height, n_grains, steps, repeats, threads, integrator, dt)
     pairs, walls = s.n_contacts
     stats = s.stats()
     extra = {}
     if threads > 1:
-        s1, f1, _, _ = _phases(pos, rad, height, n_grains, steps, repeats, 1, integrator, dt)
+        s1, f1, _, _, _ = _phases(pos, rad, height, n_grains, steps, repeats, 1, integrator, dt)
         extra = {"serial_particle_steps_per_s": statistics.median(f1),
                  "serial_settled_particle_steps_per_s": statistics.median(s1),
                  "threads_speedup": statistics.median(flowing) / statistics.median(f1),
@@ -154,6 +157,9 @@ def run_bench(n_grains=20000, steps=1000, repeats=5, threads=1, log=print,
         "contacts_per_grain_settled": (2 * contacts_settled[0] + contacts_settled[1]) / n_grains,
         "neighbour_slots": stats.neighbour_slots,
         "rebuilds": stats.rebuilds,
+        "flowing_rebuilds": flowing_rebuilds,
+        "flowing_steps_per_rebuild": (steps * repeats / flowing_rebuilds if flowing_rebuilds
+                                      else None),
         "compile_s": t_compile,
         "bed_from_cache": cached,
         "engine_bytes_per_grain": stats.nbytes / n_grains,
@@ -206,6 +212,9 @@ def main(argv=None) -> int:
             print(f"  dashpot solve: at most {res['dashpot_sweeps_max']} Gauss–Seidel sweeps "
                   f"per step while flowing")
         print(f"  settled  {res['settled_particle_steps_per_s'] / 1e6:8.2f} M particle-steps/s")
+        if res["flowing_rebuilds"]:
+            print(f"  neighbour list rebuilt every {res['flowing_steps_per_rebuild']:.0f} steps "
+                  "while flowing (a task file's flow_steps_per_rebuild: the same in its flow)")
         print(f"  contacts per grain {res['contacts_per_grain']:.2f} (settled "
               f"{res['contacts_per_grain_settled']:.2f}), compile/cache load "
               f"{res['compile_s']:.1f} s, engine memory "

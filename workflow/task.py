@@ -199,6 +199,7 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
         "z_orifice_m": float(cfg.z_orifice),
         "resumed_from_checkpoint": int(res.resumed),
     })
+    attrs.update(phase_timing_attrs(res.phase_timing, cfg.n_grains))
     ds.attrs.update(attrs)
     if coords:
         bnds = {b: ds[b] for b in ("rho_bnds", "r_bnds", "z_bnds", "phi_frac_bnds")}
@@ -207,6 +208,30 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
             ds = ds.expand_dims({dim: [val]})
         ds = ds.assign(bnds)            # the bounds do not grow with the grid dimensions
     return ds
+
+
+def phase_timing_attrs(timing: dict | None, n_grains: int) -> dict:
+    """Task-file attributes of the engine's share of each phase's wall time (the steps this
+    process ran: since the resume, for a resumed task), for comparison with ``hopper bench``:
+
+    ``<phase>_particle_steps_per_s``
+        grains x steps / wall s of the phase, protocol included;
+    ``<phase>_engine_fraction``
+        the share of that wall time spent inside :meth:`sim.Simulation.run` (the rest is the
+        protocol: sampling, reinsertion, the inside checks, progress, checkpoints);
+    ``<phase>_steps_per_rebuild``
+        steps per neighbour-list rebuild.
+
+    ``<phase>`` is ``settle`` or ``flow``; a phase that ran no steps here gives no attributes.
+    """
+    out = {}
+    for phase, t in (timing or {}).items():
+        if t["steps"] <= 0 or t["wall_s"] <= 0:
+            continue
+        out[f"{phase}_particle_steps_per_s"] = float(n_grains * t["steps"] / t["wall_s"])
+        out[f"{phase}_engine_fraction"] = float(t["engine_s"] / t["wall_s"])
+        out[f"{phase}_steps_per_rebuild"] = float(t["steps"] / max(1, t["rebuilds"]))
+    return out
 
 
 def write_atomic(ds: xr.Dataset, path: Path) -> Path:
