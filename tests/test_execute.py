@@ -337,3 +337,32 @@ def test_failure_records_keep_the_traceback(dask_client):
     err = _failure(fut)                        # fetching the result raises: its traceback
     assert err["error"].startswith("cancelled (the scheduler lost the task)")
     assert "CancelledError" in err["traceback"] and "Traceback" in err["traceback"]
+
+
+def test_local_cluster_runs_with_little_bookkeeping():
+    """`hopper run`'s own LocalCluster: no statistical profiler sampling the task threads every
+    10 ms, 1 s ticks and monitors (LOCAL_CLUSTER_CONFIG); the caller's dask config is left as
+    it was."""
+    import dask
+    import distributed  # noqa: F401  (registers the distributed.* defaults)
+    from workflow.execute import LOCAL_CLUSTER_CONFIG, open_client
+
+    before = dask.config.get("distributed.worker.profile.enabled")
+    client, cluster = open_client("", 1)
+    try:
+        profile = client.run(lambda: dask.config.get("distributed.worker.profile.enabled"))
+        assert list(profile.values()) == [False]
+        worker = client.run(lambda dask_worker: {k: v.callback_time for k, v in
+                                                 dask_worker.periodic_callbacks.items()})
+        (times,) = worker.values()
+        assert "profile" not in times and "profile-cycle" not in times
+        assert times["tick"] >= 1000 and times["memory_monitor"] >= 1000 and \
+            times["monitor"] >= 5000
+        sched = client.run_on_scheduler(lambda dask_scheduler: {
+            k: v.callback_time for k, v in dask_scheduler.periodic_callbacks.items()})
+        assert sched["tick"] >= 1000 and sched["monitor"] >= 5000
+    finally:
+        client.close()
+        cluster.close()
+    assert dask.config.get("distributed.worker.profile.enabled") == before
+    assert LOCAL_CLUSTER_CONFIG["distributed.worker.profile.enabled"] is False

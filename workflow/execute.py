@@ -228,9 +228,27 @@ class RunResult:
 
 
 # ------------------------------------------------------------------------------ client
+#: dask settings of the local cluster that ``hopper run`` starts itself. Its tasks are hours
+#: of CPU-bound engine calls, so the cluster's own bookkeeping should take as little CPU as it
+#: can: with dask's defaults an idle 2-worker LocalCluster took 4.7 % of a core in the client
+#: process (scheduler, nannies: a 20 ms tick, a 0.5 s system monitor, a 0.1 s memory monitor)
+#: and 3.5 % in each worker (the statistical profiler sampling the task's thread every
+#: 10 ms), about 12 % of a core in all; with these, 0.9 % and 0.4 % each, 1.7 % in all
+#: (measured with psutil over 60 s). The price: no "Profile" page on the dashboard, and its
+#: resource plots update every 5 s. A cluster of your own (``--scheduler``) keeps its config:
+#: the same keys in a dask YAML file or as ``DASK_DISTRIBUTED__...`` variables do the same.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
 def open_client(scheduler: str = "", workers: int = 2, *, source: str = "--scheduler"):
     """A dask Client: to ``scheduler`` (address or scheduler-file path) if given, else to a new
-    LocalCluster of ``workers`` processes x 1 thread.  Returns ``(client, cluster_or_None)``."""
+    LocalCluster of ``workers`` processes x 1 thread with :data:`LOCAL_CLUSTER_CONFIG`.
+    Returns ``(client, cluster_or_None)``."""
     from distributed import Client, LocalCluster
 
     if scheduler:
@@ -251,10 +269,14 @@ def open_client(scheduler: str = "", workers: int = 2, *, source: str = "--sched
         has_dashboard = True
     except ImportError:
         has_dashboard = False
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=":0", silence_logs=logging.CRITICAL)
+    import dask
+
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):       # read when the cluster starts
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", silence_logs=logging.CRITICAL)
+        client = Client(cluster)
     cluster._hopper_dashboard = has_dashboard
-    return Client(cluster), cluster
+    return client, cluster
 
 
 # ------------------------------------------------------------------------------ run
