@@ -41,3 +41,30 @@ def test_threads_are_validated():
         sim.Simulation([[0, 0, 0]], [R], threads=0)
     with pytest.raises(ValueError, match="threads"):
         sim.Simulation([[0, 0, 0]], [R], threads=numba.config.NUMBA_NUM_THREADS + 1)
+
+
+@pytest.mark.skipif(THREADS < 2, reason="needs 2 Numba threads")
+def test_parallel_rebuild_builds_the_serial_list_slot_for_slot():
+    """build_and_scatter_parallel (rows and wall candidates on threads) against the serial
+    build_and_scatter, on the same state: the same list, springs, states and wall flags."""
+    import sim.kernels.neighbors as nbk
+
+    a, b = _pile(THREADS, "verlet"), _pile(THREADS, "verlet")
+    a.run(300)
+    b.run(300)
+    assert np.array_equal(a.position, b.position)          # the same state to start from
+    for s, build in ((a, nbk.build_and_scatter), (b, nbk.build_and_scatter_parallel)):
+        st = s.state
+        assert nbk.prepare_rebuild(*st.containers(), s.cutoff, st.max_cells) == nbk.OK
+        assert st.status.status[nbk.ST_BUFFERED] > 300     # live springs to carry over
+        assert build(*st.containers(), s.skin) == nbk.OK
+    ca, cb = a.state.contacts, b.state.contacts
+    wa, wb = a.state.walls, b.state.walls
+    assert np.array_equal(ca.nbc, cb.nbc)
+    n = ca.nbc
+    for p in range(len(n)):
+        assert np.array_equal(ca.nb[p, :n[p]], cb.nb[p, :n[p]]), p
+        assert np.array_equal(ca.hst[p, :n[p]], cb.hst[p, :n[p]]), p
+        assert np.array_equal(ca.hist[p, :n[p]], cb.hist[p, :n[p]]), p
+    assert np.array_equal(wa.wnear, wb.wnear) and wa.wnear.sum() > 0
+    assert np.array_equal(a.state.grains.xref, b.state.grains.xref)

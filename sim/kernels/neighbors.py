@@ -19,7 +19,7 @@ from __future__ import annotations
 
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .wallgeom import wall_distance
 
@@ -219,36 +219,17 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
     return OK
 
 
-@njit(cache=True)
-def build_and_scatter(grains, contacts, walls, work, stat, skin):
-    """Second half of a rebuild: build the half list on the sorted grains, restore histories.
-
-    Grains in a cell are contiguous after :func:`prepare_rebuild`, so each cell is the slot
-    range ``cell_start[c+1]:cell_start[c+2]``. A pair (p, q > p) enters row p when
-    ``|x_p - x_q| < R_p + R_q + skin`` (``skin`` in m). Grain–wall candidates
-    (``walls.wnear``) are those within ``R + skin`` of an active wall. Writes ``contacts``,
-    ``walls.wnear`` and ``grains.xref`` (containers of :mod:`sim.state`).
-
-    Returns ``OK``, ``OVERFLOW_NEIGHBORS`` (``status[ST_NEED_K]`` = the longest row; call
-    again with a larger ``contacts.nb``) or ``ERR_LOST_CONTACT`` (a live contact found no slot:
-    a bug guard that cannot trigger while the list covers the cutoff).
-    """
-    tq, gp, xref = grains.tq, grains.gp, grains.xref
-    nb, nbc, hist, hst, lam = contacts.nb, contacts.nbc, contacts.hist, contacts.hst, contacts.lam
-    carry_lam = lam.shape[1] > 0
-    wkind, wpar, wact, wnear, wst = walls.wkind, walls.wpar, walls.wact, walls.wnear, walls.wst
-    grid, cell_start = work.grid, work.cell_start
-    cb_i, cb_j, cb_z, cb_s = work.cb_i, work.cb_j, work.cb_z, work.cb_s
-    status = stat.status
-    n = gp.shape[0]
+@njit(cache=True, inline="always")
+def _build_rows(lo, hi, pos, gp, nb, nbc, hist, hst, lam, carry_lam, grid, cell_start, skin,
+                counts):
+    """The half-list rows lo:hi (see :func:`build_and_scatter`); ``counts[p]`` gets row p's
+    full length, which may exceed the K slots (then only K are written)."""
     kmax = nb.shape[1]
-    pos = tq[0]
     gx = int(grid[4])
     gy = int(grid[5])
     gz = int(grid[6])
     cell = grid[3]
-    longest = 0
-    for p in range(n):
+    for p in range(lo, hi):
         xp = pos[p, 0]
         yp = pos[p, 1]
         zp = pos[p, 2]
@@ -285,15 +266,31 @@ def build_and_scatter(grains, contacts, walls, work, stat, skin):
                                 if carry_lam:
                                     lam[p, cnt] = 0.0
                             cnt += 1
-        if cnt > longest:
-            longest = cnt
+        counts[p] = cnt
         nbc[p] = min(cnt, kmax)
-    if longest > kmax:
-        status[ST_CODE] = OVERFLOW_NEIGHBORS
-        status[ST_NEED_K] = longest
-        return OVERFLOW_NEIGHBORS
-    # restore the springs of the live contacts
-    m = status[ST_BUFFERED]
+
+
+@njit(cache=True, inline="always")
+def _wall_rows(lo, hi, pos, gp, xref, wkind, wpar, wact, wnear, wst, skin):
+    """Grain–wall candidates and the displacement reference of rows lo:hi."""
+    nw = wkind.shape[0]
+    for p in range(lo, hi):
+        for w in range(nw):
+            near = 0
+            if wact[w] != 0:
+                d, _, _, _ = wall_distance(wkind, wpar, w, pos[p, 0], pos[p, 1], pos[p, 2])
+                if d < gp[p, 0] + skin or wst[p, w] != 0:
+                    near = 1
+            wnear[p, w] = near
+        xref[p, 0] = pos[p, 0]
+        xref[p, 1] = pos[p, 1]
+        xref[p, 2] = pos[p, 2]
+
+
+@njit(cache=True)
+def _scatter(pos, gp, nb, nbc, hist, hst, lam, carry_lam, cb_i, cb_j, cb_z, cb_s, m, status):
+    """Restore the springs (and impulses) of the ``m`` buffered live contacts into their new
+    slots; ``ERR_LOST_CONTACT`` if a live contact finds none."""
     for q in range(m):
         a = cb_i[q]
         b = cb_j[q]
@@ -321,20 +318,97 @@ def build_and_scatter(grains, contacts, walls, work, stat, skin):
                 status[ST_I] = lo
                 status[ST_J] = hi
                 return ERR_LOST_CONTACT
-    status[ST_BUFFERED] = 0
-    # wall candidates and displacement reference
-    nw = wkind.shape[0]
+    return OK
+
+
+@njit(cache=True, inline="always")
+def _longest(counts, n):
+    most = 0
     for p in range(n):
-        for w in range(nw):
-            near = 0
-            if wact[w] != 0:
-                d, _, _, _ = wall_distance(wkind, wpar, w, pos[p, 0], pos[p, 1], pos[p, 2])
-                if d < gp[p, 0] + skin or wst[p, w] != 0:
-                    near = 1
-            wnear[p, w] = near
-        xref[p, 0] = pos[p, 0]
-        xref[p, 1] = pos[p, 1]
-        xref[p, 2] = pos[p, 2]
+        if counts[p] > most:
+            most = counts[p]
+    return most
+
+
+@njit(cache=True)
+def build_and_scatter(grains, contacts, walls, work, stat, skin):
+    """Second half of a rebuild: build the half list on the sorted grains, restore histories.
+
+    Grains in a cell are contiguous after :func:`prepare_rebuild`, so each cell is the slot
+    range ``cell_start[c+1]:cell_start[c+2]``. A pair (p, q > p) enters row p when
+    ``|x_p - x_q| < R_p + R_q + skin`` (``skin`` in m). Grain–wall candidates
+    (``walls.wnear``) are those within ``R + skin`` of an active wall. Writes ``contacts``,
+    ``walls.wnear`` and ``grains.xref`` (containers of :mod:`sim.state`); ``work.iscratch``
+    holds the row lengths meanwhile.
+
+    Returns ``OK``, ``OVERFLOW_NEIGHBORS`` (``status[ST_NEED_K]`` = the longest row; call
+    again with a larger ``contacts.nb``) or ``ERR_LOST_CONTACT`` (a live contact found no slot:
+    a bug guard that cannot trigger while the list covers the cutoff).
+    """
+    tq, gp, xref = grains.tq, grains.gp, grains.xref
+    nb, nbc, hist, hst, lam = contacts.nb, contacts.nbc, contacts.hist, contacts.hst, contacts.lam
+    carry_lam = lam.shape[1] > 0
+    n = gp.shape[0]
+    pos = tq[0]
+    counts = work.iscratch
+    _build_rows(0, n, pos, gp, nb, nbc, hist, hst, lam, carry_lam, work.grid, work.cell_start,
+                skin, counts)
+    return _after_build(grains, contacts, walls, work, stat, skin, counts, False)
+
+
+@njit(cache=True, parallel=True)
+def build_and_scatter_parallel(grains, contacts, walls, work, stat, skin):
+    """:func:`build_and_scatter` with the rows and the wall candidates in T =
+    ``work.cw_i.shape[0]`` equal blocks on Numba's threads (each writes only its own rows);
+    the same list, slot for slot. The spring restore stays serial."""
+    tq, gp = grains.tq, grains.gp
+    nb, nbc, hist, hst, lam = contacts.nb, contacts.nbc, contacts.hist, contacts.hst, contacts.lam
+    carry_lam = lam.shape[1] > 0
+    n = gp.shape[0]
+    pos = tq[0]
+    counts = work.iscratch
+    grid, cell_start = work.grid, work.cell_start
+    nblock = work.cw_i.shape[0]
+    for b in prange(nblock):
+        _build_rows(n * b // nblock, n * (b + 1) // nblock, pos, gp, nb, nbc, hist, hst, lam,
+                    carry_lam, grid, cell_start, skin, counts)
+    return _after_build(grains, contacts, walls, work, stat, skin, counts, True)
+
+
+@njit(cache=True, parallel=True)
+def _wall_rows_parallel(n, nblock, pos, gp, xref, wkind, wpar, wact, wnear, wst, skin):
+    """:func:`_wall_rows` over all rows in ``nblock`` equal blocks on Numba's threads."""
+    for b in prange(nblock):
+        _wall_rows(n * b // nblock, n * (b + 1) // nblock, pos, gp, xref, wkind, wpar, wact,
+                   wnear, wst, skin)
+
+
+@njit(cache=True)
+def _after_build(grains, contacts, walls, work, stat, skin, counts, parallel):
+    """The rest of a rebuild after the rows are built: overflow check, spring restore, wall
+    candidates and displacement reference."""
+    gp, xref = grains.gp, grains.xref
+    nb, nbc, hist, hst, lam = contacts.nb, contacts.nbc, contacts.hist, contacts.hst, contacts.lam
+    carry_lam = lam.shape[1] > 0
+    status = stat.status
+    n = gp.shape[0]
+    pos = grains.tq[0]
+    longest = _longest(counts, n)
+    if longest > nb.shape[1]:
+        status[ST_CODE] = OVERFLOW_NEIGHBORS
+        status[ST_NEED_K] = longest
+        return OVERFLOW_NEIGHBORS
+    code = _scatter(pos, gp, nb, nbc, hist, hst, lam, carry_lam, work.cb_i, work.cb_j,
+                    work.cb_z, work.cb_s, status[ST_BUFFERED], status)
+    if code != OK:
+        return code
+    status[ST_BUFFERED] = 0
+    if parallel:
+        _wall_rows_parallel(n, work.cw_i.shape[0], pos, gp, xref, walls.wkind, walls.wpar,
+                            walls.wact, walls.wnear, walls.wst, skin)
+    else:
+        _wall_rows(0, n, pos, gp, xref, walls.wkind, walls.wpar, walls.wact, walls.wnear,
+                   walls.wst, skin)
     status[ST_CODE] = OK
     return OK
 

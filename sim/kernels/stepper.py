@@ -10,7 +10,9 @@ half the skin by the end of it: ``sqrt(max |x - x_ref|^2) + 2 v_max dt > skin/2`
 
 The arrays come in the engine's five containers (:mod:`sim.state`). With ``parallel`` the
 force and integration kernels run in T = ``work.cw_i.shape[0]`` chunks on Numba's threads
-(see :mod:`sim.kernels.forces`); the rebuild stays serial.
+(see :mod:`sim.kernels.forces`); so do the rebuild's list and wall candidates
+(:func:`sim.kernels.neighbors.build_and_scatter_parallel`), while its sort and spring restore
+stay serial.
 """
 from __future__ import annotations
 
@@ -23,9 +25,9 @@ from .dissipation import dashpot_list_need, dashpots_of
 from .integrators import (gear_correct, gear_correct_parallel, gear_predict,
                           gear_predict_parallel, verlet_first_half, verlet_first_half_parallel,
                           verlet_second_half, verlet_second_half_parallel)
-from .neighbors import (build_and_scatter, prepare_rebuild, ERR_NAN, OK, OVERFLOW_DASHPOT,
-                        OVERFLOW_SPILL, ST_CODE, ST_I, ST_NEED_D, ST_NEED_S, ST_PREDICTED,
-                        ST_STEP)
+from .neighbors import (build_and_scatter, build_and_scatter_parallel, prepare_rebuild, ERR_NAN,
+                        OK, OVERFLOW_DASHPOT, OVERFLOW_SPILL, ST_CODE, ST_I, ST_NEED_D,
+                        ST_NEED_S, ST_PREDICTED, ST_STEP)
 
 GEAR = 0
 VERLET = 1
@@ -79,7 +81,10 @@ def run_steps(method, n_steps, dt, gc, mp, grav, skin, cutoff, max_cells,
             if code != OK:
                 status[ST_STEP] = s
                 return s
-            code = build_and_scatter(grains, contacts, walls, work, stat, skin)
+            if parallel:
+                code = build_and_scatter_parallel(grains, contacts, walls, work, stat, skin)
+            else:
+                code = build_and_scatter(grains, contacts, walls, work, stat, skin)
             if code != OK:
                 status[ST_STEP] = s
                 return s
