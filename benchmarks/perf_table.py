@@ -136,9 +136,8 @@ threads_per_task = {threads}
 
 
 def lammps(tmp: Path, grains: int, steps: int, repeats: int) -> dict | None:
-    try:
-        import lammps  # noqa: F401
-    except ImportError:
+    import importlib.util
+    if importlib.util.find_spec("lammps") is None:
         log("  LAMMPS: the lammps package is not installed; skipped")
         return None
     js = tmp / "lammps.json"

@@ -343,8 +343,10 @@ def test_local_cluster_runs_with_little_bookkeeping():
     """`hopper run`'s own LocalCluster: no statistical profiler sampling the task threads every
     10 ms, 1 s ticks and monitors (LOCAL_CLUSTER_CONFIG); the caller's dask config is left as
     it was."""
+    import importlib
+
     import dask
-    import distributed  # noqa: F401  (registers the distributed.* defaults)
+    importlib.import_module("distributed")        # registers the distributed.* defaults
     from workflow.execute import LOCAL_CLUSTER_CONFIG, open_client
 
     before = dask.config.get("distributed.worker.profile.enabled")

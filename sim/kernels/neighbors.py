@@ -345,7 +345,7 @@ def build_and_scatter(grains, contacts, walls, work, stat, skin):
     again with a larger ``contacts.nb``) or ``ERR_LOST_CONTACT`` (a live contact found no slot:
     a bug guard that cannot trigger while the list covers the cutoff).
     """
-    tq, gp, xref = grains.tq, grains.gp, grains.xref
+    tq, gp = grains.tq, grains.gp
     nb, nbc, hist, hst, lam = contacts.nb, contacts.nbc, contacts.hist, contacts.hst, contacts.lam
     carry_lam = lam.shape[1] > 0
     n = gp.shape[0]
