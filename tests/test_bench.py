@@ -148,3 +148,22 @@ def test_plan_of_a_grid_over_integrators_uses_each_entry(tmp_path, make_study):
     text = format_plan(study, out)
     assert "throughput by integrator and step:\n  verlet at dt = 5e-06 s: 9e+06" in text
     assert "\n  implicit at dt = 5e-06 s: 8e+05 particle-steps/s per task (measured" in text
+
+
+def test_plan_takes_the_figure_for_the_tasks_threads(tmp_path, make_study):
+    """A `hopper bench --threads 2` entry holds the 2-thread figure and the serial one timed in
+    the same call: 1-thread tasks are planned with the serial figure, 2-thread tasks with the
+    other; a 1-thread bench used for 2-thread tasks says so."""
+    out = tmp_path / "out"
+    save_entry(out, _entry("verlet", 5e-6, 1.2e7, threads=2, serial_particle_steps_per_s=6e6))
+    rate, source = read_throughput(out, "verlet", 5e-6)                 # threads = 1
+    assert rate == 6e6 and "the serial run of a 2-thread bench" in source
+    rate, source = read_throughput(out, "verlet", 5e-6, threads=2)
+    assert rate == 1.2e7 and "serial" not in source
+    study = _study(make_study, "verlet", 5e-6)
+    assert study.execution["threads_per_task"] == 1
+    rows, tp = plan(study, out)
+    assert rows[0].throughput == 6e6
+    save_entry(out, _entry("verlet", 5e-6, 6.5e6))                      # a 1-thread bench
+    rate, source = read_throughput(out, "verlet", 5e-6, threads=2)
+    assert rate == 6.5e6 and "measured with 1 thread, the tasks use 2" in source

@@ -26,7 +26,7 @@ from pathlib import Path
 from .atomic import write_text_atomic
 
 __all__ = ["BENCH_FILE", "DEFAULT_INTEGRATOR", "DEFAULT_DT", "THROUGHPUT_KEYS", "record_path",
-           "entry_key", "entry_throughput", "read_entries", "merge_entry", "save_entry",
+           "entry_key", "entry_throughput", "entry_throughput_for", "read_entries", "merge_entry", "save_entry",
            "same_step", "select_entry", "describe_key"]
 
 BENCH_FILE = ".bench.json"
@@ -58,6 +58,28 @@ def entry_throughput(entry: dict) -> float | None:
         if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0:
             return float(v)
     return None
+
+
+def entry_throughput_for(entry: dict, threads: int) -> tuple[float | None, str]:
+    """The entry's throughput for tasks of ``threads`` engine threads (``threads_per_task``),
+    particle-steps per second, and a note ("" when the bench ran that many threads).
+
+    A bench of T > 1 threads times the serial engine in the same call
+    (``serial_particle_steps_per_s``): 1-thread tasks get that figure, not the T-thread one.
+    Otherwise the entry's own figure is returned with a note that says how it differs.
+    """
+    rate = entry_throughput(entry)
+    bench_threads = entry.get("threads", 1)
+    if not isinstance(bench_threads, int) or isinstance(bench_threads, bool):
+        bench_threads = 1
+    if bench_threads == threads:
+        return rate, ""
+    serial = entry.get("serial_particle_steps_per_s")
+    if threads == 1 and isinstance(serial, (int, float)) and not isinstance(serial, bool) \
+            and math.isfinite(serial) and serial > 0:
+        return float(serial), f"the serial run of a {bench_threads}-thread bench"
+    return rate, (f"measured with {bench_threads} thread{'s' * (bench_threads != 1)}, the "
+                  f"tasks use {threads}")
 
 
 def _usable(entry) -> bool:

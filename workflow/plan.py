@@ -15,8 +15,8 @@ import os
 from pathlib import Path
 
 from .benchrecord import (DEFAULT_DT, DEFAULT_INTEGRATOR, THROUGHPUT_KEYS, describe_key,
-                          entry_key, entry_throughput, read_entries, record_path, same_step,
-                          select_entry)
+                          entry_key, entry_throughput_for, read_entries, record_path,
+                          same_step, select_entry)
 from .layout import read_failure, study_dir, study_hint, task_paths, task_state
 from .lock import describe as describe_lock, read_lock
 from .study import Study, Task
@@ -60,7 +60,7 @@ def _entry_label(entry: dict) -> str:
 
 
 def _throughput_from(path: Path, entries: list[dict] | None, integrator: str,
-                     dt: float) -> tuple[float, str]:
+                     dt: float, threads: int = 1) -> tuple[float, str]:
     """:func:`read_throughput` from an already read record (:func:`_load_record`)."""
     cmd = _bench_command(integrator, dt)
     if entries is None:
@@ -73,15 +73,16 @@ def _throughput_from(path: Path, entries: list[dict] | None, integrator: str,
         have = ", ".join(describe_key(*entry_key(e)) for e in entries)
         return DEFAULT_THROUGHPUT, (f"default; {path} has no record for {integrator} "
                                     f"(recorded: {have}) — run `{cmd}`")
-    rate = entry_throughput(entry)
+    rate, how = entry_throughput_for(entry, threads)
+    label = _entry_label(entry) + (f" ({how})" if how else "")
     if exact:
-        return rate, f"measured, from {path}: {_entry_label(entry)}"
-    return rate, (f"measured, from {path}: {_entry_label(entry)}, the nearest recorded step "
+        return rate, f"measured, from {path}: {label}"
+    return rate, (f"measured, from {path}: {label}, the nearest recorded step "
                   f"to dt = {dt:g} s — run `{cmd}` to measure this one")
 
 
 def read_throughput(output: str | os.PathLike = "outputs", integrator: str = DEFAULT_INTEGRATOR,
-                    dt: float = DEFAULT_DT) -> tuple[float, str]:
+                    dt: float = DEFAULT_DT, threads: int = 1) -> tuple[float, str]:
     """Particle-steps per second for cost estimates of ``integrator`` at step ``dt``, and
     where the number came from.
 
@@ -95,6 +96,10 @@ def read_throughput(output: str | os.PathLike = "outputs", integrator: str = DEF
         The time integrator to estimate for (``protocol.integrator``; default ``gear4``).
     dt : float
         Its time step, s (``protocol.dt``; default 1e-6).
+    threads : int
+        Engine threads per task (``execution.threads_per_task``): a 2-thread bench gives a
+        1-thread task the serial figure it timed in the same call
+        (:func:`workflow.benchrecord.entry_throughput_for`).
 
     Returns
     -------
@@ -106,7 +111,7 @@ def read_throughput(output: str | os.PathLike = "outputs", integrator: str = DEF
         Where ``throughput`` came from (which record, or why the default), for the plan's
         header.
     """
-    return _throughput_from(*_load_record(output), integrator, dt)
+    return _throughput_from(*_load_record(output), integrator, dt, threads)
 
 
 @dataclasses.dataclass
@@ -166,7 +171,8 @@ def plan(study: Study, output: str | os.PathLike = "outputs"
     sdir = study_dir(study, output)
     path, entries = _load_record(output)
     tasks = study.tasks()
-    throughputs = {k: _throughput_from(path, entries, *k)
+    threads = int(study.execution["threads_per_task"])
+    throughputs = {k: _throughput_from(path, entries, *k, threads)
                    for k in [_task_key(t.params) for t in tasks] or [_task_key(study.base)]}
     rows = []
     for t in tasks:
