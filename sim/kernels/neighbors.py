@@ -345,34 +345,39 @@ def build_and_scatter(grains, contacts, walls, work, stat, skin):
     again with a larger ``contacts.nb``) or ``ERR_LOST_CONTACT`` (a live contact found no slot:
     a bug guard that cannot trigger while the list covers the cutoff).
     """
-    tq, gp = grains.tq, grains.gp
-    nb, nbc, hist, hst, lam = contacts.nb, contacts.nbc, contacts.hist, contacts.hst, contacts.lam
-    carry_lam = lam.shape[1] > 0
-    n = gp.shape[0]
-    pos = tq[0]
-    counts = work.iscratch
-    _build_rows(0, n, pos, gp, nb, nbc, hist, hst, lam, carry_lam, work.grid, work.cell_start,
-                skin, counts)
-    return _after_build(grains, contacts, walls, work, stat, skin, counts, False)
+    c = contacts
+    _build_list(grains.tq[0], grains.gp, c.nb, c.nbc, c.hist, c.hst, c.lam, work.grid,
+                work.cell_start, skin, work.iscratch)
+    return _after_build(grains, contacts, walls, work, stat, skin, work.iscratch, False)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def build_and_scatter_parallel(grains, contacts, walls, work, stat, skin):
     """:func:`build_and_scatter` with the rows and the wall candidates in T =
     ``work.cw_i.shape[0]`` equal blocks on Numba's threads (each writes only its own rows);
     the same list, slot for slot. The spring restore stays serial."""
-    tq, gp = grains.tq, grains.gp
-    nb, nbc, hist, hst, lam = contacts.nb, contacts.nbc, contacts.hist, contacts.hst, contacts.lam
-    carry_lam = lam.shape[1] > 0
+    c = contacts
+    _build_list_parallel(grains.tq[0], grains.gp, c.nb, c.nbc, c.hist, c.hst, c.lam, work.grid,
+                         work.cell_start, skin, work.iscratch, work.cw_i.shape[0])
+    return _after_build(grains, contacts, walls, work, stat, skin, work.iscratch, True)
+
+
+@njit(cache=True)
+def _build_list(pos, gp, nb, nbc, hist, hst, lam, grid, cell_start, skin, counts):
+    """Every row of the half list (:func:`_build_rows` over all grains)."""
+    _build_rows(0, gp.shape[0], pos, gp, nb, nbc, hist, hst, lam, lam.shape[1] > 0, grid,
+                cell_start, skin, counts)
+
+
+@njit(cache=True, parallel=True)
+def _build_list_parallel(pos, gp, nb, nbc, hist, hst, lam, grid, cell_start, skin, counts,
+                         nblock):
+    """:func:`_build_list` in ``nblock`` equal blocks of rows on Numba's threads."""
     n = gp.shape[0]
-    pos = tq[0]
-    counts = work.iscratch
-    grid, cell_start = work.grid, work.cell_start
-    nblock = work.cw_i.shape[0]
+    carry_lam = lam.shape[1] > 0
     for b in prange(nblock):
         _build_rows(n * b // nblock, n * (b + 1) // nblock, pos, gp, nb, nbc, hist, hst, lam,
                     carry_lam, grid, cell_start, skin, counts)
-    return _after_build(grains, contacts, walls, work, stat, skin, counts, True)
 
 
 @njit(cache=True, parallel=True)
