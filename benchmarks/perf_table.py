@@ -50,10 +50,14 @@ def log(*a):
     print(*a, file=sys.stderr, flush=True)
 
 
-def hopper(*args, env=None) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "workflow.cli", *args]
-    return subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True,
-                          env={**os.environ, "PYTHONPATH": str(ROOT), **(env or {})})
+def python(*args) -> subprocess.CompletedProcess:
+    """This Python on ``args`` in the repository, with this checkout first on the path."""
+    return subprocess.run([sys.executable, *args], cwd=ROOT, check=True, capture_output=True,
+                          text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+
+
+def hopper(*args) -> subprocess.CompletedProcess:
+    return python("-m", "workflow.cli", *args)
 
 
 def bench(out: Path, integrator: str, dt: float, grains: int, threads: int, steps: int,
@@ -142,12 +146,9 @@ def lammps(tmp: Path, grains: int, steps: int, repeats: int) -> dict | None:
         return None
     js = tmp / "lammps.json"
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "compare_lammps.py"),
-                    "--grains", str(grains), "--engines", "verlet,hertz_history",
-                    "--flow-time", "0", "--no-check", "--no-profiles", "--steps", str(steps),
-                    "--repeats", str(repeats), "--json", str(js)],
-                   cwd=ROOT, check=True, capture_output=True, text=True,
-                   env={**os.environ, "PYTHONPATH": str(ROOT)})
+    python(str(ROOT / "benchmarks" / "compare_lammps.py"), "--grains", str(grains),
+           "--engines", "verlet,hertz_history", "--flow-time", "0", "--no-check",
+           "--no-profiles", "--steps", str(steps), "--repeats", str(repeats), "--json", str(js))
     res = json.loads(js.read_text())
     log(f"  LAMMPS comparison ({time.perf_counter() - t0:.0f} s)")
     return res

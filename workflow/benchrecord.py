@@ -26,8 +26,8 @@ from pathlib import Path
 from .atomic import write_text_atomic
 
 __all__ = ["BENCH_FILE", "DEFAULT_INTEGRATOR", "DEFAULT_DT", "THROUGHPUT_KEYS", "record_path",
-           "entry_key", "entry_throughput", "entry_throughput_for", "read_entries", "merge_entry", "save_entry",
-           "same_step", "select_entry", "describe_key"]
+           "entry_key", "entry_throughput", "entry_throughput_for", "read_entries",
+           "merge_entry", "save_entry", "same_step", "select_entry", "describe_key"]
 
 BENCH_FILE = ".bench.json"
 FORMAT = "hopperflow-bench"
@@ -54,9 +54,16 @@ def entry_throughput(entry: dict) -> float | None:
     wall s), or ``None`` when it has no usable one (key ``particle_steps_per_s``; also
     accepted: ``particle_steps_per_second``, ``throughput``)."""
     for k in THROUGHPUT_KEYS:
-        v = entry.get(k)
-        if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0:
-            return float(v)
+        v = _rate(entry.get(k))
+        if v is not None:
+            return v
+    return None
+
+
+def _rate(v) -> float | None:
+    """``v`` as a throughput if it is a finite positive number (not a bool), else None."""
+    if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0:
+        return float(v)
     return None
 
 
@@ -74,10 +81,9 @@ def entry_throughput_for(entry: dict, threads: int) -> tuple[float | None, str]:
         bench_threads = 1
     if bench_threads == threads:
         return rate, ""
-    serial = entry.get("serial_particle_steps_per_s")
-    if threads == 1 and isinstance(serial, (int, float)) and not isinstance(serial, bool) \
-            and math.isfinite(serial) and serial > 0:
-        return float(serial), f"the serial run of a {bench_threads}-thread bench"
+    serial = _rate(entry.get("serial_particle_steps_per_s"))
+    if threads == 1 and serial is not None:
+        return serial, f"the serial run of a {bench_threads}-thread bench"
     return rate, (f"measured with {bench_threads} thread{'s' * (bench_threads != 1)}, the "
                   f"tasks use {threads}")
 
