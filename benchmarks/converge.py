@@ -7,6 +7,7 @@ Usage::
                                   [--grains 3000] [--duration 0.8] [--dts 5e-6,1e-5]
                                   [--integrator verlet|implicit] [--As 1e-4,1e-3,1e-2]
                                   [--skip-hopper] [--reference FILE.nc] [--json FILE]
+                                  [--runs-dir DIR] [--no-reference]
 
 Three comparisons, all with the paper's contact law:
 
@@ -21,7 +22,10 @@ Three comparisons, all with the paper's contact law:
 
 ``--reference FILE.nc`` keeps the Gear run: read from the file when it exists (and matches
 the parameters), otherwise run and written there, so that several candidates can be compared
-with one reference.
+with one reference. ``--runs-dir DIR`` does the same for every run (``DIR/<integrator>_<dt>.nc``,
+the Gear run included unless ``--reference`` names its file); with ``--no-reference`` a process
+runs only its candidates, so that separate processes share the runs out and a last call
+compares them all from the files.
 
 The runs are independent realisations (the dynamics is chaotic), so agreement means agreement
 within the statistical errors, not bit for bit.
@@ -104,22 +108,34 @@ def compare_profiles(ref, other):
     return out
 
 
-def _reference(params, path):
-    """The Gear 1e-6 s run: from ``path`` when it holds one with these parameters, else run
-    (and saved to ``path``). Returns (dataset, wall time in s)."""
-    key = json.dumps(params, sort_keys=True, default=float)
+def _cached_run(params, integrator, dt, path):
+    """One hopper run of ``integrator`` at ``dt``: from ``path`` when it holds one with these
+    parameters, else run (and saved to ``path`` when given). Returns (dataset, wall time in s).
+
+    The key stored with the run is the parameters with the integrator and dt, so a file from
+    another run is refused rather than silently compared."""
+    key = json.dumps(dict(params, **{"protocol.integrator": integrator, "protocol.dt": dt}),
+                     sort_keys=True, default=float)
+    legacy = json.dumps(params, sort_keys=True, default=float)  # Gear files of before
     if path is not None and path.exists():
         ds = xr.load_dataset(path)
-        if ds.attrs.get("converge_params") == key:
-            print(f"[converge] Gear reference from {path}", file=sys.stderr, flush=True)
+        stored = ds.attrs.get("converge_params")
+        if stored == key or (integrator == "gear4" and stored == legacy):
+            print(f"[converge] {integrator} {dt:g} from {path}", file=sys.stderr, flush=True)
             return ds, float(ds.attrs["converge_wall_s"])
-        raise SystemExit(f"{path}: a reference run with other parameters; remove it or "
-                         "choose another file")
-    ds, wall = run_case(params, "gear4", 1e-6)
+        raise SystemExit(f"{path}: a run with other parameters; remove it or choose another "
+                         "file")
+    ds, wall = run_case(params, integrator, dt)
     if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
         with atomic_path(path) as tmp:
             ds.assign_attrs(converge_params=key, converge_wall_s=wall).to_netcdf(tmp)
     return ds, wall
+
+
+def _run_path(runs_dir, integrator, dt):
+    """Where ``--runs-dir`` keeps the run of ``integrator`` at ``dt`` (None without it)."""
+    return None if runs_dir is None else Path(runs_dir) / f"{integrator}_{dt:g}.nc"
 
 
 def _collisions(params, integrator, dts, As, results):
@@ -154,7 +170,8 @@ def main(argv=None):
     ap.add_argument("--alpha", type=float, default=60.0, help="wall angle, deg (default 60)")
     ap.add_argument("--grains", type=int, default=3000)
     ap.add_argument("--duration", type=float, default=0.8, help="flow time, s")
-    ap.add_argument("--dts", default="5e-6,1e-5", help="time steps to test, s")
+    ap.add_argument("--dts", default="5e-6,1e-5",
+                    help="time steps to test, s (empty: only the Gear run)")
     ap.add_argument("--integrator", default="verlet", choices=("verlet", "implicit"),
                     help="the scheme tested at --dts (default verlet)")
     ap.add_argument("--As", default=None,
@@ -162,6 +179,12 @@ def main(argv=None):
     ap.add_argument("--skip-hopper", action="store_true", help="only the collisions")
     ap.add_argument("--reference", type=Path, default=None,
                     help="NetCDF file of the Gear reference run (read if present, else written)")
+    ap.add_argument("--runs-dir", type=Path, default=None,
+                    help="keep every hopper run here (<integrator>_<dt>.nc) and reuse it when "
+                         "present, so runs made by separate processes can be compared later")
+    ap.add_argument("--no-reference", action="store_true",
+                    help="run (or load) only the --dts candidates, without the Gear run and "
+                         "the comparison (with --runs-dir, to share the work out)")
     ap.add_argument("--json", help="write the results to this file")
     a = ap.parse_args(argv)
     study = load_study(a.study)
@@ -169,7 +192,7 @@ def main(argv=None):
     params.update({"hopper.D": a.D, "hopper.alpha": a.alpha, "grains.count": a.grains,
                    "protocol.duration": a.duration})
     params["protocol.average_start"] = min(params["protocol.average_start"], 0.5 * a.duration)
-    dts = [float(x) for x in a.dts.split(",")]
+    dts = [float(x) for x in a.dts.split(",") if x.strip()]
     As = ([float(x) for x in a.As.split(",")] if a.As
           else [config_from_params(params).model.A])
     results = {"params": params, "integrator": a.integrator, "collisions": [], "runs": []}
@@ -181,12 +204,18 @@ def main(argv=None):
 
     print(f"## Hopper task D = {a.D:g}R, alpha = {a.alpha:g} deg, {a.grains} grains, "
           f"{a.duration} s of flow\n")
-    ref, wall = _reference(params, a.reference)
-    runs = [("gear4", 1e-6, ref, wall)]
+    runs = []
     for dt in dts:
-        ds, w = run_case(params, a.integrator, dt)
+        ds, w = _cached_run(params, a.integrator, dt, _run_path(a.runs_dir, a.integrator, dt))
         runs.append((a.integrator, dt, ds, w))
         print(f"[converge] {a.integrator} {dt:g}: {w:.0f} s", file=sys.stderr, flush=True)
+    if a.no_reference:
+        for integ, dt, ds, w in runs:
+            print(f"| {integ} | {dt:g} | {w:.0f} s | W {float(ds.flow_rate):.4g} kg/s |")
+        return 0
+    ref_path = a.reference or _run_path(a.runs_dir, "gear4", 1e-6)
+    ref, wall = _cached_run(params, "gear4", 1e-6, ref_path)
+    runs.insert(0, ("gear4", 1e-6, ref, wall))
     print("| integrator | dt (s) | wall (s) | W (kg/s) | profile | n_c | n_w | I_MF | "
           "v_c within 2σ | v_w within 2σ | χ²/bin (c, w) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
