@@ -109,10 +109,32 @@ def test_profiles_skip_missing_points_and_label_axes():
     ax_a, ax_b = fig.axes[:2]
     assert ax_a.get_xscale() == "log" and ax_a.get_yscale() == "log"
     assert "m s" in ax_a.get_ylabel() and "(m)" in ax_a.get_xlabel()
-    styles = [line.get_linestyle() for line in ax_a.get_lines()]
-    assert styles == ["-", "--", "-", "--"]  # centre solid, wall dashed, per D
-    labels = [t.get_text() for t in ax_b.get_legend().get_texts()]
+    # per D: centre solid, wall dashed, each drawn faded over all bins and at full strength
+    # inside the fit window
+    styles = [(line.get_linestyle(), line.get_alpha()) for line in ax_a.get_lines()]
+    assert styles == [("-", figures.FADED), ("-", None), ("--", figures.FADED), ("--", None)] * 2
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert len(labels) == 2 and labels[0].startswith("D = 6R") and "I_{MF}" in labels[0]
+    keys = [t.get_text() for t in ax_a.get_legend().get_texts()]
+    assert keys == ["centre $v_c$", "wall $v_w$", "outside the fit window"]
+
+
+def test_profiles_outside_the_fit_window_are_faded_and_do_not_set_the_scale():
+    ds = cube(D=[8.0], alpha=[60.0])
+    data, _, notes = figures.figure_data(ds)
+    lo, hi = float(data["fit_rho_min"].squeeze()), float(data["fit_rho_max"].squeeze())
+    rho = data["rho"].values
+    top = rho > hi
+    assert top.any() and (rho < lo).any()
+    data["I_LMF"].loc[dict(rho=rho[top])] = 7.0      # the free surface's spike
+    fig = figures.figure_profiles(data, "D", [8.0], {"alpha": 60.0}, notes)
+    ax_a, ax_b = fig.axes[:2]
+    faded, strong = ax_b.get_lines()[:2]             # then the line I_LMF = 1
+    x, y = np.asarray(strong.get_xdata()), np.asarray(strong.get_ydata())
+    inside = (x >= lo) & (x <= hi)
+    assert np.all(np.isnan(y[~inside])) and np.all(np.isfinite(y[inside]))
+    assert np.nanmax(faded.get_ydata()) == 7.0 and faded.get_alpha() == figures.FADED
+    assert ax_b.get_ylim()[1] < 2.0                   # the window's scale, not the spike's
 
 
 def test_extra_dims_are_reduced_and_said(tmp_path):
@@ -132,7 +154,8 @@ def test_font_sizes_are_at_least_8pt():
         fig = figures.figure_profiles(data, "alpha", [45.0, 60.0], {"D": 8.0}, notes)
         sizes = [t.get_fontsize() for ax in fig.axes
                  for t in [ax.xaxis.label, ax.yaxis.label, *ax.get_xticklabels(),
-                           *ax.get_legend().get_texts()]]
+                           *(ax.get_legend().get_texts() if ax.get_legend() else [])]]
+        sizes += [t.get_fontsize() for legend in fig.legends for t in legend.get_texts()]
     assert min(sizes) >= 8
 
 

@@ -4,7 +4,10 @@
   with the cone wall r = z / tan(alpha) (paper: alpha = 60, D = 8, 16, 24 R).  The map is
   azimuthally averaged; it is drawn mirrored about the axis to show the whole cone.
 * ``figure3.png``: (a) v_center (solid) and v_wall (dashed) against rho, log-log, one colour per
-  D at one alpha; (b) I_LMF against rho (paper: alpha = 60).
+  D at one alpha; (b) I_LMF against rho (paper: alpha = 60). Each curve is at full strength
+  inside its fit window (``fit_rho_min`` .. ``fit_rho_max``, the bins I_MF and the exponents
+  use) and faded outside it, where the orifice and the free surface distort it; panel (b)'s
+  scale is the window's.
 * ``figure4.png``: the same across alpha at one D (paper: D = 8 R).
 * ``flow_rate.png``: flow rate against D with error bars and the Beverloo fit per alpha.
 * ``figure1.png`` (:mod:`workflow.figure_snapshot`): the grains in a slab through the axis at the
@@ -42,9 +45,12 @@ __all__ = ["make_figures", "figure_field", "figure_profiles", "figure_flow_rate"
 
 PAPER_FIELD_D = (8.0, 16.0, 24.0)
 PAPER_ALPHA = 60.0
+#: opacity of the profile bins outside the fit window in figures 3 and 4
+FADED = 0.35
 PAPER_D = 8.0
 FIGURE_VARIABLES = ("v_center", "v_wall", "v_center_err", "v_wall_err", "I_LMF", "I_LMF_err",
-                    "speed_field", "I_MF", "I_MF_err", "flow_rate", "flow_rate_err")
+                    "speed_field", "I_MF", "I_MF_err", "flow_rate", "flow_rate_err",
+                    "fit_rho_min", "fit_rho_max")
 
 
 # --------------------------------------------------------------------------- data
@@ -181,14 +187,24 @@ def figure_field(ds: xr.Dataset, edges: dict, alpha: float, diameters: list[floa
 
 
 def _profile_series(ds: xr.Dataset, sel: dict):
-    """rho, v_c, v_w, I_LMF, I_LMF_err at one grid point, NaN/<=0 masked."""
+    """rho, v_c, v_w, I_LMF, I_LMF_err at one grid point, NaN/<=0 masked, and ``inside``: the
+    bins of the fit window (``fit_rho_min`` <= rho <= ``fit_rho_max``; all when the dataset
+    has no window)."""
     p = ds.sel(sel)
     rho = p["rho"].values
     vc, vw = p["v_center"].values, p["v_wall"].values
     ilmf = p["I_LMF"].values
     err = p["I_LMF_err"].values if "I_LMF_err" in p else np.full_like(ilmf, np.nan)
     ok = np.isfinite(vc) & np.isfinite(vw) & (vc > 0) & (vw > 0)
-    return rho[ok], vc[ok], vw[ok], ilmf[ok], err[ok]
+    lo = float(p["fit_rho_min"]) if "fit_rho_min" in p else -np.inf
+    hi = float(p["fit_rho_max"]) if "fit_rho_max" in p else np.inf
+    inside = ~((rho < lo) | (rho > hi))           # a NaN bound excludes nothing
+    return rho[ok], vc[ok], vw[ok], ilmf[ok], err[ok], inside[ok]
+
+
+def _inside_only(values: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    """``values`` with the bins outside the fit window set to NaN (a gap in the line)."""
+    return np.where(inside, values, np.nan)
 
 
 def _series_label(dim: str, value: float) -> str:
@@ -216,31 +232,42 @@ def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
         return None
     fig = _new_figure(2 * COLUMN_WIDTH, 3.6)
     ax_a, ax_b = fig.subplots(1, 2)
-    for color, (v, (rho, vc, vw, ilmf, err)) in zip(_colors(len(series)), series):
-        ax_a.loglog(rho, vc, "-", color=color, label=_series_label(dim, v))
-        ax_a.loglog(rho, vw, "--", color=color)
+    for color, (v, (rho, vc, vw, ilmf, err, inside)) in zip(_colors(len(series)), series):
+        # the whole profile faded, then the fit window's part at full strength: the bins
+        # near the orifice and the free surface (re-inserted grains falling) are shown but
+        # marked as outside the window that I_MF and the exponents use
+        for values, style in ((vc, "-"), (vw, "--")):
+            ax_a.loglog(rho, values, style, color=color, alpha=FADED, lw=0.9)
+            ax_a.loglog(rho, _inside_only(values, inside), style, color=color)
         imf = ds["I_MF"].sel({dim: v, **fixed}) if "I_MF" in ds else None
         label = _series_label(dim, v)
         if imf is not None and np.isfinite(imf):
             err_imf = float(ds["I_MF_err"].sel({dim: v, **fixed})) if "I_MF_err" in ds else np.nan
             label += ", $I_{MF}$ = " + analysis.format_value_err(float(imf), err_imf)
-        ax_b.semilogx(rho, ilmf, "-", color=color, label=label)
-        ax_b.fill_between(rho, ilmf - err, ilmf + err, color=color, alpha=0.2, lw=0)
-    handles, labels = ax_a.get_legend_handles_labels()
-    handles += [Line2D([], [], color="k", ls="-"), Line2D([], [], color="k", ls="--")]
-    labels += ["centre $v_c$", "wall $v_w$"]
-    # the profiles fall from upper left to lower right: the lower left corner is free
-    ax_a.legend(handles, labels, loc="lower left", frameon=False)
+        ax_b.semilogx(rho, ilmf, "-", color=color, alpha=FADED, lw=0.9)
+        ax_b.semilogx(rho, _inside_only(ilmf, inside), "-", color=color, label=label)
+        ax_b.fill_between(rho, ilmf - err, ilmf + err, where=inside, color=color, alpha=0.2,
+                          lw=0)
+    # the line styles in (a)'s lower left corner, which the falling profiles leave free; the
+    # colours (with I_MF) once for both panels, below them
+    keys = [Line2D([], [], color="k", ls="-"), Line2D([], [], color="k", ls="--"),
+            Line2D([], [], color="k", ls="-", alpha=FADED, lw=0.9)]
+    ax_a.legend(keys, ["centre $v_c$", "wall $v_w$", "outside the fit window"],
+                loc="lower left", frameon=False)
+    handles, labels = ax_b.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(3, len(handles)),
+               frameon=False)
     for ax in (ax_a, ax_b):     # unlabelled minor ticks: labels like 3x10^-2 collide
         ax.xaxis.set_minor_formatter(NullFormatter())
     ax_a.set_xlabel("ρ (m)")
     ax_a.set_ylabel(r"$|\langle \mathbf{v} \rangle|$ (m s$^{-1}$)")
     ax_b.axhline(1.0, color="0.6", lw=0.8, ls=":")
-    top = max(1.15, float(np.nanmax([np.nanmax(s[3]) for _, s in series])) * 1.05)
-    ax_b.set_ylim(0.0, top)
+    # the scale of the window's values: outside it I_LMF may shoot far up (free surface)
+    in_window = [s[3][s[5]] for _, s in series if np.any(s[5] & np.isfinite(s[3]))]
+    peak = max((float(np.nanmax(x)) for x in in_window), default=1.0)
+    ax_b.set_ylim(0.0, max(1.15, 1.1 * peak))
     ax_b.set_xlabel("ρ (m)")
     ax_b.set_ylabel(r"$I_{LMF} = v_w / v_c$")
-    ax_b.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
     _panel_label(ax_a, "(a)")
     _panel_label(ax_b, "(b)")
     other = next(iter(fixed))
