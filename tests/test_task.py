@@ -56,3 +56,17 @@ def test_task_files_combine_by_coords(two_tasks):
     assert dims <= set(cube.dims)
     assert cube.sizes["alpha"] * cube.sizes["D"] == 2
     assert cube["wall_n"].sum() > 0
+
+
+def test_phase_timing_attrs():
+    from workflow.task import phase_timing_attrs
+    attrs = phase_timing_attrs({"settle": {"steps": 1000, "wall_s": 2.0, "engine_s": 1.5,
+                                           "rebuilds": 0},
+                                "flow": {"steps": 500, "wall_s": 1.0, "engine_s": 0.9,
+                                         "rebuilds": 20}}, n_grains=300)
+    assert attrs["settle_particle_steps_per_s"] == pytest.approx(300 * 1000 / 2.0)
+    assert attrs["settle_engine_fraction"] == pytest.approx(0.75)
+    assert "settle_steps_per_rebuild" not in attrs           # no rebuild: no figure, not 1000
+    assert attrs["flow_steps_per_rebuild"] == pytest.approx(25.0)
+    assert phase_timing_attrs({"flow": {"steps": 0, "wall_s": 0.0, "engine_s": 0.0,
+                                        "rebuilds": 0}}, 300) == {}

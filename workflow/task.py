@@ -220,7 +220,8 @@ def phase_timing_attrs(timing: dict | None, n_grains: int) -> dict:
         the share of that wall time spent inside :meth:`sim.Simulation.run` (the rest is the
         protocol: sampling, reinsertion, the inside checks, progress, checkpoints);
     ``<phase>_steps_per_rebuild``
-        steps per neighbour-list rebuild.
+        steps per neighbour-list rebuild; absent when the phase rebuilt no list (as
+        ``hopper bench`` reports ``flowing_steps_per_rebuild`` as null).
 
     ``<phase>`` is ``settle`` or ``flow``; a phase that ran no steps here gives no attributes.
     """
@@ -230,7 +231,8 @@ def phase_timing_attrs(timing: dict | None, n_grains: int) -> dict:
             continue
         out[f"{phase}_particle_steps_per_s"] = float(n_grains * t["steps"] / t["wall_s"])
         out[f"{phase}_engine_fraction"] = float(t["engine_s"] / t["wall_s"])
-        out[f"{phase}_steps_per_rebuild"] = float(t["steps"] / max(1, t["rebuilds"]))
+        if t["rebuilds"] > 0:
+            out[f"{phase}_steps_per_rebuild"] = float(t["steps"] / t["rebuilds"])
     return out
 
 
