@@ -1,0 +1,135 @@
+"""Where the implicit integrator's step goes: the dashpot solve against the whole step.
+
+Builds the ``hopper bench`` standard case (alpha = 60 deg, D = 8R, the cached settled bed of
+``--grains`` grains, the paper's contact law) with ``integrator = "implicit"`` at ``--dt``, lets
+it flow (the lid removed, 2000 steps), then records ``--problems`` of the stepper's dashpot
+solves (steps without a neighbour-list rebuild): the positions and contact lists after the
+step's force pass, the free velocities v* and the warm-start impulses the stepper started from.
+v* is recovered from the step's end velocities v and impulses, ``v* = v - M^-1 sum_k lam_k B_k``.
+
+Then, alternately (so that a changing load on the shared machine hits both alike), it times
+100 whole steps of the running simulation and the replay of the recorded solves with the
+stepper's own kernel (:func:`sim.kernels.dissipation.solve_compact`, serial: the gather of
+the compact list, the warm start, the sweeps and the store), and prints the medians:
+milliseconds per step and per solve, the solve's share of the step, the mean and
+largest sweeps per solve, the entries of the compact list and the nanoseconds per visit
+(solve time / (entries x sweeps)). Each replay must reproduce the stepper's end velocities
+(checked to 1e-12 m/s; the script exits 1 otherwise), so it times exactly the solve the
+stepper ran.
+
+Usage::
+
+    python benchmarks/dashpot_solve.py [--grains 20000] [--dt 2.5e-5] [--problems 10]
+                                       [--rounds 5]
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import sim  # noqa: E402
+from sim.hopper import hopper_walls  # noqa: E402
+from sim.kernels import dissipation as dk  # noqa: E402
+from workflow.bench import settled_bed, standard_config  # noqa: E402
+
+
+@njit(cache=True)
+def _free_velocities(vel, gp, dp_ij, dp_f, n):
+    """v* = v - M^-1 sum_k lam_k B_k over the first n entries of the compact list."""
+    for q in range(n):
+        dk._apply(q, -dp_f[q, dk.DP_LAM], vel, gp, dp_ij, dp_f)
+
+
+def record(s, count):
+    """``count`` of the stepper's solves (steps without a rebuild), as argument tuples of
+    :func:`solve_compact` plus the stepper's end velocities."""
+    g, c, w, work, _ = s.state.containers()
+    out = []
+    while len(out) < count:
+        lam0, wlam0 = c.lam.copy(), w.wlam.copy()
+        rebuilds = s.stats().rebuilds
+        s.run(1)
+        if s.stats().rebuilds != rebuilds:
+            continue
+        n = int(work.dp_sec[0, dk.SEC_INT])
+        v_end = g.tq[1].copy()
+        vstar = v_end.copy()
+        _free_velocities(vstar, g.gp, work.dp_ij, work.dp_f, n)
+        args = (g.tq[0].copy(), vstar, g.gp.copy(), c.nb.copy(), c.nbc.copy(), c.hst.copy(),
+                w.wkind.copy(), w.wpar.copy(), w.wnear.copy(), w.wst.copy(), s.mp.copy(),
+                s.dt, lam0, wlam0)
+        out.append((args, v_end, n))
+    return out
+
+
+def replay(problems):
+    """Run every recorded solve once; returns (wall s, sweeps, largest |v - v_stepper|)."""
+    t, sweeps, err = 0.0, [], 0.0
+    for args, v_end, n in problems:
+        a = list(args)
+        a[1], a[12], a[13] = a[1].copy(), a[12].copy(), a[13].copy()
+        dp_sec = np.zeros((1, 4), np.int64)
+        need = dk.dashpot_list_need(a[4], a[8], np.array([[0, len(v_end), 0]], np.int64),
+                                    dp_sec)
+        dp_ij = np.zeros((need, 3), np.int32)
+        dp_f = np.zeros((need, dk.DP_COLUMNS))
+        t0 = time.perf_counter()
+        sweeps.append(dk.solve_compact(*a, np.zeros(4), dk.TOL_V, dk.MAX_SWEEPS, dp_ij, dp_f,
+                                       dp_sec))
+        t += time.perf_counter() - t0
+        err = max(err, float(np.abs(a[1] - v_end).max()))
+    return t, sweeps, err
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--grains", type=int, default=20000)
+    ap.add_argument("--dt", type=float, default=2.5e-5, help="time step, s")
+    ap.add_argument("--problems", type=int, default=10, help="solves recorded")
+    ap.add_argument("--rounds", type=int, default=5, help="alternating timing rounds")
+    a = ap.parse_args(argv)
+    cfg = standard_config(a.grains)
+    pos, rad, height, _ = settled_bed(a.grains)
+    cone, lid = hopper_walls(cfg, height)
+    s = sim.Simulation(pos, rad, cfg.model, walls=[cone, lid], dt=a.dt, integrator="implicit")
+    s.run(200)
+    s.set_wall_active(lid, False)
+    s.run(2000)
+    problems = record(s, a.problems)
+    replay(problems[:1])                                     # compile or load the kernel
+    steps, solves, rebuilds = [], [], []
+    sweeps, worst = [], 0.0
+    for _ in range(a.rounds):
+        r0 = s.stats().rebuilds
+        t0 = time.perf_counter()
+        s.run(100)
+        steps.append((time.perf_counter() - t0) / 100)
+        rebuilds.append(s.stats().rebuilds - r0)
+        t, sw, err = replay(problems)
+        solves.append(t / len(problems))
+        sweeps, worst = sw, max(worst, err)
+    step, solve = statistics.median(steps), statistics.median(solves)
+    entries = statistics.mean(n for _, _, n in problems)
+    mean_sweeps = statistics.mean(sweeps)
+    print(f"implicit, dt = {a.dt:g} s, {a.grains} grains (flowing), {a.problems} solves, "
+          f"{a.rounds} rounds:")
+    print(f"  step {1e3 * step:.2f} ms, solve {1e3 * solve:.2f} ms "
+          f"({100 * solve / step:.0f} % of the step)")
+    print(f"  {mean_sweeps:.1f} sweeps per solve (most {max(sweeps)}), {entries:.0f} entries, "
+          f"{1e9 * solve / (entries * mean_sweeps):.1f} ns per visit; "
+          f"{statistics.median(rebuilds):.0f} rebuilds per 100 steps")
+    print(f"  replay against the stepper: largest |v - v_stepper| {worst:.1e} m/s")
+    return 0 if worst <= 1e-12 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
