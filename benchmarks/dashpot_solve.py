@@ -71,21 +71,29 @@ def record(s, count):
     return out
 
 
-def replay(problems):
-    """Run every recorded solve once; returns (wall s, sweeps, largest |v - v_stepper|)."""
+def _list_arrays(args, n_grains):
+    """The compact list's arrays for one recorded solve, allocated and touched once (so that
+    no page fault of a fresh allocation lands in the timed solve)."""
+    dp_sec = np.zeros((1, 4), np.int64)
+    need = dk.dashpot_list_need(args[4], args[8], np.array([[0, n_grains, 0]], np.int64),
+                                dp_sec)
+    return np.ones((need, 3), np.int32), np.ones((need, dk.DP_COLUMNS)), dp_sec
+
+
+def replay(problems, lists):
+    """Run every recorded solve twice and time the second run; returns (wall s of the timed
+    runs, sweeps, largest |v - v_stepper|)."""
     t, sweeps, err = 0.0, [], 0.0
-    for args, v_end, n in problems:
-        a = list(args)
-        a[1], a[12], a[13] = a[1].copy(), a[12].copy(), a[13].copy()
-        dp_sec = np.zeros((1, 4), np.int64)
-        need = dk.dashpot_list_need(a[4], a[8], np.array([[0, len(v_end), 0]], np.int64),
+    for (args, v_end, n), (dp_ij, dp_f, dp_sec) in zip(problems, lists):
+        for timed in (False, True):   # untimed first: the caches as warm as in the stepper
+            a = list(args)
+            a[1], a[12], a[13] = a[1].copy(), a[12].copy(), a[13].copy()
+            t0 = time.perf_counter()
+            done = dk.solve_compact(*a, np.zeros(4), dk.TOL_V, dk.MAX_SWEEPS, dp_ij, dp_f,
                                     dp_sec)
-        dp_ij = np.zeros((need, 3), np.int32)
-        dp_f = np.zeros((need, dk.DP_COLUMNS))
-        t0 = time.perf_counter()
-        sweeps.append(dk.solve_compact(*a, np.zeros(4), dk.TOL_V, dk.MAX_SWEEPS, dp_ij, dp_f,
-                                       dp_sec))
-        t += time.perf_counter() - t0
+            if timed:
+                t += time.perf_counter() - t0
+        sweeps.append(done)
         err = max(err, float(np.abs(a[1] - v_end).max()))
     return t, sweeps, err
 
@@ -105,7 +113,8 @@ def main(argv=None):
     s.set_wall_active(lid, False)
     s.run(2000)
     problems = record(s, a.problems)
-    replay(problems[:1])                                     # compile or load the kernel
+    lists = [_list_arrays(args, a.grains) for args, _, _ in problems]
+    replay(problems, lists)                                  # compile or load the kernel
     steps, solves, rebuilds = [], [], []
     sweeps, worst = [], 0.0
     for _ in range(a.rounds):
@@ -114,7 +123,7 @@ def main(argv=None):
         s.run(100)
         steps.append((time.perf_counter() - t0) / 100)
         rebuilds.append(s.stats().rebuilds - r0)
-        t, sw, err = replay(problems)
+        t, sw, err = replay(problems, lists)
         solves.append(t / len(problems))
         sweeps, worst = sw, max(worst, err)
     step, solve = statistics.median(steps), statistics.median(solves)
