@@ -18,14 +18,18 @@ Three comparisons, all with the paper's contact law:
    discharge rate W with its batch-means error;
 3. the same runs' centre and wall profiles v_c(rho), v_w(rho) inside the analysis window, for
    both profile definitions (the paper's grid, the bands): z-scores of the differences per
-   bin, the fraction within 2 sigma and chi^2 per bin.
+   bin, the fraction within 2 sigma, chi^2 per bin and its p-value (the chance of a chi^2 at
+   least this large if both runs sample the same profile, bins taken as independent), and
+   the two-sided p-value of the flow-rate difference.
 
 ``--reference FILE.nc`` keeps the Gear run: read from the file when it exists (and matches
 the parameters), otherwise run and written there, so that several candidates can be compared
 with one reference. ``--runs-dir DIR`` does the same for every run (``DIR/<integrator>_<dt>.nc``,
 the Gear run included unless ``--reference`` names its file); with ``--no-reference`` a process
 runs only its candidates, so that separate processes share the runs out and a last call
-compares them all from the files.
+compares them all from the files. ``--seed S`` runs the candidates from another seed (another
+realisation of the same flow); ``--integrator gear4 --dts 1e-6 --seed S`` compares a second
+realisation of the reference with the first: the spread of the statistics themselves.
 
 The runs are independent realisations (the dynamics is chaotic), so agreement means agreement
 within the statistical errors, not bit for bit.
@@ -42,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 import xarray as xr
+from scipy.stats import chi2, norm
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -104,6 +109,9 @@ def compare_profiles(ref, other):
                 "bins": int(z.size),
                 "within_2sigma": float(np.mean(np.abs(z) < 2)) if z.size else float("nan"),
                 "chi2_per_bin": float(np.mean(z ** 2)) if z.size else float("nan"),
+                # the chance of a chi^2 this large if both runs sample the same profile
+                # (bins taken as independent)
+                "chi2_p": float(chi2.sf(np.sum(z ** 2), z.size)) if z.size else float("nan"),
                 "median_rel_diff": float(np.median(np.abs(rel))) if z.size else float("nan")}
     return out
 
@@ -133,9 +141,13 @@ def _cached_run(params, integrator, dt, path):
     return ds, wall
 
 
-def _run_path(runs_dir, integrator, dt):
-    """Where ``--runs-dir`` keeps the run of ``integrator`` at ``dt`` (None without it)."""
-    return None if runs_dir is None else Path(runs_dir) / f"{integrator}_{dt:g}.nc"
+def _run_path(runs_dir, integrator, dt, seed=None):
+    """Where ``--runs-dir`` keeps the run of ``integrator`` at ``dt`` (None without it); a
+    candidate with a ``seed`` other than the study's has it in its name."""
+    if runs_dir is None:
+        return None
+    tail = "" if seed is None else f"_seed{seed}"
+    return Path(runs_dir) / f"{integrator}_{dt:g}{tail}.nc"
 
 
 def _collisions(params, integrator, dts, As, results):
@@ -172,8 +184,12 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=0.8, help="flow time, s")
     ap.add_argument("--dts", default="5e-6,1e-5",
                     help="time steps to test, s (empty: only the Gear run)")
-    ap.add_argument("--integrator", default="verlet", choices=("verlet", "implicit"),
-                    help="the scheme tested at --dts (default verlet)")
+    ap.add_argument("--integrator", default="verlet", choices=("verlet", "implicit", "gear4"),
+                    help="the scheme tested at --dts (default verlet; gear4 with --seed: a "
+                         "second realisation of the reference)")
+    ap.add_argument("--seed", type=int, default=None,
+                    help="the candidates' seed (default: the study's, as the reference's): "
+                         "another realisation of the same flow")
     ap.add_argument("--As", default=None,
                     help="dashpot times A (s) of the collision tests (default: the study's)")
     ap.add_argument("--skip-hopper", action="store_true", help="only the collisions")
@@ -204,10 +220,16 @@ def main(argv=None):
 
     print(f"## Hopper task D = {a.D:g}R, alpha = {a.alpha:g} deg, {a.grains} grains, "
           f"{a.duration} s of flow\n")
+    if a.integrator == "gear4" and a.seed is None and dts:
+        raise SystemExit("--integrator gear4 is the reference itself: give --seed for another "
+                         "realisation")
+    cand = params if a.seed is None else dict(params, seed=a.seed)
     runs = []
     for dt in dts:
-        ds, w = _cached_run(params, a.integrator, dt, _run_path(a.runs_dir, a.integrator, dt))
-        runs.append((a.integrator, dt, ds, w))
+        ds, w = _cached_run(cand, a.integrator, dt,
+                            _run_path(a.runs_dir, a.integrator, dt, a.seed))
+        runs.append((a.integrator if a.seed is None else f"{a.integrator} (seed {a.seed})",
+                     dt, ds, w))
         print(f"[converge] {a.integrator} {dt:g}: {w:.0f} s", file=sys.stderr, flush=True)
     if a.no_reference:
         for integ, dt, ds, w in runs:
@@ -216,15 +238,19 @@ def main(argv=None):
     ref_path = a.reference or _run_path(a.runs_dir, "gear4", 1e-6)
     ref, wall = _cached_run(params, "gear4", 1e-6, ref_path)
     runs.insert(0, ("gear4", 1e-6, ref, wall))
-    print("| integrator | dt (s) | wall (s) | W (kg/s) | profile | n_c | n_w | I_MF | "
-          "v_c within 2σ | v_w within 2σ | χ²/bin (c, w) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| integrator | dt (s) | wall (s) | W (kg/s) | W: p | profile | n_c | n_w | I_MF | "
+          "v_c within 2σ | v_w within 2σ | χ²/bin (c, w) | χ²: p (c, w) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    w_ref, e_ref = float(ref.flow_rate), float(ref.flow_rate_err)
     f = analysis.format_value_err
     for integ, dt, ds, w in runs:
         cmp = compare_profiles(ref, ds)
         row = {"integrator": integ, "dt": dt, "wall_s": w,
                "flow_rate": float(ds.flow_rate), "flow_rate_err": float(ds.flow_rate_err),
                "profiles": {}, "profiles_vs_gear": cmp}
+        # two-sided p of the flow-rate difference, batch-means errors taken as Gaussian
+        z_w = (row["flow_rate"] - w_ref) / math.hypot(row["flow_rate_err"], e_ref)
+        row["flow_rate_p"] = float(2 * norm.sf(abs(z_w)))
         for prof in ds["profile"].values:
             d = ds.sel(profile=prof)
             c = cmp[str(prof)]
@@ -232,12 +258,14 @@ def main(argv=None):
                 "exponent_center": float(d.exponent_center),
                 "exponent_wall": float(d.exponent_wall), "I_MF": float(d.I_MF)}
             print(f"| {integ} | {dt:g} | {w:.0f} | {f(row['flow_rate'], row['flow_rate_err'])} | "
+                  f"{row['flow_rate_p']:.2f} | "
                   f"{prof} | {f(float(d.exponent_center), float(d.exponent_center_err))} | "
                   f"{f(float(d.exponent_wall), float(d.exponent_wall_err))} | "
                   f"{f(float(d.I_MF), float(d.I_MF_err))} | "
                   f"{c['center']['within_2sigma']:.2f} of {c['center']['bins']} | "
                   f"{c['wall']['within_2sigma']:.2f} of {c['wall']['bins']} | "
-                  f"{c['center']['chi2_per_bin']:.2f}, {c['wall']['chi2_per_bin']:.2f} |")
+                  f"{c['center']['chi2_per_bin']:.2f}, {c['wall']['chi2_per_bin']:.2f} | "
+                  f"{c['center']['chi2_p']:.2f}, {c['wall']['chi2_p']:.2f} |")
         results["runs"].append(row)
     if a.json:
         write_text_atomic(a.json, json.dumps(results, indent=1, default=float))
