@@ -5,8 +5,9 @@ Usage::
 
     python benchmarks/converge.py [--study studies/demo.toml] [--D 8] [--alpha 60]
                                   [--grains 3000] [--duration 0.8] [--dts 5e-6,1e-5]
-                                  [--integrator verlet|implicit] [--As 1e-4,1e-3,1e-2]
-                                  [--skip-hopper] [--reference FILE.nc] [--json FILE]
+                                  [--integrator verlet|implicit|gear4] [--seed S]
+                                  [--As 1e-4,1e-3,1e-2] [--skip-hopper]
+                                  [--reference FILE.nc] [--json FILE]
                                   [--runs-dir DIR] [--no-reference]
 
 Three comparisons, all with the paper's contact law:
@@ -124,11 +125,10 @@ def _cached_run(params, integrator, dt, path):
     another run is refused rather than silently compared."""
     key = json.dumps(dict(params, **{"protocol.integrator": integrator, "protocol.dt": dt}),
                      sort_keys=True, default=float)
-    legacy = json.dumps(params, sort_keys=True, default=float)  # Gear files of before
     if path is not None and path.exists():
         ds = xr.load_dataset(path)
         stored = ds.attrs.get("converge_params")
-        if stored == key or (integrator == "gear4" and stored == legacy):
+        if stored == key:
             print(f"[converge] {integrator} {dt:g} from {path}", file=sys.stderr, flush=True)
             return ds, float(ds.attrs["converge_wall_s"])
         raise SystemExit(f"{path}: a run with other parameters; remove it or choose another "
