@@ -117,6 +117,11 @@ def compare_profiles(ref, other):
     return out
 
 
+def _fmt_p(p):
+    """A p-value for the tables: two decimals, or two significant digits below 0.01."""
+    return f"{p:.2f}" if p >= 0.01 or p != p else f"{p:.1e}"
+
+
 def _cached_run(params, integrator, dt, path):
     """One hopper run of ``integrator`` at ``dt``: from ``path`` when it holds one with these
     parameters, else run (and saved to ``path`` when given). Returns (dataset, wall time in s).
@@ -258,14 +263,14 @@ def main(argv=None):
                 "exponent_center": float(d.exponent_center),
                 "exponent_wall": float(d.exponent_wall), "I_MF": float(d.I_MF)}
             print(f"| {integ} | {dt:g} | {w:.0f} | {f(row['flow_rate'], row['flow_rate_err'])} | "
-                  f"{row['flow_rate_p']:.2f} | "
+                  f"{_fmt_p(row['flow_rate_p'])} | "
                   f"{prof} | {f(float(d.exponent_center), float(d.exponent_center_err))} | "
                   f"{f(float(d.exponent_wall), float(d.exponent_wall_err))} | "
                   f"{f(float(d.I_MF), float(d.I_MF_err))} | "
                   f"{c['center']['within_2sigma']:.2f} of {c['center']['bins']} | "
                   f"{c['wall']['within_2sigma']:.2f} of {c['wall']['bins']} | "
                   f"{c['center']['chi2_per_bin']:.2f}, {c['wall']['chi2_per_bin']:.2f} | "
-                  f"{c['center']['chi2_p']:.2f}, {c['wall']['chi2_p']:.2f} |")
+                  f"{_fmt_p(c['center']['chi2_p'])}, {_fmt_p(c['wall']['chi2_p'])} |")
         results["runs"].append(row)
     if a.json:
         write_text_atomic(a.json, json.dumps(results, indent=1, default=float))
