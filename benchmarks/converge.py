@@ -21,7 +21,8 @@ Three comparisons, all with the paper's contact law:
    both profile definitions (the paper's grid, the bands): z-scores of the differences per
    bin, the fraction within 2 sigma, chi^2 per bin and its p-value (the chance of a chi^2 at
    least this large if both runs sample the same profile, bins taken as independent), and
-   the two-sided p-value of the flow-rate difference.
+   the two-sided p-values of the flow-rate and the I_MF differences. The exponents carry the
+   batch-means error over the blocks (:func:`block_errors`) beside the fit's own.
 
 ``--reference FILE.nc`` keeps the Gear run: read from the file when it exists (and matches
 the parameters), otherwise run and written there, so that several candidates can be compared
@@ -56,6 +57,7 @@ import sim  # noqa: E402
 from sim.hopper import HopperRun  # noqa: E402
 from sim.reference import reference_restitution  # noqa: E402
 from workflow import analysis  # noqa: E402
+from workflow.convergence import block_series  # noqa: E402
 from workflow.atomic import atomic_path, write_text_atomic  # noqa: E402
 from workflow.study import load_study  # noqa: E402
 from workflow.task import config_from_params, result_to_dataset  # noqa: E402
@@ -114,6 +116,29 @@ def compare_profiles(ref, other):
                 # (bins taken as independent)
                 "chi2_p": float(chi2.sf(np.sum(z ** 2), z.size)) if z.size else float("nan"),
                 "median_rel_diff": float(np.median(np.abs(rel))) if z.size else float("nan")}
+    return out
+
+
+def block_errors(ds, ref):
+    """Batch-means standard errors of the exponents over the time blocks: the exponent fitted
+    in each block alone, in the reference's window, ``std(ddof=1)/sqrt(blocks)``; as
+    ``{profile: {"exponent_center": se, "exponent_wall": se}}`` (profile "None" for a dataset
+    with one profile definition).
+
+    The fit's own error (weighted least squares over the rho bins, scaled by the reduced
+    chi-square) treats the bins as independent; they are not (a block's whole profile moves
+    together), and on these runs it comes out 2 to 10 times smaller than this one."""
+    lo, hi = analysis.default_window(ref)
+    bs = block_series(ds, lo, hi)
+    out = {}
+    for prof in (ds["profile"].values if "profile" in ds.dims else [None]):
+        out[str(prof)] = {}
+        for q in ("exponent_center", "exponent_wall"):
+            b = bs[f"{q}_block"]
+            b = np.asarray(b if prof is None else b.sel(profile=prof)).ravel()
+            b = b[np.isfinite(b)]
+            out[str(prof)][q] = (float(b.std(ddof=1) / math.sqrt(b.size)) if b.size > 1
+                                 else float("nan"))
     return out
 
 
@@ -243,9 +268,11 @@ def main(argv=None):
     ref_path = a.reference or _run_path(a.runs_dir, "gear4", 1e-6)
     ref, wall = _cached_run(params, "gear4", 1e-6, ref_path)
     runs.insert(0, ("gear4", 1e-6, ref, wall))
+    print("n_c, n_w: the exponents of the pooled fit, with the batch-means error over the "
+          "blocks (in brackets: the fit's own error)\n")
     print("| integrator | dt (s) | wall (s) | W (kg/s) | W: p | profile | n_c | n_w | I_MF | "
-          "v_c within 2σ | v_w within 2σ | χ²/bin (c, w) | χ²: p (c, w) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "I_MF: p | v_c within 2σ | v_w within 2σ | χ²/bin (c, w) | χ²: p (c, w) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     w_ref, e_ref = float(ref.flow_rate), float(ref.flow_rate_err)
     f = analysis.format_value_err
     for integ, dt, ds, w in runs:
@@ -256,17 +283,28 @@ def main(argv=None):
         # two-sided p of the flow-rate difference, batch-means errors taken as Gaussian
         z_w = (row["flow_rate"] - w_ref) / math.hypot(row["flow_rate_err"], e_ref)
         row["flow_rate_p"] = float(2 * norm.sf(abs(z_w)))
+        blocks = block_errors(ds, ref)
         for prof in ds["profile"].values:
             d = ds.sel(profile=prof)
             c = cmp[str(prof)]
+            be = blocks[str(prof)]
             row["profiles"][str(prof)] = {
                 "exponent_center": float(d.exponent_center),
-                "exponent_wall": float(d.exponent_wall), "I_MF": float(d.I_MF)}
+                "exponent_center_err_fit": float(d.exponent_center_err),
+                "exponent_center_err_blocks": be["exponent_center"],
+                "exponent_wall": float(d.exponent_wall),
+                "exponent_wall_err_fit": float(d.exponent_wall_err),
+                "exponent_wall_err_blocks": be["exponent_wall"], "I_MF": float(d.I_MF)}
+            n_cell = {q: f"{f(float(d[q]), be[q])} [{float(d[q + '_err']):.2g}]"
+                      for q in ("exponent_center", "exponent_wall")}
+            r = ref.sel(profile=prof)
+            z_i = (float(d.I_MF) - float(r.I_MF)) / math.hypot(float(d.I_MF_err),
+                                                               float(r.I_MF_err))
+            row["profiles"][str(prof)]["I_MF_p"] = p_imf = float(2 * norm.sf(abs(z_i)))
             print(f"| {integ} | {dt:g} | {w:.0f} | {f(row['flow_rate'], row['flow_rate_err'])} | "
                   f"{_fmt_p(row['flow_rate_p'])} | "
-                  f"{prof} | {f(float(d.exponent_center), float(d.exponent_center_err))} | "
-                  f"{f(float(d.exponent_wall), float(d.exponent_wall_err))} | "
-                  f"{f(float(d.I_MF), float(d.I_MF_err))} | "
+                  f"{prof} | {n_cell['exponent_center']} | {n_cell['exponent_wall']} | "
+                  f"{f(float(d.I_MF), float(d.I_MF_err))} | {_fmt_p(p_imf)} | "
                   f"{c['center']['within_2sigma']:.2f} of {c['center']['bins']} | "
                   f"{c['wall']['within_2sigma']:.2f} of {c['wall']['bins']} | "
                   f"{c['center']['chi2_per_bin']:.2f}, {c['wall']['chi2_per_bin']:.2f} | "
