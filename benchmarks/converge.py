@@ -21,8 +21,7 @@ Three comparisons, all with the paper's contact law:
    both profile definitions (the paper's grid, the bands): z-scores of the differences per
    bin, the fraction within 2 sigma, chi^2 per bin and its p-value (the chance of a chi^2 at
    least this large if both runs sample the same profile, bins taken as independent), and
-   the two-sided p-values of the flow-rate and the I_MF differences. The exponents carry the
-   batch-means error over the blocks (:func:`block_errors`) beside the fit's own.
+   the two-sided p-values of the flow-rate and the I_MF differences.
 
 ``--reference FILE.nc`` keeps the Gear run: read from the file when it exists (and matches
 the parameters), otherwise run and written there, so that several candidates can be compared
@@ -57,7 +56,6 @@ import sim  # noqa: E402
 from sim.hopper import HopperRun  # noqa: E402
 from sim.reference import reference_restitution  # noqa: E402
 from workflow import analysis  # noqa: E402
-from workflow.convergence import block_series  # noqa: E402
 from workflow.atomic import atomic_path, write_text_atomic  # noqa: E402
 from workflow.study import load_study  # noqa: E402
 from workflow.task import config_from_params, result_to_dataset  # noqa: E402
@@ -119,29 +117,6 @@ def compare_profiles(ref, other):
     return out
 
 
-def block_errors(ds, ref):
-    """Batch-means standard errors of the exponents over the time blocks: the exponent fitted
-    in each block alone, in the reference's window, ``std(ddof=1)/sqrt(blocks)``; as
-    ``{profile: {"exponent_center": se, "exponent_wall": se}}`` (profile "None" for a dataset
-    with one profile definition).
-
-    The fit's own error (weighted least squares over the rho bins, scaled by the reduced
-    chi-square) treats the bins as independent; they are not (a block's whole profile moves
-    together), and on these runs it comes out 2 to 10 times smaller than this one."""
-    lo, hi = analysis.default_window(ref)
-    bs = block_series(ds, lo, hi)
-    out = {}
-    for prof in (ds["profile"].values if "profile" in ds.dims else [None]):
-        out[str(prof)] = {}
-        for q in ("exponent_center", "exponent_wall"):
-            b = bs[f"{q}_block"]
-            b = np.asarray(b if prof is None else b.sel(profile=prof)).ravel()
-            b = b[np.isfinite(b)]
-            out[str(prof)][q] = (float(b.std(ddof=1) / math.sqrt(b.size)) if b.size > 1
-                                 else float("nan"))
-    return out
-
-
 def _fmt_p(p):
     """A p-value for the tables: two decimals, or two significant digits below 0.01."""
     return f"{p:.2f}" if p >= 0.01 or p != p else f"{p:.1e}"
@@ -160,7 +135,8 @@ def _cached_run(params, integrator, dt, path):
         stored = ds.attrs.get("converge_params")
         if stored == key:
             print(f"[converge] {integrator} {dt:g} from {path}", file=sys.stderr, flush=True)
-            return ds, float(ds.attrs["converge_wall_s"])
+            # derived again from the raw sums: the analysis of this version, not the file's
+            return analysis.derive(ds), float(ds.attrs["converge_wall_s"])
         raise SystemExit(f"{path}: a run with other parameters; remove it or choose another "
                          "file")
     ds, wall = run_case(params, integrator, dt)
@@ -268,8 +244,6 @@ def main(argv=None):
     ref_path = a.reference or _run_path(a.runs_dir, "gear4", 1e-6)
     ref, wall = _cached_run(params, "gear4", 1e-6, ref_path)
     runs.insert(0, ("gear4", 1e-6, ref, wall))
-    print("n_c, n_w: the exponents of the pooled fit, with the batch-means error over the "
-          "blocks (in brackets: the fit's own error)\n")
     print("| integrator | dt (s) | wall (s) | W (kg/s) | W: p | profile | n_c | n_w | I_MF | "
           "I_MF: p | v_c within 2σ | v_w within 2σ | χ²/bin (c, w) | χ²: p (c, w) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -283,19 +257,13 @@ def main(argv=None):
         # two-sided p of the flow-rate difference, batch-means errors taken as Gaussian
         z_w = (row["flow_rate"] - w_ref) / math.hypot(row["flow_rate_err"], e_ref)
         row["flow_rate_p"] = float(2 * norm.sf(abs(z_w)))
-        blocks = block_errors(ds, ref)
         for prof in ds["profile"].values:
             d = ds.sel(profile=prof)
             c = cmp[str(prof)]
-            be = blocks[str(prof)]
-            row["profiles"][str(prof)] = {
-                "exponent_center": float(d.exponent_center),
-                "exponent_center_err_fit": float(d.exponent_center_err),
-                "exponent_center_err_blocks": be["exponent_center"],
-                "exponent_wall": float(d.exponent_wall),
-                "exponent_wall_err_fit": float(d.exponent_wall_err),
-                "exponent_wall_err_blocks": be["exponent_wall"], "I_MF": float(d.I_MF)}
-            n_cell = {q: f"{f(float(d[q]), be[q])} [{float(d[q + '_err']):.2g}]"
+            row["profiles"][str(prof)] = {q: float(d[q]) for q in (
+                "exponent_center", "exponent_center_err", "exponent_wall", "exponent_wall_err",
+                "I_MF", "I_MF_err")}
+            n_cell = {q: f(float(d[q]), float(d[q + "_err"]))
                       for q in ("exponent_center", "exponent_wall")}
             r = ref.sel(profile=prof)
             z_i = (float(d.I_MF) - float(r.I_MF)) / math.hypot(float(d.I_MF_err),

@@ -190,6 +190,32 @@ def test_noisy_exponent_errors_are_calibrated():
         assert 0.5 < ratio < 2.0, ratio
 
 
+def test_exponent_errors_are_calibrated_when_a_block_profile_tilts_as_a_whole():
+    """In a hopper a block's whole profile moves together. Here each block's profiles tilt by
+    rho^(-eps), eps ~ N(0, 0.05) per block, on top of a small independent noise per bin: the
+    fit over the pooled bins sees only the bin noise (its error would be several times too
+    small), while the batch means over the blocks see the tilts."""
+    rng = np.random.default_rng(5)
+    seeds = np.arange(120)
+    ds = small(noise=0.01, extra={"replica": seeds}, n_rho=25, seed=12)
+    eps = xr.DataArray(rng.normal(0.0, 0.05, (seeds.size, ds.sizes["block"])),
+                       dims=("replica", "block"), coords={"replica": seeds})
+    for band in ("center", "wall"):
+        ds[f"{band}_sum_v"] = ds[f"{band}_sum_v"] * ds["rho"] ** -eps
+    e = analysis.exponents(ds).squeeze()
+    for band, true in (("center", 2.0), ("wall", 1.8)):
+        n, err = e[f"exponent_{band}"].values, e[f"exponent_{band}_err"].values
+        ratio = np.mean(err) / np.std(n, ddof=1)
+        assert 0.6 < ratio < 1.6, (band, ratio)
+        assert abs(np.mean(n) - true) < 0.02    # pooling rho^-eps biases it by ~ sigma^2
+        # the pooled fit's own error misses the tilts: far below the real spread
+        fit_err = [analysis.fit_power_law(ds["rho"].values, p[f"v_{band}"].values,
+                                          p[f"v_{band}_err"].values)[1]
+                   for p in (analysis.profiles(ds.isel(replica=[k])).squeeze()
+                             for k in range(10))]
+        assert np.mean(fit_err) < 0.5 * np.std(n, ddof=1)
+
+
 def test_fit_power_law_scales_with_reduced_chi_square():
     x = np.linspace(1, 2, 10)
     y = x ** -2.0 * (1 + 0.01 * np.sin(7 * x))

@@ -63,23 +63,3 @@ def test_cached_run_refuses_other_parameters(cv, tmp_path):
     assert cv._run_path(tmp_path, "gear4", 1e-6, seed=2).name == "gear4_1e-06_seed2.nc"
     assert cv._run_path(None, "gear4", 1e-6) is None
 
-
-def test_block_errors_are_the_batch_means_of_the_per_block_exponents(cv):
-    import sys
-    sys.path.insert(0, str(Path(__file__).parent))
-    from synthetic import make_raw
-    from workflow import analysis
-    from workflow.convergence import block_series
-    raw = make_raw(noise=0.05, seed=3, duration=4.0, average_start=1.0).squeeze()
-    raw.attrs.update({"protocol.duration": 4.0, "protocol.average_start": 1.0})
-    ds = analysis.derive(raw)
-    errs = cv.block_errors(ds, ds)
-    lo, hi = analysis.default_window(ds)
-    bs = block_series(ds, lo, hi)
-    for prof in (ds["profile"].values if "profile" in ds.dims else [None]):
-        for q in ("exponent_center", "exponent_wall"):
-            b = bs[f"{q}_block"]
-            b = np.asarray(b if prof is None else b.sel(profile=prof)).ravel()
-            assert b.size == 10 and np.all(np.isfinite(b))
-            want = b.std(ddof=1) / np.sqrt(b.size)
-            assert errs[str(prof)][q] == pytest.approx(want) and want > 0

@@ -594,8 +594,11 @@ def exponents(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
     xarray.Dataset
         ``exponent_center``, ``exponent_center_err``, ``exponent_wall``,
         ``exponent_wall_err`` (1), dims (grid...); n > 0 for a decay.  Weighted least squares
-        on log v with weights from ``v_*_err``; errors from the covariance scaled by the
-        reduced chi-square.
+        on log v with weights from ``v_*_err``. The error is the batch-means error over the
+        time blocks: the same fit on each block's profile alone, ``std(ddof=1)/sqrt(blocks)``.
+        Without raw sums in 2 or more blocks it is the fit's covariance scaled by the reduced
+        chi-square, which treats the rho bins as independent (they are not in a hopper: a
+        block's whole profile moves together, and that error comes out 2-10 times smaller).
     """
     prof = profiles(ds)
     lo, hi = resolve_window(ds, rho_min, rho_max)
@@ -605,13 +608,22 @@ def exponents(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
         v = prof[f"v_{band}"].where(mask)
         err = prof.get(f"v_{band}_err", xr.full_like(v, np.nan))
         n, n_err = _fit_profile(prof["rho"].astype(float), v, err)
+        if has_raw(ds, band) and BLOCK in ds[f"{band}_n"].dims:
+            # batch means: the exponent fitted in each time block alone (the same bins and
+            # weights); the fit's own error treats the rho bins as independent, but a block's
+            # whole profile moves together, and on hopper runs it is 2-10 times too small
+            per_block, _ = _fit_profile(prof["rho"].astype(float),
+                                        block_speed(ds, band).where(mask), err)
+            se = _batch_se(per_block)
+            n_err = xr.where(se.notnull(), se, n_err)
         where = "centre" if band == "center" else "wall"
         out[f"exponent_{band}"] = n.assign_attrs(
             units="1", long_name=f"power-law exponent n of the {where} profile, v ~ rho^-n",
             ancillary_variables=f"exponent_{band}_err")
         out[f"exponent_{band}_err"] = n_err.assign_attrs(
-            units="1", long_name=f"standard error of exponent_{band} (weighted least squares, "
-            "scaled by the reduced chi-square)")
+            units="1", long_name=f"standard error of exponent_{band} (batch means over the "
+            "time blocks of the exponent fitted in each block; without 2 or more blocks, the "
+            "weighted least-squares error scaled by the reduced chi-square)")
     return xr.Dataset(out)
 
 
