@@ -1,19 +1,13 @@
 """benchmarks/compare_lammps.py without LAMMPS: a discharge window with fewer than 3 samples
 has no rate, and the report (printed and stored in the JSON) says "–" instead of crashing."""
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "compare_lammps.py"
+from benchscripts import load_benchmark
 
 
 @pytest.fixture(scope="module")
 def cl():
-    spec = importlib.util.spec_from_file_location("compare_lammps", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("compare_lammps")
 
 
 def test_rate_needs_three_samples(cl):

@@ -1,23 +1,18 @@
 """benchmarks/converge.py without a hopper run: the profile comparison's statistics against
 known z-scores, and the run cache refusing a file made with other parameters."""
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 import xarray as xr
 from scipy.stats import chi2
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "converge.py"
+from benchscripts import load_benchmark
 
 
 @pytest.fixture(scope="module")
 def cv():
-    spec = importlib.util.spec_from_file_location("converge", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("converge")
 
 
 def _profiles(shift_sigma=0.0, bins=8):
