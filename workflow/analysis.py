@@ -603,17 +603,18 @@ def exponents(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
     prof = profiles(ds)
     lo, hi = resolve_window(ds, rho_min, rho_max)
     mask = in_window(prof["rho"], lo, hi)
+    rho = prof["rho"].astype(float)
     out = {}
     for band in BANDS:
         v = prof[f"v_{band}"].where(mask)
         err = prof.get(f"v_{band}_err", xr.full_like(v, np.nan))
-        n, n_err = _fit_profile(prof["rho"].astype(float), v, err)
-        if has_raw(ds, band) and BLOCK in ds[f"{band}_n"].dims:
+        n, n_err = _fit_profile(rho, v, err)
+        # (with one block the batch means are undefined: skip the fits that would say so)
+        if has_raw(ds, band) and ds[f"{band}_n"].sizes.get(BLOCK, 0) >= 2:
             # batch means: the exponent fitted in each time block alone (the same bins and
             # weights); the fit's own error treats the rho bins as independent, but a block's
             # whole profile moves together, and on hopper runs it is 2-10 times too small
-            per_block, _ = _fit_profile(prof["rho"].astype(float),
-                                        block_speed(ds, band).where(mask), err)
+            per_block, _ = _fit_profile(rho, block_speed(ds, band).where(mask), err)
             se = _batch_se(per_block)
             n_err = xr.where(se.notnull(), se, n_err)
         where = "centre" if band == "center" else "wall"
