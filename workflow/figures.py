@@ -263,7 +263,8 @@ def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
     ax_a.set_ylabel(r"$|\langle \mathbf{v} \rangle|$ (m s$^{-1}$)")
     ax_b.axhline(1.0, color="0.6", lw=0.8, ls=":")
     # the scale of the window's values: outside it I_LMF may shoot far up (free surface)
-    in_window = [s[3][s[5]] for _, s in series if np.any(s[5] & np.isfinite(s[3]))]
+    in_window = [ilmf[inside] for _, (_, _, _, ilmf, _, inside) in series
+                 if np.any(inside & np.isfinite(ilmf))]
     peak = max((float(np.nanmax(x)) for x in in_window), default=1.0)
     ax_b.set_ylim(0.0, max(1.15, 1.1 * peak))
     ax_b.set_xlabel("ρ (m)")
