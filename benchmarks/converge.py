@@ -117,6 +117,12 @@ def compare_profiles(ref, other):
     return out
 
 
+def _p_differ(a, err_a, b, err_b):
+    """Two-sided p-value of the difference a - b, their (batch-means) errors taken as
+    independent and Gaussian."""
+    return float(2 * norm.sf(abs(a - b) / math.hypot(err_a, err_b)))
+
+
 def _fmt_p(p):
     """A p-value for the tables: two decimals, or two significant digits below 0.01."""
     return f"{p:.2f}" if p >= 0.01 or p != p else f"{p:.1e}"
@@ -254,9 +260,7 @@ def main(argv=None):
         row = {"integrator": integ, "dt": dt, "wall_s": w,
                "flow_rate": float(ds.flow_rate), "flow_rate_err": float(ds.flow_rate_err),
                "profiles": {}, "profiles_vs_gear": cmp}
-        # two-sided p of the flow-rate difference, batch-means errors taken as Gaussian
-        z_w = (row["flow_rate"] - w_ref) / math.hypot(row["flow_rate_err"], e_ref)
-        row["flow_rate_p"] = float(2 * norm.sf(abs(z_w)))
+        row["flow_rate_p"] = _p_differ(row["flow_rate"], row["flow_rate_err"], w_ref, e_ref)
         for prof in ds["profile"].values:
             d = ds.sel(profile=prof)
             c = cmp[str(prof)]
@@ -266,9 +270,9 @@ def main(argv=None):
             n_cell = {q: f(float(d[q]), float(d[q + "_err"]))
                       for q in ("exponent_center", "exponent_wall")}
             r = ref.sel(profile=prof)
-            z_i = (float(d.I_MF) - float(r.I_MF)) / math.hypot(float(d.I_MF_err),
-                                                               float(r.I_MF_err))
-            row["profiles"][str(prof)]["I_MF_p"] = p_imf = float(2 * norm.sf(abs(z_i)))
+            p_imf = _p_differ(float(d.I_MF), float(d.I_MF_err), float(r.I_MF),
+                              float(r.I_MF_err))
+            row["profiles"][str(prof)]["I_MF_p"] = p_imf
             print(f"| {integ} | {dt:g} | {w:.0f} | {f(row['flow_rate'], row['flow_rate_err'])} | "
                   f"{_fmt_p(row['flow_rate_p'])} | "
                   f"{prof} | {n_cell['exponent_center']} | {n_cell['exponent_wall']} | "

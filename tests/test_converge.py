@@ -42,6 +42,12 @@ def test_profile_comparison_statistics(cv):
     assert one["chi2_p"] == pytest.approx(chi2.sf(8.0, 8))       # about 0.43
 
 
+def test_difference_p_value(cv):
+    # 1.0 +- 0.3 against 0.0 +- 0.4: 2 combined sigma apart
+    assert cv._p_differ(1.0, 0.3, 0.0, 0.4) == pytest.approx(0.0455, abs=1e-4)
+    assert cv._p_differ(0.5, 0.1, 0.5, 0.2) == pytest.approx(1.0)
+
+
 def test_cached_run_refuses_other_parameters(cv, tmp_path):
     params = {"grains.count": 300, "protocol.dt": 1e-5, "seed": 1}
     path = tmp_path / "implicit_2.5e-05.nc"
