@@ -9,6 +9,7 @@ Usage::
                                   [--As 1e-4,1e-3,1e-2] [--skip-hopper]
                                   [--reference FILE.nc] [--json FILE]
                                   [--runs-dir DIR] [--no-reference]
+                                  [--dashpot-tolerance TOL]
 
 Three comparisons, all with the paper's contact law:
 
@@ -31,6 +32,9 @@ runs only its candidates, so that separate processes share the runs out and a la
 compares them all from the files. ``--seed S`` runs the candidates from another seed (another
 realisation of the same flow); ``--integrator gear4 --dts 1e-6 --seed S`` compares a second
 realisation of the reference with the first: the spread of the statistics themselves.
+``--dashpot-tolerance TOL`` (m/s, with ``--integrator implicit``) runs the candidates with
+that stopping tolerance of the dashpot solve (``protocol.dashpot_tolerance``) instead of the
+default 1e-7 m/s.
 
 The runs are independent realisations (the dynamics is chaotic), so agreement means agreement
 within the statistical errors, not bit for bit.
@@ -153,12 +157,13 @@ def _cached_run(params, integrator, dt, path):
     return ds, wall
 
 
-def _run_path(runs_dir, integrator, dt, seed=None):
+def _run_path(runs_dir, integrator, dt, seed=None, tol=None):
     """Where ``--runs-dir`` keeps the run of ``integrator`` at ``dt`` (None without it); a
-    candidate with a ``seed`` other than the study's has it in its name."""
+    candidate with a ``seed`` other than the study's, or a dashpot tolerance ``tol`` (m/s)
+    other than the default, has it in its name."""
     if runs_dir is None:
         return None
-    tail = "" if seed is None else f"_seed{seed}"
+    tail = ("" if seed is None else f"_seed{seed}") + ("" if tol is None else f"_tol{tol:g}")
     return Path(runs_dir) / f"{integrator}_{dt:g}{tail}.nc"
 
 
@@ -213,8 +218,13 @@ def main(argv=None):
     ap.add_argument("--no-reference", action="store_true",
                     help="run (or load) only the --dts candidates, without the Gear run and "
                          "the comparison (with --runs-dir, to share the work out)")
+    ap.add_argument("--dashpot-tolerance", type=float, default=None,
+                    help="the candidates' protocol.dashpot_tolerance, m/s (implicit only; "
+                         "default the schema's 1e-7)")
     ap.add_argument("--json", help="write the results to this file")
     a = ap.parse_args(argv)
+    if a.dashpot_tolerance is not None and a.integrator != "implicit":
+        ap.error("--dashpot-tolerance needs --integrator implicit")
     study = load_study(a.study)
     params = dict(study.tasks()[0].params)
     params.update({"hopper.D": a.D, "hopper.alpha": a.alpha, "grains.count": a.grains,
@@ -236,12 +246,16 @@ def main(argv=None):
         raise SystemExit("--integrator gear4 is the reference itself: give --seed for another "
                          "realisation")
     cand = params if a.seed is None else dict(params, seed=a.seed)
+    label = a.integrator + ("" if a.seed is None else f" (seed {a.seed})")
+    if a.dashpot_tolerance is not None:
+        cand = dict(cand, **{"protocol.dashpot_tolerance": a.dashpot_tolerance})
+        label += f" (tol {a.dashpot_tolerance:g})"
     runs = []
     for dt in dts:
         ds, w = _cached_run(cand, a.integrator, dt,
-                            _run_path(a.runs_dir, a.integrator, dt, a.seed))
-        runs.append((a.integrator if a.seed is None else f"{a.integrator} (seed {a.seed})",
-                     dt, ds, w))
+                            _run_path(a.runs_dir, a.integrator, dt, a.seed,
+                                      a.dashpot_tolerance))
+        runs.append((label, dt, ds, w))
         print(f"[converge] {a.integrator} {dt:g}: {w:.0f} s", file=sys.stderr, flush=True)
     if a.no_reference:
         for integ, dt, ds, w in runs:

@@ -30,6 +30,7 @@ from .model import ContactModel
 from .reinsertion import REINSERTION_CANDIDATES, HopperGeometry, ReinsertionError, \
     reinsert_positions
 from .simulation import Simulation, INTEGRATORS
+from .kernels.dissipation import TOL_V
 from .walls import Cone, Disk
 from .kernels.binning import accumulate_sample, accumulate_wall_contacts
 
@@ -38,6 +39,9 @@ from .kernels.binning import accumulate_sample, accumulate_wall_contacts
 MIN_LATTICE_SPACING = 2.1
 #: head room of the cone above the initial lattice, as a fraction of the lattice height
 HEADROOM = 1.0
+#: parameters added after tasks had been run, with their defaults: left out of
+#: :meth:`HopperConfig.to_dict` (and so of the checkpoint fingerprint) while they hold them
+ADDED_LATER = {"dashpot_tolerance": TOL_V}
 #: time series recorded at every snapshot (and at the opening)
 SERIES = ("time", "discharged_mass", "n_inside", "discharged_count", "reinserted_count")
 
@@ -66,6 +70,9 @@ class HopperConfig:
         Time step, s (paper: 1e-6).
     integrator : str
         "gear4" (paper), "verlet" or "implicit" (see :class:`sim.Simulation`).
+    dashpot_tolerance : float
+        "implicit" only: the dashpot solve's stopping tolerance, m s-1 (default 1e-7; see
+        :class:`sim.Simulation`).
     lattice_spacing : float
         Spacing of the initial cubic lattice, m (paper: 3R to 4R).
     settle_time : float
@@ -104,6 +111,7 @@ class HopperConfig:
     model: ContactModel = field(default_factory=ContactModel)
     dt: float = 1e-6
     integrator: str = "gear4"
+    dashpot_tolerance: float = TOL_V
     lattice_spacing: float = 0.0175
     settle_time: float = 0.5
     duration: float = 10.0
@@ -134,6 +142,8 @@ class HopperConfig:
              f"> the largest grain diameter {2 * rmax:g} m"),
             ("dt", self.dt > 0, "> 0 s"),
             ("integrator", self.integrator in INTEGRATORS, f"one of {sorted(INTEGRATORS)}"),
+            ("dashpot_tolerance", 1e-12 <= self.dashpot_tolerance <= 1e-3,
+             "from 1e-12 to 1e-3 m s-1"),
             ("lattice_spacing", self.lattice_spacing >= MIN_LATTICE_SPACING * rmax,
              f">= {MIN_LATTICE_SPACING:g} x the largest radius "
              f"({MIN_LATTICE_SPACING * rmax:g} m)"),
@@ -189,8 +199,13 @@ class HopperConfig:
         return max(1, int(round(seconds / self.dt))) if seconds > 0 else 0
 
     def to_dict(self):
+        """Every parameter, except those added later that still hold their default
+        (:data:`ADDED_LATER`): a checkpoint written before they existed stays valid."""
         d = asdict(self)
         d["model"] = self.model.to_dict()
+        for name, default in ADDED_LATER.items():
+            if d[name] == default:
+                del d[name]
         return d
 
     def fingerprint(self):
@@ -377,7 +392,7 @@ class HopperRun:
         self.sim = Simulation(pos, radius, cfg.model, density=cfg.density, velocity=vel,
                               walls=[self.cone, self.lid], gravity=(0.0, 0.0, -cfg.gravity),
                               dt=cfg.dt, integrator=cfg.integrator, skin=skin,
-                              threads=threads)
+                              threads=threads, dashpot_tolerance=cfg.dashpot_tolerance)
         self.mass = self.sim.mass            # original order, kg
         self.rho_edges, self.r_edges, self.z_edges = bin_edges(cfg, self.height)
         B, nrho = cfg.n_blocks, len(self.rho_edges) - 1

@@ -18,7 +18,7 @@ from .model import ContactModel
 from .walls import pack_walls, Wall
 from .kernels import neighbors as nbk
 from .kernels.stepper import run_steps, GEAR, IMPLICIT, VERLET
-from .kernels.dissipation import dashpot_list_need
+from .kernels.dissipation import dashpot_list_need, TOL_V
 from .kernels.forces import forces_of, partition
 from .kernels.wallstats import wall_contact_state
 from .state import EngineState
@@ -67,6 +67,10 @@ class Simulation:
         Rebuild the neighbour list every step (for tests: results must not change).
     rotation : bool
         False locks every grain's rotation (infinite moment of inertia): a sliding block.
+    dashpot_tolerance : float, m s-1
+        "implicit" only: the dashpot solve stops when a Gauss–Seidel sweep moves no velocity by
+        more than this (default :data:`sim.kernels.dissipation.TOL_V` = 1e-7; the largest
+        error of a velocity is then about a tenth of it). From 1e-12 to 1e-3.
     threads : int
         Threads of the force and integration kernels (default 1, serial). With T > 1 the grains
         are split into T chunks computed on Numba's threads without write conflicts; results
@@ -83,7 +87,7 @@ class Simulation:
     def __init__(self, position, radius, model=None, density=8000.0, velocity=None,
                  angular_velocity=None, walls=(), gravity=(0.0, 0.0, -10.0), dt=1e-6,
                  integrator="gear4", skin=None, gear_c0=GEAR_C[0], rebuild_every_step=False, rotation=True,
-                 threads=1):
+                 threads=1, dashpot_tolerance=TOL_V):
         pos = np.array(position, dtype=np.float64)
         if pos.ndim != 2 or pos.shape[1] != 3 or pos.shape[0] < 1:
             raise ValueError(f"position: expected shape (N, 3) with N >= 1, got {pos.shape}")
@@ -102,6 +106,10 @@ class Simulation:
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator = {integrator!r}: expected one of "
                              f"{sorted(INTEGRATORS)}")
+        if not (isinstance(dashpot_tolerance, (int, float)) and not isinstance(dashpot_tolerance, bool)
+                and 1e-12 <= dashpot_tolerance <= 1e-3):
+            raise ValueError(f"dashpot_tolerance = {dashpot_tolerance!r}: expected a speed from "
+                             f"1e-12 to 1e-3 m s-1")
         self.model = model if model is not None else ContactModel()
         if not isinstance(self.model, ContactModel):
             raise TypeError("model: expected a sim.ContactModel")
@@ -122,6 +130,7 @@ class Simulation:
         self.dt = float(dt)
         self.density = float(density)
         self.integrator = integrator
+        self.dashpot_tolerance = float(dashpot_tolerance)
         self._method, nvals = INTEGRATORS[integrator]
         self.gravity = grav
         self.skin = float(skin) if skin is not None else 0.2 * float(rad.mean())
@@ -245,7 +254,8 @@ class Simulation:
         cutoff = self.cutoff
         while left > 0:
             status = st.status.status
-            done = run_steps(self._method, left, self.dt, self.gc, self.mp, self.gravity,
+            done = run_steps(self._method, left, self.dt, self.gc, self.mp,
+                             self.dashpot_tolerance, self.gravity,
                              self.skin, cutoff, st.max_cells, *st.containers(), force,
                              self.rebuild_every_step, self.threads > 1,
                              bool(status[nbk.ST_PREDICTED]))

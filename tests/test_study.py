@@ -11,8 +11,9 @@ import pytest
 
 from workflow import schema
 from workflow.cli import main
+from workflow.task import config_from_params
 from workflow.study import (StudyError, derive_seed, load_study, param_hash, parse_study,
-                            write_resolved, TASK_PARAMETERS)
+                            write_resolved, TASK_PARAMETERS, ADDED_LATER)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -60,12 +61,12 @@ def test_defaults_fill_everything(tmp_path):
     assert s.name == "my-study" and s.seed == 1 and s.replicas == 1 and s.dims == []
     (t,) = s.tasks()
     for f in schema.FIELDS:
-        if f.is_task_parameter:
+        if f.is_task_parameter and not f.added_later:
             # an unset wall law parameter is the [contact] value
             expected = (f.default if f.name not in schema.WALL_INHERITED
                         else schema.field("contact." + f.key).default)
             assert t.params[f.name] == expected
-    assert set(t.params) == set(TASK_PARAMETERS) | {"seed"}
+    assert set(t.params) == set(TASK_PARAMETERS) - set(ADDED_LATER) | {"seed"}
     assert t.name.startswith("task-")
     assert s.execution == {"workers": 2, "threads_per_task": 1, "scheduler": "",
                            "checkpoint_interval": 600.0, "retries": 1}
@@ -231,6 +232,32 @@ def test_task_names_and_seeds_are_stable(tmp_path):
     # bins.phi_cells became task parameters)
     assert t.name == "D8_alpha60-bf665c2d", t.name
     assert t.params["seed"] == 412141862, t.params["seed"]
+
+
+def test_a_field_added_later_keeps_old_tasks_and_enters_when_set(tmp_path):
+    """protocol.dashpot_tolerance came after studies had run: at its default the task is the
+    one of before (the frozen name above, the demo's names from before the field existed);
+    set, it is a task parameter like any other and reaches the engine's configuration."""
+    _, s = _load_text(tmp_path, "seed = 1\n[grid]\nD = [8]\nalpha = [60]\n"
+                                "[protocol]\ndashpot_tolerance = 1e-7\n")
+    (t,) = s.tasks()
+    assert "protocol.dashpot_tolerance" not in t.params
+    assert t.name == "D8_alpha60-bf665c2d", t.name
+    demo = load_study(ROOT / "studies" / "demo.toml").tasks()
+    assert [x.name for x in demo[:3]] == ["D6_alpha45-d123727c", "D6_alpha60-d2de29ae",
+                                          "D6_alpha75-6cb9d28b"]
+    assert config_from_params(t.params).dashpot_tolerance == 1e-7
+    assert "dashpot_tolerance" not in config_from_params(t.params).to_dict()
+
+    _, s = _load_text(tmp_path, "seed = 1\n[grid]\nD = [8]\nalpha = [60]\n"
+                                "[protocol]\ndashpot_tolerance = 1e-5\n", "b.toml")
+    (u,) = s.tasks()
+    assert u.params["protocol.dashpot_tolerance"] == 1e-5
+    assert u.name != t.name and u.params["seed"] != t.params["seed"]
+    cfg = config_from_params(u.params)
+    assert cfg.dashpot_tolerance == 1e-5 and cfg.to_dict()["dashpot_tolerance"] == 1e-5
+    _, msg = _reject(tmp_path, "[protocol]\ndashpot_tolerance = 0.01\n")
+    assert "protocol.dashpot_tolerance" in msg and "from 1e-12 to 1e-3" in msg, msg
 
 
 def test_hash_ignores_spelling_and_execution_but_not_physics(tmp_path):

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from sim.hopper import MIN_LATTICE_SPACING
+from sim.kernels.dissipation import TOL_V
 
 __all__ = [
     "Check", "Field", "FIELDS", "FIELD_BY_NAME", "SECTIONS", "TASK_SECTIONS", "TOP_LEVEL",
@@ -89,6 +90,9 @@ class Field:
     unit     the unit of the value *in the study file* (UDUNITS-like, or R for mean radii)
     check    the value check (cross-field rules live in :data:`CROSS_CHECKS`)
     doc      one-line meaning
+    added_later  a task parameter added after studies had been run: left out of a task's
+             parameters (its name, hash and seed) while it holds its default, so that those
+             tasks keep their identity and their results are found again
     """
 
     name: str
@@ -99,6 +103,7 @@ class Field:
     doc: str
     default_text: str | None = None   # how the default reads in the docs, when not the value
     allow_inf: bool = False           # a float field that accepts inf (TOML ``inf``)
+    added_later: bool = False
 
     @property
     def section(self) -> str:
@@ -180,6 +185,11 @@ FIELDS: tuple[Field, ...] = (
       "velocity Verlet; implicit: leapfrog with every contact's normal dashpot solved "
       "implicitly, the same physics as gear4 up to dt = 5e-5 s in the convergence test, see the "
       "README)"),
+    F("protocol.dashpot_tolerance", float, TOL_V, "m s-1",
+      _num("from 1e-12 to 1e-3", lambda v: 1e-12 <= v <= 1e-3),
+      "implicit integrator only: the dashpot solve (projected Gauss–Seidel) stops when a sweep "
+      "moves no velocity by more than this; the error of a velocity is then about a tenth of "
+      "it (a numerical option, see the README)", added_later=True),
     F("protocol.lattice_spacing", float, 3.5, "R", POSITIVE,
       "spacing of the initial cubic lattice; at least 2·(1+p)·1.05"),
     F("protocol.settle_time", float, 0.5, "s", NON_NEGATIVE,

@@ -44,6 +44,8 @@ __all__ = [
 
 #: the task-parameter fields, in schema order (the keys of a task's params, plus "seed")
 TASK_PARAMETERS: tuple[str, ...] = tuple(f.name for f in FIELDS if f.is_task_parameter)
+#: task parameters left out of a task's parameters while they hold their default
+ADDED_LATER: tuple[str, ...] = tuple(f.name for f in FIELDS if f.is_task_parameter and f.added_later)
 _DIM_OF_FIELD = {v: k for k, v in GRID_SHORTHANDS.items()}
 
 
@@ -199,6 +201,9 @@ class Study:
                 params = {k: point.get(k, self.base.get(k)) for k in TASK_PARAMETERS}
                 for k in schema.WALL_INHERITED:      # unset wall values follow [contact]
                     params[k] = schema.wall_value(params, k)
+                for k in ADDED_LATER:                # at their default: as before they existed
+                    if params[k] == FIELD_BY_NAME[k].default:
+                        del params[k]
                 params["seed"] = derive_seed(self.seed, params, rep)
                 coords = {dim_name(k): v for k, v in point.items()}
                 if self.replicas > 1:

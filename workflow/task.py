@@ -19,6 +19,7 @@ import xarray as xr
 import sim
 from sim.hopper import HopperConfig, HopperRun, HopperResult
 
+from . import schema
 from .atomic import atomic_path
 from .layout import task_files
 
@@ -47,6 +48,8 @@ def config_from_params(params: dict) -> HopperConfig:
         orifice_diameter=float(params["hopper.D"]) * R,
         alpha_deg=float(params["hopper.alpha"]), model=model,
         dt=float(params["protocol.dt"]), integrator=str(params["protocol.integrator"]),
+        dashpot_tolerance=float(params.get("protocol.dashpot_tolerance",
+                                           schema.field("protocol.dashpot_tolerance").default)),
         lattice_spacing=float(params["protocol.lattice_spacing"]) * R,
         settle_time=float(params["protocol.settle_time"]),
         duration=float(params["protocol.duration"]),

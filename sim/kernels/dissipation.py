@@ -20,7 +20,7 @@ symmetric positive definite; the clamp makes it a bound-constrained convex probl
 ``1/2 |v - v*|_M^2 + sum_k dt c_k u_k^2 / 2`` with each impulse bounded below). Projected
 Gauss–Seidel solves it: visit the contacts one by one and set each ``lam_k`` to its exact value
 given the others (:func:`sim.kernels.contact.dashpot_impulse`), sweep until no velocity moves
-by more than :data:`TOL_V`. Each visit lowers that convex function, so the sweeps converge, and
+by more than a tolerance (:data:`TOL_V` by default). Each visit lowers that convex function, so the sweeps converge, and
 each lowers the kinetic energy of the contact's relative motion: any dt is stable as far as the
 dashpots go; the elastic forces keep the usual leapfrog limit ``omega dt < 2``
 (``omega = sqrt(k_lin/m_eff)``, ``k_lin = 3/2 E_eff sqrt(R_eff xi)``: ~4e3 s-1 in a bed).
@@ -60,6 +60,7 @@ from .neighbors import ST_NEED_D
 from .wallgeom import wall_distance
 
 #: default convergence: a sweep that moves no velocity by more than this ends the solve, m s-1
+#: (``Simulation(dashpot_tolerance=...)``, the study's ``protocol.dashpot_tolerance``)
 TOL_V = 1e-7
 #: default: a solve stops after this many sweeps even if not converged (see track[3])
 MAX_SWEEPS = 200
@@ -497,10 +498,11 @@ def solve_compact(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, l
 
 
 @njit(cache=True)
-def dashpots_of(grains, contacts, walls, work, stat, mp, dt, parallel):
+def dashpots_of(grains, contacts, walls, work, stat, mp, dt, tol, parallel):
     """The step's dashpot solve on the engine's containers (:mod:`sim.state`):
-    :func:`solve_compact` (or, with ``parallel``, :func:`solve_compact_parallel`) to
-    :data:`TOL_V` in at most :data:`MAX_SWEEPS` sweeps. Returns the number of sweeps.
+    :func:`solve_compact` (or, with ``parallel``, :func:`solve_compact_parallel`) until a
+    sweep moves no velocity by more than ``tol`` (m s-1), in at most :data:`MAX_SWEEPS`
+    sweeps. Returns the number of sweeps.
 
     The stepper sizes the compact list at every rebuild (``OVERFLOW_DASHPOT``), so it always
     fits; should it not (a rebuild outside the stepper that nobody checked), the step is solved
@@ -516,17 +518,17 @@ def dashpots_of(grains, contacts, walls, work, stat, mp, dt, parallel):
             return solve_dashpots_parallel(pos, vel, grains.gp, contacts.nb, contacts.nbc,
                                            contacts.hst, walls.wkind, walls.wpar, walls.wnear,
                                            walls.wst, mp, dt, contacts.lam, walls.wlam,
-                                           stat.track, TOL_V, MAX_SWEEPS, work.chunk, work.cw_f)
+                                           stat.track, tol, MAX_SWEEPS, work.chunk, work.cw_f)
         return solve_dashpots(pos, vel, grains.gp, contacts.nb, contacts.nbc, contacts.hst,
                               walls.wkind, walls.wpar, walls.wnear, walls.wst, mp, dt,
-                              contacts.lam, walls.wlam, stat.track, TOL_V, MAX_SWEEPS)
+                              contacts.lam, walls.wlam, stat.track, tol, MAX_SWEEPS)
     if parallel:
         return solve_compact_parallel(pos, vel, grains.gp, contacts.nb, contacts.nbc,
                                       contacts.hst, walls.wkind, walls.wpar, walls.wnear,
                                       walls.wst, mp, dt, contacts.lam, walls.wlam, stat.track,
-                                      TOL_V, MAX_SWEEPS, work.chunk, work.cw_f, work.dp_ij,
+                                      tol, MAX_SWEEPS, work.chunk, work.cw_f, work.dp_ij,
                                       work.dp_f, dp_sec)
     return solve_compact(pos, vel, grains.gp, contacts.nb, contacts.nbc, contacts.hst,
                          walls.wkind, walls.wpar, walls.wnear, walls.wst, mp, dt, contacts.lam,
-                         walls.wlam, stat.track, TOL_V, MAX_SWEEPS, work.dp_ij, work.dp_f,
+                         walls.wlam, stat.track, tol, MAX_SWEEPS, work.dp_ij, work.dp_f,
                          dp_sec)

@@ -35,7 +35,7 @@ IMPLICIT = 2        # leapfrog on the elastic and tangential forces + implicit d
 
 
 @njit(cache=True)
-def run_steps(method, n_steps, dt, gc, mp, grav, skin, cutoff, max_cells,
+def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
               grains, contacts, walls, work, stat,
               force_rebuild, rebuild_every_step, parallel, predicted):
     """Advance the state by up to ``n_steps`` steps of ``dt`` (s) with ``method`` (GEAR,
@@ -51,6 +51,9 @@ def run_steps(method, n_steps, dt, gc, mp, grav, skin, cutoff, max_cells,
         Gear corrector coefficients.
     mp : float64 array
         Contact parameters (:meth:`sim.ContactModel.as_array`).
+    tol_v : float
+        IMPLICIT: the dashpot solve's tolerance, m s-1 (it stops when a Gauss–Seidel sweep
+        moves no velocity by more than this; :func:`sim.kernels.dissipation.dashpots_of`).
     grav : (3,) float64
         Gravity, m s-2.
     skin, cutoff : float
@@ -141,7 +144,7 @@ def run_steps(method, n_steps, dt, gc, mp, grav, skin, cutoff, max_cells,
             else:
                 bad = verlet_second_half(tq, rq, f, tau, gp, grav, second_kick, xref, track)
             if method == IMPLICIT and bad < 0:      # then the dashpots, implicitly
-                dashpots_of(grains, contacts, walls, work, stat, mp, dt, parallel)
+                dashpots_of(grains, contacts, walls, work, stat, mp, dt, tol_v, parallel)
         if bad >= 0:
             status[ST_CODE] = ERR_NAN
             status[ST_I] = bad
