@@ -20,7 +20,10 @@ stepper ran.
 Usage::
 
     python benchmarks/dashpot_solve.py [--grains 20000] [--dt 2.5e-5] [--problems 10]
-                                       [--rounds 5]
+                                       [--rounds 5] [--tolerance 1e-7]
+
+``--tolerance`` is the solve's stopping tolerance, m/s (``protocol.dashpot_tolerance``; the
+stepper and the replay both use it).
 """
 from __future__ import annotations
 
@@ -44,9 +47,11 @@ from workflow.bench import settled_bed, standard_config  # noqa: E402
 
 @njit(cache=True)
 def _free_velocities(vel, gp, dp_ij, dp_f, n):
-    """v* = v - M^-1 sum_k lam_k B_k over the first n entries of the compact list."""
-    for q in range(n):
-        dk._apply(q, -dp_f[q, dk.DP_LAM], vel, gp, dp_ij, dp_f)
+    """v* = v - M^-1 sum_k lam_k B_k over the first n entries of the compact list (the warm
+    start with the impulses' signs turned)."""
+    opposite = dp_f[:n].copy()
+    opposite[:, dk.DP_LAM] = -opposite[:, dk.DP_LAM]
+    dk._warm(0, n, vel, gp, dp_ij, opposite)
 
 
 def record(s, count):
@@ -80,7 +85,7 @@ def _list_arrays(args, n_grains):
     return np.ones((need, 3), np.int32), np.ones((need, dk.DP_COLUMNS)), dp_sec
 
 
-def replay(problems, lists):
+def replay(problems, lists, tol=dk.TOL_V):
     """Run every recorded solve twice and time the second run; returns (wall s of the timed
     runs, sweeps, largest |v - v_stepper|)."""
     t, sweeps, err = 0.0, [], 0.0
@@ -89,8 +94,7 @@ def replay(problems, lists):
             a = list(args)
             a[1], a[12], a[13] = a[1].copy(), a[12].copy(), a[13].copy()
             t0 = time.perf_counter()
-            done = dk.solve_compact(*a, np.zeros(4), dk.TOL_V, dk.MAX_SWEEPS, dp_ij, dp_f,
-                                    dp_sec)
+            done = dk.solve_compact(*a, np.zeros(4), tol, dk.MAX_SWEEPS, dp_ij, dp_f, dp_sec)
             if timed:
                 t += time.perf_counter() - t0
         sweeps.append(done)
@@ -104,17 +108,20 @@ def main(argv=None):
     ap.add_argument("--dt", type=float, default=2.5e-5, help="time step, s")
     ap.add_argument("--problems", type=int, default=10, help="solves recorded")
     ap.add_argument("--rounds", type=int, default=5, help="alternating timing rounds")
+    ap.add_argument("--tolerance", type=float, default=dk.TOL_V,
+                    help=f"the solve's stopping tolerance, m/s (default {dk.TOL_V:g})")
     a = ap.parse_args(argv)
     cfg = standard_config(a.grains)
     pos, rad, height, _ = settled_bed(a.grains)
     cone, lid = hopper_walls(cfg, height)
-    s = sim.Simulation(pos, rad, cfg.model, walls=[cone, lid], dt=a.dt, integrator="implicit")
+    s = sim.Simulation(pos, rad, cfg.model, walls=[cone, lid], dt=a.dt, integrator="implicit",
+                       dashpot_tolerance=a.tolerance)
     s.run(200)
     s.set_wall_active(lid, False)
     s.run(2000)
     problems = record(s, a.problems)
     lists = [_list_arrays(args, a.grains) for args, _, _ in problems]
-    replay(problems, lists)                                  # compile or load the kernel
+    replay(problems, lists, a.tolerance)                     # compile or load the kernel
     steps, solves, rebuilds = [], [], []
     sweeps, worst = [], 0.0
     for _ in range(a.rounds):
@@ -123,14 +130,14 @@ def main(argv=None):
         s.run(100)
         steps.append((time.perf_counter() - t0) / 100)
         rebuilds.append(s.stats().rebuilds - r0)
-        t, sw, err = replay(problems, lists)
+        t, sw, err = replay(problems, lists, a.tolerance)
         solves.append(t / len(problems))
         sweeps, worst = sw, max(worst, err)
     step, solve = statistics.median(steps), statistics.median(solves)
     entries = statistics.mean(n for _, _, n in problems)
     mean_sweeps = statistics.mean(sweeps)
-    print(f"implicit, dt = {a.dt:g} s, {a.grains} grains (flowing), {a.problems} solves, "
-          f"{a.rounds} rounds:")
+    print(f"implicit, dt = {a.dt:g} s, tolerance {a.tolerance:g} m/s, {a.grains} grains "
+          f"(flowing), {a.problems} solves, {a.rounds} rounds:")
     print(f"  step {1e3 * step:.2f} ms, solve {1e3 * solve:.2f} ms "
           f"({100 * solve / step:.0f} % of the step)")
     print(f"  {mean_sweeps:.1f} sweeps per solve (most {max(sweeps)}), {entries:.0f} entries, "

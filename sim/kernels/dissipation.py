@@ -357,28 +357,27 @@ def _gather_rows(c, lo, hi, pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, 
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
-def _apply(q, lam_q, vel, gp, dp_ij, dp_f):
-    """Add the impulse ``lam_q`` (N s) of entry q to its grains' velocities."""
-    i = dp_ij[q, 0]
-    j = dp_ij[q, 1]
-    nx = dp_f[q, DP_NX]
-    ny = dp_f[q, DP_NY]
-    nz = dp_f[q, DP_NZ]
-    a = lam_q * gp[i, 1]
-    vel[i, 0] += a * nx
-    vel[i, 1] += a * ny
-    vel[i, 2] += a * nz
-    if j >= 0:
-        b = lam_q * gp[j, 1]
-        vel[j, 0] -= b * nx
-        vel[j, 1] -= b * ny
-        vel[j, 2] -= b * nz
-
-
-@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _warm(start, stop, vel, gp, dp_ij, dp_f):
+    """Add the impulses of entries start:stop (column DP_LAM, N s) to their grains'
+    velocities: the warm start. (Written out: the same loop through an inlined helper taking
+    the arrays, ``_apply(q, lam_q, vel, gp, dp_ij, dp_f)``, took 4-7 times as long, 2 ms of a
+    20000-grain step, measured on recorded solves.)"""
     for q in range(start, stop):
-        _apply(q, dp_f[q, DP_LAM], vel, gp, dp_ij, dp_f)
+        i = dp_ij[q, 0]
+        j = dp_ij[q, 1]
+        nx = dp_f[q, DP_NX]
+        ny = dp_f[q, DP_NY]
+        nz = dp_f[q, DP_NZ]
+        lam_q = dp_f[q, DP_LAM]
+        a = lam_q * gp[i, 1]
+        vel[i, 0] += a * nx
+        vel[i, 1] += a * ny
+        vel[i, 2] += a * nz
+        if j >= 0:
+            b = lam_q * gp[j, 1]
+            vel[j, 0] -= b * nx
+            vel[j, 1] -= b * ny
+            vel[j, 2] -= b * nz
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
