@@ -286,6 +286,32 @@ def _impulses(s):
     return out, wl
 
 
+@pytest.mark.parametrize("bad", [0.0, -1e-7, 1e-2, float("nan"), True])
+def test_dashpot_tolerance_is_validated(bad):
+    with pytest.raises(ValueError, match="dashpot_tolerance"):
+        dense_pile("implicit", 1, 2.5e-5, dashpot_tolerance=bad)
+
+
+def test_looser_dashpot_tolerance_takes_fewer_sweeps_within_it():
+    """From one state, a step at 1e-4 m/s against one at the default 1e-7 m/s: fewer sweeps,
+    and every velocity within the looser tolerance of the tight solve (the error of a
+    stopped solve is a fraction of the last sweep's change: measured ~1/6 on hopper beds)."""
+    s = _implicit_pile()
+    s.run(100)
+    state = s.state_dict()
+    ends = {}
+    for tol in (1e-7, 1e-4):
+        t = dense_pile("implicit", 1, 2.5e-5, dashpot_tolerance=tol)
+        t.load_state_dict(state)
+        t.stats(reset=True)
+        t.run(1)
+        ends[tol] = (t.velocity, t.stats().dashpot_sweeps)
+    (v_tight, sw_tight), (v_loose, sw_loose) = ends[1e-7], ends[1e-4]
+    assert sw_loose < sw_tight
+    diff = np.abs(v_loose - v_tight).max()
+    assert 0 < diff <= 1e-4
+
+
 def test_impulses_are_carried_through_a_rebuild():
     s = _implicit_pile()
     s.run(200)

@@ -12,8 +12,9 @@ from sim import state as st
 R = 0.005
 
 
-def _pile(integrator="gear4", threads=1, dt=1e-6):
-    """A dense block of 125 grains on a plane, thrown about (contacts from the start)."""
+def _pile(integrator="gear4", threads=1, dt=1e-6, **options):
+    """A dense block of 125 grains on a plane, thrown about (contacts from the start);
+    ``options`` go to :class:`sim.Simulation`."""
     rng = np.random.default_rng(4)
     g = np.arange(5) * 2.02 * R                   # a dense block: contacts from the start
     pos = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
@@ -23,7 +24,8 @@ def _pile(integrator="gear4", threads=1, dt=1e-6):
     vel = rng.normal(0.0, 0.2, pos.shape)
     return sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
                           walls=[sim.Plane()],
-                          dt=dt, integrator=integrator, skin=0.1 * R, threads=threads)
+                          dt=dt, integrator=integrator, skin=0.1 * R, threads=threads,
+                          **options)
 
 
 def _same(a, b):
