@@ -30,7 +30,7 @@ from .model import ContactModel
 from .reinsertion import REINSERTION_CANDIDATES, HopperGeometry, ReinsertionError, \
     reinsert_positions
 from .simulation import Simulation, INTEGRATORS
-from .kernels.dissipation import TOL_V
+from .kernels.dissipation import TOL_V, TOL_V_RANGE
 from .walls import Cone, Disk
 from .kernels.binning import accumulate_sample, accumulate_wall_contacts
 
@@ -142,8 +142,8 @@ class HopperConfig:
              f"> the largest grain diameter {2 * rmax:g} m"),
             ("dt", self.dt > 0, "> 0 s"),
             ("integrator", self.integrator in INTEGRATORS, f"one of {sorted(INTEGRATORS)}"),
-            ("dashpot_tolerance", 1e-12 <= self.dashpot_tolerance <= 1e-3,
-             "from 1e-12 to 1e-3 m s-1"),
+            ("dashpot_tolerance", TOL_V_RANGE[0] <= self.dashpot_tolerance <= TOL_V_RANGE[1],
+             "from {:g} to {:g} m s-1".format(*TOL_V_RANGE)),
             ("lattice_spacing", self.lattice_spacing >= MIN_LATTICE_SPACING * rmax,
              f">= {MIN_LATTICE_SPACING:g} x the largest radius "
              f"({MIN_LATTICE_SPACING * rmax:g} m)"),

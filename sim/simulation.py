@@ -18,7 +18,7 @@ from .model import ContactModel
 from .walls import pack_walls, Wall
 from .kernels import neighbors as nbk
 from .kernels.stepper import run_steps, GEAR, IMPLICIT, VERLET
-from .kernels.dissipation import dashpot_list_need, TOL_V
+from .kernels.dissipation import dashpot_list_need, TOL_V, TOL_V_RANGE
 from .kernels.forces import forces_of, partition
 from .kernels.wallstats import wall_contact_state
 from .state import EngineState
@@ -86,8 +86,8 @@ class Simulation:
 
     def __init__(self, position, radius, model=None, density=8000.0, velocity=None,
                  angular_velocity=None, walls=(), gravity=(0.0, 0.0, -10.0), dt=1e-6,
-                 integrator="gear4", skin=None, gear_c0=GEAR_C[0], rebuild_every_step=False, rotation=True,
-                 threads=1, dashpot_tolerance=TOL_V):
+                 integrator="gear4", skin=None, gear_c0=GEAR_C[0], rebuild_every_step=False,
+                 rotation=True, threads=1, dashpot_tolerance=TOL_V):
         pos = np.array(position, dtype=np.float64)
         if pos.ndim != 2 or pos.shape[1] != 3 or pos.shape[0] < 1:
             raise ValueError(f"position: expected shape (N, 3) with N >= 1, got {pos.shape}")
@@ -106,10 +106,11 @@ class Simulation:
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator = {integrator!r}: expected one of "
                              f"{sorted(INTEGRATORS)}")
-        if not (isinstance(dashpot_tolerance, (int, float)) and not isinstance(dashpot_tolerance, bool)
-                and 1e-12 <= dashpot_tolerance <= 1e-3):
+        lo, hi = TOL_V_RANGE
+        if not (isinstance(dashpot_tolerance, (int, float))
+                and not isinstance(dashpot_tolerance, bool) and lo <= dashpot_tolerance <= hi):
             raise ValueError(f"dashpot_tolerance = {dashpot_tolerance!r}: expected a speed from "
-                             f"1e-12 to 1e-3 m s-1")
+                             f"{lo:g} to {hi:g} m s-1")
         self.model = model if model is not None else ContactModel()
         if not isinstance(self.model, ContactModel):
             raise TypeError("model: expected a sim.ContactModel")

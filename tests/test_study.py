@@ -257,7 +257,7 @@ def test_a_field_added_later_keeps_old_tasks_and_enters_when_set(tmp_path):
     cfg = config_from_params(u.params)
     assert cfg.dashpot_tolerance == 1e-5 and cfg.to_dict()["dashpot_tolerance"] == 1e-5
     _, msg = _reject(tmp_path, "[protocol]\ndashpot_tolerance = 0.01\n")
-    assert "protocol.dashpot_tolerance" in msg and "from 1e-12 to 1e-3" in msg, msg
+    assert "protocol.dashpot_tolerance" in msg and "from 1e-12 to 0.001" in msg, msg
 
 
 def test_hash_ignores_spelling_and_execution_but_not_physics(tmp_path):

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from sim.hopper import MIN_LATTICE_SPACING
-from sim.kernels.dissipation import TOL_V
+from sim.kernels.dissipation import TOL_V, TOL_V_RANGE
 
 __all__ = [
     "Check", "Field", "FIELDS", "FIELD_BY_NAME", "SECTIONS", "TASK_SECTIONS", "TOP_LEVEL",
@@ -186,7 +186,8 @@ FIELDS: tuple[Field, ...] = (
       "implicitly, the same physics as gear4 up to dt = 5e-5 s in the convergence test, see the "
       "README)"),
     F("protocol.dashpot_tolerance", float, TOL_V, "m s-1",
-      _num("from 1e-12 to 1e-3", lambda v: 1e-12 <= v <= 1e-3),
+      _num("from {:g} to {:g}".format(*TOL_V_RANGE),
+           lambda v: TOL_V_RANGE[0] <= v <= TOL_V_RANGE[1]),
       "implicit integrator only: the dashpot solve (projected Gauss–Seidel) stops when a sweep "
       "moves no velocity by more than this; the error of a velocity is then about a tenth of "
       "it (a numerical option, see the README)", added_later=True),

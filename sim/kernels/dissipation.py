@@ -20,9 +20,10 @@ symmetric positive definite; the clamp makes it a bound-constrained convex probl
 ``1/2 |v - v*|_M^2 + sum_k dt c_k u_k^2 / 2`` with each impulse bounded below). Projected
 Gauss–Seidel solves it: visit the contacts one by one and set each ``lam_k`` to its exact value
 given the others (:func:`sim.kernels.contact.dashpot_impulse`), sweep until no velocity moves
-by more than a tolerance (:data:`TOL_V` by default). Each visit lowers that convex function, so the sweeps converge, and
-each lowers the kinetic energy of the contact's relative motion: any dt is stable as far as the
-dashpots go; the elastic forces keep the usual leapfrog limit ``omega dt < 2``
+by more than a tolerance (:data:`TOL_V` by default). Each visit lowers that convex function, so
+the sweeps converge, and each lowers the kinetic energy of the contact's relative motion: any
+dt is stable as far as the dashpots go; the elastic forces keep the usual leapfrog limit
+``omega dt < 2``
 (``omega = sqrt(k_lin/m_eff)``, ``k_lin = 3/2 E_eff sqrt(R_eff xi)``: ~4e3 s-1 in a bed).
 
 Threads: with C chunks of rows (``chunk[c] = [lo, hi, spill]``, from
@@ -62,6 +63,9 @@ from .wallgeom import wall_distance
 #: default convergence: a sweep that moves no velocity by more than this ends the solve, m s-1
 #: (``Simulation(dashpot_tolerance=...)``, the study's ``protocol.dashpot_tolerance``)
 TOL_V = 1e-7
+#: the tolerances a user may set, m s-1 (below ~1e-12 round-off may keep a sweep from
+#: reaching it; above 1e-3 it is coarser than a step's gravity kick)
+TOL_V_RANGE = (1e-12, 1e-3)
 #: default: a solve stops after this many sweeps even if not converged (see track[3])
 MAX_SWEEPS = 200
 
