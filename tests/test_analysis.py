@@ -312,6 +312,55 @@ def test_flow_rate_ignores_nan_padding():
     close(f["flow_rate"], [1.5, 2.0], rtol=1e-10)
 
 
+# --------------------------------------------------------------------------- clogs
+@pytest.mark.parametrize("stop,expected", [
+    (None, np.nan),          # flowing to the end
+    (1.33, 1.33),            # the last grain left at 1.33 s, then nothing for 2.7 s
+    (0.0, 0.0),              # nothing ever left
+    (3.7, np.nan),           # stopped 0.3 s before the end: shorter than CLOG_TIME
+])
+def test_clog_time_is_the_last_discharge_of_a_run_that_stopped(stop, expected):
+    t = np.round(np.arange(0.0, 4.0001, 0.005), 6)
+    mass = 2.0 * t if stop is None else 2.0 * np.minimum(t, stop)
+    got = analysis.clog_time(t, mass)
+    if np.isnan(expected):
+        assert np.isnan(got)
+    else:
+        assert got == pytest.approx(expected, abs=1e-9)
+
+
+def test_a_pause_that_ends_is_not_a_clog():
+    t = np.round(np.arange(0.0, 4.0001, 0.005), 6)
+    mass = np.where(t < 1.0, t, np.where(t < 2.0, 1.0, t - 1.0))   # 1 s without discharge
+    assert np.isnan(analysis.clog_time(t, mass))
+    assert np.isnan(analysis.clog_time(t[:50], np.zeros(50)))      # 0.25 s: too short to say
+
+
+def test_clogged_tasks_are_marked_in_the_tables_and_left_out_of_beverloo(tmp_path):
+    D = [6.0, 8.0, 12.0, 16.0]
+    ds = small(D=D, alpha=[60.0], duration=4.0,
+               flow=lambda D, a: analysis.beverloo_rate(D * R, 0.6, 1.4) + 0 * a)
+    flowing = analysis.derive(ds)
+    assert not np.isfinite(flowing["flow_stopped_at"]).any()
+    texts = write_tables(ds, tmp_path / "flowing")
+    assert "clogged" not in texts["imf"] and "| flow |" not in texts["imf"]
+    # D = 6R stops at 1.5 s: the cumulative mass stays flat from there
+    m = ds["discharged_mass"]
+    stuck = xr.where(ds["time"] <= 1.5, m, m.sel(time=1.5, method="nearest"))
+    ds["discharged_mass"] = xr.where(ds["D"] == 6.0, stuck, m).transpose(*m.dims)
+    d = analysis.derive(ds)
+    assert float(d["flow_stopped_at"].sel(D=6.0, alpha=60.0)) == pytest.approx(1.5)
+    assert np.isnan(d["flow_stopped_at"].sel(D=[8.0, 12.0, 16.0])).all()
+    texts = write_tables(ds, tmp_path / "clogged")
+    for name in ("imf", "exponents", "flow_rate"):
+        assert "| clogged at 1.50 s |" in texts[name] and "| flowing |" in texts[name], name
+    assert "none (clogged)" in texts["imf"]
+    fit = analysis.beverloo_fit(d).squeeze()
+    assert int(fit["beverloo_n"]) == 3                  # D = 6R left out
+    assert float(fit["beverloo_C"]) == pytest.approx(0.6, rel=1e-3)
+    assert float(fit["beverloo_k"]) == pytest.approx(1.4, rel=1e-2)
+
+
 # --------------------------------------------------------------------------- Beverloo
 def _rates(D, W, err):
     return xr.Dataset({"flow_rate": ("D", W), "flow_rate_err": ("D", err)}, coords={"D": D},

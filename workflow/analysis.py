@@ -55,6 +55,9 @@ WINDOW_SKIP_BINS = 3  #: default window starts this many rho bins above the orif
 WINDOW_TOP_FRACTION = 0.8  #: default window ends at this fraction of the covered rho range
 COVERAGE_FRACTION = 0.5  #: a rho bin is covered if both bands have data in this many blocks
 DEFAULT_FLOW_BLOCKS = 10  #: batches for the flow-rate error when there is no block dimension
+#: s: no grain discharged during the last CLOG_TIME of a run means the flow stopped (a clog;
+#: a flowing 20000-grain hopper at D = 8R loses ~500 grains per second)
+CLOG_TIME = 0.5
 
 MASS_FLOW_FLAGS = {"flag_values": np.array([-1, 0, 1], dtype=np.int8),
                    "flag_meanings": "undetermined funnel_flow mass_flow"}
@@ -65,6 +68,7 @@ DERIVED_VARIABLES = (
     "I_MF", "I_MF_err", "mass_flow", "exponent_center", "exponent_center_err",
     "exponent_wall", "exponent_wall_err", "flow_rate", "flow_rate_err", "I_LMF_low",
     "I_LMF_top", "wall_mobilised_friction", "wall_sliding_fraction", "wall_contacts",
+    "flow_stopped_at",
 )
 
 
@@ -737,6 +741,18 @@ def fit_flow_rate(t: np.ndarray, mass: np.ndarray, t_start: float = np.nan,
     return rate, err
 
 
+def _has_series(ds: xr.Dataset) -> bool:
+    """Whether ``ds`` holds the discharged-mass time series."""
+    return "discharged_mass" in ds and "time" in ds["discharged_mass"].dims
+
+
+def _grid_nan(ds: xr.Dataset) -> xr.DataArray:
+    """NaN over the grid dimensions of ``ds``."""
+    shape = {d: ds.sizes[d] for d in grid_dims(ds)}
+    return xr.DataArray(np.full(tuple(shape.values()), np.nan), dims=tuple(shape),
+                        coords={d: ds[d] for d in shape if d in ds.coords})
+
+
 def flow_rate(ds: xr.Dataset) -> xr.Dataset:
     """Mass flow rate through the orifice from ``discharged_mass`` (grid..., time).
 
@@ -750,11 +766,8 @@ def flow_rate(ds: xr.Dataset) -> xr.Dataset:
         ``flow_rate``, ``flow_rate_err`` (kg s-1), dims (grid...).  NaN without
         ``discharged_mass``.
     """
-    if "discharged_mass" not in ds or "time" not in ds["discharged_mass"].dims:
-        shape = {d: ds.sizes[d] for d in grid_dims(ds)}
-        nan = xr.DataArray(np.full(tuple(shape.values()), np.nan), dims=tuple(shape),
-                           coords={d: ds[d] for d in shape if d in ds.coords})
-        rate, err = nan, nan.copy()
+    if not _has_series(ds):
+        rate, err = _grid_nan(ds), _grid_nan(ds)
     else:
         start = parameter(ds, "protocol.average_start")
         blocks = ds.sizes.get(BLOCK, DEFAULT_FLOW_BLOCKS)
@@ -769,6 +782,52 @@ def flow_rate(ds: xr.Dataset) -> xr.Dataset:
         "flow_rate_err": err.assign_attrs(units="kg s-1", long_name="standard error of "
                                           "flow_rate (batch means of the slope over blocks)"),
     })
+
+
+def clog_time(t: np.ndarray, mass: np.ndarray, quiet: float = CLOG_TIME) -> float:
+    """When the discharge stopped, from a cumulative-mass series.
+
+    Parameters
+    ----------
+    t : ndarray, shape (m,)
+        Times since the orifice opened (s).
+    mass : ndarray, shape (m,)
+        Cumulative discharged mass (kg); NaN entries (padding) are dropped.
+    quiet : float
+        s: the run must end with this long a stretch without any discharge.
+
+    Returns
+    -------
+    float
+        The time of the last discharge (s; the series' start when nothing ever left) when no
+        mass left during the last ``quiet`` seconds of the series, else NaN (still flowing,
+        or a series shorter than ``quiet``).
+    """
+    t, mass = np.asarray(t, float), np.asarray(mass, float)
+    ok = np.isfinite(t) & np.isfinite(mass)
+    t, mass = t[ok], mass[ok]
+    if t.size < 2 or t[-1] - t[0] < quiet:
+        return np.nan
+    recent = mass[t >= t[-1] - quiet]
+    if recent.max() > recent.min():
+        return np.nan
+    rises = np.nonzero(np.diff(mass) > 0)[0]
+    return float(t[rises[-1] + 1]) if rises.size else float(t[0])
+
+
+def flow_stop(ds: xr.Dataset) -> xr.Dataset:
+    """``flow_stopped_at`` (grid...), s after the opening: when the discharge stopped for good
+    (no grain left during the last :data:`CLOG_TIME` of the run, :func:`clog_time`), NaN while
+    it flows. A clogged task's profiles, indices and exponents describe a bed at rest above an
+    arch, not a discharge: the tables say so."""
+    if not _has_series(ds):
+        stopped = _grid_nan(ds)
+    else:
+        stopped = xr.apply_ufunc(clog_time, ds["time"].astype(float), ds["discharged_mass"],
+                                 input_core_dims=[["time"], ["time"]], vectorize=True)
+    return xr.Dataset({"flow_stopped_at": stopped.assign_attrs(
+        units="s", long_name="time after the opening when the discharge stopped (clogged); "
+                             f"NaN while flowing (no discharge in the last {CLOG_TIME:g} s)")})
 
 
 # --------------------------------------------------------------------------- Beverloo
@@ -829,7 +888,8 @@ def beverloo_fit(ds: xr.Dataset) -> xr.Dataset:
     One fit per combination of the other grid dimensions (alpha, ...), with
     ``sigma = flow_rate_err`` (scipy.optimize.curve_fit, errors scaled by the reduced
     chi-square).  rho_b = 0.6 * ``grains.density`` (default 8000 kg m-3), g = 10 m s-2,
-    d = 2 ``grains.radius`` (default 5 mm).
+    d = 2 ``grains.radius`` (default 5 mm). Clogged tasks (``flow_stopped_at``, see
+    :func:`flow_stop`) are left out.
 
     Returns
     -------
@@ -840,6 +900,8 @@ def beverloo_fit(ds: xr.Dataset) -> xr.Dataset:
     """
     rates = ds if "flow_rate" in ds else flow_rate(ds)
     W = rates["flow_rate"]
+    stopped = ds["flow_stopped_at"] if "flow_stopped_at" in ds else flow_stop(ds)["flow_stopped_at"]
+    W = W.where(~np.isfinite(stopped))        # a clogged task has no discharge rate to fit
     if "D" not in W.dims:
         W = W.expand_dims(D=np.atleast_1d(parameter(ds, "hopper.D", coord="D").values))
     W_err = rates["flow_rate_err"].broadcast_like(W) if "flow_rate_err" in rates \
@@ -921,7 +983,7 @@ def derive(raw: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
         ``I_LMF`` (grid..., rho); ``speed_field``, ``n_field`` (grid..., r, z);
         ``fit_rho_min``, ``fit_rho_max``, ``I_MF``, ``I_MF_err``, ``mass_flow``,
         ``exponent_center``, ``exponent_wall`` (+ ``_err``), ``flow_rate``,
-        ``flow_rate_err`` (grid...).
+        ``flow_rate_err``, ``flow_stopped_at`` (grid...).
     """
     out = raw.drop_vars([v for v in DERIVED_VARIABLES if v in raw.data_vars])
     parts = []
@@ -932,7 +994,7 @@ def derive(raw: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
     parts.append(wall_friction(raw))
     if has_raw(raw, "field"):
         parts.append(speed_field(raw))
-    parts.append(flow_rate(raw))
+    parts += [flow_rate(raw), flow_stop(raw)]
     for part in parts:
         out = out.assign({k: v for k, v in part.data_vars.items()})
     return out

@@ -130,41 +130,65 @@ def _window_columns() -> list[tuple]:
     return [(_header(n), lambda r, n=n: f"{r[n]:.3f}") for n in ("fit_rho_min", "fit_rho_max")]
 
 
+def _clogged(ds: xr.Dataset) -> bool:
+    """Whether any task of ``ds`` clogged (``flow_stopped_at`` finite somewhere)."""
+    return "flow_stopped_at" in ds and bool(np.isfinite(ds["flow_stopped_at"].values).any())
+
+
+def _clog_parts(ds: xr.Dataset) -> tuple[list[str], list[tuple], str]:
+    """For a table of ``ds``: the extra variable, column and note that mark clogged tasks
+    (nothing when none clogged, so that a flowing study's tables keep their columns)."""
+    if not _clogged(ds):
+        return [], [], ""
+    note = (f" flow: 'clogged at t' where no grain left the orifice during the last "
+            f"{analysis.CLOG_TIME:g} s of the run (t: the last discharge, s after the "
+            "opening); those rows describe a bed at rest above an arch, not a discharge.")
+    column = ("flow", lambda r: ("flowing" if not np.isfinite(r["flow_stopped_at"])
+                                 else f"clogged at {r['flow_stopped_at']:.2f} s"))
+    return ["flow_stopped_at"], [column], note
+
+
 def exponents_table(ds: xr.Dataset) -> tuple[list[dict], str]:
     """Rows and Markdown of the power-law exponents (v ~ rho^-n)."""
     names = ["fit_rho_min", "fit_rho_max", "exponent_center", "exponent_center_err",
              "exponent_wall", "exponent_wall_err"]
     dims = _table_dims(ds, "exponent_center")
-    rows = table_rows(ds, names, dims)
+    clog_vars, clog_cols, clog_note = _clog_parts(ds)
+    rows = table_rows(ds, names + clog_vars, dims)
     cols = _label_columns(dims) + _window_columns() + [
-        _pair("exponent_center", "n centre"), _pair("exponent_wall", "n wall")]
+        _pair("exponent_center", "n centre"), _pair("exponent_wall", "n wall")] + clog_cols
     note = ("Exponents n of v ~ rho^-n from weighted least squares on log v over the window "
             "[fit_rho_min, fit_rho_max]; incompressible flow gives n = 2."
-            + (_PROFILE_NOTE if analysis.PROFILE in dims else ""))
+            + (_PROFILE_NOTE if analysis.PROFILE in dims else "") + clog_note)
     return rows, _markdown("Power-law exponents of the velocity profiles", note, rows, cols)
 
 
 def imf_table(ds: xr.Dataset) -> tuple[list[dict], str]:
     """Rows and Markdown of the classic mass flow index with its regime label."""
     dims = _table_dims(ds, "I_MF")
-    rows = table_rows(ds, ["fit_rho_min", "fit_rho_max", "I_MF", "I_MF_err", "mass_flow"], dims)
+    clog_vars, clog_cols, clog_note = _clog_parts(ds)
+    rows = table_rows(ds, ["fit_rho_min", "fit_rho_max", "I_MF", "I_MF_err", "mass_flow"]
+                      + clog_vars, dims)
     for r in rows:
         r["regime"] = _REGIME.get(int(r.pop("mass_flow", -1)), "undetermined")
+        if np.isfinite(r.get("flow_stopped_at", np.nan)):
+            r["regime"] = "none (clogged)"
     cols = _label_columns(dims) + _window_columns() + [
-        _pair("I_MF"), ("regime", lambda r: r["regime"])]
+        _pair("I_MF"), ("regime", lambda r: r["regime"])] + clog_cols
     note = ("I_MF = <v_wall>/<v_center>, means over the rho bins of the window; mass flow if "
             f"I_MF >= {analysis.MASS_FLOW_THRESHOLD}, funnel flow otherwise."
-            + (_PROFILE_NOTE if analysis.PROFILE in dims else ""))
+            + (_PROFILE_NOTE if analysis.PROFILE in dims else "") + clog_note)
     return rows, _markdown("Mass flow index", note, rows, cols)
 
 
 def flow_rate_table(ds: xr.Dataset) -> tuple[list[dict], str]:
     """Rows and Markdown of the mass flow rates (kg/s)."""
     dims = analysis.grid_dims(ds[["flow_rate"]])
-    rows = table_rows(ds, ["flow_rate", "flow_rate_err"], dims)
-    cols = _label_columns(dims) + [_pair("flow_rate", _header("flow_rate"))]
+    clog_vars, clog_cols, clog_note = _clog_parts(ds)
+    rows = table_rows(ds, ["flow_rate", "flow_rate_err"] + clog_vars, dims)
+    cols = _label_columns(dims) + [_pair("flow_rate", _header("flow_rate"))] + clog_cols
     note = ("Slope of the discharged mass vs time over the averaging window; error by batch "
-            "means of the slope over consecutive blocks of the series.")
+            "means of the slope over consecutive blocks of the series." + clog_note)
     return rows, _markdown("Mass flow rate", note, rows, cols)
 
 
