@@ -137,6 +137,23 @@ def test_profiles_outside_the_fit_window_are_faded_and_do_not_set_the_scale():
     assert ax_b.get_ylim()[1] < 2.0                   # the window's scale, not the spike's
 
 
+def test_a_clogged_case_is_named_and_kept_out_of_the_flow_rate_figure():
+    ds = cube(D=[6.0, 8.0, 12.0], alpha=[60.0])
+    m = ds["discharged_mass"]
+    stuck = m.where(ds["time"] <= 0.8, m.sel(time=0.8, method="nearest"))
+    ds["discharged_mass"] = m.where(ds["D"] != 6.0, stuck).transpose(*m.dims)
+    data, _, notes = figures.figure_data(ds)
+    fig = figures.figure_profiles(data, "D", [6.0, 8.0, 12.0], {"alpha": 60.0}, notes)
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels[0] == "D = 6R, clogged at 0.80 s", labels
+    assert "I_{MF}" in labels[1] and "clogged" not in labels[1]
+    fig = figures.figure_flow_rate(data, notes)
+    points = [line for line in fig.axes[0].get_lines() if line.get_marker() == "o"]
+    assert sorted(np.asarray(points[0].get_xdata()).tolist()) == [8.0, 12.0]
+    notes = [t.get_text() for t in fig.texts]
+    assert any("clogged: D = 6R, α = 60°" in t for t in notes), notes
+
+
 def test_extra_dims_are_reduced_and_said(tmp_path):
     ds = cube(D=[8.0, 16.0], alpha=[60.0], extra={"replica": [0, 1], "contact.mu_s": [0.4, 0.8]})
     data, _, notes = figures.figure_data(ds)

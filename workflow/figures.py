@@ -50,7 +50,7 @@ FADED = 0.35
 PAPER_D = 8.0
 FIGURE_VARIABLES = ("v_center", "v_wall", "v_center_err", "v_wall_err", "I_LMF", "I_LMF_err",
                     "speed_field", "I_MF", "I_MF_err", "flow_rate", "flow_rate_err",
-                    "fit_rho_min", "fit_rho_max")
+                    "fit_rho_min", "fit_rho_max", "flow_stopped_at")
 
 
 # --------------------------------------------------------------------------- data
@@ -207,6 +207,14 @@ def _inside_only(values: np.ndarray, inside: np.ndarray) -> np.ndarray:
     return np.where(inside, values, np.nan)
 
 
+def _stopped_at(ds: xr.Dataset, where: dict) -> float:
+    """The case's ``flow_stopped_at`` (s; NaN while it flows or without the variable)."""
+    if "flow_stopped_at" not in ds:
+        return np.nan
+    return float(ds["flow_stopped_at"].sel({k: v for k, v in where.items()
+                                            if k in ds["flow_stopped_at"].dims}))
+
+
 def _series_label(dim: str, value: float) -> str:
     return f"D = {value:g}R" if dim == "D" else f"α = {value:g}°"
 
@@ -241,7 +249,10 @@ def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
             ax_a.loglog(rho, _inside_only(values, inside), style, color=color)
         imf = ds["I_MF"].sel({dim: v, **fixed}) if "I_MF" in ds else None
         label = _series_label(dim, v)
-        if imf is not None and np.isfinite(imf):
+        stopped = _stopped_at(ds, {dim: v, **fixed})
+        if np.isfinite(stopped):          # a bed at rest above an arch: no I_MF to quote
+            label += f", clogged at {stopped:.2f} s"
+        elif imf is not None and np.isfinite(imf):
             err_imf = float(ds["I_MF_err"].sel({dim: v, **fixed})) if "I_MF_err" in ds else np.nan
             label += ", $I_{MF}$ = " + analysis.format_value_err(float(imf), err_imf)
         ax_b.semilogx(rho, ilmf, "-", color=color, alpha=FADED, lw=0.9)
@@ -298,7 +309,11 @@ def figure_flow_rate(ds: xr.Dataset, notes: list[str] = ()) -> Figure | None:
     for color, a in zip(_colors(len(alphas)), alphas):
         W = ds["flow_rate"].sel(alpha=a).values
         E = ds["flow_rate_err"].sel(alpha=a).values if "flow_rate_err" in ds else None
-        ok = np.isfinite(W) & (W > 0)
+        clogged = np.array([np.isfinite(_stopped_at(ds, {"alpha": a, "D": d})) for d in d_all])
+        ok = np.isfinite(W) & (W > 0) & ~clogged          # a clog has no rate to show
+        if clogged.any():
+            notes = [*notes, "clogged: " + ", ".join(f"D = {d:g}R, α = {a:g}°"
+                                                      for d in d_all[clogged])]
         if not ok.any():
             continue
         shown.append(W[ok])
