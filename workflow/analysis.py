@@ -701,6 +701,13 @@ def _slope(t: np.ndarray, m: np.ndarray) -> float:
     return float(np.sum(tc * (m - m.mean())) / np.sum(tc * tc))
 
 
+def _finite_series(t, mass) -> tuple[np.ndarray, np.ndarray]:
+    """``t`` and ``mass`` as float arrays without the entries where either is NaN (padding)."""
+    t, mass = np.asarray(t, float), np.asarray(mass, float)
+    ok = np.isfinite(t) & np.isfinite(mass)
+    return t[ok], mass[ok]
+
+
 def fit_flow_rate(t: np.ndarray, mass: np.ndarray, t_start: float = np.nan,
                   n_blocks: int = DEFAULT_FLOW_BLOCKS) -> tuple[float, float]:
     """Discharge rate from a cumulative-mass series.
@@ -724,9 +731,7 @@ def fit_flow_rate(t: np.ndarray, mass: np.ndarray, t_start: float = np.nan,
         the window, SE = std(ddof=1)/sqrt(number of batches).  (The regression SE of a
         cumulative series ignores its strong autocorrelation, so it is not used.)
     """
-    t, mass = np.asarray(t, float), np.asarray(mass, float)
-    ok = np.isfinite(t) & np.isfinite(mass)
-    t, mass = t[ok], mass[ok]
+    t, mass = _finite_series(t, mass)
     if t.size < 2:
         return np.nan, np.nan
     if not np.isfinite(t_start):
@@ -789,10 +794,9 @@ def clog_time(t: np.ndarray, mass: np.ndarray, quiet: float = CLOG_TIME) -> floa
 
     Parameters
     ----------
-    t : ndarray, shape (m,)
-        Times since the orifice opened (s).
-    mass : ndarray, shape (m,)
-        Cumulative discharged mass (kg); NaN entries (padding) are dropped.
+    t, mass : ndarray, shape (m,)
+        Times since the orifice opened (s) and the cumulative discharged mass (kg), as in
+        :func:`fit_flow_rate`.
     quiet : float
         s: the run must end with this long a stretch without any discharge.
 
@@ -803,9 +807,7 @@ def clog_time(t: np.ndarray, mass: np.ndarray, quiet: float = CLOG_TIME) -> floa
         mass left during the last ``quiet`` seconds of the series, else NaN (still flowing,
         or a series shorter than ``quiet``).
     """
-    t, mass = np.asarray(t, float), np.asarray(mass, float)
-    ok = np.isfinite(t) & np.isfinite(mass)
-    t, mass = t[ok], mass[ok]
+    t, mass = _finite_series(t, mass)
     if t.size < 2 or t[-1] - t[0] < quiet:
         return np.nan
     recent = mass[t >= t[-1] - quiet]
