@@ -309,7 +309,8 @@ def figure_flow_rate(ds: xr.Dataset, notes: list[str] = ()) -> Figure | None:
     for color, a in zip(_colors(len(alphas)), alphas):
         W = ds["flow_rate"].sel(alpha=a).values
         E = ds["flow_rate_err"].sel(alpha=a).values if "flow_rate_err" in ds else None
-        clogged = np.array([np.isfinite(_stopped_at(ds, {"alpha": a, "D": d})) for d in d_all])
+        clogged = (np.isfinite(ds["flow_stopped_at"].sel(alpha=a).values)
+                   if "flow_stopped_at" in ds else np.zeros(W.shape, bool))
         ok = np.isfinite(W) & (W > 0) & ~clogged          # a clog has no rate to show
         if clogged.any():
             notes = [*notes, "clogged: " + ", ".join(f"D = {d:g}R, α = {a:g}°"
