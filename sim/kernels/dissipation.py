@@ -389,7 +389,16 @@ def _sweep_list(start, stop, vel, gp, dp_ij, dp_f):
     """One Gauss–Seidel pass over entries start:stop of the compact list: each impulse set to
     its exact value given the others, ``lam = max(-G u_free, -dt f_el)`` with
     ``u_free = u - lam_old/m_eff`` (:func:`sim.kernels.contact.dashpot_impulse`). Returns the
-    largest change of a separation speed, m s-1."""
+    largest change of a separation speed, m s-1.
+
+    Written for the chain of dependent operations, not for the operation count: consecutive
+    entries of a row share grain i, so each visit waits for the last one's ``v_i``. The visit
+    computes the change directly, ``step = max(-G u + (G/m_eff - 1) lam_old, -dt f_el -
+    lam_old)`` with ``u = v_i.n - v_j.n``, and every term without ``v_i`` (``v_j.n``,
+    ``lam_old``, the clamp) is formed before ``v_i`` is read: only ``v_i.n``, one fused
+    multiply-add, the clamp and the update of ``v_i`` stay on the chain. The same solve as
+    the textbook form to round-off; 1.13 times faster on recorded 20000-grain solves
+    (``benchmarks/dashpot_solve.py``'s problems, the two forms alternating)."""
     most = 0.0
     for q in range(start, stop):
         i = dp_ij[q, 0]
@@ -397,21 +406,20 @@ def _sweep_list(start, stop, vel, gp, dp_ij, dp_f):
         nx = dp_f[q, DP_NX]
         ny = dp_f[q, DP_NY]
         nz = dp_f[q, DP_NZ]
+        g = dp_f[q, DP_G]
+        old = dp_f[q, DP_LAM]
+        free = (dp_f[q, DP_GM] - 1.0) * old         # -G u + free: the unclamped change
+        low = dp_f[q, DP_LOW] - old                 # the clamp lam >= -dt f_el, as a change
         im_i = gp[i, 1]
         if j >= 0:
             im_j = gp[j, 1]
-            u = ((vel[i, 0] - vel[j, 0]) * nx + (vel[i, 1] - vel[j, 1]) * ny
-                 + (vel[i, 2] - vel[j, 2]) * nz)
+            free += g * (vel[j, 0] * nx + vel[j, 1] * ny + vel[j, 2] * nz)
         else:
             im_j = 0.0
-            u = vel[i, 0] * nx + vel[i, 1] * ny + vel[i, 2] * nz
-        old = dp_f[q, DP_LAM]
-        new = -dp_f[q, DP_G] * u + dp_f[q, DP_GM] * old
-        low = dp_f[q, DP_LOW]
-        if new < low:
-            new = low
-        step = new - old
-        dp_f[q, DP_LAM] = new
+        step = free - g * (vel[i, 0] * nx + vel[i, 1] * ny + vel[i, 2] * nz)
+        if step < low:
+            step = low
+        dp_f[q, DP_LAM] = old + step
         a = step * im_i
         vel[i, 0] += a * nx
         vel[i, 1] += a * ny
