@@ -9,8 +9,9 @@ v* is recovered from the step's end velocities v and impulses, ``v* = v - M^-1 s
 
 Then, alternately (so that a changing load on the shared machine hits both alike), it times
 100 whole steps of the running simulation and the replay of the recorded solves with the
-stepper's own kernel (:func:`sim.kernels.dissipation.solve_compact`, serial: the gather of
-the compact list, the warm start, the sweeps and the store), and prints the medians:
+stepper's own kernel (:func:`sim.kernels.dissipation.solve_list`, serial: the warm start, the
+sweeps and the store, on the compact list that the step's force pass writes and that the
+replay writes untimed beforehand), and prints the medians:
 milliseconds per step and per solve, the solve's share of the step, the mean and
 largest sweeps per solve, the entries of the compact list and the nanoseconds per visit
 (solve time / (entries x sweeps)). Each replay must reproduce the stepper's end velocities
@@ -41,7 +42,7 @@ sys.path.insert(0, str(ROOT))
 
 import sim  # noqa: E402
 from sim.hopper import hopper_walls  # noqa: E402
-from sim.kernels import dissipation as dk  # noqa: E402
+from sim.kernels import dashlist as dl, dissipation as dk  # noqa: E402
 from workflow.bench import settled_bed, standard_config  # noqa: E402
 
 
@@ -50,13 +51,14 @@ def _free_velocities(vel, gp, dp_ij, dp_f, n):
     """v* = v - M^-1 sum_k lam_k B_k over the first n entries of the compact list (the warm
     start with the impulses' signs turned)."""
     opposite = dp_f[:n].copy()
-    opposite[:, dk.DP_LAM] = -opposite[:, dk.DP_LAM]
+    opposite[:, dl.DP_LAM] = -opposite[:, dl.DP_LAM]
     dk._warm(0, n, vel, gp, dp_ij, opposite)
 
 
 def record(s, count):
-    """``count`` of the stepper's solves (steps without a rebuild), as argument tuples of
-    :func:`solve_compact` plus the stepper's end velocities."""
+    """``count`` of the stepper's solves (steps without a rebuild): (the arguments of
+    :func:`sim.kernels.dissipation.solve_compact` up to the impulses, the stepper's end
+    velocities, the list's entries)."""
     g, c, w, work, _ = s.state.containers()
     out = []
     while len(out) < count:
@@ -65,7 +67,7 @@ def record(s, count):
         s.run(1)
         if s.stats().rebuilds != rebuilds:
             continue
-        n = int(work.dp_sec[0, dk.SEC_INT])
+        n = int(work.dp_sec[0, dl.SEC_INT])
         v_end = g.tq[1].copy()
         vstar = v_end.copy()
         _free_velocities(vstar, g.gp, work.dp_ij, work.dp_f, n)
@@ -80,26 +82,36 @@ def _list_arrays(args, n_grains):
     """The compact list's arrays for one recorded solve, allocated and touched once (so that
     no page fault of a fresh allocation lands in the timed solve)."""
     dp_sec = np.zeros((1, 4), np.int64)
-    need = dk.dashpot_list_need(args[4], args[8], np.array([[0, n_grains, 0]], np.int64),
-                                dp_sec)
-    return np.ones((need, 3), np.int32), np.ones((need, dk.DP_COLUMNS)), dp_sec
+    need = dl.dashpot_list_need(args[4], args[8], one_chunk(n_grains), dp_sec)
+    return np.ones((need, 3), np.int32), np.ones((need, dl.DP_COLUMNS)), dp_sec
 
 
 def replay(problems, lists, tol=dk.TOL_V):
     """Run every recorded solve twice and time the second run; returns (wall s of the timed
-    runs, sweeps, largest |v - v_stepper|)."""
+    runs, sweeps, largest |v - v_stepper|). Each run first writes the compact list from the
+    recorded positions and warm start (:func:`sim.kernels.dissipation.gather_compact`, untimed:
+    in the stepper the force pass writes it) and then times the stepper's solve on it
+    (:func:`sim.kernels.dissipation.solve_list`: the warm start, the sweeps, the store)."""
     t, sweeps, err = 0.0, [], 0.0
     for (args, v_end, n), (dp_ij, dp_f, dp_sec) in zip(problems, lists):
+        pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam0, wlam0 = args
         for timed in (False, True):   # untimed first: the caches as warm as in the stepper
-            a = list(args)
-            a[1], a[12], a[13] = a[1].copy(), a[12].copy(), a[13].copy()
+            v, lam, wlam = vel.copy(), lam0.copy(), wlam0.copy()
+            dk.gather_compact(pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam,
+                              one_chunk(len(v)), dp_ij, dp_f, dp_sec)
             t0 = time.perf_counter()
-            done = dk.solve_compact(*a, np.zeros(4), tol, dk.MAX_SWEEPS, dp_ij, dp_f, dp_sec)
+            done = dk.solve_list(v, gp, lam, wlam, np.zeros(4), tol, dk.MAX_SWEEPS, dp_ij, dp_f,
+                                 dp_sec)
             if timed:
                 t += time.perf_counter() - t0
         sweeps.append(done)
-        err = max(err, float(np.abs(a[1] - v_end).max()))
+        err = max(err, float(np.abs(v - v_end).max()))
     return t, sweeps, err
+
+
+def one_chunk(n):
+    """The serial stepper's chunk table: all n rows one chunk."""
+    return np.array([[0, n, 0]], np.int64)
 
 
 def main(argv=None):

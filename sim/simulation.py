@@ -18,7 +18,8 @@ from .model import ContactModel
 from .walls import pack_walls, Wall
 from .kernels import neighbors as nbk
 from .kernels.stepper import run_steps, GEAR, IMPLICIT, VERLET
-from .kernels.dissipation import dashpot_list_need, TOL_V, TOL_V_RANGE
+from .kernels.dashlist import dashpot_list_need
+from .kernels.dissipation import TOL_V, TOL_V_RANGE
 from .kernels.forces import forces_of, partition
 from .kernels.wallstats import wall_contact_state
 from .state import EngineState
@@ -232,7 +233,7 @@ class Simulation:
         saved = None
         if not update_history:
             saved = (c.hist.copy(), c.hst.copy(), w.whist.copy(), w.wst.copy())
-        code = forces_of(*st.containers(), 1.0 / self._vunit, self.mp, self.dt, False)
+        code = forces_of(*st.containers(), 1.0 / self._vunit, self.mp, self.dt, False, False)
         if saved is not None:
             c.hist[...], c.hst[...], w.whist[...], w.wst[...] = saved
         if code != nbk.OK:
@@ -265,8 +266,6 @@ class Simulation:
             force = False
             code = int(status[nbk.ST_CODE])
             if code == nbk.OK:
-                if status[nbk.ST_NEED_D] > 0:    # a solve found the list short (dashpots_of)
-                    self._check_dashpot_list()
                 continue
             if code == nbk.OVERFLOW_BUFFER:
                 st.grow_buffer(int(status[nbk.ST_NEED_M] * 1.5) + 64)

@@ -27,7 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .kernels import neighbors as nbk
-from .kernels.dissipation import DP_COLUMNS
+from .kernels.dashlist import DP_COLUMNS
 from .kernels.forces import CW_SIZE
 
 
@@ -155,10 +155,10 @@ class Work(NamedTuple):
     dp_ij : (D, 3) int32
         The implicit integrator's compact contact list, one row per live contact of the step:
         ``[i, j (a grain) or -1 - w (wall w), slot k of row i or w]``; D (grown on overflow)
-        bounds every slot and wall candidate (:func:`sim.kernels.dissipation.dashpot_list_need`);
+        bounds every slot and wall candidate (:func:`sim.kernels.dashlist.dashpot_list_need`);
         no rows for the explicit integrators.
     dp_f : (D, 7) float64
-        Its geometry and impulses (columns ``DP_*`` of :mod:`sim.kernels.dissipation`).
+        Its geometry and impulses (columns ``DP_*`` of :mod:`sim.kernels.dashlist`).
     dp_sec : (T, 4) int64
         Each chunk's part of that list: ``[first row, rows, internal entries, crossing entries]``.
     spf, spt : (T, S, 3) float64

@@ -30,8 +30,10 @@ import pytest
 
 import sim
 from sim.kernels.contact import dashpot_impulse, split_normal_force, NO_CONTACT, STICKING
-from sim.kernels.dissipation import (dashpot_list_need, solve_compact, solve_compact_parallel,
-                                     solve_dashpots, solve_dashpots_parallel, DP_COLUMNS)
+from sim.kernels.dashlist import dashpot_list_need, DP_COLUMNS, SEC_BASE, SEC_CAP, SEC_CROSS, \
+    SEC_INT
+from sim.kernels.dissipation import (gather_compact, solve_compact, solve_compact_parallel,
+                                     solve_dashpots, solve_dashpots_parallel)
 from sim.walls import pack_walls
 from test_state import _pile as dense_pile
 from twobody import MASS, R, collide, pair, pair_relative, reference_restitution
@@ -284,6 +286,47 @@ def _impulses(s):
     wl = np.zeros_like(s.state.walls.wlam)
     wl[ids] = s.state.walls.wlam
     return out, wl
+
+
+def _list_rows(dp_sec):
+    """The rows of the compact list that hold entries, chunk by chunk."""
+    rows = []
+    for base, cap, internal, crossing in dp_sec:
+        rows += list(range(base, base + internal)) + list(range(base + cap - crossing,
+                                                                base + cap))
+    return np.array(rows, dtype=np.int64)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_force_pass_writes_the_gathers_list(threads):
+    """The stepper's force pass writes the compact dashpot list as it goes; the separate
+    gather (gather_compact) on the state the step ended in writes the same list: the same
+    entries in the same order, each value to 1e-12 relative (the two compute the same
+    expressions in a different order)."""
+    if threads > numba.config.NUMBA_NUM_THREADS:
+        pytest.skip("needs 2 Numba threads")
+    s = _implicit_pile(threads=threads)
+    s.run(100)
+    rebuilds = -1
+    while s.stats().rebuilds != rebuilds:          # a step without a rebuild
+        rebuilds = s.stats().rebuilds
+        s.run(1)
+    g, c, w, work, _ = s.state.containers()
+    assert len(work.chunk) == threads
+    rows = _list_rows(work.dp_sec)
+    ij, f = work.dp_ij[rows], work.dp_f[rows]
+    assert len(rows) == s.n_contacts[0] + s.n_contacts[1] > 20 and np.any(ij[:, 1] < 0)
+    sec = work.dp_sec.copy()
+    sec[:, [SEC_INT, SEC_CROSS]] = 0
+    dp_ij, dp_f = np.zeros_like(work.dp_ij), np.zeros_like(work.dp_f)
+    gather_compact(g.tq[0], g.gp, c.nb, c.nbc, c.hst, w.wkind, w.wpar, w.wnear, w.wst, s.mp,
+                   s.dt, c.lam.copy(), w.wlam.copy(), work.chunk, dp_ij, dp_f, sec)
+    assert np.array_equal(sec, work.dp_sec)
+    assert np.array_equal(dp_ij[rows], ij)
+    np.testing.assert_allclose(dp_f[rows], f, rtol=1e-12, atol=0)
+    if threads == 2:
+        assert work.dp_sec[0, SEC_CROSS] > 0                 # entries across the boundary
+        assert work.dp_sec[1, SEC_BASE] == work.dp_sec[0, SEC_CAP]
 
 
 @pytest.mark.parametrize("bad", [0.0, -1e-7, 1e-2, float("nan"), True])

@@ -27,6 +27,10 @@ from numba import njit
  MP_W_A, MP_W_KT, MP_W_GT, MP_W_MUS, MP_W_MUD, MP_W_DECAY, MP_W_DT, MP_SPLIT) = range(16)
 MP_SIZE = 16
 
+#: fast-math flags of the kernels that evaluate these laws (:mod:`sim.kernels.forces`,
+#: :mod:`sim.kernels.dissipation`): no 'nnan'/'ninf', so the NaN guards stay exact
+FASTMATH = {'nsz', 'arcp', 'contract', 'afn', 'reassoc'}
+
 #: contact-slot state codes (int8)
 NO_CONTACT = 0
 STICKING = 1

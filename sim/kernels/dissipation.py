@@ -33,11 +33,13 @@ grain or slot), then, serially, the pairs that cross into a later chunk (few: th
 sorted by cell). The result does not depend on thread timing; it differs from the serial
 sweep's only by the visiting order, within the tolerance.
 
-Two implementations of that solve: :func:`solve_compact` / :func:`solve_compact_parallel`, which
-the stepper uses (:func:`dashpots_of`: a compact list of the step's contacts, warm started from
-the last step's impulses), and the slot-order :func:`solve_dashpots` /
-:func:`solve_dashpots_parallel`, the slow reference the tests compare it with (and the fallback
-should the list ever be short).
+Two implementations of that solve: :func:`solve_list` / :func:`solve_list_parallel`, which
+the stepper uses (:func:`dashpots_of`: on the compact list of the step's contacts that the force
+pass writes, :mod:`sim.kernels.dashlist`, warm started from the last step's impulses), and the
+slot-order :func:`solve_dashpots` / :func:`solve_dashpots_parallel`, the slow reference the
+tests compare it with. :func:`solve_compact` / :func:`solve_compact_parallel` write the list
+themselves (:func:`gather_compact`) and then solve on it: the stepper's solve from positions
+alone, for the tests and the benchmarks.
 
 Array arguments: positions ``pos`` (N, 3) m and velocities ``vel`` (N, 3) m s-1 in slot order
 (``vel`` holds v* on entry and v on return); ``gp`` (N, 3) = [R (m), 1/m (kg-1), 1/I]; the half
@@ -55,9 +57,9 @@ import math
 
 from numba import njit, prange
 
-from .contact import dashpot_impulse, MP_A, MP_E_PAIR, MP_E_WALL, MP_W_A, NO_CONTACT
-from .forces import FASTMATH
-from .neighbors import ST_NEED_D
+from .contact import dashpot_impulse, FASTMATH, MP_A, MP_E_PAIR, MP_E_WALL, MP_W_A, NO_CONTACT
+from .dashlist import (place, put_entry, section_end, section_start, DP_G, DP_GM, DP_LAM,
+                       DP_LOW, DP_NX, DP_NY, DP_NZ, SEC_BASE, SEC_CAP, SEC_CROSS, SEC_INT)
 from .wallgeom import wall_distance
 
 #: default convergence: a sweep that moves no velocity by more than this ends the solve, m s-1
@@ -191,8 +193,8 @@ def _clear(lo, hi, lam, wlam):
 
 
 @njit(cache=True, inline="always")
-def _finish(pos, vel, track, sweeps):
-    for i in range(pos.shape[0]):
+def _finish(vel, track, sweeps):
+    for i in range(vel.shape[0]):
         _raise_vmax(vel, i, track)
     if sweeps > track[3]:
         track[3] = sweeps
@@ -212,7 +214,7 @@ def solve_dashpots(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, 
         if _sweep_rows(0, n, 0, n, True, pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst,
                        mp, dt, lam, wlam) <= tol:
             break
-    _finish(pos, vel, track, sweeps)
+    _finish(vel, track, sweeps)
     return sweeps
 
 
@@ -243,81 +245,31 @@ def solve_dashpots_parallel(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst,
             most = max(most, ch)
         if most <= tol:
             break
-    _finish(pos, vel, track, sweeps)
+    _finish(vel, track, sweeps)
     return sweeps
 
 
 # ------------------------------------------------------------------ the compact solve
-# The solve the stepper uses. Once per step a gather pass writes every live contact's geometry
-# into a compact list (``dp_ij``, ``dp_f``), so that a sweep touches only those rows: no
-# square roots, no inactive slots, no wall geometry. Its impulses start from the last step's
-# (``lam``, ``wlam``, carried through rebuilds like the springs): a warm start. The solution
-# is the same as :func:`solve_dashpots`' (the problem is strictly convex: one minimiser), to
-# the tolerance; :func:`solve_dashpots` stays as the slow reference the tests compare with.
-
-#: columns of ``dp_f``: the unit normal n (from j, or the wall, to i), ``G = dt c /
-#: (1 + dt c/m_eff)`` (kg), ``G/m_eff`` (1), the clamp ``-dt f_el`` (N s) and the impulse (N s)
-DP_NX, DP_NY, DP_NZ, DP_G, DP_GM, DP_LOW, DP_LAM = range(7)
-DP_COLUMNS = 7
-#: columns of ``dp_sec`` (one row per chunk): the chunk's first row of the list, its rows
-#: (an upper bound: its slots and wall candidates), its internal entries (from the first row
-#: on) and its crossing entries (ending at the last row)
-SEC_BASE, SEC_CAP, SEC_INT, SEC_CROSS = range(4)
-
-
-@njit(cache=True, inline="always")
-def _chunk_slots(lo, hi, nbc, wnear):
-    """Neighbour slots plus wall candidates of rows lo:hi: the most entries they can have."""
-    total = 0
-    nw = wnear.shape[1]
-    for i in range(lo, hi):
-        total += nbc[i]
-        for w in range(nw):
-            if wnear[i, w] != 0:
-                total += 1
-    return total
-
-
-@njit(cache=True)
-def dashpot_list_need(nbc, wnear, chunk, dp_sec):
-    """Lay out the compact list over the chunks (``dp_sec[:, SEC_BASE]``, ``SEC_CAP``) and
-    return the rows it needs (an upper bound on the live contacts: every slot and wall
-    candidate). Called at every rebuild and every solve."""
-    base = 0
-    for c in range(chunk.shape[0]):
-        cap = _chunk_slots(chunk[c, 0], chunk[c, 1], nbc, wnear)
-        dp_sec[c, SEC_BASE] = base
-        dp_sec[c, SEC_CAP] = cap
-        base += cap
-    return base
-
-
-@njit(cache=True, fastmath=FASTMATH, inline="always")
-def _put(q, nx, ny, nz, cdt, low, m_eff, lam_q, dp_f):
-    """Row q of ``dp_f`` for a contact of normal n, ``c dt`` (kg), clamp ``low = -dt f_el``
-    (N s), effective mass (kg) and warm-start impulse (N s): ``G = c dt/(1 + c dt/m_eff)``."""
-    g = cdt / (1.0 + cdt / m_eff)
-    dp_f[q, DP_NX] = nx
-    dp_f[q, DP_NY] = ny
-    dp_f[q, DP_NZ] = nz
-    dp_f[q, DP_G] = g
-    dp_f[q, DP_GM] = g / m_eff
-    dp_f[q, DP_LOW] = low
-    dp_f[q, DP_LAM] = lam_q
-
+# The solve the stepper uses. Once per step every live contact's geometry is written into a
+# compact list (``dp_ij``, ``dp_f``; :mod:`sim.kernels.dashlist`), so that a sweep touches only
+# those rows: no square roots, no inactive slots, no wall geometry. Its impulses start from
+# the last step's (``lam``, ``wlam``, carried through rebuilds like the springs): a warm
+# start. The solution is the same as :func:`solve_dashpots`' (the problem is strictly convex:
+# one minimiser), to the tolerance; :func:`solve_dashpots` stays as the slow reference the
+# tests compare with.
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
 def _gather_rows(c, lo, hi, pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam,
                  wlam, dp_ij, dp_f, dp_sec):
     """Write the live contacts of rows lo:hi into chunk c's part of the compact list, with
-    their warm-start impulses; zero the impulse of every slot without contact."""
+    their warm-start impulses; zero the impulse of every slot without contact. (The stepper's
+    force pass writes the same list as it goes: :func:`sim.kernels.forces._force_rows`.)"""
     E_pair = mp[MP_E_PAIR]
     A = mp[MP_A]
     E_wall = mp[MP_E_WALL]
     A_w = mp[MP_W_A]
     nw = wkind.shape[0]
-    e = dp_sec[c, SEC_BASE]
-    x = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP]         # crossing entries fill from the end
+    e, x = section_start(c, dp_sec)
     for i in range(lo, hi):
         for k in range(nbc[i]):
             if hst[i, k] == NO_CONTACT:
@@ -328,16 +280,9 @@ def _gather_rows(c, lo, hi, pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, 
             if not touching:
                 lam[i, k] = 0.0
                 continue
-            if j < hi:
-                q = e
-                e += 1
-            else:
-                x -= 1
-                q = x
-            dp_ij[q, 0] = i
-            dp_ij[q, 1] = j
-            dp_ij[q, 2] = k
-            _put(q, nx, ny, nz, dt * k_h * A * sx, -dt * k_h * sx * ov, m_eff, lam[i, k], dp_f)
+            q, e, x = place(j >= hi, e, x)
+            put_entry(q, i, j, k, nx, ny, nz, dt * k_h * A * sx, -dt * k_h * sx * ov, m_eff,
+                      lam[i, k], dp_ij, dp_f)
         for w in range(nw):
             if wnear[i, w] == 0:
                 continue
@@ -349,15 +294,10 @@ def _gather_rows(c, lo, hi, pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, 
             if not touching:
                 wlam[i, w] = 0.0
                 continue
-            q = e
-            e += 1
-            dp_ij[q, 0] = i
-            dp_ij[q, 1] = -1 - w
-            dp_ij[q, 2] = w
-            _put(q, nx, ny, nz, dt * k_h * A_w * sx, -dt * k_h * sx * ov, 1.0 / gp[i, 1],
-                 wlam[i, w], dp_f)
-    dp_sec[c, SEC_INT] = e - dp_sec[c, SEC_BASE]
-    dp_sec[c, SEC_CROSS] = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP] - x
+            q, e, x = place(False, e, x)
+            put_entry(q, i, -1 - w, w, nx, ny, nz, dt * k_h * A_w * sx, -dt * k_h * sx * ov,
+                      1.0 / gp[i, 1], wlam[i, w], dp_ij, dp_f)
+    section_end(c, e, x, dp_sec)
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -446,19 +386,33 @@ def _store(start, stop, lam, wlam, dp_ij, dp_f):
             wlam[i, dp_ij[q, 2]] = dp_f[q, DP_LAM]
 
 
+@njit(cache=True, fastmath=FASTMATH)
+def solve_list(vel, gp, lam, wlam, track, tol, max_sweeps, dp_ij, dp_f, dp_sec):
+    """The stepper's dashpot solve on one thread, on the compact list of the step's contacts
+    (written by the force pass, or by :func:`gather_compact`; all rows one chunk, ``dp_sec``
+    row 0): the warm start from the list's impulses, Gauss–Seidel sweeps until one moves no
+    velocity by more than ``tol`` (m s-1) or ``max_sweeps``, then each impulse kept in its
+    slot of ``lam``/``wlam`` for the next step. Returns the sweeps."""
+    b = dp_sec[0, SEC_BASE]
+    stop = b + dp_sec[0, SEC_INT]
+    _warm(b, stop, vel, gp, dp_ij, dp_f)
+    sweeps = 0
+    while sweeps < max_sweeps:
+        sweeps += 1
+        if _sweep_list(b, stop, vel, gp, dp_ij, dp_f) <= tol:
+            break
+    _store(b, stop, lam, wlam, dp_ij, dp_f)
+    _finish(vel, track, sweeps)
+    return sweeps
+
+
 @njit(cache=True, fastmath=FASTMATH, parallel=True)
-def solve_compact_parallel(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam,
-                           wlam, track, tol, max_sweeps, chunk, cw_f, dp_ij, dp_f, dp_sec):
-    """The stepper's dashpot solve on the chunks' threads, through the compact list, warm
-    started from ``lam``/``wlam`` (which hold the solution on return). Per sweep: each
-    chunk's internal entries (pairs within its rows, its rows' wall contacts) in parallel,
-    then the pairs across chunk boundaries serially. ``dp_ij`` (D, 3) int32, ``dp_f``
-    (D, DP_COLUMNS), ``dp_sec`` (T, 4): the list, laid out by :func:`dashpot_list_need`,
-    whose return value D must not exceed (the caller checks). Returns the sweeps."""
+def solve_list_parallel(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_f, dp_ij, dp_f,
+                        dp_sec):
+    """:func:`solve_list` on the chunks' threads. Per sweep: each chunk's internal entries
+    (pairs within its rows, its rows' wall contacts) in parallel, then the pairs across chunk
+    boundaries serially (``cw_f[c, 6]`` holds chunk c's largest change of the sweep)."""
     nchunk = chunk.shape[0]
-    for c in prange(nchunk):
-        _gather_rows(c, chunk[c, 0], chunk[c, 1], pos, gp, nb, nbc, hst, wkind, wpar, wnear,
-                     wst, mp, dt, lam, wlam, dp_ij, dp_f, dp_sec)
     for c in prange(nchunk):
         b = dp_sec[c, SEC_BASE]
         _warm(b, b + dp_sec[c, SEC_INT], vel, gp, dp_ij, dp_f)
@@ -483,63 +437,51 @@ def solve_compact_parallel(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst, 
         e = b + dp_sec[c, SEC_CAP]
         _store(b, b + dp_sec[c, SEC_INT], lam, wlam, dp_ij, dp_f)
         _store(e - dp_sec[c, SEC_CROSS], e, lam, wlam, dp_ij, dp_f)
-    _finish(pos, vel, track, sweeps)
+    _finish(vel, track, sweeps)
     return sweeps
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def gather_compact(pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam, chunk,
+                   dp_ij, dp_f, dp_sec):
+    """Write the compact list of every chunk's live contacts (laid out by
+    :func:`dashpot_list_need` for the same ``chunk``), as the stepper's force pass does."""
+    for c in range(chunk.shape[0]):
+        _gather_rows(c, chunk[c, 0], chunk[c, 1], pos, gp, nb, nbc, hst, wkind, wpar, wnear,
+                     wst, mp, dt, lam, wlam, dp_ij, dp_f, dp_sec)
 
 
 @njit(cache=True, fastmath=FASTMATH)
 def solve_compact(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam,
                   track, tol, max_sweeps, dp_ij, dp_f, dp_sec):
-    """:func:`solve_compact_parallel` on one thread: all rows one chunk (``dp_sec`` row 0,
-    laid out by :func:`dashpot_list_need` with ``chunk = [[0, N, 0]]``)."""
-    n = pos.shape[0]
-    _gather_rows(0, 0, n, pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam,
-                 dp_ij, dp_f, dp_sec)
-    b = dp_sec[0, SEC_BASE]
-    stop = b + dp_sec[0, SEC_INT]
-    _warm(b, stop, vel, gp, dp_ij, dp_f)
-    sweeps = 0
-    while sweeps < max_sweeps:
-        sweeps += 1
-        if _sweep_list(b, stop, vel, gp, dp_ij, dp_f) <= tol:
-            break
-    _store(b, stop, lam, wlam, dp_ij, dp_f)
-    _finish(pos, vel, track, sweeps)
-    return sweeps
+    """:func:`gather_compact` then :func:`solve_list`, serially (``dp_sec`` laid out with
+    ``chunk = [[0, N, 0]]``): the stepper's solve from the positions, for the tests and the
+    benchmarks."""
+    _gather_rows(0, 0, pos.shape[0], pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt,
+                 lam, wlam, dp_ij, dp_f, dp_sec)
+    return solve_list(vel, gp, lam, wlam, track, tol, max_sweeps, dp_ij, dp_f, dp_sec)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def solve_compact_parallel(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam,
+                           wlam, track, tol, max_sweeps, chunk, cw_f, dp_ij, dp_f, dp_sec):
+    """:func:`gather_compact` then :func:`solve_list_parallel` on ``chunk``."""
+    gather_compact(pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam, chunk,
+                   dp_ij, dp_f, dp_sec)
+    return solve_list_parallel(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_f, dp_ij,
+                               dp_f, dp_sec)
 
 
 @njit(cache=True)
-def dashpots_of(grains, contacts, walls, work, stat, mp, dt, tol, parallel):
-    """The step's dashpot solve on the engine's containers (:mod:`sim.state`):
-    :func:`solve_compact` (or, with ``parallel``, :func:`solve_compact_parallel`) until a
-    sweep moves no velocity by more than ``tol`` (m s-1), in at most :data:`MAX_SWEEPS`
-    sweeps. Returns the number of sweeps.
-
-    The stepper sizes the compact list at every rebuild (``OVERFLOW_DASHPOT``), so it always
-    fits; should it not (a rebuild outside the stepper that nobody checked), the step is solved
-    by the slot-order reference solver instead, cold started, and ``status[ST_NEED_D]`` asks
-    Python to grow the list: never a contact dropped."""
-    pos, vel = grains.tq[0], grains.tq[1]
-    dp_sec = work.dp_sec
-    # serially ``work.chunk`` is the one chunk [0, N], the rows of solve_compact
-    need = dashpot_list_need(contacts.nbc, walls.wnear, work.chunk, dp_sec)
-    if need > work.dp_ij.shape[0]:
-        stat.status[ST_NEED_D] = need
-        if parallel:
-            return solve_dashpots_parallel(pos, vel, grains.gp, contacts.nb, contacts.nbc,
-                                           contacts.hst, walls.wkind, walls.wpar, walls.wnear,
-                                           walls.wst, mp, dt, contacts.lam, walls.wlam,
-                                           stat.track, tol, MAX_SWEEPS, work.chunk, work.cw_f)
-        return solve_dashpots(pos, vel, grains.gp, contacts.nb, contacts.nbc, contacts.hst,
-                              walls.wkind, walls.wpar, walls.wnear, walls.wst, mp, dt,
-                              contacts.lam, walls.wlam, stat.track, tol, MAX_SWEEPS)
+def dashpots_of(grains, contacts, walls, work, stat, tol, parallel):
+    """The step's dashpot solve on the engine's containers (:mod:`sim.state`), on the compact
+    list that the step's force pass wrote: :func:`solve_list` (or, with ``parallel``,
+    :func:`solve_list_parallel`) until a sweep moves no velocity by more than ``tol`` (m s-1),
+    in at most :data:`MAX_SWEEPS` sweeps. Returns the number of sweeps. (The stepper checks
+    that the list fits when it starts and at every rebuild: ``OVERFLOW_DASHPOT``.)"""
     if parallel:
-        return solve_compact_parallel(pos, vel, grains.gp, contacts.nb, contacts.nbc,
-                                      contacts.hst, walls.wkind, walls.wpar, walls.wnear,
-                                      walls.wst, mp, dt, contacts.lam, walls.wlam, stat.track,
-                                      tol, MAX_SWEEPS, work.chunk, work.cw_f, work.dp_ij,
-                                      work.dp_f, dp_sec)
-    return solve_compact(pos, vel, grains.gp, contacts.nb, contacts.nbc, contacts.hst,
-                         walls.wkind, walls.wpar, walls.wnear, walls.wst, mp, dt, contacts.lam,
-                         walls.wlam, stat.track, tol, MAX_SWEEPS, work.dp_ij, work.dp_f,
-                         dp_sec)
+        return solve_list_parallel(grains.tq[1], grains.gp, contacts.lam, walls.wlam,
+                                   stat.track, tol, MAX_SWEEPS, work.chunk, work.cw_f,
+                                   work.dp_ij, work.dp_f, work.dp_sec)
+    return solve_list(grains.tq[1], grains.gp, contacts.lam, walls.wlam, stat.track, tol,
+                      MAX_SWEEPS, work.dp_ij, work.dp_f, work.dp_sec)

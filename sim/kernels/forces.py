@@ -27,16 +27,14 @@ import math
 
 from numba import njit, prange
 
-from .contact import (normal_force, split_normal_force, tangential_force, MP_E_PAIR,
+from .contact import (FASTMATH, normal_force, split_normal_force, tangential_force, MP_E_PAIR,
                       MP_E_WALL, MP_A, MP_KT, MP_GT, MP_MUS, MP_MUD, MP_MAXOV, MP_W_A, MP_W_KT,
                       MP_W_GT, MP_W_MUS, MP_W_MUD, MP_W_DECAY, MP_W_DT, MP_SPLIT, NO_CONTACT)
+from .dashlist import place, put_entry, section_end, section_start
 from .neighbors import (ST_CODE, ST_I, ST_J, ST_WALL, ST_PAIR_CONTACTS, ST_WALL_CONTACTS,
                         ERR_OVERLAP, ERR_WALL_OVERLAP, OK)
 from .wallgeom import wall_distance
 
-
-#: fast-math flags of the force kernels: no 'nnan'/'ninf', so the NaN guards stay exact
-FASTMATH = {'nsz', 'arcp', 'contract', 'afn', 'reassoc'}
 
 #: per-chunk work array columns (int64)
 CW_CODE, CW_I, CW_J, CW_PAIRS, CW_WALLS = range(5)
@@ -44,11 +42,18 @@ CW_SIZE = 8
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
-def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
-                wact, wnear, whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f):
-    """Forces of the rows ``lo:hi`` (chunk ``c``): own rows are written directly, rows of
+def _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar, wnear, whist,
+                wst, mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f, lam, wlam, listing, dp_ij,
+                dp_f, dp_sec):
+    """Forces of the rows ``lo:hi = chunk[c, :2]`` (chunk ``c``): own rows are written directly, rows of
     later chunks (``j >= hi``) go to this chunk's spill buffers ``spf``, ``spt`` (C, S, 3) at
-    ``j - hi``. Counts and errors go to ``cw_i[c]``, ``cw_f[c]``."""
+    ``j - hi``. Counts and errors go to ``cw_i[c]``, ``cw_f[c]``.
+
+    With ``listing`` ("implicit") every live contact also gets its entry in chunk c's part of
+    the compact dashpot list (:mod:`sim.kernels.dashlist`: its normal, ``c dt``, the clamp
+    ``-dt f_el``, m_eff and the warm start from ``lam``/``wlam``), from the geometry computed
+    here: what a separate gather pass would compute again. A contact that ends loses its
+    impulse with its spring (where ``lam`` has columns)."""
     E_pair = mp[MP_E_PAIR]
     E_wall = mp[MP_E_WALL]
     A = mp[MP_A]
@@ -65,7 +70,11 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
     decay_w = mp[MP_W_DECAY]
     dt_w = mp[MP_W_DT]
     split = mp[MP_SPLIT] > 0.5      # "implicit": elastic normal force here, dashpot later
+    lo = chunk[c, 0]
+    hi = chunk[c, 1]
     nw = wkind.shape[0]
+    keep_lam = lam.shape[1] > 0
+    e, x = section_start(c, dp_sec)      # the list's fill points (with listing)
     for i in range(lo, hi):
         f[i, 0] = 0.0
         f[i, 1] = 0.0
@@ -110,6 +119,8 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
                     hist[i, k, 0] = 0.0
                     hist[i, k, 1] = 0.0
                     hist[i, k, 2] = 0.0
+                    if keep_lam:
+                        lam[i, k] = 0.0
                 continue
             d = math.sqrt(d2)
             nx = dx / d
@@ -140,7 +151,13 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
             xi_dot = -(vrx * nx + vry * ny + vrz * nz)
             if split:
                 # applied: the elastic part; Coulomb limit: the paper's law at this velocity
+                k_h = E_pair * math.sqrt(reff)
                 fn_push, fn = split_normal_force(E_pair, math.sqrt(reff), ov, xi_dot, A)
+                if listing:     # the dashpot c = k_h A sqrt(xi), clamp -dt f_el
+                    q, e, x = place(j >= hi, e, x)
+                    put_entry(q, i, j, k, nx, ny, nz, dt * k_h * A * math.sqrt(ov),
+                              -dt * fn_push, 1.0 / (gp[i, 1] + gp[j, 1]), lam[i, k], dp_ij,
+                              dp_f)
             else:
                 fn = normal_force(E_pair, math.sqrt(reff), ov, xi_dot, A)
                 fn_push = fn
@@ -191,6 +208,8 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
                     whist[i, w, 0] = 0.0
                     whist[i, w, 1] = 0.0
                     whist[i, w, 2] = 0.0
+                    if keep_lam:
+                        wlam[i, w] = 0.0
                 continue
             if ov > maxov * ri:
                 cw_i[c, CW_CODE] = ERR_WALL_OVERLAP
@@ -207,6 +226,11 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
             xi_dot = -(vix * nx + viy * ny + viz * nz)
             if split:
                 fn_push, fn = split_normal_force(E_wall, math.sqrt(ri), ov, xi_dot, A_w)
+                if listing:
+                    q, e, x = place(False, e, x)
+                    put_entry(q, i, -1 - w, w, nx, ny, nz,
+                              dt * E_wall * math.sqrt(ri) * A_w * math.sqrt(ov), -dt * fn_push,
+                              1.0 / gp[i, 1], wlam[i, w], dp_ij, dp_f)
             else:
                 fn = normal_force(E_wall, math.sqrt(ri), ov, xi_dot, A_w)
                 fn_push = fn
@@ -230,6 +254,8 @@ def _force_rows(c, lo, hi, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkin
         tau[i, 0] += txi
         tau[i, 1] += tyi
         tau[i, 2] += tzi
+    if listing:
+        section_end(c, e, x, dp_sec)
     cw_i[c, CW_PAIRS] = n_pair
     cw_i[c, CW_WALLS] = n_wall
     cw_i[c, CW_CODE] = OK
@@ -270,7 +296,7 @@ def _finish(f, tau, spf, spt, chunk, cw_i, cw_f, status, errval):
 @njit(cache=True, fastmath=FASTMATH)
 def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar, wact,
                    wnear, whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f,
-                   status, errval):
+                   status, errval, lam, wlam, listing, dp_ij, dp_f, dp_sec):
     """Accumulate contact forces ``f`` (N) and torques ``tau`` (N m), both (N, 3), and advance
     every contact spring (``hist``, ``whist``) by one step ``dt`` (s); serial, over the chunks
     of ``chunk`` in turn.
@@ -282,37 +308,44 @@ def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
     Verlet its velocities with ``vscale = 1``. ``mp`` are the contact parameters
     (:meth:`sim.ContactModel.as_array`). The rows are split into T = ``cw_i.shape[0]`` chunks,
     ``chunk[c] = [lo, hi, spill rows]`` (from :func:`partition`); pairs reaching into a later
-    chunk go through the spill buffers ``spf``, ``spt``. Returns ``OK`` or an error code
-    (``status``/``errval`` name the grains and the overlap).
+    chunk go through the spill buffers ``spf``, ``spt``. With ``listing`` (the "implicit"
+    integrator, ``mp[MP_SPLIT]`` = 1) the pass also writes the compact dashpot list ``dp_ij``,
+    ``dp_f``, ``dp_sec`` of :mod:`sim.kernels.dashlist` (laid out beforehand by
+    :func:`sim.kernels.dashlist.dashpot_list_need`, and big enough), warm started from the
+    impulses ``lam``, ``wlam``. Returns ``OK`` or an error code (``status``/``errval`` name the
+    grains and the overlap).
     """
     nchunk = cw_i.shape[0]
     for c in range(nchunk):
-        _force_rows(c, chunk[c, 0], chunk[c, 1], pos, vel, omega, vscale, gp,
-                    nb, nbc, hist, hst, wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
-                    spf, spt, chunk, cw_i, cw_f)
+        # (no more than 30 arguments: Numba cannot inline more into a prange loop)
+        _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar, wnear,
+                    whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f, lam, wlam, listing,
+                    dp_ij, dp_f, dp_sec)
     return _finish(f, tau, spf, spt, chunk, cw_i, cw_f, status, errval)
 
 
 @njit(cache=True, fastmath=FASTMATH, parallel=True)
 def compute_forces_parallel(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
                             wact, wnear, whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i,
-                            cw_f, status, errval):
+                            cw_f, status, errval, lam, wlam, listing, dp_ij, dp_f, dp_sec):
     """:func:`compute_forces` with the chunks on parallel threads. No two threads write the
     same memory: a chunk writes its own rows, its own contact slots (the half list stores a
     pair in the row of its lower index) and its own spill buffer."""
     nchunk = cw_i.shape[0]
     for c in prange(nchunk):
-        _force_rows(c, chunk[c, 0], chunk[c, 1], pos, vel, omega, vscale, gp,
-                    nb, nbc, hist, hst, wkind, wpar, wact, wnear, whist, wst, mp, dt, f, tau,
-                    spf, spt, chunk, cw_i, cw_f)
+        # (no more than 30 arguments: Numba cannot inline more into a prange loop)
+        _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar, wnear,
+                    whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f, lam, wlam, listing,
+                    dp_ij, dp_f, dp_sec)
     return _finish(f, tau, spf, spt, chunk, cw_i, cw_f, status, errval)
 
 
 @njit(cache=True)
-def forces_of(grains, contacts, walls, work, stat, vscale, mp, dt, parallel):
+def forces_of(grains, contacts, walls, work, stat, vscale, mp, dt, parallel, listing):
     """:func:`compute_forces` (or, with ``parallel``, :func:`compute_forces_parallel`) on the
     engine's containers (:mod:`sim.state`): ``pos``, ``vel``, ``omega`` are ``grains.tq[0]``,
-    ``grains.tq[1]``, ``grains.rq[1]``; the other arrays are the fields of the same names.
+    ``grains.tq[1]``, ``grains.rq[1]``; the other arrays are the fields of the same names
+    (``listing``: write the compact dashpot list ``work.dp_ij``, ``work.dp_f``).
 
     The force kernels themselves take the arrays one by one: handing them the containers made
     the hot loop about 3 % slower (measured with ``benchmarks/state_ab.py``)."""
@@ -323,12 +356,14 @@ def forces_of(grains, contacts, walls, work, stat, vscale, mp, dt, parallel):
                                        walls.wpar, walls.wact, walls.wnear, walls.whist,
                                        walls.wst, mp, dt, grains.f, grains.tau, work.spf,
                                        work.spt, work.chunk, work.cw_i, work.cw_f, stat.status,
-                                       stat.errval)
+                                       stat.errval, contacts.lam, walls.wlam, listing,
+                                       work.dp_ij, work.dp_f, work.dp_sec)
     return compute_forces(tq[0], tq[1], rq[1], vscale, grains.gp, contacts.nb, contacts.nbc,
                           contacts.hist, contacts.hst, walls.wkind, walls.wpar, walls.wact,
                           walls.wnear, walls.whist, walls.wst, mp, dt, grains.f, grains.tau,
                           work.spf, work.spt, work.chunk, work.cw_i, work.cw_f, stat.status,
-                          stat.errval)
+                          stat.errval, contacts.lam, walls.wlam, listing, work.dp_ij,
+                          work.dp_f, work.dp_sec)
 
 
 @njit(cache=True)

@@ -21,7 +21,8 @@ import math
 from numba import njit
 
 from .forces import forces_of, partition
-from .dissipation import dashpot_list_need, dashpots_of
+from .dashlist import dashpot_list_need
+from .dissipation import dashpots_of
 from .integrators import (gear_correct, gear_correct_parallel, gear_predict,
                           gear_predict_parallel, verlet_first_half, verlet_first_half_parallel,
                           verlet_second_half, verlet_second_half_parallel)
@@ -75,6 +76,15 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
     status, track = stat.status, stat.track
     status[ST_CODE] = OK
     status[ST_PREDICTED] = 1 if predicted else 0
+    listing = method == IMPLICIT        # the force pass writes the compact dashpot list
+    if listing and not (force_rebuild or rebuild_every_step):
+        # lay it out (only a rebuild changes the layout, and it lays it out again)
+        rows = dashpot_list_need(contacts.nbc, walls.wnear, work.chunk, work.dp_sec)
+        if rows > work.dp_ij.shape[0]:
+            status[ST_CODE] = OVERFLOW_DASHPOT
+            status[ST_NEED_D] = rows
+            status[ST_STEP] = 0
+            return 0
     for s in range(n_steps):
         need = force_rebuild or rebuild_every_step
         if not need:
@@ -115,7 +125,8 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
                 if not predicted:
                     gear_predict(tq)
                     gear_predict(rq)
-            code = forces_of(grains, contacts, walls, work, stat, 1.0 / dt, mp, dt, parallel)
+            code = forces_of(grains, contacts, walls, work, stat, 1.0 / dt, mp, dt, parallel,
+                             False)
             if code != OK:
                 status[ST_STEP] = s
                 return s
@@ -134,7 +145,8 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
                 verlet_first_half_parallel(tq, rq, dt, first_kick)
             else:
                 verlet_first_half(tq, rq, dt, first_kick)
-            code = forces_of(grains, contacts, walls, work, stat, 1.0, mp, dt, parallel)
+            code = forces_of(grains, contacts, walls, work, stat, 1.0, mp, dt, parallel,
+                             listing)
             if code != OK:
                 status[ST_STEP] = s
                 return s
@@ -144,7 +156,7 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
             else:
                 bad = verlet_second_half(tq, rq, f, tau, gp, grav, second_kick, xref, track)
             if method == IMPLICIT and bad < 0:      # then the dashpots, implicitly
-                dashpots_of(grains, contacts, walls, work, stat, mp, dt, tol_v, parallel)
+                dashpots_of(grains, contacts, walls, work, stat, tol_v, parallel)
         if bad >= 0:
             status[ST_CODE] = ERR_NAN
             status[ST_I] = bad
