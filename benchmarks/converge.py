@@ -9,7 +9,7 @@ Usage::
                                   [--As 1e-4,1e-3,1e-2] [--skip-hopper]
                                   [--reference FILE.nc] [--json FILE]
                                   [--runs-dir DIR] [--no-reference]
-                                  [--dashpot-tolerance TOL]
+                                  [--dashpot-tolerance TOL] [--versus-default-tolerance]
 
 Three comparisons, all with the paper's contact law:
 
@@ -34,7 +34,10 @@ realisation of the same flow); ``--integrator gear4 --dts 1e-6 --seed S`` compar
 realisation of the reference with the first: the spread of the statistics themselves.
 ``--dashpot-tolerance TOL`` (m/s, with ``--integrator implicit``) runs the candidates with
 that stopping tolerance of the dashpot solve (``protocol.dashpot_tolerance``) instead of the
-default 1e-7 m/s.
+default 1e-7 m/s; ``--versus-default-tolerance`` then compares them with the implicit runs at
+the same steps and the default tolerance (from ``--runs-dir``, or run) instead of with Gear:
+whether the tolerance changes anything beyond the spread of realisations, apart from what the
+scheme itself does at that step.
 
 The runs are independent realisations (the dynamics is chaotic), so agreement means agreement
 within the statistical errors, not bit for bit.
@@ -221,10 +224,15 @@ def main(argv=None):
     ap.add_argument("--dashpot-tolerance", type=float, default=None,
                     help="the candidates' protocol.dashpot_tolerance, m/s (implicit only; "
                          "default the schema's 1e-7)")
+    ap.add_argument("--versus-default-tolerance", action="store_true",
+                    help="with --dashpot-tolerance: compare each candidate with the implicit "
+                         "run at its step and the default tolerance, not with Gear")
     ap.add_argument("--json", help="write the results to this file")
     a = ap.parse_args(argv)
     if a.dashpot_tolerance is not None and a.integrator != "implicit":
         ap.error("--dashpot-tolerance needs --integrator implicit")
+    if a.versus_default_tolerance and (a.dashpot_tolerance is None or a.no_reference):
+        ap.error("--versus-default-tolerance needs --dashpot-tolerance (and a comparison)")
     study = load_study(a.study)
     params = dict(study.tasks()[0].params)
     params.update({"hopper.D": a.D, "hopper.alpha": a.alpha, "grains.count": a.grains,
@@ -261,9 +269,27 @@ def main(argv=None):
         for integ, dt, ds, w in runs:
             print(f"| {integ} | {dt:g} | {w:.0f} s | W {float(ds.flow_rate):.4g} kg/s |")
         return 0
+    if a.versus_default_tolerance:
+        for (_, dt, ds, w) in list(runs):
+            ref, wall = _cached_run(params, "implicit", dt,
+                                    _run_path(a.runs_dir, "implicit", dt, a.seed))
+            _compare(results, [("implicit (default tolerance)", dt, ref, wall),
+                               (label, dt, ds, w)], ref)
+        if a.json:
+            write_text_atomic(a.json, json.dumps(results, indent=1, default=float))
+        return 0
     ref_path = a.reference or _run_path(a.runs_dir, "gear4", 1e-6)
     ref, wall = _cached_run(params, "gear4", 1e-6, ref_path)
     runs.insert(0, ("gear4", 1e-6, ref, wall))
+    _compare(results, runs, ref)
+    if a.json:
+        write_text_atomic(a.json, json.dumps(results, indent=1, default=float))
+    return 0
+
+
+def _compare(results, runs, ref):
+    """Print the table of ``runs`` [(label, dt, dataset, wall s)] against ``ref`` and add
+    their rows to ``results["runs"]``."""
     print("| integrator | dt (s) | wall (s) | W (kg/s) | W: p | profile | n_c | n_w | I_MF | "
           "I_MF: p | v_c within 2σ | v_w within 2σ | χ²/bin (c, w) | χ²: p (c, w) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -296,9 +322,6 @@ def main(argv=None):
                   f"{c['center']['chi2_per_bin']:.2f}, {c['wall']['chi2_per_bin']:.2f} | "
                   f"{_fmt_p(c['center']['chi2_p'])}, {_fmt_p(c['wall']['chi2_p'])} |")
         results["runs"].append(row)
-    if a.json:
-        write_text_atomic(a.json, json.dumps(results, indent=1, default=float))
-    return 0
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@ One after the other, on an otherwise idle machine (each figure is a median of th
 repetitions; every ratio is of two figures measured in this run):
 
 1. ``hopper bench`` on the 20000-grain flowing bed, one thread, for each integrator at its
-   step (Gear 1e-6 s, the paper's; Verlet 5e-6 s; the implicit preset 2.5e-5 s). These become
+   step (Gear 1e-6 s, the paper's; Verlet 5e-6 s; the implicit preset 2.5e-5 s, at the
+   preset's ``protocol.dashpot_tolerance``). These become
    the entries of ``OUT/bench/.bench.json``, and ``hopper plan`` turns them into the wall time
    of the paper's study (``studies/paper.toml``, its Verlet variant, ``studies/paper-fast.toml``;
    15 tasks on 2 workers of one thread each).
@@ -61,11 +62,12 @@ def hopper(*args) -> subprocess.CompletedProcess:
 
 
 def bench(out: Path, integrator: str, dt: float, grains: int, threads: int, steps: int,
-          repeats: int) -> dict:
+          repeats: int, dashpot_tolerance: float | None = None) -> dict:
     t0 = time.perf_counter()
+    tol = [] if dashpot_tolerance is None else ["--dashpot-tolerance", repr(dashpot_tolerance)]
     r = hopper("bench", "--json", "--grains", str(grains), "--integrator", integrator,
                "--dt", repr(dt), "--threads", str(threads), "--steps", str(steps),
-               "--repeats", str(repeats), "--output", str(out))
+               "--repeats", str(repeats), "--output", str(out), *tol)
     res = json.loads(r.stdout)
     log(f"  bench {integrator} dt={dt:g} threads={threads}: "
         f"{res['particle_steps_per_s'] / 1e6:.2f} M particle-steps/s "
@@ -173,8 +175,10 @@ def main(argv=None) -> int:
         for integ, dt, label in SCHEMES:
             st, rp = (steps // 2, max(2, repeats - 2)) if integ == "implicit" else (steps,
                                                                                    repeats)
-            b = bench(out / "bench", integ, dt, grains, 1, st, rp)
             src = ROOT / "studies" / ("paper-fast.toml" if integ == "implicit" else "paper.toml")
+            tol = (load_study(src).base.get("protocol.dashpot_tolerance")
+                   if integ == "implicit" else None)       # the preset's, if it sets one
+            b = bench(out / "bench", integ, dt, grains, 1, st, rp, tol)
             variant = study_variant(src, tmp / f"paper-{integ}.toml", integ, dt)
             wall, n, source = study_wall(variant, out / "bench")
             result["schemes"][integ] = {

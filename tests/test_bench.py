@@ -7,7 +7,8 @@ import pytest
 from conftest import TINY
 
 from workflow import bench
-from workflow.benchrecord import read_entries, save_entry
+from sim.kernels.dissipation import TOL_V
+from workflow.benchrecord import DEFAULT_DASHPOT_TOLERANCE, read_entries, save_entry
 from workflow.plan import DEFAULT_THROUGHPUT, format_plan, plan, read_throughput
 from workflow.study import load_study
 
@@ -42,7 +43,26 @@ def test_bench_runs_the_requested_integrator_and_step(tmp_path, monkeypatch, cap
                      ("verlet", 5e-6): res2["particle_steps_per_s"]}
 
 
-@pytest.mark.parametrize("flags", [["--dt", "0"], ["--dt", "-1e-6"], ["--integrator", "rk4"]])
+def test_bench_records_the_dashpot_tolerance(tmp_path, monkeypatch, capsys):
+    """An implicit bench at another dashpot tolerance is its own entry beside the default's."""
+    res = _bench(tmp_path, monkeypatch, capsys, "--integrator", "implicit", "--dt", "2e-5",
+                 "--dashpot-tolerance", "1e-5")
+    assert res["dashpot_tolerance"] == 1e-5
+    res2 = _bench(tmp_path, monkeypatch, capsys, "--integrator", "implicit", "--dt", "2e-5")
+    assert res2["dashpot_tolerance"] == TOL_V
+    saved = {(e["dt"], e["dashpot_tolerance"]): e["particle_steps_per_s"]
+             for e in read_entries(tmp_path / ".bench.json")}
+    assert saved == {(2e-5, 1e-5): res["particle_steps_per_s"],
+                     (2e-5, TOL_V): res2["particle_steps_per_s"]}
+
+
+def test_the_records_default_tolerance_is_the_engines():
+    assert DEFAULT_DASHPOT_TOLERANCE == TOL_V
+
+
+@pytest.mark.parametrize("flags", [["--dt", "0"], ["--dt", "-1e-6"], ["--integrator", "rk4"],
+                                   ["--dashpot-tolerance", "1e-6"],            # not implicit
+                                   ["--integrator", "implicit", "--dashpot-tolerance", "0.1"]])
 def test_bench_rejects_bad_flags(flags, capsys):
     with pytest.raises(SystemExit) as e:
         bench.main(flags)
@@ -96,11 +116,11 @@ def test_plan_uses_the_entry_of_the_study_integrator(tmp_path, make_study):
     verlet = _study(make_study, "verlet", 5e-6)
     implicit = _study(make_study, "implicit", 5e-6)
     rows, tp = plan(verlet, out)
-    assert list(tp) == [("verlet", 5e-6)] and tp[("verlet", 5e-6)][0] == 9e6
+    assert list(tp) == [("verlet", 5e-6, None)] and tp[("verlet", 5e-6, None)][0] == 9e6
     assert rows[0].throughput == 9e6 and rows[0].wall_s == pytest.approx(rows[0].particle_steps
                                                                          / 9e6)
     rows, tp = plan(implicit, out)
-    assert tp[("implicit", 5e-6)][0] == 8e5
+    assert tp[("implicit", 5e-6, 1e-7)][0] == 8e5
     assert rows[0].wall_s == pytest.approx(rows[0].particle_steps / 8e5)
     text = format_plan(implicit, out)
     assert "throughput: 8e+05 particle-steps/s per task (measured, from" in text
@@ -127,8 +147,9 @@ def test_an_old_single_entry_file_is_the_default_integrator(tmp_path, make_study
     out.mkdir()
     (out / ".bench.json").write_text(json.dumps({"particle_steps_per_s": 7e6}))
     rows, tp = plan(_study(make_study), out)                 # gear4 at 1e-6 s: the default
-    assert tp[("gear4", 1e-6)][0] == 7e6 and rows[0].throughput == 7e6
-    assert "an old single-entry record, taken as gear4 at dt = 1e-06 s" in tp[("gear4", 1e-6)][1]
+    assert tp[("gear4", 1e-6, None)][0] == 7e6 and rows[0].throughput == 7e6
+    assert "an old single-entry record, taken as gear4 at dt = 1e-06 s" in \
+        tp[("gear4", 1e-6, None)][1]
     assert read_throughput(out, "verlet", 5e-6)[0] == DEFAULT_THROUGHPUT
     # a single-entry file written by `hopper bench --integrator ...` before the record kept
     # several names its own integrator and step
@@ -148,6 +169,34 @@ def test_plan_of_a_grid_over_integrators_uses_each_entry(tmp_path, make_study):
     text = format_plan(study, out)
     assert "throughput by integrator and step:\n  verlet at dt = 5e-06 s: 9e+06" in text
     assert "\n  implicit at dt = 5e-06 s: 8e+05 particle-steps/s per task (measured" in text
+
+
+def test_plan_uses_the_entry_of_the_study_dashpot_tolerance(tmp_path, make_study):
+    """Implicit entries of two tolerances: each study gets its own; a study whose tolerance
+    was never benched gets the nearest entry, with a note and the command to bench it."""
+    out = tmp_path / "out"
+    save_entry(out, _entry("implicit", 2.5e-5, 2e6))                    # the default, 1e-7
+    save_entry(out, _entry("implicit", 2.5e-5, 2.5e6, dashpot_tolerance=3e-6))
+    save_entry(out, _entry("implicit", 2.5e-5, 2.6e6, dashpot_tolerance=3e-6))   # replaces
+    assert len(read_entries(out / ".bench.json")) == 2
+    assert read_throughput(out, "implicit", 2.5e-5)[0] == 2e6
+    assert read_throughput(out, "implicit", 2.5e-5, dashpot_tolerance=1e-7)[0] == 2e6
+    rate, source = read_throughput(out, "implicit", 2.5e-5, dashpot_tolerance=3e-6)
+    assert rate == 2.6e6 and "dashpot tolerance 3e-06 m/s" in source and "nearest" not in source
+    rate, source = read_throughput(out, "implicit", 2.5e-5, dashpot_tolerance=1e-5)
+    assert rate in (2e6, 2.6e6)
+    assert "measured at a dashpot tolerance of" in source and "the tasks have 1e-05" in source
+    assert "`hopper bench --integrator implicit --dt 2.5e-05 --dashpot-tolerance 1e-05`" \
+        in source
+    study_tol = load_study(make_study(text=_tol_study_text(3e-6)))
+    rows, tp = plan(study_tol, out)
+    assert list(tp) == [("implicit", 2.5e-5, 3e-6)] and rows[0].throughput == 2.6e6
+
+
+def _tol_study_text(tol):
+    lines = ['integrator = "implicit"', "dt = 2.5e-05", f"dashpot_tolerance = {tol!r}"]
+    return TINY.format(name="b", count=200, retries=1, grid="", top="").replace(
+        "[protocol]\n", "[protocol]\n" + "".join(x + "\n" for x in lines))
 
 
 def test_plan_takes_the_figure_for_the_tasks_threads(tmp_path, make_study):

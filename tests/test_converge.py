@@ -64,3 +64,36 @@ def test_cached_run_refuses_other_parameters(cv, tmp_path):
     assert cv._run_path(tmp_path, "gear4", 1e-6, seed=2).name == "gear4_1e-06_seed2.nc"
     assert cv._run_path(None, "gear4", 1e-6) is None
 
+
+
+def _derived(shift_sigma=0.0):
+    """:func:`_profiles` with the scalars the comparison table reads (W, exponents, I_MF)."""
+    ds = _profiles(shift_sigma)
+    for q, v in (("exponent_center", 2.0), ("exponent_wall", 2.5), ("I_MF", 0.55)):
+        ds[q] = (("profile",), [v])
+        ds[q + "_err"] = (("profile",), [0.05])
+    return ds.assign(flow_rate=1.8, flow_rate_err=0.05)
+
+
+def test_comparison_table_rows(cv, capsys):
+    """The table of runs against a reference (Gear, or the default-tolerance implicit run):
+    the reference against itself has p = 1; a run 3 sigma off in every bin fails."""
+    results = {"runs": []}
+    cv._compare(results, [("ref", 2.5e-5, _derived(), 10.0),
+                          ("off", 2.5e-5, _derived(shift_sigma=3.0), 5.0)], _derived())
+    ref, off = results["runs"]
+    assert ref["flow_rate_p"] == pytest.approx(1.0)
+    assert ref["profiles_vs_gear"]["grid"]["center"]["chi2_p"] == pytest.approx(1.0)
+    assert off["profiles_vs_gear"]["grid"]["wall"]["chi2_p"] < 1e-10
+    assert off["profiles"]["grid"]["I_MF_p"] == pytest.approx(1.0)
+    out = capsys.readouterr().out
+    assert out.count("| off | 2.5e-05 | 5 |") == 1 and "| integrator | dt (s) |" in out
+
+
+@pytest.mark.parametrize("flags", [["--versus-default-tolerance"],
+                                   ["--versus-default-tolerance", "--integrator", "implicit",
+                                    "--dashpot-tolerance", "1e-6", "--no-reference"]])
+def test_versus_default_tolerance_needs_a_tolerance_and_a_comparison(cv, flags):
+    with pytest.raises(SystemExit) as e:
+        cv.main(flags)
+    assert e.value.code == 2

@@ -2,7 +2,8 @@
 
 The case: the alpha = 60 deg, D = 8R hopper with the paper's grains and contact law, N grains
 (default 20000). The timed part uses the paper's model with the chosen integrator and step
-(default: the paper's Gear scheme at dt = 1e-6 s; ``--integrator``, ``--dt``):
+(default: the paper's Gear scheme at dt = 1e-6 s; ``--integrator``, ``--dt``, and for the
+implicit integrator ``--dashpot-tolerance``):
 
 1. *settled*: the bed at rest on the closed lid;
 2. *flowing*: right after the lid is removed (the first 2000 steps after opening untimed).
@@ -10,8 +11,9 @@ The case: the alpha = 60 deg, D = 8R hopper with the paper's grains and contact 
 Each phase is timed ``--repeats`` times for ``--steps`` steps; the medians are reported in
 particle-steps per second (grains x steps / wall second). Numba compilation (or loading its
 cache) is timed separately, before anything else. The result is added to
-``<output>/.bench.json`` for ``hopper plan``, one entry per integrator and step
-(:mod:`workflow.benchrecord`): a bench of another integrator or step keeps the others.
+``<output>/.bench.json`` for ``hopper plan``, one entry per integrator and step (and dashpot
+tolerance; :mod:`workflow.benchrecord`): a bench of another integrator or step keeps the
+others.
 
 Settling the bed with the paper's protocol (a sparse lattice, 0.5 s at dt = 1e-6 s) would take
 far longer than the benchmark itself, so the bed is settled once with a documented cheaper
@@ -34,6 +36,7 @@ import numpy as np
 
 import sim
 from sim.hopper import HopperConfig, hopper_walls, lattice_fill
+from sim.kernels.dissipation import TOL_V, TOL_V_RANGE
 
 from .atomic import atomic_path
 from .benchrecord import DEFAULT_DT, DEFAULT_INTEGRATOR, describe_key, save_entry
@@ -104,13 +107,13 @@ def _time_phase(s, steps, repeats):
 
 
 def _phases(pos, rad, height, n_grains, steps, repeats, threads, integrator=DEFAULT_INTEGRATOR,
-            dt=DEFAULT_DT):
+            dt=DEFAULT_DT, dashpot_tolerance=TOL_V):
     """Time the settled and the flowing phase; returns (settled rates, flowing rates, settled
     (pair, wall) contacts, neighbour-list rebuilds while flowing was timed, sim)."""
     cfg = standard_config(n_grains)
     cone, lid = hopper_walls(cfg, height)
     s = sim.Simulation(pos, rad, cfg.model, walls=[cone, lid], dt=dt, integrator=integrator,
-                       threads=threads)
+                       threads=threads, dashpot_tolerance=dashpot_tolerance)
     s.run(200)                                            # warm-up
     settled = _time_phase(s, steps, repeats)
     contacts_settled = s.n_contacts
@@ -124,18 +127,21 @@ def _phases(pos, rad, height, n_grains, steps, repeats, threads, integrator=DEFA
 
 
 def run_bench(n_grains=20000, steps=1000, repeats=5, threads=1, log=print,
-              integrator=DEFAULT_INTEGRATOR, dt=DEFAULT_DT) -> dict:
+              integrator=DEFAULT_INTEGRATOR, dt=DEFAULT_DT, dashpot_tolerance=TOL_V) -> dict:
     """Run the benchmark and return its figures (see the module docstring). With
-    ``threads`` > 1 the serial engine is timed in the same run, for the speed-up."""
+    ``threads`` > 1 the serial engine is timed in the same run, for the speed-up.
+    ``dashpot_tolerance`` (m/s) is the implicit integrator's (``protocol.dashpot_tolerance``);
+    an implicit result records it."""
     t_compile = compile_time()
     pos, rad, height, cached = settled_bed(n_grains, log=log)
     settled, flowing, contacts_settled, flowing_rebuilds, s = _phases(
-        pos, rad, height, n_grains, steps, repeats, threads, integrator, dt)
+        pos, rad, height, n_grains, steps, repeats, threads, integrator, dt, dashpot_tolerance)
     pairs, walls = s.n_contacts
     stats = s.stats()
     extra = {}
     if threads > 1:
-        s1, f1, _, _, _ = _phases(pos, rad, height, n_grains, steps, repeats, 1, integrator, dt)
+        s1, f1, _, _, _ = _phases(pos, rad, height, n_grains, steps, repeats, 1, integrator, dt,
+                                  dashpot_tolerance)
         extra = {"serial_particle_steps_per_s": statistics.median(f1),
                  "serial_settled_particle_steps_per_s": statistics.median(s1),
                  "threads_speedup": statistics.median(flowing) / statistics.median(f1),
@@ -151,6 +157,7 @@ def run_bench(n_grains=20000, steps=1000, repeats=5, threads=1, log=print,
         "integrator": integrator,
         "threads": threads,
         "dt": dt,
+        **({"dashpot_tolerance": dashpot_tolerance} if integrator == "implicit" else {}),
         "simulated_s_per_wall_s": statistics.median(flowing) * dt / n_grains,
         "dashpot_sweeps_max": stats.dashpot_sweeps,
         "contacts_per_grain": (2 * pairs + walls) / n_grains,
@@ -181,10 +188,14 @@ def main(argv=None) -> int:
                    help=f"time integrator (default {DEFAULT_INTEGRATOR}, the paper's)")
     p.add_argument("--dt", type=float, default=DEFAULT_DT,
                    help=f"time step, s (default {DEFAULT_DT:g})")
+    p.add_argument("--dashpot-tolerance", type=float, default=None,
+                   help=f"implicit only: the dashpot solve's tolerance, m/s "
+                        f"(protocol.dashpot_tolerance; default {TOL_V:g})")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--output", default="outputs",
                    help="folder whose .bench.json gets this result for `hopper plan`, one "
-                        "entry per integrator and step (default outputs)")
+                        "entry per integrator and step (and dashpot tolerance; default "
+                        "outputs)")
     a = p.parse_args(argv)
     if a.grains < 100:
         p.error("--grains: expected at least 100")
@@ -192,19 +203,27 @@ def main(argv=None) -> int:
         p.error("--steps and --repeats: expected >= 1")
     if not (a.dt > 0 and a.dt < 1e-3):
         p.error(f"--dt: expected a step in s between 0 and 1e-3, got {a.dt!r}")
+    if a.dashpot_tolerance is not None:
+        if a.integrator != "implicit":
+            p.error("--dashpot-tolerance: only the implicit integrator has a dashpot solve")
+        lo, hi = TOL_V_RANGE
+        if not lo <= a.dashpot_tolerance <= hi:
+            p.error(f"--dashpot-tolerance: expected {lo:g} to {hi:g} m/s, "
+                    f"got {a.dashpot_tolerance!r}")
+    tol = TOL_V if a.dashpot_tolerance is None else a.dashpot_tolerance
     import numba
     if not 1 <= a.threads <= numba.config.NUMBA_NUM_THREADS:
         p.error(f"--threads: expected 1 to {numba.config.NUMBA_NUM_THREADS}")
     log = (lambda *x: print(*x, file=sys.stderr)) if a.json else print
     res = run_bench(a.grains, a.steps, a.repeats, a.threads, log=log, integrator=a.integrator,
-                    dt=a.dt)
+                    dt=a.dt, dashpot_tolerance=tol)
     out = Path(a.output)
     saved = save_entry(out, res, log=log) if out.is_dir() else None
     if a.json:
         print(json.dumps(res))
     else:
         print(f"hopper bench: alpha = 60 deg, D = 8R, {res['grains']} grains, paper model, "
-              f"{a.integrator}, dt = {a.dt:g} s, {a.threads} thread(s)")
+              f"{describe_key(a.integrator, a.dt, tol)}, {a.threads} thread(s)")
         print(f"  flowing  {res['particle_steps_per_s'] / 1e6:8.2f} M particle-steps/s "
               f"(median of {a.repeats} x {a.steps} steps), "
               f"{res['simulated_s_per_wall_s'] * 3600:.2f} simulated s per wall hour")
@@ -225,9 +244,9 @@ def main(argv=None) -> int:
                   f"  -> speed-up x{res['threads_speedup']:.2f} flowing, "
                   f"x{res['threads_speedup_settled']:.2f} settled")
     if saved:
-        log(f"[hopper] saved as the {describe_key(a.integrator, a.dt)} entry of {saved[0]} "
-            f"({saved[1]} entr{'ies' if saved[1] != 1 else 'y'}; `hopper plan` uses the one of "
-            f"each study's integrator and step)")
+        log(f"[hopper] saved as the {describe_key(a.integrator, a.dt, tol)} entry of "
+            f"{saved[0]} ({saved[1]} entr{'ies' if saved[1] != 1 else 'y'}; `hopper plan` uses "
+            f"the one of each study's integrator and step)")
     return 0
 
 

@@ -1,5 +1,5 @@
 """The bench record ``<output>/.bench.json``: the throughput ``hopper bench`` measured, one
-entry per integrator and time step.
+entry per integrator and time step (and, for the implicit integrator, dashpot tolerance).
 
 ``hopper bench`` (:mod:`workflow.bench`) adds its result with :func:`save_entry`, replacing
 the entry of the same integrator and step and keeping the others; ``hopper plan``
@@ -10,7 +10,9 @@ the entry of the same integrator and step and keeping the others; ``hopper plan`
      "entries": [{"integrator": "gear4", "dt": 1e-06, "particle_steps_per_s": 7.1e6, ...},
                  {"integrator": "verlet", "dt": 5e-06, ...}]}
 
-each entry being one :func:`workflow.bench.run_bench` result. A file of an older hopperflow
+each entry being one :func:`workflow.bench.run_bench` result; an implicit entry also names its
+``dashpot_tolerance`` (m/s; an implicit entry without it was measured at the default,
+:data:`DEFAULT_DASHPOT_TOLERANCE`). A file of an older hopperflow
 is one result at the top level: it is read as a single entry, and when it names no
 integrator and step (written before ``hopper bench`` had ``--integrator`` and ``--dt``) it
 describes the bench's default, the Gear scheme at dt = 1e-6 s. Nothing here imports the
@@ -25,9 +27,11 @@ from pathlib import Path
 
 from .atomic import write_text_atomic
 
-__all__ = ["BENCH_FILE", "DEFAULT_INTEGRATOR", "DEFAULT_DT", "THROUGHPUT_KEYS", "record_path",
+__all__ = ["BENCH_FILE", "DEFAULT_INTEGRATOR", "DEFAULT_DT", "DEFAULT_DASHPOT_TOLERANCE",
+           "THROUGHPUT_KEYS", "record_path", "dashpot_key",
            "entry_key", "entry_throughput", "entry_throughput_for", "read_entries",
-           "merge_entry", "save_entry", "same_step", "select_entry", "describe_key"]
+           "merge_entry", "save_entry", "same_step", "same_tolerance", "select_entry",
+           "describe_key"]
 
 BENCH_FILE = ".bench.json"
 FORMAT = "hopperflow-bench"
@@ -36,6 +40,9 @@ DEFAULT_INTEGRATOR = "gear4"   # what `hopper bench` times without --integrator
 DEFAULT_DT = 1e-6              # s, what `hopper bench` times without --dt
 THROUGHPUT_KEYS = ("particle_steps_per_s", "particle_steps_per_second", "throughput")
 _DT_RTOL = 1e-9                # steps this close (relative) are the same step
+#: m/s, the implicit integrator's default dashpot tolerance (the engine's
+#: ``sim.kernels.dissipation.TOL_V``, which this module does not import; a test pins them equal)
+DEFAULT_DASHPOT_TOLERANCE = 1e-7
 
 
 def record_path(output: str | os.PathLike = "outputs") -> Path:
@@ -43,10 +50,32 @@ def record_path(output: str | os.PathLike = "outputs") -> Path:
     return Path(output) / BENCH_FILE
 
 
-def entry_key(entry: dict) -> tuple[str, float]:
-    """``(integrator, dt)`` of a bench entry, dt in s; an entry naming neither (an old
-    single-entry file) is the default, ``("gear4", 1e-6)``."""
-    return str(entry.get("integrator", DEFAULT_INTEGRATOR)), float(entry.get("dt", DEFAULT_DT))
+def entry_key(entry: dict) -> tuple[str, float, float | None]:
+    """``(integrator, dt, dashpot tolerance)`` of a bench entry, dt in s, the tolerance in m/s
+    for the implicit integrator and ``None`` for the others; an entry naming neither
+    integrator nor step (an old single-entry file) is the default, ``("gear4", 1e-6, None)``."""
+    integrator = str(entry.get("integrator", DEFAULT_INTEGRATOR))
+    return integrator, float(entry.get("dt", DEFAULT_DT)), dashpot_key(
+        integrator, entry.get("dashpot_tolerance"))
+
+
+def dashpot_key(integrator: str, tolerance) -> float | None:
+    """The dashpot tolerance (m/s) that tells apart two benches or tasks of ``integrator``:
+    ``tolerance`` (or its default) for the implicit integrator, ``None`` for the others."""
+    if integrator != "implicit":
+        return None
+    return float(DEFAULT_DASHPOT_TOLERANCE if tolerance is None else tolerance)
+
+
+def same_tolerance(a: float | None, b: float | None) -> bool:
+    """Whether two :func:`dashpot_key` values are the same (both ``None``, or equal up to
+    round-off)."""
+    return a == b or (a is not None and b is not None and same_step(a, b))
+
+
+def _same_key(a: tuple, b: tuple) -> bool:
+    """Whether two :func:`entry_key` keys are the same bench: integrator, step and tolerance."""
+    return a[0] == b[0] and same_step(a[1], b[1]) and same_tolerance(a[2], b[2])
 
 
 def entry_throughput(entry: dict) -> float | None:
@@ -92,10 +121,10 @@ def _usable(entry) -> bool:
     if not isinstance(entry, dict) or entry_throughput(entry) is None:
         return False
     try:
-        _, dt = entry_key(entry)
+        _, dt, tol = entry_key(entry)
     except (TypeError, ValueError):
         return False
-    return math.isfinite(dt) and dt > 0
+    return math.isfinite(dt) and dt > 0 and (tol is None or (math.isfinite(tol) and tol > 0))
 
 
 def read_entries(path: str | os.PathLike) -> list[dict]:
@@ -128,27 +157,29 @@ def read_entries(path: str | os.PathLike) -> list[dict]:
 
 
 def same_step(a: float, b: float) -> bool:
-    """Whether two time steps (s) are the same step, up to float round-off."""
+    """Whether two time steps (s), or two tolerances, are the same, up to float round-off."""
     return math.isclose(a, b, rel_tol=_DT_RTOL, abs_tol=0.0)
 
 
 def merge_entry(entries: list[dict], entry: dict) -> list[dict]:
-    """``entries`` with ``entry`` in place of the one of the same integrator and step (or
-    appended); every entry named by its ``integrator`` and ``dt`` explicitly."""
-    integ, dt = entry_key(entry)
-    out = []
-    for e in entries:
-        k = entry_key(e)
-        if k[0] == integ and same_step(k[1], dt):
-            continue
-        out.append({**e, "integrator": k[0], "dt": k[1]})
-    out.append({**entry, "integrator": integ, "dt": dt})
-    return sorted(out, key=entry_key)
+    """``entries`` with ``entry`` in place of the one of the same integrator, step and
+    dashpot tolerance (or appended); every entry named by its ``integrator`` and ``dt``
+    (and an implicit one by its ``dashpot_tolerance``) explicitly."""
+    key = entry_key(entry)
+    return sorted([_named(e) for e in entries if not _same_key(entry_key(e), key)]
+                  + [_named(entry)], key=entry_key)
+
+
+def _named(entry: dict) -> dict:
+    """``entry`` with its key written out (:func:`entry_key`)."""
+    integ, dt, tol = entry_key(entry)
+    return {**entry, "integrator": integ, "dt": dt,
+            **({"dashpot_tolerance": tol} if tol is not None else {})}
 
 
 def save_entry(output: str | os.PathLike, entry: dict, log=print) -> tuple[Path, int]:
     """Add one bench result to ``<output>/.bench.json`` (written atomically), replacing the
-    entry of the same integrator and step and keeping the others.
+    entry of the same integrator, step and dashpot tolerance and keeping the others.
 
     Parameters
     ----------
@@ -180,9 +211,11 @@ def save_entry(output: str | os.PathLike, entry: dict, log=print) -> tuple[Path,
     return path, len(entries)
 
 
-def select_entry(entries: list[dict], integrator: str, dt: float) -> tuple[dict | None, bool]:
-    """The entry for ``integrator`` at step ``dt``: the exact one, else the one of the same
-    integrator with the nearest step (ratio-wise, ties to the smaller step).
+def select_entry(entries: list[dict], integrator: str, dt: float,
+                 dashpot_tolerance: float | None = None) -> tuple[dict | None, bool]:
+    """The entry for ``integrator`` at step ``dt`` (and, implicit, ``dashpot_tolerance``):
+    the exact one, else the one of the same integrator with the nearest step (ratio-wise,
+    ties to the smaller step), among those of the same tolerance if there are any.
 
     Parameters
     ----------
@@ -191,24 +224,33 @@ def select_entry(entries: list[dict], integrator: str, dt: float) -> tuple[dict 
     integrator : str
     dt : float
         Time step, s.
+    dashpot_tolerance : float, optional
+        m/s; the implicit integrator's (default :data:`DEFAULT_DASHPOT_TOLERANCE`), ignored
+        for the others.
 
     Returns
     -------
     entry : dict or None
         ``None`` when no entry has that integrator.
     exact : bool
-        Whether ``entry`` was measured at ``dt`` itself.
+        Whether ``entry`` was measured at ``dt`` (and that tolerance) itself.
     """
+    key = (integrator, dt, dashpot_key(integrator, dashpot_tolerance))
     same = [e for e in entries if entry_key(e)[0] == integrator]
     for e in same:
-        if same_step(entry_key(e)[1], dt):
+        if _same_key(entry_key(e), key):
             return e, True
     if not same:
         return None, False
+    same = [e for e in same if same_tolerance(entry_key(e)[2], key[2])] or same
     near = min(same, key=lambda e: (abs(math.log(entry_key(e)[1] / dt)), entry_key(e)[1]))
     return near, False
 
 
-def describe_key(integrator: str, dt: float) -> str:
-    """``gear4 at dt = 1e-06 s``: an integrator and step (s) for messages."""
-    return f"{integrator} at dt = {dt:g} s"
+def describe_key(integrator: str, dt: float, dashpot_tolerance: float | None = None) -> str:
+    """``gear4 at dt = 1e-06 s``: an integrator and step (s) for messages, with ``, dashpot
+    tolerance 3e-06 m/s`` when an implicit one's tolerance is not the default."""
+    tol = dashpot_key(integrator, dashpot_tolerance)
+    more = ("" if tol is None or same_step(tol, DEFAULT_DASHPOT_TOLERANCE)
+            else f", dashpot tolerance {tol:g} m/s")
+    return f"{integrator} at dt = {dt:g} s{more}"

@@ -14,9 +14,10 @@ import dataclasses
 import os
 from pathlib import Path
 
-from .benchrecord import (DEFAULT_DT, DEFAULT_INTEGRATOR, THROUGHPUT_KEYS, describe_key,
-                          entry_key, entry_throughput_for, read_entries, record_path,
-                          same_step, select_entry)
+from .benchrecord import (DEFAULT_DASHPOT_TOLERANCE, DEFAULT_DT, DEFAULT_INTEGRATOR,
+                          THROUGHPUT_KEYS, dashpot_key, describe_key, entry_key,
+                          entry_throughput_for, read_entries, record_path, same_step,
+                          same_tolerance, select_entry)
 from .layout import read_failure, study_dir, study_hint, task_paths, task_state
 from .lock import describe as describe_lock, read_lock
 from .study import Study, Task
@@ -29,10 +30,14 @@ __all__ = ["DEFAULT_THROUGHPUT", "PlanRow", "plan", "format_plan", "read_through
 DEFAULT_THROUGHPUT = 4e6      # particle-steps per second per task, when nothing was measured
 
 
-def _bench_command(integrator: str, dt: float) -> str:
-    """The ``hopper bench`` command that measures ``integrator`` at step ``dt`` (s)."""
+def _bench_command(integrator: str, dt: float, dashpot_tolerance: float | None = None) -> str:
+    """The ``hopper bench`` command that measures ``integrator`` at step ``dt`` (s) (and,
+    implicit, at ``dashpot_tolerance``, m/s)."""
     default = integrator == DEFAULT_INTEGRATOR and same_step(dt, DEFAULT_DT)
     flags = "" if default else f" --integrator {integrator} --dt {dt:g}"
+    tol = dashpot_key(integrator, dashpot_tolerance)
+    if tol is not None and not same_step(tol, DEFAULT_DASHPOT_TOLERANCE):
+        flags += f" --dashpot-tolerance {tol:g}"
     return f"hopper bench{flags}"
 
 
@@ -60,15 +65,16 @@ def _entry_label(entry: dict) -> str:
 
 
 def _throughput_from(path: Path, entries: list[dict] | None, integrator: str,
-                     dt: float, threads: int = 1) -> tuple[float, str]:
+                     dt: float, dashpot_tolerance: float | None = None,
+                     threads: int = 1) -> tuple[float, str]:
     """:func:`read_throughput` from an already read record (:func:`_load_record`)."""
-    cmd = _bench_command(integrator, dt)
+    cmd = _bench_command(integrator, dt, dashpot_tolerance)
     if entries is None:
         return DEFAULT_THROUGHPUT, f"default; run `{cmd}` to measure this machine"
     if not entries:
         return DEFAULT_THROUGHPUT, (f"default; {path} has no usable "
                                     f"'{THROUGHPUT_KEYS[0]}' — run `{cmd}`")
-    entry, exact = select_entry(entries, integrator, dt)
+    entry, exact = select_entry(entries, integrator, dt, dashpot_tolerance)
     if entry is None:
         have = ", ".join(describe_key(*entry_key(e)) for e in entries)
         return DEFAULT_THROUGHPUT, (f"default; {path} has no record for {integrator} "
@@ -77,12 +83,18 @@ def _throughput_from(path: Path, entries: list[dict] | None, integrator: str,
     label = _entry_label(entry) + (f" ({how})" if how else "")
     if exact:
         return rate, f"measured, from {path}: {label}"
-    return rate, (f"measured, from {path}: {label}, the nearest recorded step "
-                  f"to dt = {dt:g} s — run `{cmd}` to measure this one")
+    _, step, tol = entry_key(entry)
+    want = dashpot_key(integrator, dashpot_tolerance)
+    notes = ([] if same_step(step, dt) else [f"the nearest recorded step to dt = {dt:g} s"]) + (
+        [] if same_tolerance(tol, want)
+        else [f"measured at a dashpot tolerance of {tol:g} m/s, the tasks have {want:g}"])
+    return rate, (f"measured, from {path}: {label}, {'; '.join(notes)} — run `{cmd}` to "
+                  f"measure this one")
 
 
 def read_throughput(output: str | os.PathLike = "outputs", integrator: str = DEFAULT_INTEGRATOR,
-                    dt: float = DEFAULT_DT, threads: int = 1) -> tuple[float, str]:
+                    dt: float = DEFAULT_DT, threads: int = 1,
+                    dashpot_tolerance: float | None = None) -> tuple[float, str]:
     """Particle-steps per second for cost estimates of ``integrator`` at step ``dt``, and
     where the number came from.
 
@@ -100,6 +112,9 @@ def read_throughput(output: str | os.PathLike = "outputs", integrator: str = DEF
         Engine threads per task (``execution.threads_per_task``): a 2-thread bench gives a
         1-thread task the serial figure it timed in the same call
         (:func:`workflow.benchrecord.entry_throughput_for`).
+    dashpot_tolerance : float, optional
+        The implicit integrator's ``protocol.dashpot_tolerance``, m/s (default 1e-7): the
+        sweeps, and so the throughput, depend on it.
 
     Returns
     -------
@@ -111,7 +126,7 @@ def read_throughput(output: str | os.PathLike = "outputs", integrator: str = DEF
         Where ``throughput`` came from (which record, or why the default), for the plan's
         header.
     """
-    return _throughput_from(*_load_record(output), integrator, dt, threads)
+    return _throughput_from(*_load_record(output), integrator, dt, dashpot_tolerance, threads)
 
 
 @dataclasses.dataclass
@@ -143,14 +158,17 @@ class PlanRow:
     throughput: float = DEFAULT_THROUGHPUT
 
 
-def _task_key(params: dict) -> tuple[str, float]:
-    """``(integrator, dt)`` of a task's or a study's parameters, dt in s."""
-    return (str(params.get("protocol.integrator", DEFAULT_INTEGRATOR)),
-            float(params.get("protocol.dt", DEFAULT_DT)))
+def _task_key(params: dict) -> tuple[str, float, float | None]:
+    """``(integrator, dt, dashpot tolerance)`` of a task's or a study's parameters, dt in s,
+    the tolerance in m/s for the implicit integrator and ``None`` for the others (a task
+    without ``protocol.dashpot_tolerance`` has the default)."""
+    integrator = str(params.get("protocol.integrator", DEFAULT_INTEGRATOR))
+    return (integrator, float(params.get("protocol.dt", DEFAULT_DT)),
+            dashpot_key(integrator, params.get("protocol.dashpot_tolerance")))
 
 
 def plan(study: Study, output: str | os.PathLike = "outputs"
-         ) -> tuple[list[PlanRow], dict[tuple[str, float], tuple[float, str]]]:
+         ) -> tuple[list[PlanRow], dict[tuple, tuple[float, str]]]:
     """Every task of ``study`` with its state and cost.
 
     Parameters
@@ -164,15 +182,16 @@ def plan(study: Study, output: str | os.PathLike = "outputs"
     rows : list of PlanRow
         One per task, in the study's task order.
     throughputs : dict
-        ``(integrator, dt in s)`` -> ``(particle-steps per second per task, where it came
-        from)`` (:func:`read_throughput`), one item per integrator and step of the study's
-        tasks, in task order (the study's own when it has no tasks).
+        ``(integrator, dt in s, dashpot tolerance in m/s or None)`` -> ``(particle-steps per
+        second per task, where it came from)`` (:func:`read_throughput`), one item per
+        integrator, step and tolerance of the study's tasks, in task order (the study's own
+        when it has no tasks).
     """
     sdir = study_dir(study, output)
     path, entries = _load_record(output)
     tasks = study.tasks()
     threads = int(study.execution["threads_per_task"])
-    throughputs = {k: _throughput_from(path, entries, *k, threads)
+    throughputs = {k: _throughput_from(path, entries, *k, threads=threads)
                    for k in [_task_key(t.params) for t in tasks] or [_task_key(study.base)]}
     rows = []
     for t in tasks:
@@ -198,7 +217,7 @@ def plan(study: Study, output: str | os.PathLike = "outputs"
     return rows, throughputs
 
 
-def _throughput_lines(throughputs: dict[tuple[str, float], tuple[float, str]]) -> str:
+def _throughput_lines(throughputs: dict[tuple, tuple[float, str]]) -> str:
     """The plan header's throughput line(s): one, or one per integrator and step."""
     if len(throughputs) == 1:
         rate, source = next(iter(throughputs.values()))
