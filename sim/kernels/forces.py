@@ -45,9 +45,9 @@ CW_SIZE = 8
 def _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar, wnear, whist,
                 wst, mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f, lam, wlam, listing, dp_ij,
                 dp_f, dp_sec):
-    """Forces of the rows ``lo:hi = chunk[c, :2]`` (chunk ``c``): own rows are written directly, rows of
-    later chunks (``j >= hi``) go to this chunk's spill buffers ``spf``, ``spt`` (C, S, 3) at
-    ``j - hi``. Counts and errors go to ``cw_i[c]``, ``cw_f[c]``.
+    """Forces of the rows ``lo:hi = chunk[c, :2]`` (chunk ``c``): own rows are written
+    directly, rows of later chunks (``j >= hi``) go to this chunk's spill buffers ``spf``,
+    ``spt`` (C, S, 3) at ``j - hi``. Counts and errors go to ``cw_i[c]``, ``cw_f[c]``.
 
     With ``listing`` ("implicit") every live contact also gets its entry in chunk c's part of
     the compact dashpot list (:mod:`sim.kernels.dashlist`: its normal, ``c dt``, the clamp
@@ -151,11 +151,11 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
             xi_dot = -(vrx * nx + vry * ny + vrz * nz)
             if split:
                 # applied: the elastic part; Coulomb limit: the paper's law at this velocity
-                k_h = E_pair * math.sqrt(reff)
-                fn_push, fn = split_normal_force(E_pair, math.sqrt(reff), ov, xi_dot, A)
-                if listing:     # the dashpot c = k_h A sqrt(xi), clamp -dt f_el
+                sqrt_reff = math.sqrt(reff)
+                fn_push, fn = split_normal_force(E_pair, sqrt_reff, ov, xi_dot, A)
+                if listing:     # the dashpot c = E_eff sqrt(R_eff) A sqrt(xi), clamp -dt f_el
                     q, e, x = place(j >= hi, e, x)
-                    put_entry(q, i, j, k, nx, ny, nz, dt * k_h * A * math.sqrt(ov),
+                    put_entry(q, i, j, k, nx, ny, nz, dt * E_pair * sqrt_reff * A * math.sqrt(ov),
                               -dt * fn_push, 1.0 / (gp[i, 1] + gp[j, 1]), lam[i, k], dp_ij,
                               dp_f)
             else:
