@@ -269,7 +269,7 @@ def test_plan_cost_uses_measured_throughput(tmp_path, make_study):
     study = load_study(make_study())
     out = tmp_path / "out"
     rows, throughputs = plan(study, out)
-    rate, source = throughputs[("gear4", 1e-6)]
+    rate, source = throughputs[("gear4", 1e-6, None)]
     assert rate == 4e6 and source.startswith("default")
     steps = 200 * (0.02 + 0.05) / 1e-6
     assert [r.particle_steps for r in rows] == pytest.approx([steps] * 4)
@@ -277,7 +277,7 @@ def test_plan_cost_uses_measured_throughput(tmp_path, make_study):
     out.mkdir()
     (out / ".bench.json").write_text(json.dumps({"particle_steps_per_s": 7e6}))
     rows, throughputs = plan(study, out)
-    rate, source = throughputs[("gear4", 1e-6)]
+    rate, source = throughputs[("gear4", 1e-6, None)]
     assert rate == 7e6 and source.startswith("measured") and rows[0].wall_s == \
         pytest.approx(steps / 7e6)
     tdir = out / "t" / "tasks"
