@@ -28,7 +28,7 @@ from pathlib import Path
 from .atomic import write_text_atomic
 
 __all__ = ["BENCH_FILE", "DEFAULT_INTEGRATOR", "DEFAULT_DT", "DEFAULT_DASHPOT_TOLERANCE",
-           "THROUGHPUT_KEYS", "record_path", "dashpot_key",
+           "THROUGHPUT_KEYS", "record_path", "dashpot_key", "nondefault_tolerance",
            "entry_key", "entry_throughput", "entry_throughput_for", "read_entries",
            "merge_entry", "save_entry", "same_step", "same_tolerance", "select_entry",
            "describe_key"]
@@ -65,6 +65,13 @@ def dashpot_key(integrator: str, tolerance) -> float | None:
     if integrator != "implicit":
         return None
     return float(DEFAULT_DASHPOT_TOLERANCE if tolerance is None else tolerance)
+
+
+def nondefault_tolerance(integrator: str, tolerance) -> float | None:
+    """The implicit integrator's dashpot tolerance (m/s) when it is not the default (what
+    messages and commands must name), else ``None``."""
+    tol = dashpot_key(integrator, tolerance)
+    return None if tol is None or same_step(tol, DEFAULT_DASHPOT_TOLERANCE) else tol
 
 
 def same_tolerance(a: float | None, b: float | None) -> bool:
@@ -250,7 +257,6 @@ def select_entry(entries: list[dict], integrator: str, dt: float,
 def describe_key(integrator: str, dt: float, dashpot_tolerance: float | None = None) -> str:
     """``gear4 at dt = 1e-06 s``: an integrator and step (s) for messages, with ``, dashpot
     tolerance 3e-06 m/s`` when an implicit one's tolerance is not the default."""
-    tol = dashpot_key(integrator, dashpot_tolerance)
-    more = ("" if tol is None or same_step(tol, DEFAULT_DASHPOT_TOLERANCE)
-            else f", dashpot tolerance {tol:g} m/s")
+    tol = nondefault_tolerance(integrator, dashpot_tolerance)
+    more = "" if tol is None else f", dashpot tolerance {tol:g} m/s"
     return f"{integrator} at dt = {dt:g} s{more}"

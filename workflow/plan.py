@@ -14,10 +14,9 @@ import dataclasses
 import os
 from pathlib import Path
 
-from .benchrecord import (DEFAULT_DASHPOT_TOLERANCE, DEFAULT_DT, DEFAULT_INTEGRATOR,
-                          THROUGHPUT_KEYS, dashpot_key, describe_key, entry_key,
-                          entry_throughput_for, read_entries, record_path, same_step,
-                          same_tolerance, select_entry)
+from .benchrecord import (DEFAULT_DT, DEFAULT_INTEGRATOR, THROUGHPUT_KEYS, dashpot_key,
+                          describe_key, entry_key, entry_throughput_for, nondefault_tolerance,
+                          read_entries, record_path, same_step, same_tolerance, select_entry)
 from .layout import read_failure, study_dir, study_hint, task_paths, task_state
 from .lock import describe as describe_lock, read_lock
 from .study import Study, Task
@@ -35,8 +34,8 @@ def _bench_command(integrator: str, dt: float, dashpot_tolerance: float | None =
     implicit, at ``dashpot_tolerance``, m/s)."""
     default = integrator == DEFAULT_INTEGRATOR and same_step(dt, DEFAULT_DT)
     flags = "" if default else f" --integrator {integrator} --dt {dt:g}"
-    tol = dashpot_key(integrator, dashpot_tolerance)
-    if tol is not None and not same_step(tol, DEFAULT_DASHPOT_TOLERANCE):
+    tol = nondefault_tolerance(integrator, dashpot_tolerance)
+    if tol is not None:
         flags += f" --dashpot-tolerance {tol:g}"
     return f"hopper bench{flags}"
 
