@@ -179,7 +179,6 @@ class Simulation:
         need = dashpot_list_need(st.contacts.nbc, st.walls.wnear, st.work.chunk, st.work.dp_sec)
         if need > st.work.dp_ij.shape[0]:
             st.grow_dashpot_list(int(need * 1.25) + 64)
-        st.status.status[nbk.ST_NEED_D] = 0
 
     @property
     def cutoff(self):
