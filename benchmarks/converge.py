@@ -270,18 +270,15 @@ def main(argv=None):
             print(f"| {integ} | {dt:g} | {w:.0f} s | W {float(ds.flow_rate):.4g} kg/s |")
         return 0
     if a.versus_default_tolerance:
-        for (_, dt, ds, w) in list(runs):
+        for (_, dt, ds, w) in runs:
             ref, wall = _cached_run(params, "implicit", dt,
                                     _run_path(a.runs_dir, "implicit", dt, a.seed))
             _compare(results, [("implicit (default tolerance)", dt, ref, wall),
                                (label, dt, ds, w)], ref)
-        if a.json:
-            write_text_atomic(a.json, json.dumps(results, indent=1, default=float))
-        return 0
-    ref_path = a.reference or _run_path(a.runs_dir, "gear4", 1e-6)
-    ref, wall = _cached_run(params, "gear4", 1e-6, ref_path)
-    runs.insert(0, ("gear4", 1e-6, ref, wall))
-    _compare(results, runs, ref)
+    else:
+        ref_path = a.reference or _run_path(a.runs_dir, "gear4", 1e-6)
+        ref, wall = _cached_run(params, "gear4", 1e-6, ref_path)
+        _compare(results, [("gear4", 1e-6, ref, wall)] + runs, ref)
     if a.json:
         write_text_atomic(a.json, json.dumps(results, indent=1, default=float))
     return 0
