@@ -67,14 +67,15 @@ def test_overdamped_contact_creeps_at_the_terminal_speed():
     assert u == pytest.approx(f / c, rel=1e-9)
 
 
-def test_split_normal_force_is_the_elastic_push_and_the_papers_law():
+def test_split_normal_force_is_the_elastic_push_the_papers_law_and_the_dashpot():
     xi = 4e-5
     for xi_dot in (0.02, 0.0, -0.002, -5.0):
-        f_el, f_n = split_normal_force(E_EFF, math.sqrt(R / 2), xi, xi_dot, A_PAPER)
+        f_el, f_n, c = split_normal_force(E_EFF, R / 2, xi, xi_dot, A_PAPER)
         assert f_el == pytest.approx(K_PAIR * xi ** 1.5, rel=1e-12)
         assert f_n == pytest.approx(max(0.0, K_PAIR * math.sqrt(xi) * (xi + A_PAPER * xi_dot)),
                                     rel=1e-12, abs=1e-15)
-    assert split_normal_force(E_EFF, math.sqrt(R / 2), xi, -5.0, A_PAPER)[1] == 0.0  # pulls
+        assert c == pytest.approx(K_PAIR * math.sqrt(xi) * A_PAPER, rel=1e-12)
+    assert split_normal_force(E_EFF, R / 2, xi, -5.0, A_PAPER)[1] == 0.0  # pulls
 
 
 # ------------------------------------------------------------------ the solve

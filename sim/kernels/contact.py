@@ -7,6 +7,9 @@ Conventions (shared by grain–grain and grain–wall contacts)
 * ``vc`` is the velocity of grain i's surface relative to the partner's surface at the contact
   point, m s-1: ``vc = v_i - v_j - (a_i w_i + a_j w_j) x n`` with the lever arms a (m) from the
   centres to the contact point (wall: ``v_j = w_j = 0``); see :mod:`sim.kernels.forces`.
+  Its tangential part is ``v_t = vc - n (n . vc) = v_r - n (n . v_r) - (a_i w_i + a_j w_j) x n``
+  with ``v_r = v_i - v_j`` (the rotation's part is tangential already), and its normal part
+  ``n . vc = n . v_r = -dxi/dt``.
 * The forces returned act on grain i; the partner gets the opposite force.
 
 Model index of the parameter array ``mp`` (see :meth:`sim.ContactModel.as_array`):
@@ -31,6 +34,10 @@ MP_SIZE = 16
 #: :mod:`sim.kernels.dissipation`): no 'nnan'/'ninf', so the NaN guards stay exact
 FASTMATH = {'nsz', 'arcp', 'contract', 'afn', 'reassoc'}
 
+#: largest e = (z.n)^2/|z|^2 for which the spring's rotation uses its series
+#: (:func:`tangential_force`; remainder 5e^3/16 < 4e-16)
+ROTATION_SERIES_MAX = 1e-5
+
 #: contact-slot state codes (int8)
 NO_CONTACT = 0
 STICKING = 1
@@ -38,14 +45,15 @@ SLIDING = 2
 
 
 @njit(cache=True, inline="always")
-def normal_force(E_eff, sqrt_R_eff, xi, xi_dot, A):
+def normal_force(E_eff, R_eff, xi, xi_dot, A):
     """Viscoelastic Hertz normal force magnitude (paper eqs. 2–3), N.
 
-    ``f_n = max(0, E_eff * sqrt(R_eff) * sqrt(xi) * (xi + A * dxi/dt))``
+    ``f_n = max(0, E_eff * sqrt(R_eff * xi) * (xi + A * dxi/dt))``
 
-    Parameters: E_eff in Pa, sqrt_R_eff in m^0.5, xi in m (> 0), xi_dot in m s-1, A in s.
+    (``sqrt(R_eff) sqrt(xi)`` taken as one square root.) Parameters: E_eff in Pa, R_eff in m,
+    xi in m (> 0), xi_dot in m s-1, A in s.
     """
-    f = E_eff * sqrt_R_eff * math.sqrt(xi) * (xi + A * xi_dot)
+    f = E_eff * math.sqrt(R_eff * xi) * (xi + A * xi_dot)
     return f if f > 0.0 else 0.0
 
 
@@ -74,27 +82,31 @@ def dashpot_impulse(u_free, c, f_el, m_eff, dt):
 
 
 @njit(cache=True, inline="always")
-def split_normal_force(E_eff, sqrt_R_eff, xi, xi_dot, A):
-    """Normal forces of the "implicit" integrator, N: ``(f_el, f_n)``.
+def split_normal_force(E_eff, R_eff, xi, xi_dot, A):
+    """Normal forces of the "implicit" integrator: ``(f_el, f_n, c)``, N, N and kg s-1.
 
-    ``f_el = E_eff sqrt(R_eff) xi^(3/2)`` is the elastic part, applied by the force kernel (the
-    dashpots are solved afterwards by :mod:`sim.kernels.dissipation`). ``f_n`` is the paper's
-    law (:func:`normal_force`) at the current rate ``xi_dot`` — the velocities of the last
-    dashpot solve — and sets the Coulomb limit ``mu f_n`` of the tangential force: where the
-    dashpot's pull exceeds the spring's push (a separating contact), ``f_n = 0`` and the
-    contact exerts no friction, as under the paper's law. Units as in :func:`normal_force`.
+    ``f_el = E_eff sqrt(R_eff xi) xi`` is the elastic part, applied by the force kernel; the
+    dashpots ``c = E_eff sqrt(R_eff xi) A`` are solved afterwards by
+    :mod:`sim.kernels.dissipation`. ``f_n`` is the paper's law (:func:`normal_force`) at the
+    current rate ``xi_dot`` — the velocities of the last dashpot solve — and sets the Coulomb
+    limit ``mu f_n`` of the tangential force: where the dashpot's pull exceeds the spring's push
+    (a separating contact), ``f_n = 0`` and the contact exerts no friction, as under the
+    paper's law. Units as in :func:`normal_force`.
     """
-    return E_eff * sqrt_R_eff * math.sqrt(xi) * xi, normal_force(E_eff, sqrt_R_eff, xi, xi_dot, A)
+    k = E_eff * math.sqrt(R_eff * xi)
+    f = k * (xi + A * xi_dot)
+    return k * xi, (f if f > 0.0 else 0.0), k * A
 
 
 @njit(cache=True, inline="always")
-def tangential_force(nx, ny, nz, vcx, vcy, vcz, zx, zy, zz, state, fn, dt,
+def tangential_force(nx, ny, nz, vtx, vty, vtz, zx, zy, zz, state, fn, dt,
                      kt, gamma_t, mu_s, mu_d):
     """Cundall–Strack spring with history, following Luding (paper eqs. 4–6).
 
     The stored spring ``zeta`` is first turned into the current tangent plane (its length
-    kept), then integrated with the tangential velocity ``v_t = vc - n (n . vc)``:
-    ``zeta <- zeta + v_t dt``. The trial force is ``f0 = -kt zeta - gamma_t v_t``.
+    kept), then integrated with the tangential velocity ``v_t = vc - n (n . vc)`` (m s-1, the
+    caller's: see the module's conventions): ``zeta <- zeta + v_t dt``. The trial force is
+    ``f0 = -kt zeta - gamma_t v_t``.
 
     Regime logic (hysteretic, documented in the README): a sticking contact slips when
     ``|f0| > mu_s f_n``; a sliding contact keeps sliding while ``|f0| > mu_d f_n`` and sticks
@@ -107,23 +119,25 @@ def tangential_force(nx, ny, nz, vcx, vcy, vcz, zx, zy, zz, state, fn, dt,
     (ftx, fty, ftz, zx, zy, zz, new_state)
         The tangential force on grain i (N), the new spring (m) and the slot state.
     """
-    # tangential relative velocity
-    vn = vcx * nx + vcy * ny + vcz * nz
-    vtx = vcx - vn * nx
-    vty = vcy - vn * ny
-    vtz = vcz - vn * nz
-    # turn the old spring into the tangent plane, keeping its length
-    zn = zx * nx + zy * ny + zz * nz
+    # turn the old spring into the tangent plane, keeping its length: p = z - (z.n) n, then
+    # p *= sqrt(|z|^2/|p|^2) = (1 - e)^(-1/2) with e = (z.n)^2/|z|^2
     z2 = zx * zx + zy * zy + zz * zz
+    inv_z2 = 1.0 / z2 if z2 > 0.0 else 0.0       # from the stored spring alone: early
+    zn = zx * nx + zy * ny + zz * nz
     px = zx - zn * nx
     py = zy - zn * ny
     pz = zz - zn * nz
-    p2 = px * px + py * py + pz * pz
-    if p2 > 0.0:
-        s = math.sqrt(z2 / p2)
-        px *= s
-        py *= s
-        pz *= s
+    e = zn * zn * inv_z2
+    if e < ROTATION_SERIES_MAX:
+        # the normal turns little in a step: the series 1 + e/2 + 3e^2/8, whose remainder
+        # 5e^3/16 is below round-off; no division or root after n is known
+        s = 1.0 + e * (0.5 + 0.375 * e)
+    else:
+        p2 = px * px + py * py + pz * pz
+        s = math.sqrt(z2 / p2) if p2 > 0.0 else 1.0
+    px *= s
+    py *= s
+    pz *= s
     # integrate the spring
     px += vtx * dt
     py += vty * dt
@@ -131,14 +145,11 @@ def tangential_force(nx, ny, nz, vcx, vcy, vcz, zx, zy, zz, state, fn, dt,
     f0x = -kt * px - gamma_t * vtx
     f0y = -kt * py - gamma_t * vty
     f0z = -kt * pz - gamma_t * vtz
-    f0 = math.sqrt(f0x * f0x + f0y * f0y + f0z * f0z)
-    mu = mu_d if state == SLIDING else mu_s
-    if f0 > mu * fn:
+    f02 = f0x * f0x + f0y * f0y + f0z * f0z
+    mu_fn = (mu_d if state == SLIDING else mu_s) * fn
+    if f02 > mu_fn * mu_fn:         # |f0| > mu f_n (f_n >= 0): the root only when sliding
         # dynamic regime: |F_t| = mu_d f_n along f0, spring rescaled to match it
-        if f0 > 0.0:
-            s = mu_d * fn / f0
-        else:
-            s = 0.0
+        s = mu_d * fn / math.sqrt(f02)
         ftx = f0x * s
         fty = f0y * s
         ftz = f0z * s

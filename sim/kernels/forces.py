@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from .contact import (FASTMATH, normal_force, split_normal_force, tangential_force, MP_E_PAIR,
@@ -41,7 +42,7 @@ CW_CODE, CW_I, CW_J, CW_PAIRS, CW_WALLS = range(5)
 CW_SIZE = 8
 
 
-@njit(cache=True, fastmath=FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar, wnear, whist,
                 wst, mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f, lam, wlam, listing, dp_ij,
                 dp_f, dp_sec):
@@ -106,7 +107,7 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
         tyi = 0.0
         tzi = 0.0
         for k in range(nbc[i]):
-            j = nb[i, k]
+            j = np.uint32(nb[i, k])     # unsigned: no negative-index wrap on every access
             dx = xi_ - pos[j, 0]
             dy = yi - pos[j, 1]
             dz = zi - pos[j, 2]
@@ -145,24 +146,25 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
             vrx = vix - vel[j, 0] * vscale
             vry = viy - vel[j, 1] * vscale
             vrz = viz - vel[j, 2] * vscale
-            vcx = vrx - (wy * nz - wz * ny)
-            vcy = vry - (wz * nx - wx * nz)
-            vcz = vrz - (wx * ny - wy * nx)
-            xi_dot = -(vrx * nx + vry * ny + vrz * nz)
+            # the normal part is v_r's alone ((a_i w_i + a_j w_j) x n is tangential), so the
+            # tangential one is v_t = v_r - (v_r . n) n - (a_i w_i + a_j w_j) x n
+            vn = (vrx * dx + vry * dy + vrz * dz) / d      # v_r . n, begun before n is known
+            xi_dot = -vn
+            vtx = vrx - vn * nx - (wy * nz - wz * ny)
+            vty = vry - vn * ny - (wz * nx - wx * nz)
+            vtz = vrz - vn * nz - (wx * ny - wy * nx)
             if split:
                 # applied: the elastic part; Coulomb limit: the paper's law at this velocity
-                sqrt_reff = math.sqrt(reff)
-                fn_push, fn = split_normal_force(E_pair, sqrt_reff, ov, xi_dot, A)
-                if listing:     # the dashpot c = E_eff sqrt(R_eff) A sqrt(xi), clamp -dt f_el
+                fn_push, fn, cn = split_normal_force(E_pair, reff, ov, xi_dot, A)
+                if listing:     # the dashpot c = E_eff sqrt(R_eff xi) A, clamp -dt f_el
                     q, e, x = place(j >= hi, e, x)
-                    put_entry(q, i, j, k, nx, ny, nz, dt * E_pair * sqrt_reff * A * math.sqrt(ov),
-                              -dt * fn_push, 1.0 / (gp[i, 1] + gp[j, 1]), lam[i, k], dp_ij,
-                              dp_f)
+                    put_entry(q, i, j, k, nx, ny, nz, dt * cn, -dt * fn_push,
+                              1.0 / (gp[i, 1] + gp[j, 1]), lam[i, k], dp_ij, dp_f)
             else:
-                fn = normal_force(E_pair, math.sqrt(reff), ov, xi_dot, A)
+                fn = normal_force(E_pair, reff, ov, xi_dot, A)
                 fn_push = fn
             ftx, fty, ftz, zx, zy, zz, st = tangential_force(
-                nx, ny, nz, vcx, vcy, vcz, hist[i, k, 0], hist[i, k, 1], hist[i, k, 2],
+                nx, ny, nz, vtx, vty, vtz, hist[i, k, 0], hist[i, k, 1], hist[i, k, 2],
                 hst[i, k], fn, dt, kt, gt, mus, mud)
             hist[i, k, 0] = zx
             hist[i, k, 1] = zy
@@ -220,23 +222,23 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
                 return
             n_wall += 1
             ai = dist
-            vcx = vix - ai * (wiy * nz - wiz * ny)
-            vcy = viy - ai * (wiz * nx - wix * nz)
-            vcz = viz - ai * (wix * ny - wiy * nx)
-            xi_dot = -(vix * nx + viy * ny + viz * nz)
+            vn = vix * nx + viy * ny + viz * nz
+            xi_dot = -vn
+            vtx = vix - vn * nx - ai * (wiy * nz - wiz * ny)
+            vty = viy - vn * ny - ai * (wiz * nx - wix * nz)
+            vtz = viz - vn * nz - ai * (wix * ny - wiy * nx)
             if split:
-                fn_push, fn = split_normal_force(E_wall, math.sqrt(ri), ov, xi_dot, A_w)
+                fn_push, fn, cn = split_normal_force(E_wall, ri, ov, xi_dot, A_w)
                 if listing:
                     q, e, x = place(False, e, x)
-                    put_entry(q, i, -1 - w, w, nx, ny, nz,
-                              dt * E_wall * math.sqrt(ri) * A_w * math.sqrt(ov), -dt * fn_push,
+                    put_entry(q, i, -1 - w, w, nx, ny, nz, dt * cn, -dt * fn_push,
                               1.0 / gp[i, 1], wlam[i, w], dp_ij, dp_f)
             else:
-                fn = normal_force(E_wall, math.sqrt(ri), ov, xi_dot, A_w)
+                fn = normal_force(E_wall, ri, ov, xi_dot, A_w)
                 fn_push = fn
             # the wall spring's memory: zeta <- decay_w zeta + v_t dt_w (1 and dt: the paper)
             ftx, fty, ftz, zx, zy, zz, st = tangential_force(
-                nx, ny, nz, vcx, vcy, vcz, whist[i, w, 0] * decay_w, whist[i, w, 1] * decay_w,
+                nx, ny, nz, vtx, vty, vtz, whist[i, w, 0] * decay_w, whist[i, w, 1] * decay_w,
                 whist[i, w, 2] * decay_w, wst[i, w], fn, dt_w, kt_w, gt_w, mus_w, mud_w)
             whist[i, w, 0] = zx
             whist[i, w, 1] = zy
@@ -293,7 +295,7 @@ def _finish(f, tau, spf, spt, chunk, cw_i, cw_f, status, errval):
     return OK
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar, wact,
                    wnear, whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f,
                    status, errval, lam, wlam, listing, dp_ij, dp_f, dp_sec):
@@ -324,7 +326,7 @@ def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
     return _finish(f, tau, spf, spt, chunk, cw_i, cw_f, status, errval)
 
 
-@njit(cache=True, fastmath=FASTMATH, parallel=True)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", parallel=True)
 def compute_forces_parallel(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
                             wact, wnear, whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i,
                             cw_f, status, errval, lam, wlam, listing, dp_ij, dp_f, dp_sec):

@@ -56,7 +56,7 @@ def wall_contact_state(grains, walls, w, vscale, mp, out):
         vcy = vy - dist * (wz * nx - wx * nz)
         vcz = vz - dist * (wx * ny - wy * nx)
         xi_dot = -(vx * nx + vy * ny + vz * nz)
-        fn = normal_force(E_wall, math.sqrt(ri), ov, xi_dot, A_w)
+        fn = normal_force(E_wall, ri, ov, xi_dot, A_w)
         vn = vcx * nx + vcy * ny + vcz * nz
         ftx = -kt_w * whist[p, w, 0] - gt_w * (vcx - vn * nx)
         fty = -kt_w * whist[p, w, 1] - gt_w * (vcy - vn * ny)
