@@ -204,7 +204,7 @@ class Status(NamedTuple):
         the result code (``OK``, ``OVERFLOW_*``, ``ERR_*``), the step it happened at, the
         grains and wall involved, the sizes an overflow needs (K, M, S), the rebuild count,
         the buffered contacts, the contacts at the last force evaluation and whether the
-        stored Gear state is already predicted.
+        stored Gear or Verlet state is already predicted (drifted).
     errval : (4,) float64
         Values of an error: the overlap (m) and the radius it is measured against (m).
     track : (4,) float64

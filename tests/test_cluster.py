@@ -87,6 +87,39 @@ def test_gear_contacts_match_brute_force_on_predicted_positions():
         assert np.array_equal(s.contacts(), ref)
 
 
+def test_verlet_fused_steps_match_single_steps_across_overflows(monkeypatch):
+    """Within one call Verlet fuses each step's second half kick with the next step's first
+    half (kick and drift). One call of 300 steps, which stops early to grow the neighbour list
+    (handing back a drifted state), must give the trajectory of 300 calls of one step, which
+    never fuse: a first half done twice or skipped would move the grains by v dt ~ 4e-6 m."""
+    import sim.simulation as simulation
+    handed_in = []                   # the `predicted` flag of every kernel call
+
+    def counting(*args):
+        handed_in.append(args[-1])
+        return run_steps(*args)
+    run_steps = simulation.run_steps
+    monkeypatch.setattr(simulation, "run_steps", counting)
+    runs = []
+    for calls, steps in ((1, 300), (300, 1)):
+        pos, rad, vel, omg = dense_cluster(speed=2.0, seed=5)
+        s = sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
+                           angular_velocity=omg, gravity=(0, 0, -10.0), dt=2e-6,
+                           integrator="verlet", skin=0.1 * R)
+        s.state.grow_neighbors(1)        # the first rebuild overflows: an early stop
+        s._needs_rebuild = True
+        for _ in range(calls):
+            s.run(steps)
+        assert s.stats().neighbour_slots > 1 and s.stats().rebuilds > 3
+        runs.append(s)
+        if calls == 1:
+            assert any(handed_in)    # the long call stopped and resumed a drifted state
+    a, b = runs
+    assert np.allclose(a.position, b.position, rtol=0, atol=1e-12)
+    assert np.allclose(a.velocity, b.velocity, rtol=0, atol=1e-9)
+    assert np.allclose(a.angular_velocity, b.angular_velocity, rtol=0, atol=1e-6)
+
+
 def _settling_pile(rebuild_every_step, integrator="gear4"):
     pos, rad, vel, omg = dense_cluster(n_side=6, spacing=2.3, speed=0.05, seed=1)
     pos[:, 2] += 1.2 * R

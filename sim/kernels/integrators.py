@@ -187,10 +187,15 @@ def verlet_first_half_parallel(tq, rq, dt, kick):
 
 
 @njit(cache=True, inline="always")
-def _verlet_second_rows(lo, hi, tq, rq, f, tau, gp, grav, kick, xref):
+def _verlet_second_rows(lo, hi, tq, rq, f, tau, gp, grav, kick, xref, dt, next_kick):
+    """Second half of rows lo:hi; with ``next_kick`` > 0 the next step's first half (kick by
+    ``next_kick``, drift by ``dt``) follows in the same pass over memory. Returns (max
+    |x - x_ref|^2 of the stored positions, max |v|^2 of the stored velocities, first
+    non-finite row or -1)."""
     d2max = 0.0
     v2max = 0.0
     bad = -1
+    then_drift = next_kick > 0.0
     for i in range(lo, hi):
         im = gp[i, 1]
         ii = gp[i, 2]
@@ -200,11 +205,19 @@ def _verlet_second_rows(lo, hi, tq, rq, f, tau, gp, grav, kick, xref):
             a = f[i, c] * im + grav[c]
             tq[2, i, c] = a
             v = tq[1, i, c] + kick * a
-            tq[1, i, c] = v
             al = tau[i, c] * ii
             rq[2, i, c] = al
-            rq[1, i, c] += kick * al
-            e = tq[0, i, c] - xref[i, c]
+            w = rq[1, i, c] + kick * al
+            x = tq[0, i, c]
+            if then_drift:              # the same expressions as _verlet_first_row
+                v = v + next_kick * a
+                x += dt * v
+                w = w + next_kick * al
+                rq[0, i, c] += dt * w
+                tq[0, i, c] = x
+            tq[1, i, c] = v
+            rq[1, i, c] = w
+            e = x - xref[i, c]
             d2 += e * e
             v2 += v * v
         if not (math.isfinite(d2) and math.isfinite(v2)) and bad < 0:
@@ -217,13 +230,15 @@ def _verlet_second_rows(lo, hi, tq, rq, f, tau, gp, grav, kick, xref):
 
 
 @njit(cache=True)
-def verlet_second_half(tq, rq, f, tau, gp, grav, kick, xref, track):
+def verlet_second_half(tq, rq, f, tau, gp, grav, kick, xref, track, dt=0.0, next_kick=0.0):
     """New accelerations from the forces and the kick v += a kick, w += dw/dt kick (in place):
     velocity Verlet's second half kick (``kick = dt/2``), or the "implicit" integrator's whole
-    kick to the free velocities (``kick = dt``). ``track`` as in :func:`gear_correct`. Returns
-    the index of a non-finite grain or -1."""
+    kick to the free velocities (``kick = dt``). With ``next_kick`` > 0 (Verlet: dt/2) the
+    next step's first half follows in the same pass (:func:`verlet_first_half` with ``dt`` and
+    ``next_kick``). ``track`` as in :func:`gear_correct`. Returns the index of a non-finite
+    grain or -1."""
     d2max, v2max, bad = _verlet_second_rows(0, gp.shape[0], tq, rq, f, tau, gp, grav, kick,
-                                            xref)
+                                            xref, dt, next_kick)
     track[0] = d2max
     track[1] = v2max
     track[2] = bad
@@ -231,12 +246,13 @@ def verlet_second_half(tq, rq, f, tau, gp, grav, kick, xref, track):
 
 
 @njit(cache=True, parallel=True)
-def verlet_second_half_parallel(tq, rq, f, tau, gp, grav, kick, xref, track, chunk, cw_f):
+def verlet_second_half_parallel(tq, rq, f, tau, gp, grav, kick, xref, track, chunk, cw_f,
+                                dt=0.0, next_kick=0.0):
     """:func:`verlet_second_half` in the row chunks of ``chunk`` on parallel threads."""
     nchunk = cw_f.shape[0]
     for c in prange(nchunk):
         d2, v2, b = _verlet_second_rows(chunk[c, 0], chunk[c, 1], tq, rq, f, tau,
-                                        gp, grav, kick, xref)
+                                        gp, grav, kick, xref, dt, next_kick)
         cw_f[c, 2] = d2
         cw_f[c, 3] = v2
         cw_f[c, 4] = b

@@ -66,8 +66,9 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
     force_rebuild, rebuild_every_step : bool
         Rebuild the list at the first step / at every step.
 
-    Gear fuses each step's corrector with the next step's predictor (one pass over memory);
-    ``predicted`` says that the state handed in is already predicted, and
+    Gear fuses each step's corrector with the next step's predictor, and Verlet each step's
+    second half kick with the next step's first half kick and drift (one pass over memory);
+    ``predicted`` says that the state handed in is already predicted (drifted), and
     ``status[ST_PREDICTED]`` says so of the state handed back (only when the call stops early
     for Python to grow an array: a completed call always ends corrected)."""
     tq, rq, gp, xref, f, tau = (grains.tq, grains.rq, grains.gp, grains.xref, grains.f,
@@ -141,20 +142,27 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
             # Verlet: kick by dt/2 and drift, forces, kick by dt/2; implicit: drift with the
             # velocities of the last solve, forces, kick by dt to the free velocities, solve
             first_kick, second_kick = (0.0, dt) if method == IMPLICIT else (0.5 * dt, 0.5 * dt)
-            if parallel:
-                verlet_first_half_parallel(tq, rq, dt, first_kick)
-            else:
-                verlet_first_half(tq, rq, dt, first_kick)
+            if not predicted:
+                if parallel:
+                    verlet_first_half_parallel(tq, rq, dt, first_kick)
+                else:
+                    verlet_first_half(tq, rq, dt, first_kick)
             code = forces_of(grains, contacts, walls, work, stat, 1.0, mp, dt, parallel,
                              listing)
             if code != OK:
                 status[ST_STEP] = s
                 return s
+            # Verlet fuses the next step's first half into this one's second (one pass over
+            # memory), except at the end; the implicit solve must come between the two
+            predicted = method == VERLET and s < n_steps - 1
+            next_kick = first_kick if predicted else 0.0
             if parallel:
                 bad = verlet_second_half_parallel(tq, rq, f, tau, gp, grav, second_kick, xref,
-                                                  track, chunk, cw_f)
+                                                  track, chunk, cw_f, dt, next_kick)
             else:
-                bad = verlet_second_half(tq, rq, f, tau, gp, grav, second_kick, xref, track)
+                bad = verlet_second_half(tq, rq, f, tau, gp, grav, second_kick, xref, track,
+                                         dt, next_kick)
+            status[ST_PREDICTED] = 1 if predicted else 0
             if method == IMPLICIT and bad < 0:      # then the dashpots, implicitly
                 dashpots_of(grains, contacts, walls, work, stat, tol_v, parallel)
         if bad >= 0:
