@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from .contact import dashpot_impulse, FASTMATH, MP_A, MP_E_PAIR, MP_E_WALL, MP_W_A, NO_CONTACT
@@ -341,8 +342,9 @@ def _sweep_list(start, stop, vel, gp, dp_ij, dp_f):
     (``benchmarks/dashpot_solve.py``'s problems, the two forms alternating)."""
     most = 0.0
     for q in range(start, stop):
-        i = dp_ij[q, 0]
+        i = np.uint32(dp_ij[q, 0])      # unsigned: no negative-index wrap (j < 0: a wall)
         j = dp_ij[q, 1]
+        ju = np.uint32(j if j >= 0 else 0)
         nx = dp_f[q, DP_NX]
         ny = dp_f[q, DP_NY]
         nz = dp_f[q, DP_NZ]
@@ -352,8 +354,8 @@ def _sweep_list(start, stop, vel, gp, dp_ij, dp_f):
         low = dp_f[q, DP_LOW] - old                 # the clamp lam >= -dt f_el, as a change
         im_i = gp[i, 1]
         if j >= 0:
-            im_j = gp[j, 1]
-            free += g * (vel[j, 0] * nx + vel[j, 1] * ny + vel[j, 2] * nz)
+            im_j = gp[ju, 1]
+            free += g * (vel[ju, 0] * nx + vel[ju, 1] * ny + vel[ju, 2] * nz)
         else:
             im_j = 0.0
         step = free - g * (vel[i, 0] * nx + vel[i, 1] * ny + vel[i, 2] * nz)
@@ -366,9 +368,9 @@ def _sweep_list(start, stop, vel, gp, dp_ij, dp_f):
         vel[i, 2] += a * nz
         if j >= 0:
             b = step * im_j
-            vel[j, 0] -= b * nx
-            vel[j, 1] -= b * ny
-            vel[j, 2] -= b * nz
+            vel[ju, 0] -= b * nx
+            vel[ju, 1] -= b * ny
+            vel[ju, 2] -= b * nz
         ch = abs(step) * (im_i + im_j)
         if ch > most:
             most = ch
