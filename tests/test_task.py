@@ -5,7 +5,8 @@ import xarray as xr
 
 from sim.hopper import HopperRun
 from workflow.study import load_study
-from workflow.task import config_from_params, run_task
+import workflow.task
+from workflow.task import CODE_COMMIT, config_from_params, run_task
 
 STUDY = "studies/tiny.toml"
 
@@ -14,7 +15,10 @@ STUDY = "studies/tiny.toml"
 def two_tasks(tmp_path_factory):
     out = tmp_path_factory.mktemp("tasks")
     tasks = load_study(STUDY).tasks()[:2]
-    paths = [run_task(t.params, out, t.name, coords=t.coords) for t in tasks]
+    with pytest.MonkeyPatch.context() as mp:
+        # the checkout "changes" while the tasks run: the files must keep the loaded commit
+        mp.setattr(workflow.task, "_git_commit", lambda: "changed-during-the-run")
+        paths = [run_task(t.params, out, t.name, coords=t.coords) for t in tasks]
     return tasks, paths
 
 
@@ -33,6 +37,7 @@ def test_task_file_round_trips(two_tasks):
     for key in ("title", "source", "references", "history", "git_commit", "numba_version",
                 "wall_time_s", "particle_steps_per_s", "kinetic_energy_at_opening_J"):
         assert key in ds.attrs, key
+    assert ds.attrs["git_commit"] == CODE_COMMIT != "changed-during-the-run"
     assert ds.attrs["seed"] == t.params["seed"]
     assert ds.attrs["hopper.D"] == t.params["hopper.D"]
     # the engine's share of each phase (hopper bench compares with the flow's throughput)

@@ -65,13 +65,25 @@ def config_from_params(params: dict) -> HopperConfig:
 
 
 def _git_commit() -> str:
+    """The commit of the checkout this module was loaded from, with ``+dirty`` when its
+    tracked files differed from that commit; "unknown" outside a git checkout."""
     here = Path(__file__).resolve().parent
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
                              text=True, timeout=5)
-        return out.stdout.strip() or "unknown"
+        commit = out.stdout.strip()
+        if not commit:
+            return "unknown"
+        dirty = subprocess.run(["git", "diff", "--quiet", "HEAD", "--", "sim", "workflow"],
+                               cwd=here.parent, capture_output=True, timeout=5).returncode
+        return commit + ("+dirty" if dirty == 1 else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
+
+
+#: the code's commit, taken when the module is imported (when a worker loads the code), not
+#: when a task file is written: a checkout changed during a long task must not relabel it
+CODE_COMMIT = _git_commit()
 
 
 def _bounds(edges):
@@ -189,7 +201,7 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
         "history": f"{now}: written by hopperflow workflow.task.run_task",
         "task": name,
         "code_version": sim.__version__,
-        "git_commit": _git_commit(),
+        "git_commit": CODE_COMMIT,
         "numba_version": numba.__version__,
         "numpy_version": np.__version__,
         "xarray_version": xr.__version__,
