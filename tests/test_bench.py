@@ -97,6 +97,26 @@ def test_save_entry_replaces_the_same_integrator_and_step_only(tmp_path):
     assert not [p for p in tmp_path.iterdir() if p.name != ".bench.json"]   # no temp file left
 
 
+def test_a_bench_of_another_size_is_kept_beside_and_the_plan_takes_the_nearest(tmp_path,
+                                                                              make_study):
+    """`hopper bench --grains 5000` (the README's quick look) must not replace the 20000-grain
+    figure that the paper-sized plans use; each plan takes the size nearest its tasks."""
+    out = tmp_path / "out"
+    save_entry(out, _entry("verlet", 5e-6, 9e6))                       # 20000 grains
+    save_entry(out, _entry("verlet", 5e-6, 1e7, grains=5000))
+    save_entry(out, _entry("verlet", 5e-6, 1.1e7, grains=5000))       # replaces its own size
+    entries = read_entries(out / ".bench.json")
+    assert sorted((e["grains"], e["particle_steps_per_s"]) for e in entries) == \
+        [(5000, 1.1e7), (20000, 9e6)]
+    assert read_throughput(out, "verlet", 5e-6, grains=20000)[0] == 9e6
+    assert read_throughput(out, "verlet", 5e-6, grains=12000)[0] == 9e6     # ratio-wise
+    rate, source = read_throughput(out, "verlet", 5e-6, grains=4000)
+    assert rate == 1.1e7 and "5000 grains" in source
+    assert read_throughput(out, "verlet", 1e-5, grains=5000)[0] == 1.1e7   # nearest step too
+    rows, tp = plan(_study(make_study, "verlet", 5e-6), out)          # 200-grain tasks
+    assert rows[0].throughput == 1.1e7
+
+
 def test_save_entry_upgrades_an_old_file_and_replaces_an_unreadable_one(tmp_path):
     (tmp_path / ".bench.json").write_text(json.dumps({"particle_steps_per_s": 7e6}))
     save_entry(tmp_path, _entry("verlet", 5e-6, 9e6))

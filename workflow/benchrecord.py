@@ -1,10 +1,11 @@
 """The bench record ``<output>/.bench.json``: the throughput ``hopper bench`` measured, one
-entry per integrator and time step (and, for the implicit integrator, dashpot tolerance).
+entry per integrator, time step (and, for the implicit integrator, dashpot tolerance) and
+number of grains.
 
 ``hopper bench`` (:mod:`workflow.bench`) adds its result with :func:`save_entry`, replacing
-the entry of the same integrator and step and keeping the others; ``hopper plan``
-(:mod:`workflow.plan`) picks the entry of a study's integrator and step with
-:func:`select_entry`. The file (version 2)::
+the entry of the same integrator, step and grains and keeping the others; ``hopper plan``
+(:mod:`workflow.plan`) picks the entry of a study's integrator and step, nearest to its
+tasks' grains, with :func:`select_entry`. The file (version 2)::
 
     {"format": "hopperflow-bench", "version": 2,
      "entries": [{"integrator": "gear4", "dt": 1e-06, "particle_steps_per_s": 7.1e6, ...},
@@ -29,8 +30,8 @@ from .atomic import write_text_atomic
 
 __all__ = ["BENCH_FILE", "DEFAULT_INTEGRATOR", "DEFAULT_DT", "DEFAULT_DASHPOT_TOLERANCE",
            "THROUGHPUT_KEYS", "record_path", "dashpot_key", "nondefault_tolerance",
-           "entry_key", "entry_throughput", "entry_throughput_for", "read_entries",
-           "merge_entry", "save_entry", "same_step", "same_tolerance", "select_entry",
+           "entry_key", "entry_grains", "entry_throughput", "entry_throughput_for",
+           "read_entries", "merge_entry", "save_entry", "same_step", "same_tolerance", "select_entry",
            "describe_key"]
 
 BENCH_FILE = ".bench.json"
@@ -83,6 +84,25 @@ def same_tolerance(a: float | None, b: float | None) -> bool:
 def _same_key(a: tuple, b: tuple) -> bool:
     """Whether two :func:`entry_key` keys are the same bench: integrator, step and tolerance."""
     return a[0] == b[0] and same_step(a[1], b[1]) and same_tolerance(a[2], b[2])
+
+
+def entry_grains(entry: dict) -> int | None:
+    """The number of grains a bench entry timed, or ``None`` when it does not say."""
+    g = entry.get("grains")
+    return int(g) if isinstance(g, int) and not isinstance(g, bool) and g > 0 else None
+
+
+def _same_bench(a: dict, b: dict) -> bool:
+    """Whether two entries are the same measurement: key and number of grains (a bench of
+    5000 grains does not replace one of 20000: the throughput per grain depends on it)."""
+    return _same_key(entry_key(a), entry_key(b)) and entry_grains(a) == entry_grains(b)
+
+
+def _grains_distance(entry: dict, grains: int | None) -> float:
+    """How far (ratio-wise) an entry's grain count is from ``grains``; 0 when either is
+    unknown."""
+    g = entry_grains(entry)
+    return 0.0 if grains is None or g is None else abs(math.log(g / grains))
 
 
 def entry_throughput(entry: dict) -> float | None:
@@ -169,12 +189,11 @@ def same_step(a: float, b: float) -> bool:
 
 
 def merge_entry(entries: list[dict], entry: dict) -> list[dict]:
-    """``entries`` with ``entry`` in place of the one of the same integrator, step and
-    dashpot tolerance (or appended); every entry named by its ``integrator`` and ``dt``
-    (and an implicit one by its ``dashpot_tolerance``) explicitly."""
-    key = entry_key(entry)
-    return sorted([_named(e) for e in entries if not _same_key(entry_key(e), key)]
-                  + [_named(entry)], key=entry_key)
+    """``entries`` with ``entry`` in place of the one of the same integrator, step, dashpot
+    tolerance and number of grains (or appended); every entry named by its ``integrator``
+    and ``dt`` (and an implicit one by its ``dashpot_tolerance``) explicitly."""
+    return sorted([_named(e) for e in entries if not _same_bench(e, entry)]
+                  + [_named(entry)], key=lambda e: (*entry_key(e), entry_grains(e) or 0))
 
 
 def _named(entry: dict) -> dict:
@@ -186,7 +205,8 @@ def _named(entry: dict) -> dict:
 
 def save_entry(output: str | os.PathLike, entry: dict, log=print) -> tuple[Path, int]:
     """Add one bench result to ``<output>/.bench.json`` (written atomically), replacing the
-    entry of the same integrator, step and dashpot tolerance and keeping the others.
+    entry of the same integrator, step, dashpot tolerance and number of grains and keeping
+    the others.
 
     Parameters
     ----------
@@ -219,10 +239,13 @@ def save_entry(output: str | os.PathLike, entry: dict, log=print) -> tuple[Path,
 
 
 def select_entry(entries: list[dict], integrator: str, dt: float,
-                 dashpot_tolerance: float | None = None) -> tuple[dict | None, bool]:
+                 dashpot_tolerance: float | None = None,
+                 grains: int | None = None) -> tuple[dict | None, bool]:
     """The entry for ``integrator`` at step ``dt`` (and, implicit, ``dashpot_tolerance``):
     the exact one, else the one of the same integrator with the nearest step (ratio-wise,
-    ties to the smaller step), among those of the same tolerance if there are any.
+    ties to the smaller step), among those of the same tolerance if there are any. Among
+    entries of the same key, the one whose number of grains is nearest to ``grains``
+    (ratio-wise; ties to the larger bench).
 
     Parameters
     ----------
@@ -234,6 +257,8 @@ def select_entry(entries: list[dict], integrator: str, dt: float,
     dashpot_tolerance : float, optional
         m/s; the implicit integrator's (default :data:`DEFAULT_DASHPOT_TOLERANCE`), ignored
         for the others.
+    grains : int, optional
+        The tasks' number of grains; without it the first entry of a key is taken.
 
     Returns
     -------
@@ -244,14 +269,17 @@ def select_entry(entries: list[dict], integrator: str, dt: float,
     """
     key = (integrator, dt, dashpot_key(integrator, dashpot_tolerance))
     same = [e for e in entries if entry_key(e)[0] == integrator]
-    for e in same:
-        if _same_key(entry_key(e), key):
-            return e, True
+
+    def nearest_grains(es):
+        return min(es, key=lambda e: (_grains_distance(e, grains), -(entry_grains(e) or 0)))
+    exact = [e for e in same if _same_key(entry_key(e), key)]
+    if exact:
+        return nearest_grains(exact), True
     if not same:
         return None, False
     same = [e for e in same if same_tolerance(entry_key(e)[2], key[2])] or same
-    near = min(same, key=lambda e: (abs(math.log(entry_key(e)[1] / dt)), entry_key(e)[1]))
-    return near, False
+    step = min(same, key=lambda e: (abs(math.log(entry_key(e)[1] / dt)), entry_key(e)[1]))
+    return nearest_grains([e for e in same if _same_key(entry_key(e), entry_key(step))]), False
 
 
 def describe_key(integrator: str, dt: float, dashpot_tolerance: float | None = None) -> str:

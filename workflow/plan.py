@@ -65,7 +65,7 @@ def _entry_label(entry: dict) -> str:
 
 def _throughput_from(path: Path, entries: list[dict] | None, integrator: str,
                      dt: float, dashpot_tolerance: float | None = None,
-                     threads: int = 1) -> tuple[float, str]:
+                     threads: int = 1, grains: int | None = None) -> tuple[float, str]:
     """:func:`read_throughput` from an already read record (:func:`_load_record`)."""
     cmd = _bench_command(integrator, dt, dashpot_tolerance)
     if entries is None:
@@ -73,7 +73,7 @@ def _throughput_from(path: Path, entries: list[dict] | None, integrator: str,
     if not entries:
         return DEFAULT_THROUGHPUT, (f"default; {path} has no usable "
                                     f"'{THROUGHPUT_KEYS[0]}' — run `{cmd}`")
-    entry, exact = select_entry(entries, integrator, dt, dashpot_tolerance)
+    entry, exact = select_entry(entries, integrator, dt, dashpot_tolerance, grains)
     if entry is None:
         have = ", ".join(describe_key(*entry_key(e)) for e in entries)
         return DEFAULT_THROUGHPUT, (f"default; {path} has no record for {integrator} "
@@ -93,7 +93,8 @@ def _throughput_from(path: Path, entries: list[dict] | None, integrator: str,
 
 def read_throughput(output: str | os.PathLike = "outputs", integrator: str = DEFAULT_INTEGRATOR,
                     dt: float = DEFAULT_DT, threads: int = 1,
-                    dashpot_tolerance: float | None = None) -> tuple[float, str]:
+                    dashpot_tolerance: float | None = None,
+                    grains: int | None = None) -> tuple[float, str]:
     """Particle-steps per second for cost estimates of ``integrator`` at step ``dt``, and
     where the number came from.
 
@@ -114,6 +115,10 @@ def read_throughput(output: str | os.PathLike = "outputs", integrator: str = DEF
     dashpot_tolerance : float, optional
         The implicit integrator's ``protocol.dashpot_tolerance``, m/s (default 1e-7): the
         sweeps, and so the throughput, depend on it.
+    grains : int, optional
+        The tasks' number of grains: of several benches of the same scheme, the one of the
+        nearest size is used (the throughput per grain depends on the size through the
+        caches).
 
     Returns
     -------
@@ -125,7 +130,8 @@ def read_throughput(output: str | os.PathLike = "outputs", integrator: str = DEF
         Where ``throughput`` came from (which record, or why the default), for the plan's
         header.
     """
-    return _throughput_from(*_load_record(output), integrator, dt, dashpot_tolerance, threads)
+    return _throughput_from(*_load_record(output), integrator, dt, dashpot_tolerance, threads,
+                            grains)
 
 
 @dataclasses.dataclass
@@ -190,8 +196,12 @@ def plan(study: Study, output: str | os.PathLike = "outputs"
     path, entries = _load_record(output)
     tasks = study.tasks()
     threads = int(study.execution["threads_per_task"])
-    throughputs = {k: _throughput_from(path, entries, *k, threads=threads)
-                   for k in [_task_key(t.params) for t in tasks] or [_task_key(study.base)]}
+    grains: dict[tuple, int] = {}      # the largest task of each key
+    for p in [t.params for t in tasks] or [study.base]:
+        k = _task_key(p)
+        grains[k] = max(grains.get(k, 0), int(p["grains.count"]))
+    throughputs = {k: _throughput_from(path, entries, *k, threads=threads, grains=g)
+                   for k, g in grains.items()}
     rows = []
     for t in tasks:
         paths = task_paths(sdir, t.name)
