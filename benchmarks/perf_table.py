@@ -13,7 +13,8 @@ repetitions; every ratio is of two figures measured in this run):
 2. The 2-thread speed-up: ``hopper bench --threads 2`` (Verlet 5e-6 s, 20000 grains: the
    serial engine is timed in the same call).
 3. In-task against bench: one 20000-grain task (Verlet 5e-6 s, 2 threads, through
-   ``hopper run`` and dask) whose task file records the flow phase's throughput
+   ``hopper run`` and dask, after a small task that fills Numba's cache with the kernels
+   only a task calls) whose task file records the flow phase's throughput
    (``flow_particle_steps_per_s``, protocol included); divided by step 2's 2-thread figure.
 4. Per core against LAMMPS: ``benchmarks/compare_lammps.py`` on the 5000-grain settled bed
    (hopperflow's Verlet against ``pair_style gran/hertz/history``, both at dt = 1e-6 s, one
@@ -103,11 +104,12 @@ def study_wall(study_path: Path, bench_dir: Path, workers: int = 2) -> tuple[flo
     return task_time / workers, len(rows), "; ".join(src for _, src in throughputs.values())
 
 
-def in_task(tmp: Path, grains: int, threads: int, settle: float, duration: float) -> dict:
+def in_task(tmp: Path, grains: int, threads: int, settle: float, duration: float,
+            name: str = "intask") -> dict:
     """One task through ``hopper run`` (dask, one worker); its task file's timing attrs."""
     import xarray as xr
-    study = tmp / "intask.toml"
-    write_text_atomic(study, f"""name = "intask"
+    study = tmp / f"{name}.toml"
+    write_text_atomic(study, f"""name = "{name}"
 seed = 1
 [grid]
 D = [8]
@@ -129,7 +131,7 @@ threads_per_task = {threads}
 """)
     t0 = time.perf_counter()
     hopper("run", str(study), "--output", str(tmp / "runs"))
-    files = sorted((tmp / "runs" / "intask" / "tasks").glob("*.nc"))
+    files = sorted((tmp / "runs" / name / "tasks").glob("*.nc"))
     with xr.open_dataset(files[0]) as ds:
         attrs = {k: float(v) for k, v in ds.attrs.items()
                  if k.startswith(("flow_", "settle_")) or k in ("particle_steps_per_s",
@@ -191,6 +193,10 @@ def main(argv=None) -> int:
                                                  "serial_particle_steps_per_s",
                                                  "threads_speedup", "threads_speedup_settled")}
         settle, duration = (0.1, 0.1) if a.quick else (0.2, 0.3)
+        # a small task first compiles the kernels that only a task calls (binning, the wall
+        # contacts, reinsertion) into Numba's cache: a cold cache put their compilation into
+        # the measured task's flow phase (2 % of it in a fresh checkout)
+        in_task(tmp, 2000, 2, 0.01, 0.11, name="warmup")    # 0.11 s: one reinsertion
         task = in_task(tmp, grains, 2, settle, duration)
         result["in_task"] = {**task, "ratio_to_bench":
                              task["flow_particle_steps_per_s"] / b2["particle_steps_per_s"]}
