@@ -31,8 +31,8 @@ from .atomic import write_text_atomic
 __all__ = ["BENCH_FILE", "DEFAULT_INTEGRATOR", "DEFAULT_DT", "DEFAULT_DASHPOT_TOLERANCE",
            "THROUGHPUT_KEYS", "record_path", "dashpot_key", "nondefault_tolerance",
            "entry_key", "entry_grains", "entry_throughput", "entry_throughput_for",
-           "read_entries", "merge_entry", "save_entry", "same_step", "same_tolerance", "select_entry",
-           "describe_key"]
+           "read_entries", "merge_entry", "save_entry", "same_step", "same_tolerance",
+           "select_entry", "describe_key"]
 
 BENCH_FILE = ".bench.json"
 FORMAT = "hopperflow-bench"
