@@ -45,6 +45,14 @@ SLIDING = 2
 
 
 @njit(cache=True, inline="always")
+def _viscoelastic_hertz(k, xi, xi_dot, A):
+    """``f_n = max(0, k (xi + A dxi/dt))``, N, with ``k = E_eff sqrt(R_eff xi)`` in N m-1: the
+    paper's law (eqs. 2–3), once for :func:`normal_force` and :func:`split_normal_force`."""
+    f = k * (xi + A * xi_dot)
+    return f if f > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always")
 def normal_force(E_eff, R_eff, xi, xi_dot, A):
     """Viscoelastic Hertz normal force magnitude (paper eqs. 2–3), N.
 
@@ -53,8 +61,7 @@ def normal_force(E_eff, R_eff, xi, xi_dot, A):
     (``sqrt(R_eff) sqrt(xi)`` taken as one square root.) Parameters: E_eff in Pa, R_eff in m,
     xi in m (> 0), xi_dot in m s-1, A in s.
     """
-    f = E_eff * math.sqrt(R_eff * xi) * (xi + A * xi_dot)
-    return f if f > 0.0 else 0.0
+    return _viscoelastic_hertz(E_eff * math.sqrt(R_eff * xi), xi, xi_dot, A)
 
 
 @njit(cache=True, inline="always")
@@ -94,8 +101,7 @@ def split_normal_force(E_eff, R_eff, xi, xi_dot, A):
     paper's law. Units as in :func:`normal_force`.
     """
     k = E_eff * math.sqrt(R_eff * xi)
-    f = k * (xi + A * xi_dot)
-    return k * xi, (f if f > 0.0 else 0.0), k * A
+    return k * xi, _viscoelastic_hertz(k, xi, xi_dot, A), k * A
 
 
 @njit(cache=True, inline="always")
