@@ -65,8 +65,9 @@ def config_from_params(params: dict) -> HopperConfig:
 
 
 def _git_commit() -> str:
-    """The commit of the checkout this module was loaded from, with ``+dirty`` when its
-    tracked files differed from that commit; "unknown" outside a git checkout."""
+    """The commit of the checkout this module was loaded from, with ``+dirty`` when the
+    code's folders, ``sim/`` and ``workflow/``, differed from that commit; "unknown" outside a
+    git checkout."""
     here = Path(__file__).resolve().parent
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
