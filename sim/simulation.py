@@ -168,7 +168,7 @@ class Simulation:
     # ------------------------------------------------------------------ growth
     def _check_spill(self):
         st = self.state
-        need = partition(st.contacts, st.work)
+        need = partition(st.contacts, st.walls, st.work)
         if need > st.work.spf.shape[1]:
             st.grow_spill(int(need * 1.25) + 16)
         if st.dashpots:

@@ -68,3 +68,50 @@ def test_parallel_rebuild_builds_the_serial_list_slot_for_slot():
         assert np.array_equal(ca.hist[p, :n[p]], cb.hist[p, :n[p]]), p
     assert np.array_equal(wa.wnear, wb.wnear) and wa.wnear.sum() > 0
     assert np.array_equal(a.state.grains.xref, b.state.grains.xref)
+
+
+def _reference_cost(contacts, walls):
+    """forces.partition's modelled work of each row, in NumPy: (N,) int."""
+    from sim.kernels import forces as fk
+
+    nb, nbc, hst = contacts.nb, contacts.nbc, contacts.hst
+    in_row = np.arange(nb.shape[1])[None, :] < nbc[:, None]
+    return (fk.COST_ROW + fk.COST_ENTRY * nbc + fk.COST_CONTACT * ((hst != 0) & in_row).sum(1)
+            + fk.COST_WALL * (walls.wnear != 0).sum(1))
+
+
+def _reference_partition(contacts, walls, nchunk):
+    """The chunk bounds and spill rows of forces.partition, from the cost model in NumPy."""
+    nb, nbc = contacts.nb, contacts.nbc
+    cost = _reference_cost(contacts, walls)
+    before = np.concatenate([[0], np.cumsum(cost)[:-1]])    # the work of the rows before i
+    bounds = [0] + [int(np.argmax(before * nchunk >= c * cost.sum())) for c in
+                    range(1, nchunk)] + [len(cost)]
+    spill = []
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        top = max([hi] + [int(nb[i, :nbc[i]].max()) + 1 for i in range(lo, hi) if nbc[i]])
+        spill.append(top - hi)
+    return bounds, spill
+
+
+@pytest.mark.parametrize("nchunk", [2, 3])
+def test_partition_splits_the_modelled_work_evenly(nchunk):
+    """forces.partition against its cost model written out in NumPy: the same chunk bounds and
+    spill rows, and no chunk's modelled work more than one row's above the mean."""
+    from sim.kernels import forces as fk
+    from sim.state import EngineState
+
+    s = _pile(1, "verlet")
+    s.run(300)
+    st = s.state
+    work = EngineState(st.grains.tq, st.grains.rq, st.grains.gp, s.position, st.walls.wkind,
+                       st.walls.wpar, nchunk).work
+    most = fk.partition(st.contacts, st.walls, work)
+    bounds, spill = _reference_partition(st.contacts, st.walls, nchunk)
+    assert work.chunk[:, 0].tolist() == bounds[:-1]
+    assert work.chunk[:, 1].tolist() == bounds[1:]
+    assert work.chunk[:, 2].tolist() == spill and most == max(spill)
+    cost = _reference_cost(st.contacts, st.walls)
+    per_chunk = [cost[lo:hi].sum() for lo, hi in zip(bounds[:-1], bounds[1:])]
+    assert max(per_chunk) - cost.sum() / nchunk <= cost.max()
+    assert (st.walls.wnear != 0).sum() > 0 and s.n_contacts[0] > 300

@@ -368,23 +368,42 @@ def forces_of(grains, contacts, walls, work, stat, vscale, mp, dt, parallel, lis
                           work.dp_f, work.dp_sec)
 
 
+#: cost weights of :func:`partition`: a row, a list entry, a live contact on top of its
+#: entry, a wall candidate. Measured in situ on 2 threads (the cycle counts of each chunk's
+#: force pass, 20000 grains, flowing and settled, Verlet 5e-6 s; README, "Two threads"): with
+#: the earlier weights 1, 1, 2, 0 the chunk holding the top of the bed ran 2.3-3 % over the
+#: mean, with these 0.2-1 %.
+COST_ROW, COST_ENTRY, COST_CONTACT, COST_WALL = 20, 13, 4, 23
+
+
+@njit(cache=True, inline="always")
+def _row_cost(i, nbc, hst, wnear):
+    cost = COST_ROW + COST_ENTRY * nbc[i]
+    for k in range(nbc[i]):
+        if hst[i, k] != 0:
+            cost += COST_CONTACT
+    for w in range(wnear.shape[1]):
+        if wnear[i, w] != 0:
+            cost += COST_WALL
+    return cost
+
+
 @njit(cache=True)
-def partition(contacts, work):
+def partition(contacts, walls, work):
     """Split the rows into T = ``work.chunk.shape[0]`` contiguous chunks of about equal work and
     size their spill buffers; ``chunk[c] = [lo, hi, spill rows]``. Returns the most spill rows.
 
-    The work of a row is estimated as 1 + its list entries + 2 x its live contacts (the
-    compressed bottom of a bed has far more contacts per grain than its top, so equal row
-    counts would leave one thread idle)."""
+    The work of a row is estimated as ``COST_ROW + COST_ENTRY x`` its list entries ``+
+    COST_CONTACT x`` its live contacts ``+ COST_WALL x`` its wall candidates (the compressed
+    bottom of a bed has far more contacts per grain than its top, so equal row counts would
+    leave one thread idle)."""
     nb, nbc, hst, chunk = contacts.nb, contacts.nbc, contacts.hst, work.chunk
+    wnear = walls.wnear
     n = nb.shape[0]
     nchunk = chunk.shape[0]
     total = 0
     for i in range(n):
-        total += 1 + nbc[i]
-        for k in range(nbc[i]):
-            if hst[i, k] != 0:
-                total += 2
+        total += _row_cost(i, nbc, hst, wnear)
     c = 0
     acc = 0
     chunk[0, 0] = 0
@@ -393,10 +412,7 @@ def partition(contacts, work):
             chunk[c, 1] = i
             c += 1
             chunk[c, 0] = i
-        acc += 1 + nbc[i]
-        for k in range(nbc[i]):
-            if hst[i, k] != 0:
-                acc += 2
+        acc += _row_cost(i, nbc, hst, wnear)
     chunk[c, 1] = n
     for r in range(c + 1, nchunk):          # degenerate: more chunks than rows
         chunk[r, 0] = n

@@ -130,13 +130,13 @@ def gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track, then_predict=Fal
 
 
 @njit(cache=True, parallel=True)
-def gear_correct_parallel(tq, rq, f, tau, gp, grav, dt, gc, xref, track, chunk, cw_f,
-                          then_predict):
-    """:func:`gear_correct` in the row chunks ``chunk[c, 0]:chunk[c, 1]`` on parallel
-    threads."""
+def gear_correct_parallel(tq, rq, f, tau, gp, grav, dt, gc, xref, track, cw_f, then_predict):
+    """:func:`gear_correct` in T = ``cw_f.shape[0]`` equal blocks of rows on parallel threads
+    (every row costs the same here, unlike in the force pass)."""
     nchunk = cw_f.shape[0]
+    n = gp.shape[0]
     for c in prange(nchunk):
-        d2, v2, b = _gear_correct_rows(chunk[c, 0], chunk[c, 1], tq, rq, f, tau,
+        d2, v2, b = _gear_correct_rows(n * c // nchunk, n * (c + 1) // nchunk, tq, rq, f, tau,
                                        gp, grav, dt, gc, xref, then_predict)
         cw_f[c, 2] = d2
         cw_f[c, 3] = v2
@@ -246,12 +246,14 @@ def verlet_second_half(tq, rq, f, tau, gp, grav, kick, xref, track, dt=0.0, next
 
 
 @njit(cache=True, parallel=True)
-def verlet_second_half_parallel(tq, rq, f, tau, gp, grav, kick, xref, track, chunk, cw_f,
-                                dt=0.0, next_kick=0.0):
-    """:func:`verlet_second_half` in the row chunks of ``chunk`` on parallel threads."""
+def verlet_second_half_parallel(tq, rq, f, tau, gp, grav, kick, xref, track, cw_f, dt=0.0,
+                                next_kick=0.0):
+    """:func:`verlet_second_half` in T = ``cw_f.shape[0]`` equal blocks of rows on parallel
+    threads (as :func:`gear_correct_parallel`)."""
     nchunk = cw_f.shape[0]
+    n = gp.shape[0]
     for c in prange(nchunk):
-        d2, v2, b = _verlet_second_rows(chunk[c, 0], chunk[c, 1], tq, rq, f, tau,
+        d2, v2, b = _verlet_second_rows(n * c // nchunk, n * (c + 1) // nchunk, tq, rq, f, tau,
                                         gp, grav, kick, xref, dt, next_kick)
         cw_f[c, 2] = d2
         cw_f[c, 3] = v2

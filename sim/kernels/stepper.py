@@ -9,8 +9,9 @@ The neighbour list is rebuilt at the start of a step when a grain may have moved
 half the skin by the end of it: ``sqrt(max |x - x_ref|^2) + 2 v_max dt > skin/2``.
 
 The arrays come in the engine's five containers (:mod:`sim.state`). With ``parallel`` the
-force and integration kernels run in T = ``work.cw_i.shape[0]`` chunks on Numba's threads
-(see :mod:`sim.kernels.forces`); so do the rebuild's list and wall candidates
+force kernels run in T = ``work.cw_i.shape[0]`` chunks of about equal work on Numba's threads
+(see :mod:`sim.kernels.forces`), the integration kernels in T equal blocks of rows; so do the
+rebuild's list and wall candidates
 (:func:`sim.kernels.neighbors.build_and_scatter_parallel`), while its sort and spring restore
 stay serial.
 """
@@ -73,7 +74,7 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
     for Python to grow an array: a completed call always ends corrected)."""
     tq, rq, gp, xref, f, tau = (grains.tq, grains.rq, grains.gp, grains.xref, grains.f,
                                 grains.tau)
-    chunk, cw_f = work.chunk, work.cw_f
+    cw_f = work.cw_f
     status, track = stat.status, stat.track
     status[ST_CODE] = OK
     status[ST_PREDICTED] = 1 if predicted else 0
@@ -104,7 +105,7 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
                 return s
             track[0] = 0.0
             force_rebuild = False
-            widest = partition(contacts, work)
+            widest = partition(contacts, walls, work)
             if widest > work.spf.shape[1]:
                 status[ST_CODE] = OVERFLOW_SPILL
                 status[ST_NEED_S] = widest
@@ -134,7 +135,7 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
             predicted = s < n_steps - 1            # fuse the next predictor, except at the end
             if parallel:
                 bad = gear_correct_parallel(tq, rq, f, tau, gp, grav, dt, gc, xref, track,
-                                            chunk, cw_f, predicted)
+                                            cw_f, predicted)
             else:
                 bad = gear_correct(tq, rq, f, tau, gp, grav, dt, gc, xref, track, predicted)
             status[ST_PREDICTED] = 1 if predicted else 0
@@ -158,7 +159,7 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
             next_kick = first_kick if predicted else 0.0
             if parallel:
                 bad = verlet_second_half_parallel(tq, rq, f, tau, gp, grav, second_kick, xref,
-                                                  track, chunk, cw_f, dt, next_kick)
+                                                  track, cw_f, dt, next_kick)
             else:
                 bad = verlet_second_half(tq, rq, f, tau, gp, grav, second_kick, xref, track,
                                          dt, next_kick)
