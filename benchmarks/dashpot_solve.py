@@ -71,7 +71,7 @@ def record(s, count):
         v_end = g.tq[1].copy()
         vstar = v_end.copy()
         _free_velocities(vstar, g.gp, work.dp_ij, work.dp_f, n)
-        args = (g.tq[0].copy(), vstar, g.gp.copy(), c.nb.copy(), c.nbc.copy(), c.hst.copy(),
+        args = (g.tq[0].copy(), vstar, g.gp.copy(), c.nbs.copy(), c.nb.copy(), c.hst.copy(),
                 w.wkind.copy(), w.wpar.copy(), w.wnear.copy(), w.wst.copy(), s.mp.copy(),
                 s.dt, lam0, wlam0)
         out.append((args, v_end, n))
@@ -82,7 +82,7 @@ def _list_arrays(args, n_grains):
     """The compact list's arrays for one recorded solve, allocated and touched once (so that
     no page fault of a fresh allocation lands in the timed solve)."""
     dp_sec = np.zeros((1, 4), np.int64)
-    need = dl.dashpot_list_need(args[4], args[8], one_chunk(n_grains), dp_sec)
+    need = dl.dashpot_list_need(args[3], args[8], one_chunk(n_grains), dp_sec)
     return np.ones((need, 3), np.int32), np.ones((need, dl.DP_COLUMNS)), dp_sec
 
 
@@ -94,10 +94,10 @@ def replay(problems, lists, tol=dk.TOL_V):
     (:func:`sim.kernels.dissipation.solve_list`: the warm start, the sweeps, the store)."""
     t, sweeps, err = 0.0, [], 0.0
     for (args, v_end, n), (dp_ij, dp_f, dp_sec) in zip(problems, lists):
-        pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam0, wlam0 = args
+        pos, vel, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam0, wlam0 = args
         for timed in (False, True):   # untimed first: the caches as warm as in the stepper
             v, lam, wlam = vel.copy(), lam0.copy(), wlam0.copy()
-            dk.gather_compact(pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam,
+            dk.gather_compact(pos, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam,
                               one_chunk(len(v)), dp_ij, dp_f, dp_sec)
             t0 = time.perf_counter()
             done = dk.solve_list(v, gp, lam, wlam, np.zeros(4), tol, dk.MAX_SWEEPS, dp_ij, dp_f,

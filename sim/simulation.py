@@ -22,7 +22,7 @@ from .kernels.dashlist import dashpot_list_need
 from .kernels.dissipation import TOL_V, TOL_V_RANGE
 from .kernels.forces import forces_of, partition
 from .kernels.wallstats import wall_contact_state
-from .state import EngineState
+from .state import EngineState, list_rows
 
 #: integrator names → (kernel method, number of stored values)
 INTEGRATORS = {"gear4": (GEAR, 5), "verlet": (VERLET, 3), "implicit": (IMPLICIT, 3)}
@@ -176,7 +176,7 @@ class Simulation:
 
     def _check_dashpot_list(self):
         st = self.state
-        need = dashpot_list_need(st.contacts.nbc, st.walls.wnear, st.work.chunk, st.work.dp_sec)
+        need = dashpot_list_need(st.contacts.nbs, st.walls.wnear, st.work.chunk, st.work.dp_sec)
         if need > st.work.dp_ij.shape[0]:
             st.grow_dashpot_list(int(need * 1.25) + 64)
 
@@ -203,7 +203,8 @@ class Simulation:
             code = nbk.build_and_scatter(*st.containers(), self.skin)
             if code == nbk.OVERFLOW_NEIGHBORS:
                 need = int(st.status.status[nbk.ST_NEED_K])
-                st.grow_neighbors(max(need + 2, int(st.contacts.nb.shape[1] * 1.5)))
+                if need > st.contacts.nb.shape[0]:
+                    st.grow_neighbors(max(need, int(st.contacts.nb.shape[0] * 1.25)))
                 continue
             if code != nbk.OK:
                 self._raise(code)
@@ -365,11 +366,10 @@ class Simulation:
         """Grain–grain pairs in contact at the last force evaluation, (P, 2) int, original
         indices with i < j."""
         c, ids = self.state.contacts, self.state.grains.ids
-        k = np.arange(c.nb.shape[1])[None, :]
-        live = (c.hst != 0) & (k < c.nbc[:, None])
-        rows, cols = np.nonzero(live)
-        a = ids[rows]
-        b = ids[c.nb[rows, cols]]
+        used = int(c.nbs[-1])
+        live = c.hst[:used] != 0
+        a = ids[list_rows(c)[live]]
+        b = ids[c.nb[:used][live]]
         pairs = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
         return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))] if len(pairs) else pairs
 
@@ -402,7 +402,7 @@ class Simulation:
         return self.state.nbytes()
 
     def stats(self, reset=False):
-        """The engine's bookkeeping: rebuilds, neighbour slots, buffer sizes, contacts, memory
+        """The engine's bookkeeping: rebuilds, list entries and capacity, buffer sizes, contacts, memory
         and (implicit integrator) dashpot sweeps, as a :class:`sim.state.EngineStats`;
         ``reset`` restarts the sweep count."""
         return self.state.stats(reset)
@@ -452,12 +452,12 @@ class Simulation:
         w.wst[slots] = 0
         moved = np.zeros(self.n, dtype=bool)
         moved[slots] = True
-        k = np.arange(c.nb.shape[1])[None, :]
-        touch = (moved[:, None] | moved[c.nb]) & (k < c.nbc[:, None])
-        c.hst[touch] = 0
-        c.hist[touch] = 0.0
+        used = int(c.nbs[-1])
+        touch = moved[list_rows(c)] | moved[c.nb[:used]]
+        c.hst[:used][touch] = 0
+        c.hist[:used][touch] = 0.0
         if self.state.dashpots:
-            c.lam[touch] = 0.0
+            c.lam[:used][touch] = 0.0
             w.wlam[slots] = 0.0
         self._needs_rebuild = True
         track = self.state.status.track

@@ -5,7 +5,7 @@ accepts them as kernel arguments; the kernels read their fields by name). Each c
 docstring is the legend of its fields: meaning, unit, dtype and shape. Shapes use
 
 * N: grains; V: stored integrator values (5 for Gear, 3 for Verlet);
-* K: neighbour slots per grain (grows); W: walls; P: wall parameters
+* E: neighbour-list entries allowed (grows); W: walls; P: wall parameters
   (:func:`sim.walls.pack_walls`);
 * M: contact-buffer rows (grows); C: cells allowed (``max_cells``);
 * T: row chunks = threads; S: spill rows per chunk (grows).
@@ -27,6 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .kernels import neighbors as nbk
+from .kernels.neighbors import even_sections
 from .kernels.dashlist import DP_COLUMNS
 from .kernels.forces import CW_SIZE
 
@@ -66,30 +67,33 @@ class Grains(NamedTuple):
 
 
 class Contacts(NamedTuple):
-    """The Verlet half list and the grain–grain contact springs, slot order.
+    """The Verlet half list and the grain–grain contact springs, slot order, in compressed
+    rows (CSR): the entries of row p are ``nbs[p]:nbs[p + 1]``.
 
     Row p holds the grains q > p closer than ``R_p + R_q + skin`` at the last rebuild; a pair's
-    spring lives in the row of its lower slot.
+    spring lives in the row of its lower slot. The rows are packed, so the arrays hold the
+    list's entries plus a margin, whatever the longest row (E: entry capacity, grows on
+    overflow).
 
     Fields
     ------
-    nb : (N, K) int32
-        Neighbour slots of each row (the first ``nbc[p]`` are valid).
-    nbc : (N,) int32
-        Number of valid entries of each row.
-    hist : (N, K, 3) float64
-        Tangential spring ``zeta`` of the pair (p, nb[p, k]), m (paper eq. 4); 0 without
-        contact.
-    hst : (N, K) int8
+    nbs : (N + 1,) int64
+        Row starts: the entries of row p are ``nbs[p]:nbs[p + 1]``; ``nbs[N]`` is the number of
+        entries.
+    nb : (E,) int32
+        Neighbour slot of each entry.
+    hist : (E, 3) float64
+        Tangential spring ``zeta`` of the entry's pair, m (paper eq. 4); 0 without contact.
+    hst : (E,) int8
         State of that contact: 0 no contact, 1 sticking, 2 sliding
         (:data:`sim.kernels.contact.NO_CONTACT`, ``STICKING``, ``SLIDING``).
-    lam : (N, K) float64, or (N, 0) for the explicit integrators
+    lam : (E,) float64, or (0,) for the explicit integrators
         The "implicit" integrator's normal dashpot impulse of the pair over the last step, N s
         (:mod:`sim.kernels.dissipation`): the next solve's warm start, carried through
         rebuilds with the spring and checkpointed (0 without contact).
     """
+    nbs: np.ndarray
     nb: np.ndarray
-    nbc: np.ndarray
     hist: np.ndarray
     hst: np.ndarray
     lam: np.ndarray
@@ -172,6 +176,10 @@ class Work(NamedTuple):
     cw_f : (T, CW_SIZE) float64
         Per-chunk values: the error's overlap and radius (m), then the integrators' maxima
         ``[.., .., max |x - x_ref|^2 (m2), max speed^2 (scaled), bad row]``.
+    nbsec : (T, 2) int64
+        Sections of the list's arrays in which the T equal row blocks of a rebuild write their
+        entries, ``[first entry, entries allowed]``, before they are packed
+        (:func:`sim.kernels.neighbors.build_and_scatter`); laid out again on overflow.
     """
     grid: np.ndarray
     cell_start: np.ndarray
@@ -192,6 +200,7 @@ class Work(NamedTuple):
     chunk: np.ndarray
     cw_i: np.ndarray
     cw_f: np.ndarray
+    nbsec: np.ndarray
 
 
 class Status(NamedTuple):
@@ -202,7 +211,7 @@ class Status(NamedTuple):
     status : (STATUS_SIZE,) int64
         Codes, counters and sizes at the ``ST_*`` indices of :mod:`sim.kernels.neighbors`:
         the result code (``OK``, ``OVERFLOW_*``, ``ERR_*``), the step it happened at, the
-        grains and wall involved, the sizes an overflow needs (K, M, S), the rebuild count,
+        grains and wall involved, the sizes an overflow needs (E, M, S), the rebuild count,
         the buffered contacts, the contacts at the last force evaluation and whether the
         stored Gear or Verlet state is already predicted (drifted).
     errval : (4,) float64
@@ -238,8 +247,10 @@ class EngineStats:
     ----------
     rebuilds : int
         Neighbour-list rebuilds so far (the initial one included).
-    neighbour_slots : int
-        Neighbour slots per grain, K (grows on overflow).
+    list_entries : int
+        Entries of the neighbour list (pairs within the cutoff plus skin at the last rebuild).
+    list_capacity : int
+        Entries the list's arrays hold, E (grows on overflow).
     buffer_rows : int
         Rows of the contact buffer, M.
     spill_rows : int
@@ -253,7 +264,8 @@ class EngineStats:
         start or the last ``stats(reset=True)`` (0 for the explicit integrators).
     """
     rebuilds: int
-    neighbour_slots: int
+    list_entries: int
+    list_capacity: int
     buffer_rows: int
     spill_rows: int
     pair_contacts: int
@@ -277,8 +289,8 @@ class EngineState:
         Packed walls (:func:`sim.walls.pack_walls`).
     threads : int
         Row chunks T of the kernels.
-    k : int
-        Initial neighbour slots per grain (grown on overflow).
+    entries : int, optional
+        Initial entries of the neighbour list, E (default 4 N + 64; grown on overflow).
     dashpots : bool
         Allocate the implicit integrator's impulse work space (``contacts.lam``,
         ``walls.wlam``); without it they have no columns.
@@ -296,7 +308,7 @@ class EngineState:
         Most cells of the rebuild grid, C.
     """
 
-    def __init__(self, tq, rq, gp, pos, wkind, wpar, threads, k=8, dashpots=False):
+    def __init__(self, tq, rq, gp, pos, wkind, wpar, threads, entries=None, dashpots=False):
         n = gp.shape[0]
         nw = wkind.shape[0]
         self.n = n
@@ -305,7 +317,8 @@ class EngineState:
         self.max_cells = max(2 * n, 4096)
         self.grains = Grains(tq=tq, rq=rq, gp=gp, ids=np.arange(n, dtype=np.int64),
                              xref=pos.copy(), f=np.zeros((n, 3)), tau=np.zeros((n, 3)))
-        self.contacts = self._new_contacts(k)
+        e = 4 * n + 64 if entries is None else int(entries)     # list entries (grows)
+        self.contacts = self._new_contacts(e)
         self.walls = Walls(wkind=wkind, wpar=wpar, wact=np.ones(nw, dtype=np.int8),
                            wnear=np.zeros((n, nw), dtype=np.int8), whist=np.zeros((n, nw, 3)),
                            wst=np.zeros((n, nw), dtype=np.int8),
@@ -326,7 +339,9 @@ class EngineState:
                          dp_sec=np.zeros((threads, 4), dtype=np.int64),
                          spf=np.zeros((threads, rows, 3)), spt=np.zeros((threads, rows, 3)),
                          chunk=chunk, cw_i=np.zeros((threads, CW_SIZE), dtype=np.int64),
-                         cw_f=np.zeros((threads, CW_SIZE)))
+                         cw_f=np.zeros((threads, CW_SIZE)),
+                         nbsec=np.zeros((threads, 2), dtype=np.int64))
+        even_sections(self.work.nbsec, e)
         self.status = Status(status=np.zeros(nbk.STATUS_SIZE, dtype=np.int64),
                              errval=np.zeros(4), track=np.zeros(4))
 
@@ -335,16 +350,21 @@ class EngineState:
         return self.grains, self.contacts, self.walls, self.work, self.status
 
     # ------------------------------------------------------------------ growth
-    def _new_contacts(self, k):
+    def _new_contacts(self, e):
         n = self.n
-        return Contacts(nb=np.zeros((n, k), dtype=np.int32), nbc=np.zeros(n, dtype=np.int32),
-                        hist=np.zeros((n, k, 3)), hst=np.zeros((n, k), dtype=np.int8),
-                        lam=np.zeros((n, k if self.dashpots else 0)))
+        return Contacts(nbs=np.zeros(n + 1, dtype=np.int64), nb=np.zeros(e, dtype=np.int32),
+                        hist=np.zeros((e, 3)), hst=np.zeros(e, dtype=np.int8),
+                        lam=np.zeros(e if self.dashpots else 0))
 
-    def grow_neighbors(self, k):
-        """New, empty neighbour list with ``k`` slots per grain (the caller rebuilds it; the
-        live springs are in the contact buffer)."""
-        self.contacts = self._new_contacts(int(k))
+    def grow_neighbors(self, e):
+        """New, empty neighbour list of ``e`` entries (the caller rebuilds it; the live springs
+        are in the contact buffer). The build sections that an overflow laid out are kept
+        where they fit, else spread evenly."""
+        e = int(e)
+        self.contacts = self._new_contacts(e)
+        sec = self.work.nbsec
+        if sec[-1, 0] + sec[-1, 1] > e:
+            even_sections(sec, e)
 
     def grow_buffer(self, m):
         """A contact buffer of ``m`` rows (its content is not kept: it is filled afresh)."""
@@ -374,7 +394,8 @@ class EngineState:
         """An :class:`EngineStats`; ``reset`` restarts its ``dashpot_sweeps`` count."""
         st = self.status.status
         out = EngineStats(rebuilds=int(st[nbk.ST_REBUILDS]),
-                          neighbour_slots=int(self.contacts.nb.shape[1]),
+                          list_entries=int(self.contacts.nbs[-1]),
+                          list_capacity=int(self.contacts.nb.shape[0]),
                           buffer_rows=int(self.work.cb_i.shape[0]),
                           spill_rows=int(self.work.spf.shape[1]),
                           pair_contacts=int(st[nbk.ST_PAIR_CONTACTS]),
@@ -404,7 +425,9 @@ class EngineState:
             raise ValueError("checkpoint does not match this simulation's size/integrator")
         if np.shape(d["whist"]) != w.whist.shape:
             raise ValueError("checkpoint does not match this simulation's walls")
-        if (np.shape(d["lam"])[1] > 0) != self.dashpots:
+        if "nbc" in d:
+            d = packed_rows(d)
+        if (np.size(d["lam"]) > 0) != self.dashpots:
             raise ValueError("checkpoint does not match this simulation's integrator "
                              "(implicit against explicit)")
         chunk = d.get("chunk")
@@ -415,4 +438,35 @@ class EngineState:
                    for name in names if (name != "chunk" or same_chunks)
                    and (name in d or name not in OPTIONAL)}
             setattr(self, box, arrays._replace(**new))
+        even_sections(self.work.nbsec, self.contacts.nb.shape[0])
         return same_chunks
+
+
+def list_rows(contacts):
+    """The row (slot of the lower grain) of each used entry of the neighbour list: (nbs[N],)
+    int64."""
+    nbs = contacts.nbs
+    return np.repeat(np.arange(nbs.shape[0] - 1), np.diff(nbs))
+
+
+def packed_rows(d):
+    """A checkpoint dict of the fixed-width list of earlier versions (``nb``, ``hist``,
+    ``hst``, ``lam`` (N, K, ...) with row lengths ``nbc``) in compressed rows (``nbs``,
+    :class:`Contacts`), the same entries in the same order, with a margin of free entries."""
+    nbc = np.asarray(d["nbc"], dtype=np.int64)
+    valid = np.arange(np.shape(d["nb"])[1])[None, :] < nbc[:, None]
+    used = int(nbc.sum())
+    cap = used + used // 8 + 64
+
+    def padded(a):
+        out = np.zeros((cap,) + a.shape[1:], dtype=a.dtype)
+        out[:used] = a
+        return out
+
+    out = {k: v for k, v in d.items() if k != "nbc"}
+    out["nbs"] = np.concatenate([[0], np.cumsum(nbc)])
+    for name in ("nb", "hist", "hst"):
+        out[name] = padded(np.asarray(d[name])[valid])
+    lam = np.asarray(d["lam"])
+    out["lam"] = padded(lam[valid]) if lam.shape[1] > 0 else np.zeros(0)
+    return out

@@ -69,7 +69,7 @@ def test_neighbour_search_finds_exactly_the_brute_force_contacts_every_step():
         assert got.shape == ref.shape and np.array_equal(got, ref)
         n_checked += len(ref)
     stats = s.stats()
-    assert stats.neighbour_slots > 1 and s.state.contacts.nb.shape[1] == stats.neighbour_slots
+    assert stats.list_capacity > 1 and s.state.contacts.nb.shape[0] == stats.list_capacity
     assert stats.rebuilds > 3         # several rebuilds happened
     assert n_checked > 300 * len(pos)
 
@@ -106,11 +106,10 @@ def test_verlet_fused_steps_match_single_steps_across_overflows(monkeypatch):
         s = sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
                            angular_velocity=omg, gravity=(0, 0, -10.0), dt=2e-6,
                            integrator="verlet", skin=0.1 * R)
-        s.state.grow_neighbors(1)        # the first rebuild overflows: an early stop
-        s._needs_rebuild = True
-        for _ in range(calls):
+        s.state.work.nbsec[:, 1] = 0     # the next rebuild overflows its sections: an early
+        for _ in range(calls):           # stop in the middle of the long call
             s.run(steps)
-        assert s.stats().neighbour_slots > 1 and s.stats().rebuilds > 3
+        assert s.stats().list_capacity > 1 and s.stats().rebuilds > 3
         runs.append(s)
         if calls == 1:
             assert any(handed_in)    # the long call stopped and resumed a drifted state

@@ -91,24 +91,22 @@ def _cluster(n=40, seed=3, spread=0.05):
     gp = np.stack([rad, 1.0 / mass, 1.0 / (0.4 * mass * rad ** 2)], axis=1)
     d = np.linalg.norm(pos[:, None] - pos[None], axis=2)
     touch = (d < rad[:, None] + rad[None]) & np.triu(np.ones((n, n), bool), 1)
-    k = max(1, int(touch.sum(axis=1).max()) + 2)
-    nb = np.zeros((n, k), np.int32)
-    nbc = np.zeros(n, np.int32)
-    hst = np.zeros((n, k), np.int8)
+    nbs = np.zeros(n + 1, np.int64)         # the half list in compressed rows
+    nb, hst = [], []
     for i in range(n):
-        js = np.nonzero(touch[i])[0]
-        far = [j for j in range(i + 1, n) if not touch[i, j]][:1]    # a slot without contact
-        row = list(js) + far
-        nbc[i] = len(row)
-        nb[i, :len(row)] = row
-        hst[i, :len(js)] = STICKING
+        js = list(np.nonzero(touch[i])[0])
+        far = [j for j in range(i + 1, n) if not touch[i, j]][:1]    # an entry without contact
+        nb += js + far
+        hst += [STICKING] * len(js) + [NO_CONTACT] * len(far)
+        nbs[i + 1] = len(nb)
+    nb, hst = np.array(nb, np.int32), np.array(hst, np.int8)
     wkind, wpar = pack_walls([sim.Plane()])
     wnear = np.ones((n, 1), np.int8)
     wst = np.where(pos[:, 2] < rad, STICKING, NO_CONTACT).astype(np.int8).reshape(n, 1)
     mp = sim.ContactModel().as_array(1e-5, split=True)
-    lam = np.zeros((n, k))
+    lam = np.zeros(len(nb))
     wlam = np.zeros((n, 1))
-    return dict(pos=pos, vel=vel, gp=gp, nb=nb, nbc=nbc, hst=hst, wkind=wkind, wpar=wpar,
+    return dict(pos=pos, vel=vel, gp=gp, nbs=nbs, nb=nb, hst=hst, wkind=wkind, wpar=wpar,
                 wnear=wnear, wst=wst, mp=mp, lam=lam, wlam=wlam)
 
 
@@ -118,7 +116,7 @@ SOLVE_SWEEPS = 100_000
 
 def _solve(c, dt, vel=None, chunk=None):
     v = (c["vel"] if vel is None else vel).copy()
-    args = (c["pos"], v, c["gp"], c["nb"], c["nbc"], c["hst"], c["wkind"], c["wpar"],
+    args = (c["pos"], v, c["gp"], c["nbs"], c["nb"], c["hst"], c["wkind"], c["wpar"],
             c["wnear"], c["wst"], c["mp"], dt, c["lam"], c["wlam"], np.zeros(4), SOLVE_TOL,
             SOLVE_SWEEPS)
     if chunk is None:
@@ -133,12 +131,12 @@ def _contacts(c):
     pos, gp = c["pos"], c["gp"]
     out = []
     for i in range(len(pos)):
-        for k in range(c["nbc"][i]):
-            j = c["nb"][i, k]
+        for k in range(c["nbs"][i], c["nbs"][i + 1]):
+            j = c["nb"][k]
             dvec = pos[i] - pos[j]
             d = np.linalg.norm(dvec)
             ov = gp[i, 0] + gp[j, 0] - d
-            if c["hst"][i, k] == NO_CONTACT or ov <= 0:
+            if c["hst"][k] == NO_CONTACT or ov <= 0:
                 continue
             kh = E_EFF * math.sqrt(gp[i, 0] * gp[j, 0] / (gp[i, 0] + gp[j, 0]))
             out.append((i, j, dvec / d, kh * A_PAPER * math.sqrt(ov), kh * ov ** 1.5,
@@ -214,8 +212,8 @@ def test_parallel_solve_satisfies_the_same_conditions(dt):
     c = _cluster()
     n = len(c["pos"])
     h = n // 2
-    crossing = [1 for i in range(h) for k in range(c["nbc"][i])
-                if c["hst"][i, k] != NO_CONTACT and c["nb"][i, k] >= h]
+    crossing = [1 for i in range(h) for k in range(c["nbs"][i], c["nbs"][i + 1])
+                if c["hst"][k] != NO_CONTACT and c["nb"][k] >= h]
     assert len(crossing) > 3                     # the boundary is really crossed
     chunk = np.array([[0, h, 0], [h, n, 0]], np.int64)
     v_par, _ = _solve(c, dt, chunk=chunk)
@@ -232,10 +230,10 @@ def _compact(c, dt, vel=None, chunk=None, lam=None, wlam=None):
     n = len(v)
     chunks = np.array([[0, n, 0]], np.int64) if chunk is None else chunk
     dp_sec = np.zeros((len(chunks), 4), np.int64)
-    need = dashpot_list_need(c["nbc"], c["wnear"], chunks, dp_sec)
+    need = dashpot_list_need(c["nbs"], c["wnear"], chunks, dp_sec)
     dp_ij = np.zeros((need, 3), np.int32)
     dp_f = np.zeros((need, DP_COLUMNS))
-    args = (c["pos"], v, c["gp"], c["nb"], c["nbc"], c["hst"], c["wkind"], c["wpar"],
+    args = (c["pos"], v, c["gp"], c["nbs"], c["nb"], c["hst"], c["wkind"], c["wpar"],
             c["wnear"], c["wst"], c["mp"], dt, lam, wlam, np.zeros(4), SOLVE_TOL, SOLVE_SWEEPS)
     if chunk is None:
         sweeps = solve_compact(*args, dp_ij, dp_f, dp_sec)
@@ -280,10 +278,10 @@ def _impulses(s):
     c, ids = s.state.contacts, s.state.grains.ids
     out = {}
     for i in range(s.n):
-        for k in range(c.nbc[i]):
-            if c.hst[i, k] != NO_CONTACT:
-                a, b = ids[i], ids[c.nb[i, k]]
-                out[(min(a, b), max(a, b))] = c.lam[i, k]
+        for k in range(c.nbs[i], c.nbs[i + 1]):
+            if c.hst[k] != NO_CONTACT:
+                a, b = ids[i], ids[c.nb[k]]
+                out[(min(a, b), max(a, b))] = c.lam[k]
     wl = np.zeros_like(s.state.walls.wlam)
     wl[ids] = s.state.walls.wlam
     return out, wl
@@ -320,7 +318,7 @@ def test_force_pass_writes_the_gathers_list(threads):
     sec = work.dp_sec.copy()
     sec[:, [SEC_INT, SEC_CROSS]] = 0
     dp_ij, dp_f = np.zeros_like(work.dp_ij), np.zeros_like(work.dp_f)
-    gather_compact(g.tq[0], g.gp, c.nb, c.nbc, c.hst, w.wkind, w.wpar, w.wnear, w.wst, s.mp,
+    gather_compact(g.tq[0], g.gp, c.nbs, c.nb, c.hst, w.wkind, w.wpar, w.wnear, w.wst, s.mp,
                    s.dt, c.lam.copy(), w.wlam.copy(), work.chunk, dp_ij, dp_f, sec)
     assert np.array_equal(sec, work.dp_sec)
     assert np.array_equal(dp_ij[rows], ij)

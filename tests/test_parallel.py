@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import sim
+from sim.state import list_rows
 from test_cluster import R, dense_cluster
 
 THREADS = min(2, numba.config.NUMBA_NUM_THREADS)
@@ -46,7 +47,8 @@ def test_threads_are_validated():
 @pytest.mark.skipif(THREADS < 2, reason="needs 2 Numba threads")
 def test_parallel_rebuild_builds_the_serial_list_slot_for_slot():
     """build_and_scatter_parallel (rows and wall candidates on threads) against the serial
-    build_and_scatter, on the same state: the same list, springs, states and wall flags."""
+    build_and_scatter, on the same state: the same list, springs, states and wall flags, also
+    after its sections overflowed and were laid out again."""
     import sim.kernels.neighbors as nbk
 
     a, b = _pile(THREADS, "verlet"), _pile(THREADS, "verlet")
@@ -57,15 +59,18 @@ def test_parallel_rebuild_builds_the_serial_list_slot_for_slot():
         st = s.state
         assert nbk.prepare_rebuild(*st.containers(), s.cutoff, st.max_cells) == nbk.OK
         assert st.status.status[nbk.ST_BUFFERED] > 300     # live springs to carry over
+        if s is b:      # sections too small: the blocks count, the sections are laid out again
+            st.work.nbsec[:, 1] = 5
+            assert build(*st.containers(), s.skin) == nbk.OVERFLOW_NEIGHBORS
+            assert st.work.nbsec[1, 0] >= st.work.nbsec[0, 1] > 5
         assert build(*st.containers(), s.skin) == nbk.OK
     ca, cb = a.state.contacts, b.state.contacts
     wa, wb = a.state.walls, b.state.walls
-    assert np.array_equal(ca.nbc, cb.nbc)
-    n = ca.nbc
-    for p in range(len(n)):
-        assert np.array_equal(ca.nb[p, :n[p]], cb.nb[p, :n[p]]), p
-        assert np.array_equal(ca.hst[p, :n[p]], cb.hst[p, :n[p]]), p
-        assert np.array_equal(ca.hist[p, :n[p]], cb.hist[p, :n[p]]), p
+    assert np.array_equal(ca.nbs, cb.nbs)
+    used = ca.nbs[-1]
+    assert np.array_equal(ca.nb[:used], cb.nb[:used])
+    assert np.array_equal(ca.hst[:used], cb.hst[:used])
+    assert np.array_equal(ca.hist[:used], cb.hist[:used])
     assert np.array_equal(wa.wnear, wb.wnear) and wa.wnear.sum() > 0
     assert np.array_equal(a.state.grains.xref, b.state.grains.xref)
 
@@ -74,22 +79,23 @@ def _reference_cost(contacts, walls):
     """forces.partition's modelled work of each row, in NumPy: (N,) int."""
     from sim.kernels import forces as fk
 
-    nb, nbc, hst = contacts.nb, contacts.nbc, contacts.hst
-    in_row = np.arange(nb.shape[1])[None, :] < nbc[:, None]
-    return (fk.COST_ROW + fk.COST_ENTRY * nbc + fk.COST_CONTACT * ((hst != 0) & in_row).sum(1)
+    nbs, hst = contacts.nbs, contacts.hst
+    rows = list_rows(contacts)
+    live = np.bincount(rows[hst[:nbs[-1]] != 0], minlength=len(nbs) - 1)
+    return (fk.COST_ROW + fk.COST_ENTRY * np.diff(nbs) + fk.COST_CONTACT * live
             + fk.COST_WALL * (walls.wnear != 0).sum(1))
 
 
 def _reference_partition(contacts, walls, nchunk):
     """The chunk bounds and spill rows of forces.partition, from the cost model in NumPy."""
-    nb, nbc = contacts.nb, contacts.nbc
+    nb, nbs = contacts.nb, contacts.nbs
     cost = _reference_cost(contacts, walls)
     before = np.concatenate([[0], np.cumsum(cost)[:-1]])    # the work of the rows before i
     bounds = [0] + [int(np.argmax(before * nchunk >= c * cost.sum())) for c in
                     range(1, nchunk)] + [len(cost)]
     spill = []
     for lo, hi in zip(bounds[:-1], bounds[1:]):
-        top = max([hi] + [int(nb[i, :nbc[i]].max()) + 1 for i in range(lo, hi) if nbc[i]])
+        top = max([hi] + [int(q) + 1 for q in nb[nbs[lo]:nbs[hi]]])
         spill.append(top - hi)
     return bounds, spill
 

@@ -80,6 +80,47 @@ def test_checkpoint_without_wall_impulses_loads():
     assert a.n_contacts[0] > 20 and _same(a, b)
 
 
+def _fixed_width(d):
+    """A state dict in the fixed-width list layout of earlier versions: ``nb``, ``hist``,
+    ``hst``, ``lam`` (N, K, ...) with row lengths ``nbc`` instead of compressed rows."""
+    nbs = d.pop("nbs")
+    nbc = np.diff(nbs)
+    k = int(nbc.max()) + 2
+    n = len(nbc)
+    for name in ("nb", "hist", "hst", "lam"):
+        a = d[name]
+        if name == "lam" and a.size == 0:
+            d[name] = np.zeros((n, 0))
+            continue
+        wide = np.zeros((n, k) + a.shape[1:], dtype=a.dtype)
+        for p in range(n):
+            wide[p, :nbc[p]] = a[nbs[p]:nbs[p + 1]]
+        d[name] = wide
+    d["nbc"] = nbc.astype(np.int32)
+    return d
+
+
+@pytest.mark.parametrize("integrator", ["gear4", "implicit"])
+def test_checkpoint_of_the_fixed_width_list_continues_bit_for_bit(integrator):
+    """Checkpoints written before the list was stored in compressed rows load into the new
+    layout entry for entry (springs, states and the implicit integrator's impulses)."""
+    dt = 1e-6 if integrator == "gear4" else 1e-5
+    a = _pile(integrator, dt=dt)
+    a.run(3000)
+    d = _fixed_width(a.state_dict())
+    assert d["nb"].ndim == 2 and (d["hst"] != 0).sum() == a.n_contacts[0] > 20
+    b = _pile(integrator, dt=dt)
+    b.load_state_dict(d)
+    ca, cb = a.state.contacts, b.state.contacts
+    assert np.array_equal(ca.nbs, cb.nbs)
+    used = ca.nbs[-1]
+    for name in ("nb", "hist", "hst", "lam"):
+        assert np.array_equal(getattr(ca, name)[:used], getattr(cb, name)[:used]), name
+    a.run(3000)
+    b.run(3000)
+    assert _same(a, b)
+
+
 def test_buffer_growth_inside_the_container_changes_nothing():
     """A contact buffer of one row overflows at the next rebuild; run() replaces it in the
     Work container and the trajectory is the same bit for bit."""
@@ -102,6 +143,7 @@ def test_stats_view():
     k = s.stats()
     assert isinstance(k, st.EngineStats)
     assert (k.pair_contacts, k.wall_contacts) == s.n_contacts
-    assert k.neighbour_slots == s.state.contacts.nb.shape[1]
+    assert k.list_capacity == s.state.contacts.nb.shape[0] >= k.list_entries
+    assert k.list_entries == s.state.contacts.nbs[-1] >= k.pair_contacts > 0
     assert k.rebuilds >= 1 and k.spill_rows == 0
     assert k.nbytes == s.state_nbytes() > s.n * 100

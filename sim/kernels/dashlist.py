@@ -8,15 +8,15 @@ writes the same list on its own, for the tests and the benchmarks.
 
 Layout: the rows are split into the chunks of :func:`sim.kernels.forces.partition`, and chunk
 c owns the rows ``dp_sec[c, SEC_BASE]`` to ``dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP]`` of the
-list (:func:`dashpot_list_need`, at every rebuild: ``SEC_CAP`` is an upper bound, its neighbour
-slots plus its wall candidates). Its internal entries (pairs with both grains in the chunk, and
+list (:func:`dashpot_list_need`, at every rebuild: ``SEC_CAP`` is an upper bound, its neighbour-list
+entries plus its wall candidates). Its internal entries (pairs with both grains in the chunk, and
 its wall contacts) fill its part from the start, ``SEC_INT`` of them; the pairs that cross
 into a later chunk fill it from the end, ``SEC_CROSS`` of them. The sweeps visit the internal
 entries of all chunks in parallel, then the crossing ones serially.
 
 Arrays: ``dp_ij`` (D, 3) int32, per entry grain i, the partner (grain j >= 0, or wall w as
-``-1 - w``) and the slot (k of ``nb[i, k]``, or w); ``dp_f`` (D, DP_COLUMNS) float64, the
-columns below; ``dp_sec`` (T, 4) int64.
+``-1 - w``) and the slot (the neighbour-list entry k, ``nb[k] = j``, or w); ``dp_f``
+(D, DP_COLUMNS) float64, the columns below; ``dp_sec`` (T, 4) int64.
 """
 from __future__ import annotations
 
@@ -35,12 +35,12 @@ SEC_BASE, SEC_CAP, SEC_INT, SEC_CROSS = range(4)
 
 
 @njit(cache=True, inline="always")
-def _chunk_slots(lo, hi, nbc, wnear):
-    """Neighbour slots plus wall candidates of rows lo:hi: the most entries they can have."""
-    total = 0
+def _chunk_slots(lo, hi, nbs, wnear):
+    """Neighbour-list entries plus wall candidates of rows lo:hi: the most entries they can
+    have."""
+    total = nbs[hi] - nbs[lo]
     nw = wnear.shape[1]
     for i in range(lo, hi):
-        total += nbc[i]
         for w in range(nw):
             if wnear[i, w] != 0:
                 total += 1
@@ -48,14 +48,14 @@ def _chunk_slots(lo, hi, nbc, wnear):
 
 
 @njit(cache=True)
-def dashpot_list_need(nbc, wnear, chunk, dp_sec):
+def dashpot_list_need(nbs, wnear, chunk, dp_sec):
     """Lay out the compact list over the chunks (``dp_sec[:, SEC_BASE]``, ``SEC_CAP``) and
     return the rows it needs (an upper bound on the live contacts: every slot and wall
     candidate). The stepper calls it when a call starts and at every rebuild (nothing else
-    changes ``nbc``, ``wnear`` or the chunks)."""
+    changes ``nbs``, ``wnear`` or the chunks)."""
     base = 0
     for c in range(chunk.shape[0]):
-        cap = _chunk_slots(chunk[c, 0], chunk[c, 1], nbc, wnear)
+        cap = _chunk_slots(chunk[c, 0], chunk[c, 1], nbs, wnear)
         dp_sec[c, SEC_BASE] = base
         dp_sec[c, SEC_CAP] = cap
         base += cap

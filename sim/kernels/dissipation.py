@@ -43,10 +43,11 @@ alone, for the tests and the benchmarks.
 
 Array arguments: positions ``pos`` (N, 3) m and velocities ``vel`` (N, 3) m s-1 in slot order
 (``vel`` holds v* on entry and v on return); ``gp`` (N, 3) = [R (m), 1/m (kg-1), 1/I]; the half
-list ``nb``, ``nbc`` and slot states ``hst`` (N, K) int8 (non-zero: in contact at the last force
-evaluation); the walls ``wkind``, ``wpar``, ``wnear``, ``wst`` as in :mod:`sim.kernels.forces`;
-``mp`` the model parameters (:mod:`sim.kernels.contact`); ``lam`` (N, K) and ``wlam`` (N, W),
-N s, the impulses of the pair and wall slots (the compact solve reads them as its warm start;
+list in compressed rows ``nbs`` (N + 1,), ``nb`` (E,) and the entries' states ``hst`` (E,) int8
+(non-zero: in contact at the last force evaluation; :class:`sim.state.Contacts`); the walls
+``wkind``, ``wpar``, ``wnear``, ``wst`` as in :mod:`sim.kernels.forces`; ``mp`` the model
+parameters (:mod:`sim.kernels.contact`); ``lam`` (E,) and ``wlam`` (N, W), N s, the impulses
+of the pair entries and wall slots (the compact solve reads them as its warm start;
 the reference solve starts from zero); ``track[1]`` (m2 s-2), the largest
 squared speed, raised where a grain speeds up, and ``track[3]``, the most sweeps a solve needed
 since Python last reset it.
@@ -114,7 +115,7 @@ def _wall_geometry(i, w, pos, gp, wkind, wpar, E_wall):
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
 def _visit_pair(i, k, j, pos, vel, gp, lam, E_pair, A, dt):
-    """Set the impulse of the pair slot (i, k) with partner j to its exact value given the
+    """Set the impulse of grain i's list entry k (partner j) to its exact value given the
     others; returns the change of the pair's separation speed, m s-1."""
     touching, nx, ny, nz, k_h, sx, ov, m_eff = _pair_geometry(i, j, pos, gp, E_pair)
     if not touching:
@@ -123,10 +124,10 @@ def _visit_pair(i, k, j, pos, vel, gp, lam, E_pair, A, dt):
     im_j = gp[j, 1]
     u = ((vel[i, 0] - vel[j, 0]) * nx + (vel[i, 1] - vel[j, 1]) * ny
          + (vel[i, 2] - vel[j, 2]) * nz)
-    old = lam[i, k]
+    old = lam[k]
     new = dashpot_impulse(u - old / m_eff, k_h * A * sx, k_h * sx * ov, m_eff, dt)
     step = new - old
-    lam[i, k] = new
+    lam[k] = new
     vel[i, 0] += step * im_i * nx
     vel[i, 1] += step * im_i * ny
     vel[i, 2] += step * im_i * nz
@@ -156,7 +157,7 @@ def _visit_wall(i, w, pos, vel, gp, wkind, wpar, wlam, E_wall, A_w, dt):
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
-def _sweep_rows(lo, hi, j_lo, j_hi, walls, pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear,
+def _sweep_rows(lo, hi, j_lo, j_hi, walls, pos, vel, gp, nbs, nb, hst, wkind, wpar, wnear,
                 wst, mp, dt, lam, wlam):
     """One sweep over the pairs of rows lo:hi whose partner lies in j_lo:j_hi, then
     (``walls``) over these rows' wall contacts. Returns the largest speed change, m s-1."""
@@ -167,10 +168,10 @@ def _sweep_rows(lo, hi, j_lo, j_hi, walls, pos, vel, gp, nb, nbc, hst, wkind, wp
     nw = wkind.shape[0]
     most = 0.0
     for i in range(lo, hi):
-        for k in range(nbc[i]):
-            if hst[i, k] == NO_CONTACT:
+        for k in range(nbs[i], nbs[i + 1]):
+            if hst[k] == NO_CONTACT:
                 continue
-            j = nb[i, k]
+            j = nb[k]
             if j_lo <= j < j_hi:
                 ch = _visit_pair(i, k, j, pos, vel, gp, lam, E_pair, A, dt)
                 if ch > most:
@@ -185,10 +186,10 @@ def _sweep_rows(lo, hi, j_lo, j_hi, walls, pos, vel, gp, nb, nbc, hst, wkind, wp
 
 
 @njit(cache=True, inline="always")
-def _clear(lo, hi, lam, wlam):
+def _clear(lo, hi, nbs, lam, wlam):
+    for k in range(nbs[lo], nbs[hi]):
+        lam[k] = 0.0
     for i in range(lo, hi):
-        for k in range(lam.shape[1]):
-            lam[i, k] = 0.0
         for w in range(wlam.shape[1]):
             wlam[i, w] = 0.0
 
@@ -202,17 +203,17 @@ def _finish(vel, track, sweeps):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def solve_dashpots(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam,
+def solve_dashpots(pos, vel, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam,
                    track, tol, max_sweeps):
     """Apply every contact's dashpot impulse over ``dt`` (s) to ``vel``, serially in slot
     order: projected Gauss–Seidel until a sweep moves no velocity by more than ``tol``
     (m s-1), at most ``max_sweeps`` sweeps. Returns the number of sweeps."""
     n = pos.shape[0]
-    _clear(0, n, lam, wlam)
+    _clear(0, n, nbs, lam, wlam)
     sweeps = 0
     while sweeps < max_sweeps:
         sweeps += 1
-        if _sweep_rows(0, n, 0, n, True, pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst,
+        if _sweep_rows(0, n, 0, n, True, pos, vel, gp, nbs, nb, hst, wkind, wpar, wnear, wst,
                        mp, dt, lam, wlam) <= tol:
             break
     _finish(vel, track, sweeps)
@@ -220,7 +221,7 @@ def solve_dashpots(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, 
 
 
 @njit(cache=True, fastmath=FASTMATH, parallel=True)
-def solve_dashpots_parallel(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam,
+def solve_dashpots_parallel(pos, vel, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam,
                             wlam, track, tol, max_sweeps, chunk, cw_f):
     """:func:`solve_dashpots` on the chunks' threads: in each sweep the chunk-internal pairs
     and the wall contacts in parallel, then the pairs across chunk boundaries serially.
@@ -229,20 +230,20 @@ def solve_dashpots_parallel(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst,
     n = pos.shape[0]
     nchunk = chunk.shape[0]
     for c in prange(nchunk):
-        _clear(chunk[c, 0], chunk[c, 1], lam, wlam)
+        _clear(chunk[c, 0], chunk[c, 1], nbs, lam, wlam)
     sweeps = 0
     while sweeps < max_sweeps:
         sweeps += 1
         for c in prange(nchunk):
             lo = chunk[c, 0]
             hi = chunk[c, 1]
-            cw_f[c, 6] = _sweep_rows(lo, hi, lo, hi, True, pos, vel, gp, nb, nbc, hst,
+            cw_f[c, 6] = _sweep_rows(lo, hi, lo, hi, True, pos, vel, gp, nbs, nb, hst,
                                      wkind, wpar, wnear, wst, mp, dt, lam, wlam)
         most = 0.0
         for c in range(nchunk):
             most = max(most, cw_f[c, 6])
             ch = _sweep_rows(chunk[c, 0], chunk[c, 1], chunk[c, 1], n, False, pos, vel, gp,
-                             nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam)
+                             nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam)
             most = max(most, ch)
         if most <= tol:
             break
@@ -260,7 +261,7 @@ def solve_dashpots_parallel(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst,
 # tests compare with.
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
-def _gather_rows(c, lo, hi, pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam,
+def _gather_rows(c, lo, hi, pos, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam,
                  wlam, dp_ij, dp_f, dp_sec):
     """Write the live contacts of rows lo:hi into chunk c's part of the compact list, with
     their warm-start impulses; zero the impulse of every slot without contact. (The stepper's
@@ -272,18 +273,18 @@ def _gather_rows(c, lo, hi, pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, 
     nw = wkind.shape[0]
     e, x = section_start(c, dp_sec)
     for i in range(lo, hi):
-        for k in range(nbc[i]):
-            if hst[i, k] == NO_CONTACT:
-                lam[i, k] = 0.0
+        for k in range(nbs[i], nbs[i + 1]):
+            if hst[k] == NO_CONTACT:
+                lam[k] = 0.0
                 continue
-            j = nb[i, k]
+            j = nb[k]
             touching, nx, ny, nz, k_h, sx, ov, m_eff = _pair_geometry(i, j, pos, gp, E_pair)
             if not touching:
-                lam[i, k] = 0.0
+                lam[k] = 0.0
                 continue
             q, e, x = place(j >= hi, e, x)
             put_entry(q, i, j, k, nx, ny, nz, dt * k_h * A * sx, -dt * k_h * sx * ov, m_eff,
-                      lam[i, k], dp_ij, dp_f)
+                      lam[k], dp_ij, dp_f)
         for w in range(nw):
             if wnear[i, w] == 0:
                 continue
@@ -381,11 +382,10 @@ def _sweep_list(start, stop, vel, gp, dp_ij, dp_f):
 def _store(start, stop, lam, wlam, dp_ij, dp_f):
     """Keep each entry's impulse in its slot: the next step's warm start."""
     for q in range(start, stop):
-        i = dp_ij[q, 0]
         if dp_ij[q, 1] >= 0:
-            lam[i, dp_ij[q, 2]] = dp_f[q, DP_LAM]
+            lam[dp_ij[q, 2]] = dp_f[q, DP_LAM]
         else:
-            wlam[i, dp_ij[q, 2]] = dp_f[q, DP_LAM]
+            wlam[dp_ij[q, 0], dp_ij[q, 2]] = dp_f[q, DP_LAM]
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -444,31 +444,31 @@ def solve_list_parallel(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_f,
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def gather_compact(pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam, chunk,
+def gather_compact(pos, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam, chunk,
                    dp_ij, dp_f, dp_sec):
     """Write the compact list of every chunk's live contacts (laid out by
     :func:`dashpot_list_need` for the same ``chunk``), as the stepper's force pass does."""
     for c in range(chunk.shape[0]):
-        _gather_rows(c, chunk[c, 0], chunk[c, 1], pos, gp, nb, nbc, hst, wkind, wpar, wnear,
+        _gather_rows(c, chunk[c, 0], chunk[c, 1], pos, gp, nbs, nb, hst, wkind, wpar, wnear,
                      wst, mp, dt, lam, wlam, dp_ij, dp_f, dp_sec)
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def solve_compact(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam,
+def solve_compact(pos, vel, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam,
                   track, tol, max_sweeps, dp_ij, dp_f, dp_sec):
     """:func:`gather_compact` then :func:`solve_list`, serially (``dp_sec`` laid out with
     ``chunk = [[0, N, 0]]``): the stepper's solve from the positions, for the tests and the
     benchmarks."""
-    _gather_rows(0, 0, pos.shape[0], pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt,
+    _gather_rows(0, 0, pos.shape[0], pos, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt,
                  lam, wlam, dp_ij, dp_f, dp_sec)
     return solve_list(vel, gp, lam, wlam, track, tol, max_sweeps, dp_ij, dp_f, dp_sec)
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def solve_compact_parallel(pos, vel, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam,
+def solve_compact_parallel(pos, vel, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam,
                            wlam, track, tol, max_sweeps, chunk, cw_f, dp_ij, dp_f, dp_sec):
     """:func:`gather_compact` then :func:`solve_list_parallel` on ``chunk``."""
-    gather_compact(pos, gp, nb, nbc, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam, chunk,
+    gather_compact(pos, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam, chunk,
                    dp_ij, dp_f, dp_sec)
     return solve_list_parallel(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_f, dp_ij,
                                dp_f, dp_sec)

@@ -43,7 +43,7 @@ CW_SIZE = 8
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
-def _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar, wnear, whist,
+def _force_rows(c, pos, vel, omega, vscale, gp, nbs, nb, hist, hst, wkind, wpar, wnear, whist,
                 wst, mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f, lam, wlam, listing, dp_ij,
                 dp_f, dp_sec):
     """Forces of the rows ``lo:hi = chunk[c, :2]`` (chunk ``c``): own rows are written
@@ -74,7 +74,7 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
     lo = chunk[c, 0]
     hi = chunk[c, 1]
     nw = wkind.shape[0]
-    keep_lam = lam.shape[1] > 0
+    keep_lam = lam.shape[0] > 0
     e, x = section_start(c, dp_sec)      # the list's fill points (with listing)
     for i in range(lo, hi):
         f[i, 0] = 0.0
@@ -106,8 +106,9 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
         txi = 0.0
         tyi = 0.0
         tzi = 0.0
-        for k in range(nbc[i]):
-            j = np.uint32(nb[i, k])     # unsigned: no negative-index wrap on every access
+        # unsigned entry and grain indices: no negative-index wrap on every access
+        for k in range(np.uint64(nbs[i]), np.uint64(nbs[i + 1])):
+            j = np.uint32(nb[k])
             dx = xi_ - pos[j, 0]
             dy = yi - pos[j, 1]
             dz = zi - pos[j, 2]
@@ -115,13 +116,13 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
             rj = gp[j, 0]
             rs = ri + rj
             if d2 >= rs * rs:
-                if hst[i, k] != NO_CONTACT:
-                    hst[i, k] = NO_CONTACT
-                    hist[i, k, 0] = 0.0
-                    hist[i, k, 1] = 0.0
-                    hist[i, k, 2] = 0.0
+                if hst[k] != NO_CONTACT:
+                    hst[k] = NO_CONTACT
+                    hist[k, 0] = 0.0
+                    hist[k, 1] = 0.0
+                    hist[k, 2] = 0.0
                     if keep_lam:
-                        lam[i, k] = 0.0
+                        lam[k] = 0.0
                 continue
             d = math.sqrt(d2)
             nx = dx / d
@@ -159,17 +160,17 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
                 if listing:     # the dashpot c = E_eff sqrt(R_eff xi) A, clamp -dt f_el
                     q, e, x = place(j >= hi, e, x)
                     put_entry(q, i, j, k, nx, ny, nz, dt * cn, -dt * fn_push,
-                              1.0 / (gp[i, 1] + gp[j, 1]), lam[i, k], dp_ij, dp_f)
+                              1.0 / (gp[i, 1] + gp[j, 1]), lam[k], dp_ij, dp_f)
             else:
                 fn = normal_force(E_pair, reff, ov, xi_dot, A)
                 fn_push = fn
             ftx, fty, ftz, zx, zy, zz, st = tangential_force(
-                nx, ny, nz, vtx, vty, vtz, hist[i, k, 0], hist[i, k, 1], hist[i, k, 2],
-                hst[i, k], fn, dt, kt, gt, mus, mud)
-            hist[i, k, 0] = zx
-            hist[i, k, 1] = zy
-            hist[i, k, 2] = zz
-            hst[i, k] = st
+                nx, ny, nz, vtx, vty, vtz, hist[k, 0], hist[k, 1], hist[k, 2], hst[k], fn, dt,
+                kt, gt, mus, mud)
+            hist[k, 0] = zx
+            hist[k, 1] = zy
+            hist[k, 2] = zz
+            hst[k] = st
             fx = fn_push * nx + ftx
             fy = fn_push * ny + fty
             fz = fn_push * nz + ftz
@@ -296,7 +297,7 @@ def _finish(f, tau, spf, spt, chunk, cw_i, cw_f, status, errval):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar, wact,
+def compute_forces(pos, vel, omega, vscale, gp, nbs, nb, hist, hst, wkind, wpar, wact,
                    wnear, whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f,
                    status, errval, lam, wlam, listing, dp_ij, dp_f, dp_sec):
     """Accumulate contact forces ``f`` (N) and torques ``tau`` (N m), both (N, 3), and advance
@@ -320,14 +321,14 @@ def compute_forces(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
     nchunk = cw_i.shape[0]
     for c in range(nchunk):
         # (no more than 30 arguments: Numba cannot inline more into a prange loop)
-        _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar, wnear,
+        _force_rows(c, pos, vel, omega, vscale, gp, nbs, nb, hist, hst, wkind, wpar, wnear,
                     whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f, lam, wlam, listing,
                     dp_ij, dp_f, dp_sec)
     return _finish(f, tau, spf, spt, chunk, cw_i, cw_f, status, errval)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", parallel=True)
-def compute_forces_parallel(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar,
+def compute_forces_parallel(pos, vel, omega, vscale, gp, nbs, nb, hist, hst, wkind, wpar,
                             wact, wnear, whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i,
                             cw_f, status, errval, lam, wlam, listing, dp_ij, dp_f, dp_sec):
     """:func:`compute_forces` with the chunks on parallel threads. No two threads write the
@@ -336,7 +337,7 @@ def compute_forces_parallel(pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wki
     nchunk = cw_i.shape[0]
     for c in prange(nchunk):
         # (no more than 30 arguments: Numba cannot inline more into a prange loop)
-        _force_rows(c, pos, vel, omega, vscale, gp, nb, nbc, hist, hst, wkind, wpar, wnear,
+        _force_rows(c, pos, vel, omega, vscale, gp, nbs, nb, hist, hst, wkind, wpar, wnear,
                     whist, wst, mp, dt, f, tau, spf, spt, chunk, cw_i, cw_f, lam, wlam, listing,
                     dp_ij, dp_f, dp_sec)
     return _finish(f, tau, spf, spt, chunk, cw_i, cw_f, status, errval)
@@ -353,14 +354,14 @@ def forces_of(grains, contacts, walls, work, stat, vscale, mp, dt, parallel, lis
     the hot loop about 3 % slower (measured with ``benchmarks/state_ab.py``)."""
     tq, rq = grains.tq, grains.rq
     if parallel:
-        return compute_forces_parallel(tq[0], tq[1], rq[1], vscale, grains.gp, contacts.nb,
-                                       contacts.nbc, contacts.hist, contacts.hst, walls.wkind,
+        return compute_forces_parallel(tq[0], tq[1], rq[1], vscale, grains.gp, contacts.nbs,
+                                       contacts.nb, contacts.hist, contacts.hst, walls.wkind,
                                        walls.wpar, walls.wact, walls.wnear, walls.whist,
                                        walls.wst, mp, dt, grains.f, grains.tau, work.spf,
                                        work.spt, work.chunk, work.cw_i, work.cw_f, stat.status,
                                        stat.errval, contacts.lam, walls.wlam, listing,
                                        work.dp_ij, work.dp_f, work.dp_sec)
-    return compute_forces(tq[0], tq[1], rq[1], vscale, grains.gp, contacts.nb, contacts.nbc,
+    return compute_forces(tq[0], tq[1], rq[1], vscale, grains.gp, contacts.nbs, contacts.nb,
                           contacts.hist, contacts.hst, walls.wkind, walls.wpar, walls.wact,
                           walls.wnear, walls.whist, walls.wst, mp, dt, grains.f, grains.tau,
                           work.spf, work.spt, work.chunk, work.cw_i, work.cw_f, stat.status,
@@ -377,10 +378,10 @@ COST_ROW, COST_ENTRY, COST_CONTACT, COST_WALL = 20, 13, 4, 23
 
 
 @njit(cache=True, inline="always")
-def _row_cost(i, nbc, hst, wnear):
-    cost = COST_ROW + COST_ENTRY * nbc[i]
-    for k in range(nbc[i]):
-        if hst[i, k] != 0:
+def _row_cost(i, nbs, hst, wnear):
+    cost = COST_ROW + COST_ENTRY * (nbs[i + 1] - nbs[i])
+    for k in range(nbs[i], nbs[i + 1]):
+        if hst[k] != 0:
             cost += COST_CONTACT
     for w in range(wnear.shape[1]):
         if wnear[i, w] != 0:
@@ -397,13 +398,13 @@ def partition(contacts, walls, work):
     COST_CONTACT x`` its live contacts ``+ COST_WALL x`` its wall candidates (the compressed
     bottom of a bed has far more contacts per grain than its top, so equal row counts would
     leave one thread idle)."""
-    nb, nbc, hst, chunk = contacts.nb, contacts.nbc, contacts.hst, work.chunk
+    nbs, nb, hst, chunk = contacts.nbs, contacts.nb, contacts.hst, work.chunk
     wnear = walls.wnear
-    n = nb.shape[0]
+    n = nbs.shape[0] - 1
     nchunk = chunk.shape[0]
     total = 0
     for i in range(n):
-        total += _row_cost(i, nbc, hst, wnear)
+        total += _row_cost(i, nbs, hst, wnear)
     c = 0
     acc = 0
     chunk[0, 0] = 0
@@ -412,7 +413,7 @@ def partition(contacts, walls, work):
             chunk[c, 1] = i
             c += 1
             chunk[c, 0] = i
-        acc += _row_cost(i, nbc, hst, wnear)
+        acc += _row_cost(i, nbs, hst, wnear)
     chunk[c, 1] = n
     for r in range(c + 1, nchunk):          # degenerate: more chunks than rows
         chunk[r, 0] = n
@@ -421,10 +422,9 @@ def partition(contacts, walls, work):
     for c in range(nchunk):
         hi = chunk[c, 1]
         top = hi
-        for i in range(chunk[c, 0], hi):
-            for k in range(nbc[i]):
-                if nb[i, k] >= top:
-                    top = nb[i, k] + 1
+        for k in range(nbs[chunk[c, 0]], nbs[hi]):
+            if nb[k] >= top:
+                top = nb[k] + 1
         chunk[c, 2] = top - hi
         most = max(most, top - hi)
     return most

@@ -9,9 +9,15 @@ spring through any number of rebuilds.
 The kernels take the engine's containers (:mod:`sim.state`: Grains, Contacts, Walls, Work,
 Status), whose docstrings describe every array.
 
-Fixed-size arrays never drop anything: when the list (``Contacts.nb``, K slots per grain) or
-the contact buffer (``Work.cb_*``) is too small, the kernel stops before writing past the end, sets
-``status[ST_CODE]`` and the size it needs, and Python grows the array and resumes.
+The list is stored in compressed rows (``Contacts.nbs``: the entries of row p are
+``nbs[p]:nbs[p+1]``), so it takes the memory of its entries, not of its longest row. A rebuild
+writes the rows of T equal blocks into T sections of the arrays (``Work.nbsec``), on T threads
+in the parallel build, then packs the sections together.
+
+Fixed-size arrays never drop anything: when the list (``Contacts.nb``, E entries, or one of its
+sections) or the contact buffer (``Work.cb_*``) is too small, the kernel stops before writing
+past the end, sets ``status[ST_CODE]`` and the size it needs, and Python grows the array and
+resumes.
 
 Status array layout (int64): see the ``ST_*`` indices below.
 """
@@ -143,9 +149,9 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
         how many contacts must fit).
     """
     tq, rq, gp, ids = grains.tq, grains.rq, grains.gp, grains.ids
-    nb, nbc, hist, hst, lam = contacts.nb, contacts.nbc, contacts.hist, contacts.hst, contacts.lam
+    nbs, nb, hist, hst, lam = contacts.nbs, contacts.nb, contacts.hist, contacts.hst, contacts.lam
     whist, wst, wlam = walls.whist, walls.wst, walls.wlam
-    carry_lam = lam.shape[1] > 0
+    carry_lam = lam.shape[0] > 0
     grid, cell_start, cell_of = work.grid, work.cell_start, work.cell_of
     order, new_of_old, scratch, iscratch = work.order, work.new_of_old, work.scratch, work.iscratch
     cb_i, cb_j, cb_z, cb_s = work.cb_i, work.cb_j, work.cb_z, work.cb_s
@@ -154,25 +160,24 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
     # 1. buffer the live contacts (old numbering)
     m = 0
     cap = cb_i.shape[0]
-    for i in range(n):
-        for k in range(nbc[i]):
-            if hst[i, k] != 0:
-                m += 1
+    for e in range(nbs[n]):
+        if hst[e] != 0:
+            m += 1
     if m > cap:
         status[ST_CODE] = OVERFLOW_BUFFER
         status[ST_NEED_M] = m
         return OVERFLOW_BUFFER
     m = 0
     for i in range(n):
-        for k in range(nbc[i]):
-            if hst[i, k] != 0:
+        for e in range(nbs[i], nbs[i + 1]):
+            if hst[e] != 0:
                 cb_i[m] = i
-                cb_j[m] = nb[i, k]
-                cb_z[m, 0] = hist[i, k, 0]
-                cb_z[m, 1] = hist[i, k, 1]
-                cb_z[m, 2] = hist[i, k, 2]
-                cb_z[m, 3] = lam[i, k] if carry_lam else 0.0
-                cb_s[m] = hst[i, k]
+                cb_j[m] = nb[e]
+                cb_z[m, 0] = hist[e, 0]
+                cb_z[m, 1] = hist[e, 1]
+                cb_z[m, 2] = hist[e, 2]
+                cb_z[m, 3] = lam[e] if carry_lam else 0.0
+                cb_s[m] = hst[e]
                 m += 1
     status[ST_BUFFERED] = m
     # 2. cells of the current positions, counting sort
@@ -219,17 +224,35 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
     return OK
 
 
+@njit(cache=True)
+def even_sections(nbsec, capacity):
+    """Lay the T = ``nbsec.shape[0]`` build sections evenly over a list of ``capacity``
+    entries: ``nbsec[b] = [first entry, entries allowed]``."""
+    t = nbsec.shape[0]
+    for b in range(t):
+        nbsec[b, 0] = capacity * b // t
+        nbsec[b, 1] = capacity * (b + 1) // t - capacity * b // t
+
+
 @njit(cache=True, inline="always")
-def _build_rows(lo, hi, pos, gp, nb, nbc, hist, hst, lam, carry_lam, grid, cell_start, skin,
-                counts):
-    """The half-list rows lo:hi (see :func:`build_and_scatter`); ``counts[p]`` gets row p's
-    full length, which may exceed the K slots (then only K are written)."""
-    kmax = nb.shape[1]
+def _block(b, nblock, n):
+    """Rows ``lo:hi`` of build block b of ``nblock`` (equal blocks)."""
+    return n * b // nblock, n * (b + 1) // nblock
+
+
+@njit(cache=True, inline="always")
+def _build_rows(lo, hi, pos, gp, nbs, nb, first, allowed, grid, cell_start, skin, counts):
+    """The half-list rows lo:hi (see :func:`build_and_scatter`), written from entry ``first``
+    on, at most ``allowed`` entries; ``nbs[p]`` gets row p's first entry and ``counts[p]`` its
+    length (the entries past the section, or past the arrays, are counted, not written)."""
+    end = min(first + allowed, nb.shape[0])
+    w = first
     gx = int(grid[4])
     gy = int(grid[5])
     gz = int(grid[6])
     cell = grid[3]
     for p in range(lo, hi):
+        nbs[p] = w
         xp = pos[p, 0]
         yp = pos[p, 1]
         zp = pos[p, 2]
@@ -257,17 +280,11 @@ def _build_rows(lo, hi, pos, gp, nb, nbc, hist, hst, lam, carry_lam, grid, cell_
                         ddz = zp - pos[q, 2]
                         rc = rp + gp[q, 0] + skin
                         if ddx * ddx + ddy * ddy + ddz * ddz < rc * rc:
-                            if cnt < kmax:
-                                nb[p, cnt] = q
-                                hst[p, cnt] = 0
-                                hist[p, cnt, 0] = 0.0
-                                hist[p, cnt, 1] = 0.0
-                                hist[p, cnt, 2] = 0.0
-                                if carry_lam:
-                                    lam[p, cnt] = 0.0
+                            if w < end:
+                                nb[w] = q
+                            w += 1
                             cnt += 1
         counts[p] = cnt
-        nbc[p] = min(cnt, kmax)
 
 
 @njit(cache=True, inline="always")
@@ -288,24 +305,24 @@ def _wall_rows(lo, hi, pos, gp, xref, wkind, wpar, wact, wnear, wst, skin):
 
 
 @njit(cache=True)
-def _scatter(pos, gp, nb, nbc, hist, hst, lam, carry_lam, cb_i, cb_j, cb_z, cb_s, m, status):
+def _scatter(pos, gp, nbs, nb, hist, hst, lam, carry_lam, cb_i, cb_j, cb_z, cb_s, m, status):
     """Restore the springs (and impulses) of the ``m`` buffered live contacts into their new
-    slots; ``ERR_LOST_CONTACT`` if a live contact finds none."""
+    entries; ``ERR_LOST_CONTACT`` if a live contact finds none."""
     for q in range(m):
         a = cb_i[q]
         b = cb_j[q]
         lo = min(a, b)
         hi = max(a, b)
         found = False
-        for k in range(nbc[lo]):
-            if nb[lo, k] == hi:
+        for e in range(nbs[lo], nbs[lo + 1]):
+            if nb[e] == hi:
                 s = 1.0 if a == lo else -1.0  # the spring of (i, j) is minus that of (j, i)
-                hist[lo, k, 0] = s * cb_z[q, 0]
-                hist[lo, k, 1] = s * cb_z[q, 1]
-                hist[lo, k, 2] = s * cb_z[q, 2]
+                hist[e, 0] = s * cb_z[q, 0]
+                hist[e, 1] = s * cb_z[q, 1]
+                hist[e, 2] = s * cb_z[q, 2]
                 if carry_lam:
-                    lam[lo, k] = cb_z[q, 3]     # the dashpot impulse: symmetric in (i, j)
-                hst[lo, k] = cb_s[q]
+                    lam[e] = cb_z[q, 3]         # the dashpot impulse: symmetric in (i, j)
+                hst[e] = cb_s[q]
                 found = True
                 break
         if not found:
@@ -321,95 +338,145 @@ def _scatter(pos, gp, nb, nbc, hist, hst, lam, carry_lam, cb_i, cb_j, cb_z, cb_s
     return OK
 
 
-@njit(cache=True, inline="always")
-def _longest(counts, n):
-    most = 0
-    for p in range(n):
-        if counts[p] > most:
-            most = counts[p]
-    return most
-
-
 @njit(cache=True)
 def build_and_scatter(grains, contacts, walls, work, stat, skin):
     """Second half of a rebuild: build the half list on the sorted grains, restore histories.
 
     Grains in a cell are contiguous after :func:`prepare_rebuild`, so each cell is the slot
     range ``cell_start[c+1]:cell_start[c+2]``. A pair (p, q > p) enters row p when
-    ``|x_p - x_q| < R_p + R_q + skin`` (``skin`` in m). Grain–wall candidates
-    (``walls.wnear``) are those within ``R + skin`` of an active wall. Writes ``contacts``,
-    ``walls.wnear`` and ``grains.xref`` (containers of :mod:`sim.state`); ``work.iscratch``
-    holds the row lengths meanwhile.
+    ``|x_p - x_q| < R_p + R_q + skin`` (``skin`` in m). The rows of the T equal blocks go to
+    their sections ``work.nbsec``, which are then packed into compressed rows. Grain–wall
+    candidates (``walls.wnear``) are those within ``R + skin`` of an active wall. Writes
+    ``contacts``, ``walls.wnear`` and ``grains.xref`` (containers of :mod:`sim.state`);
+    ``work.iscratch`` holds the row lengths meanwhile.
 
-    Returns ``OK``, ``OVERFLOW_NEIGHBORS`` (``status[ST_NEED_K]`` = the longest row; call
-    again with a larger ``contacts.nb``) or ``ERR_LOST_CONTACT`` (a live contact found no slot:
-    a bug guard that cannot trigger while the list covers the cutoff).
+    Returns ``OK``, ``OVERFLOW_NEIGHBORS`` (a section was too small: ``work.nbsec`` is laid
+    out again for the entries found and ``status[ST_NEED_K]`` is the entries it needs; call
+    again, with a larger list if that exceeds ``contacts.nb``) or ``ERR_LOST_CONTACT`` (a live
+    contact found no entry: a bug guard that cannot trigger while the list covers the
+    cutoff).
     """
     c = contacts
-    _build_list(grains.tq[0], grains.gp, c.nb, c.nbc, c.hist, c.hst, c.lam, work.grid,
-                work.cell_start, skin, work.iscratch)
+    pos, gp, sec = grains.tq[0], grains.gp, work.nbsec
+    n = gp.shape[0]
+    nblock = sec.shape[0]
+    for b in range(nblock):
+        lo, hi = _block(b, nblock, n)
+        _build_rows(lo, hi, pos, gp, c.nbs, c.nb, sec[b, 0], sec[b, 1], work.grid,
+                    work.cell_start, skin, work.iscratch)
     return _after_build(grains, contacts, walls, work, stat, skin, work.iscratch, False)
 
 
 @njit(cache=True)
 def build_and_scatter_parallel(grains, contacts, walls, work, stat, skin):
-    """:func:`build_and_scatter` with the rows and the wall candidates in T =
-    ``work.cw_i.shape[0]`` equal blocks on Numba's threads (each writes only its own rows);
-    the same list, slot for slot. The spring restore stays serial."""
+    """:func:`build_and_scatter` with the row blocks and the wall candidates on Numba's
+    threads (each block writes only its own rows and section); the same list, entry for entry.
+    The packing and the spring restore stay serial."""
     c = contacts
-    _build_list_parallel(grains.tq[0], grains.gp, c.nb, c.nbc, c.hist, c.hst, c.lam, work.grid,
-                         work.cell_start, skin, work.iscratch, work.cw_i.shape[0])
+    _build_list_parallel(grains.tq[0], grains.gp, c.nbs, c.nb, work.nbsec, work.grid,
+                         work.cell_start, skin, work.iscratch)
     return _after_build(grains, contacts, walls, work, stat, skin, work.iscratch, True)
 
 
-@njit(cache=True)
-def _build_list(pos, gp, nb, nbc, hist, hst, lam, grid, cell_start, skin, counts):
-    """Every row of the half list (:func:`_build_rows` over all grains)."""
-    _build_rows(0, gp.shape[0], pos, gp, nb, nbc, hist, hst, lam, lam.shape[1] > 0, grid,
-                cell_start, skin, counts)
-
-
 @njit(cache=True, parallel=True)
-def _build_list_parallel(pos, gp, nb, nbc, hist, hst, lam, grid, cell_start, skin, counts,
-                         nblock):
-    """:func:`_build_list` in ``nblock`` equal blocks of rows on Numba's threads."""
+def _build_list_parallel(pos, gp, nbs, nb, sec, grid, cell_start, skin, counts):
+    """The rows of each build block ``b`` into its section ``sec[b]``, on Numba's threads."""
     n = gp.shape[0]
-    carry_lam = lam.shape[1] > 0
+    nblock = sec.shape[0]
     for b in prange(nblock):
-        _build_rows(n * b // nblock, n * (b + 1) // nblock, pos, gp, nb, nbc, hist, hst, lam,
-                    carry_lam, grid, cell_start, skin, counts)
+        lo, hi = _block(b, nblock, n)
+        _build_rows(lo, hi, pos, gp, nbs, nb, sec[b, 0], sec[b, 1], grid, cell_start, skin,
+                    counts)
 
 
 @njit(cache=True, parallel=True)
 def _wall_rows_parallel(n, nblock, pos, gp, xref, wkind, wpar, wact, wnear, wst, skin):
     """:func:`_wall_rows` over all rows in ``nblock`` equal blocks on Numba's threads."""
     for b in prange(nblock):
-        _wall_rows(n * b // nblock, n * (b + 1) // nblock, pos, gp, xref, wkind, wpar, wact,
-                   wnear, wst, skin)
+        lo, hi = _block(b, nblock, n)
+        _wall_rows(lo, hi, pos, gp, xref, wkind, wpar, wact, wnear, wst, skin)
+
+
+@njit(cache=True)
+def _block_entries(b, nblock, counts, n):
+    lo, hi = _block(b, nblock, n)
+    total = 0
+    for p in range(lo, hi):
+        total += counts[p]
+    return total
+
+
+@njit(cache=True)
+def _relayout(sec, counts, n, capacity):
+    """Sections for the entries the blocks found (each with an eighth more, and 64): returns
+    the entries they need; spare capacity is shared out."""
+    nblock = sec.shape[0]
+    need = 0
+    for b in range(nblock):
+        tot = _block_entries(b, nblock, counts, n)
+        sec[b, 1] = tot + tot // 8 + 64
+        need += sec[b, 1]
+    spare = max(0, capacity - need) // nblock
+    base = 0
+    for b in range(nblock):
+        sec[b, 0] = base
+        sec[b, 1] += spare
+        base += sec[b, 1]
+    return need
+
+
+@njit(cache=True)
+def _pack(nbs, nb, sec, counts, n):
+    """Move each block's entries down to the end of the last one's (compressed rows);
+    returns the entries."""
+    nblock = sec.shape[0]
+    packed = 0
+    for b in range(nblock):
+        lo, hi = _block(b, nblock, n)
+        tot = _block_entries(b, nblock, counts, n)
+        shift = sec[b, 0] - packed
+        if shift > 0:
+            for e in range(sec[b, 0], sec[b, 0] + tot):
+                nb[e - shift] = nb[e]
+            for p in range(lo, hi):
+                nbs[p] -= shift
+        packed += tot
+    nbs[n] = packed
+    return packed
 
 
 @njit(cache=True)
 def _after_build(grains, contacts, walls, work, stat, skin, counts, parallel):
-    """The rest of a rebuild after the rows are built: overflow check, spring restore, wall
-    candidates and displacement reference."""
+    """The rest of a rebuild after the rows are built: overflow check, packing, spring
+    restore, wall candidates and displacement reference."""
     gp, xref = grains.gp, grains.xref
-    nb, nbc, hist, hst, lam = contacts.nb, contacts.nbc, contacts.hist, contacts.hst, contacts.lam
-    carry_lam = lam.shape[1] > 0
+    nbs, nb, hist, hst, lam = contacts.nbs, contacts.nb, contacts.hist, contacts.hst, contacts.lam
+    carry_lam = lam.shape[0] > 0
+    sec = work.nbsec
     status = stat.status
     n = gp.shape[0]
     pos = grains.tq[0]
-    longest = _longest(counts, n)
-    if longest > nb.shape[1]:
-        status[ST_CODE] = OVERFLOW_NEIGHBORS
-        status[ST_NEED_K] = longest
-        return OVERFLOW_NEIGHBORS
-    code = _scatter(pos, gp, nb, nbc, hist, hst, lam, carry_lam, work.cb_i, work.cb_j,
+    for b in range(sec.shape[0]):
+        found = _block_entries(b, sec.shape[0], counts, n)
+        if found > sec[b, 1] or sec[b, 0] + found > nb.shape[0]:
+            status[ST_CODE] = OVERFLOW_NEIGHBORS
+            status[ST_NEED_K] = _relayout(sec, counts, n, nb.shape[0])
+            return OVERFLOW_NEIGHBORS
+    used = _pack(nbs, nb, sec, counts, n)
+    for e in range(used):                   # no contact yet: _scatter restores the live ones
+        hst[e] = 0
+        hist[e, 0] = 0.0
+        hist[e, 1] = 0.0
+        hist[e, 2] = 0.0
+        if carry_lam:
+            lam[e] = 0.0
+    code = _scatter(pos, gp, nbs, nb, hist, hst, lam, carry_lam, work.cb_i, work.cb_j,
                     work.cb_z, work.cb_s, status[ST_BUFFERED], status)
     if code != OK:
         return code
     status[ST_BUFFERED] = 0
     if parallel:
-        _wall_rows_parallel(n, work.cw_i.shape[0], pos, gp, xref, walls.wkind, walls.wpar,
+        _wall_rows_parallel(n, sec.shape[0], pos, gp, xref, walls.wkind, walls.wpar,
                             walls.wact, walls.wnear, walls.wst, skin)
     else:
         _wall_rows(0, n, pos, gp, xref, walls.wkind, walls.wpar, walls.wact, walls.wnear,

@@ -81,7 +81,7 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
     listing = method == IMPLICIT        # the force pass writes the compact dashpot list
     if listing and not (force_rebuild or rebuild_every_step):
         # lay it out (only a rebuild changes the layout, and it lays it out again)
-        rows = dashpot_list_need(contacts.nbc, walls.wnear, work.chunk, work.dp_sec)
+        rows = dashpot_list_need(contacts.nbs, walls.wnear, work.chunk, work.dp_sec)
         if rows > work.dp_ij.shape[0]:
             status[ST_CODE] = OVERFLOW_DASHPOT
             status[ST_NEED_D] = rows
@@ -112,7 +112,7 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
                 status[ST_STEP] = s
                 return s
             if method == IMPLICIT:              # the compact dashpot list must hold them all
-                need = dashpot_list_need(contacts.nbc, walls.wnear, work.chunk, work.dp_sec)
+                need = dashpot_list_need(contacts.nbs, walls.wnear, work.chunk, work.dp_sec)
                 if need > work.dp_ij.shape[0]:
                     status[ST_CODE] = OVERFLOW_DASHPOT
                     status[ST_NEED_D] = need
