@@ -17,6 +17,7 @@ from .errors import SimulationError
 from .model import ContactModel
 from .walls import pack_walls, Wall
 from .kernels import neighbors as nbk
+from .kernels.neighbors import with_margin
 from .kernels.stepper import run_steps, GEAR, IMPLICIT, VERLET
 from .kernels.dashlist import dashpot_list_need
 from .kernels.dissipation import TOL_V, TOL_V_RANGE
@@ -170,7 +171,7 @@ class Simulation:
         st = self.state
         need = partition(st.contacts, st.walls, st.work)
         if need > st.work.spf.shape[1]:
-            st.grow_spill(int(need * 1.25) + 16)
+            st.grow_spill(with_margin(need))
         if st.dashpots:
             self._check_dashpot_list()
 
@@ -178,7 +179,7 @@ class Simulation:
         st = self.state
         need = dashpot_list_need(st.contacts.nbs, st.walls.wnear, st.work.chunk, st.work.dp_sec)
         if need > st.work.dp_ij.shape[0]:
-            st.grow_dashpot_list(int(need * 1.25) + 64)
+            st.grow_dashpot_list(with_margin(need))
 
     @property
     def cutoff(self):
@@ -192,7 +193,7 @@ class Simulation:
         while True:
             code = nbk.prepare_rebuild(*st.containers(), self.cutoff, st.max_cells)
             if code == nbk.OVERFLOW_BUFFER:
-                st.grow_buffer(int(st.status.status[nbk.ST_NEED_M] * 1.5) + 64)
+                st.grow_buffer(with_margin(st.status.status[nbk.ST_NEED_M]))
                 continue
             break
         self._finish_rebuild()
@@ -204,7 +205,7 @@ class Simulation:
             if code == nbk.OVERFLOW_NEIGHBORS:
                 need = int(st.status.status[nbk.ST_NEED_K])
                 if need > st.contacts.nb.shape[0]:
-                    st.grow_neighbors(max(need, int(st.contacts.nb.shape[0] * 1.25)))
+                    st.grow_neighbors(need)      # its sections have their margins
                 continue
             if code != nbk.OK:
                 self._raise(code)
@@ -268,12 +269,12 @@ class Simulation:
             if code == nbk.OK:
                 continue
             if code == nbk.OVERFLOW_BUFFER:
-                st.grow_buffer(int(status[nbk.ST_NEED_M] * 1.5) + 64)
+                st.grow_buffer(with_margin(status[nbk.ST_NEED_M]))
                 force = True
             elif code == nbk.OVERFLOW_NEIGHBORS:
                 self._finish_rebuild()
             elif code == nbk.OVERFLOW_SPILL:
-                st.grow_spill(int(status[nbk.ST_NEED_S] * 1.25) + 16)
+                st.grow_spill(with_margin(status[nbk.ST_NEED_S]))
             elif code == nbk.OVERFLOW_DASHPOT:
                 self._check_dashpot_list()
             else:
@@ -487,6 +488,6 @@ class Simulation:
         if same_chunks:                       # the same chunks: bit-exact resume
             most = int(work.chunk[:, 2].max())
             if most > work.spf.shape[1]:
-                self.state.grow_spill(int(most * 1.25) + 16)
+                self.state.grow_spill(with_margin(most))
         else:
             self._check_spill()               # another thread count: new chunks

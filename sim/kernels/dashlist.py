@@ -25,9 +25,10 @@ from numba import njit
 from .contact import FASTMATH
 
 #: columns of ``dp_f``: the unit normal n (from j, or the wall, to i), ``G = dt c /
-#: (1 + dt c/m_eff)`` (kg), ``G/m_eff`` (1), the clamp ``-dt f_el`` (N s) and the impulse (N s)
-DP_NX, DP_NY, DP_NZ, DP_G, DP_GM, DP_LOW, DP_LAM = range(7)
-DP_COLUMNS = 7
+#: (1 + dt c/m_eff)`` (kg), the clamp ``-dt f_el`` (N s) and the impulse (N s). (``G/m_eff`` is
+#: formed in the sweep from the inverse masses it loads anyway: a column less, 36 B a grain.)
+DP_NX, DP_NY, DP_NZ, DP_G, DP_LOW, DP_LAM = range(6)
+DP_COLUMNS = 6
 #: columns of ``dp_sec`` (one row per chunk): the chunk's first row of the list, its rows
 #: (an upper bound: its slots and wall candidates), its internal entries (from the first row
 #: on) and its crossing entries (ending at the last row)
@@ -98,6 +99,5 @@ def put_entry(q, i, partner, slot, nx, ny, nz, cdt, low, m_eff, lam_q, dp_ij, dp
     dp_f[q, DP_NY] = ny
     dp_f[q, DP_NZ] = nz
     dp_f[q, DP_G] = g
-    dp_f[q, DP_GM] = g / m_eff
     dp_f[q, DP_LOW] = low
     dp_f[q, DP_LAM] = lam_q

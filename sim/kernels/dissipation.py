@@ -60,7 +60,7 @@ import numpy as np
 from numba import njit, prange
 
 from .contact import dashpot_impulse, FASTMATH, MP_A, MP_E_PAIR, MP_E_WALL, MP_W_A, NO_CONTACT
-from .dashlist import (place, put_entry, section_end, section_start, DP_G, DP_GM, DP_LAM,
+from .dashlist import (place, put_entry, section_end, section_start, DP_G, DP_LAM,
                        DP_LOW, DP_NX, DP_NY, DP_NZ, SEC_BASE, SEC_CAP, SEC_CROSS, SEC_INT)
 from .wallgeom import wall_distance
 
@@ -336,7 +336,7 @@ def _sweep_list(start, stop, vel, gp, dp_ij, dp_f):
     Written for the chain of dependent operations, not for the operation count: consecutive
     entries of a row share grain i, so each visit waits for the last one's ``v_i``. The visit
     computes the change directly, ``step = max(-G u + (G/m_eff - 1) lam_old, -dt f_el -
-    lam_old)`` with ``u = v_i.n - v_j.n``, and every term without ``v_i`` (``v_j.n``,
+    lam_old)`` with ``u = v_i.n - v_j.n`` and ``1/m_eff = 1/m_i + 1/m_j``, and every term without ``v_i`` (``v_j.n``,
     ``lam_old``, the clamp) is formed before ``v_i`` is read: only ``v_i.n``, one fused
     multiply-add, the clamp and the update of ``v_i`` stay on the chain. The same solve as
     the textbook form to round-off; 1.13 times faster on recorded 20000-grain solves
@@ -351,14 +351,12 @@ def _sweep_list(start, stop, vel, gp, dp_ij, dp_f):
         nz = dp_f[q, DP_NZ]
         g = dp_f[q, DP_G]
         old = dp_f[q, DP_LAM]
-        free = (dp_f[q, DP_GM] - 1.0) * old         # -G u + free: the unclamped change
         low = dp_f[q, DP_LOW] - old                 # the clamp lam >= -dt f_el, as a change
         im_i = gp[i, 1]
+        im_j = gp[ju, 1] if j >= 0 else 0.0
+        free = (g * (im_i + im_j) - 1.0) * old      # -G u + free: the unclamped change
         if j >= 0:
-            im_j = gp[ju, 1]
             free += g * (vel[ju, 0] * nx + vel[ju, 1] * ny + vel[ju, 2] * nz)
-        else:
-            im_j = 0.0
         step = free - g * (vel[i, 0] * nx + vel[i, 1] * ny + vel[i, 2] * nz)
         if step < low:
             step = low

@@ -225,6 +225,13 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
 
 
 @njit(cache=True)
+def with_margin(need):
+    """The size to grow a fixed-size array to when ``need`` rows must fit: an eighth more, and
+    64 (growth is rare, and a smaller array is memory saved for the whole run)."""
+    return need + need // 8 + 64
+
+
+@njit(cache=True)
 def even_sections(nbsec, capacity):
     """Lay the T = ``nbsec.shape[0]`` build sections evenly over a list of ``capacity``
     entries: ``nbsec[b] = [first entry, entries allowed]``."""
@@ -408,13 +415,13 @@ def _block_entries(b, nblock, counts, n):
 
 @njit(cache=True)
 def _relayout(sec, counts, n, capacity):
-    """Sections for the entries the blocks found (each with an eighth more, and 64): returns
-    the entries they need; spare capacity is shared out."""
+    """Sections for the entries the blocks found (each :func:`with_margin`): returns the
+    entries they need; spare capacity is shared out."""
     nblock = sec.shape[0]
     need = 0
     for b in range(nblock):
         tot = _block_entries(b, nblock, counts, n)
-        sec[b, 1] = tot + tot // 8 + 64
+        sec[b, 1] = with_margin(tot)
         need += sec[b, 1]
     spare = max(0, capacity - need) // nblock
     base = 0
