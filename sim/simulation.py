@@ -191,7 +191,7 @@ class Simulation:
         """Rebuild the list at the current positions (growing arrays as needed)."""
         st = self.state
         while True:
-            code = nbk.prepare_rebuild(*st.containers(), self.cutoff, st.max_cells)
+            code = nbk.prepare_rebuild(*st.containers(), self.cutoff, st.max_cells, False)
             if code == nbk.OVERFLOW_BUFFER:
                 st.grow_buffer(with_margin(st.status.status[nbk.ST_NEED_M]))
                 continue

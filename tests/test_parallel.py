@@ -57,7 +57,8 @@ def test_parallel_rebuild_builds_the_serial_list_slot_for_slot():
     assert np.array_equal(a.position, b.position)          # the same state to start from
     for s, build in ((a, nbk.build_and_scatter), (b, nbk.build_and_scatter_parallel)):
         st = s.state
-        assert nbk.prepare_rebuild(*st.containers(), s.cutoff, st.max_cells) == nbk.OK
+        assert nbk.prepare_rebuild(*st.containers(), s.cutoff, st.max_cells,
+                                   s is b) == nbk.OK
         assert st.status.status[nbk.ST_BUFFERED] > 300     # live springs to carry over
         if s is b:      # sections too small: the blocks count, the sections are laid out again
             st.work.nbsec[:, 1] = 5
@@ -101,9 +102,11 @@ def _reference_partition(contacts, walls, nchunk):
 
 
 @pytest.mark.parametrize("nchunk", [2, 3])
-def test_partition_splits_the_modelled_work_evenly(nchunk):
-    """forces.partition against its cost model written out in NumPy: the same chunk bounds and
-    spill rows, and no chunk's modelled work more than one row's above the mean."""
+@pytest.mark.parametrize("name", ["partition", "partition_parallel"])
+def test_partition_splits_the_modelled_work_evenly(nchunk, name):
+    """forces.partition (and its threaded twin) against its cost model written out in NumPy:
+    the same chunk bounds and spill rows, and no chunk's modelled work more than one row's
+    above the mean."""
     from sim.kernels import forces as fk
     from sim.state import EngineState
 
@@ -112,7 +115,7 @@ def test_partition_splits_the_modelled_work_evenly(nchunk):
     st = s.state
     work = EngineState(st.grains.tq, st.grains.rq, st.grains.gp, s.position, st.walls.wkind,
                        st.walls.wpar, nchunk).work
-    most = fk.partition(st.contacts, st.walls, work)
+    most = getattr(fk, name)(st.contacts, st.walls, work)
     bounds, spill = _reference_partition(st.contacts, st.walls, nchunk)
     assert work.chunk[:, 0].tolist() == bounds[:-1]
     assert work.chunk[:, 1].tolist() == bounds[1:]

@@ -30,8 +30,8 @@ from .contact import FASTMATH
 DP_NX, DP_NY, DP_NZ, DP_G, DP_LOW, DP_LAM = range(6)
 DP_COLUMNS = 6
 #: columns of ``dp_sec`` (one row per chunk): the chunk's first row of the list, its rows
-#: (an upper bound: its slots and wall candidates), its internal entries (from the first row
-#: on) and its crossing entries (ending at the last row)
+#: (an upper bound: its list entries and wall candidates), its internal entries (from the
+#: first row on) and its crossing entries (ending at the last row)
 SEC_BASE, SEC_CAP, SEC_INT, SEC_CROSS = range(4)
 
 

@@ -397,14 +397,39 @@ def partition(contacts, walls, work):
     The work of a row is estimated as ``COST_ROW + COST_ENTRY x`` its list entries ``+
     COST_CONTACT x`` its live contacts ``+ COST_WALL x`` its wall candidates (the compressed
     bottom of a bed has far more contacts per grain than its top, so equal row counts would
-    leave one thread idle)."""
-    nbs, nb, hst, chunk = contacts.nbs, contacts.nb, contacts.hst, work.chunk
-    wnear = walls.wnear
+    leave one thread idle); ``work.iscratch`` holds the rows' costs meanwhile."""
+    nbs, cost = contacts.nbs, work.iscratch
+    for i in range(nbs.shape[0] - 1):
+        cost[i] = _row_cost(i, nbs, contacts.hst, walls.wnear)
+    return _split(contacts, work)
+
+
+@njit(cache=True)
+def partition_parallel(contacts, walls, work):
+    """:func:`partition` with the rows' costs computed on Numba's threads (T equal blocks)."""
+    _row_costs_parallel(contacts.nbs, contacts.hst, walls.wnear, work.iscratch,
+                        work.chunk.shape[0])
+    return _split(contacts, work)
+
+
+@njit(cache=True, parallel=True)
+def _row_costs_parallel(nbs, hst, wnear, cost, nblock):
+    n = nbs.shape[0] - 1
+    for b in prange(nblock):
+        for i in range(n * b // nblock, n * (b + 1) // nblock):
+            cost[i] = _row_cost(i, nbs, hst, wnear)
+
+
+@njit(cache=True)
+def _split(contacts, work):
+    """The chunks of :func:`partition` from the rows' costs ``work.iscratch``, and their spill
+    rows; returns the most spill rows."""
+    nbs, nb, chunk, cost = contacts.nbs, contacts.nb, work.chunk, work.iscratch
     n = nbs.shape[0] - 1
     nchunk = chunk.shape[0]
     total = 0
     for i in range(n):
-        total += _row_cost(i, nbs, hst, wnear)
+        total += cost[i]
     c = 0
     acc = 0
     chunk[0, 0] = 0
@@ -413,7 +438,7 @@ def partition(contacts, walls, work):
             chunk[c, 1] = i
             c += 1
             chunk[c, 0] = i
-        acc += _row_cost(i, nbs, hst, wnear)
+        acc += cost[i]
     chunk[c, 1] = n
     for r in range(c + 1, nchunk):          # degenerate: more chunks than rows
         chunk[r, 0] = n

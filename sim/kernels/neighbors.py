@@ -124,8 +124,48 @@ def _permute_int_rows(a, order, iscratch):
             a[p, c] = iscratch[p]
 
 
+@njit(cache=True, parallel=True)
+def _permute_rows_parallel(a, order, scratch):
+    """:func:`_permute_rows` with the rows on Numba's threads."""
+    n, m = a.shape
+    for p in prange(n):
+        q = order[p]
+        for c in range(m):
+            scratch[p, c] = a[q, c]
+    for p in prange(n):
+        for c in range(m):
+            a[p, c] = scratch[p, c]
+
+
+@njit(cache=True, inline="always")
+def _permute(a, order, scratch, parallel):
+    if parallel:
+        _permute_rows_parallel(a, order, scratch)
+    else:
+        _permute_rows(a, order, scratch)
+
+
 @njit(cache=True)
-def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
+def _permute_grains(grains, walls, work, parallel):
+    """Every per-grain array into the new slot order ``work.order`` (the float arrays on
+    Numba's threads with ``parallel``; the few integer ones serially)."""
+    tq, rq, whist, wlam = grains.tq, grains.rq, walls.whist, walls.wlam
+    order, scratch, iscratch = work.order, work.scratch, work.iscratch
+    for v in range(tq.shape[0]):
+        _permute(tq[v], order, scratch, parallel)
+        _permute(rq[v], order, scratch, parallel)
+    _permute(grains.gp, order, scratch, parallel)
+    for w in range(whist.shape[1]):
+        _permute(whist[:, w, :], order, scratch, parallel)
+    for w in range(wlam.shape[1]):
+        _permute(wlam[:, w:w + 1], order, scratch, parallel)
+    _permute_int_rows(walls.wst, order, iscratch)
+    _permute_int(grains.ids, order, iscratch)
+    _permute_int(work.cell_of, order, iscratch)
+
+
+@njit(cache=True)
+def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells, parallel):
     """First half of a rebuild: buffer the live contacts, sort the grains by cell, permute.
 
     Parameters
@@ -141,6 +181,8 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
         Smallest cell side, m (``2 R_max + skin``).
     max_cells : int
         Most cells of the grid (C); the cell side grows beyond ``cutoff`` to stay within it.
+    parallel : bool
+        Permute the grains' float arrays on Numba's threads.
 
     Returns
     -------
@@ -148,15 +190,13 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
         ``OK`` or ``OVERFLOW_BUFFER`` (nothing was changed then; ``status[ST_NEED_M]`` says
         how many contacts must fit).
     """
-    tq, rq, gp, ids = grains.tq, grains.rq, grains.gp, grains.ids
     nbs, nb, hist, hst, lam = contacts.nbs, contacts.nb, contacts.hist, contacts.hst, contacts.lam
-    whist, wst, wlam = walls.whist, walls.wst, walls.wlam
     carry_lam = lam.shape[0] > 0
     grid, cell_start, cell_of = work.grid, work.cell_start, work.cell_of
-    order, new_of_old, scratch, iscratch = work.order, work.new_of_old, work.scratch, work.iscratch
+    order, new_of_old = work.order, work.new_of_old
     cb_i, cb_j, cb_z, cb_s = work.cb_i, work.cb_j, work.cb_z, work.cb_s
     status = stat.status
-    n = gp.shape[0]
+    n = grains.gp.shape[0]
     # 1. buffer the live contacts (old numbering)
     m = 0
     cap = cb_i.shape[0]
@@ -181,7 +221,7 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
                 m += 1
     status[ST_BUFFERED] = m
     # 2. cells of the current positions, counting sort
-    pos = tq[0]
+    pos = grains.tq[0]
     max_cells_grid(pos, n, cutoff, max_cells, grid)
     ncell = int(grid[4]) * int(grid[5]) * int(grid[6])
     # after this block the grains of cell c are the slots cell_start[c+1]:cell_start[c+2]
@@ -201,19 +241,7 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells):
     for p in range(n):
         new_of_old[order[p]] = p
     # 3. permute every per-grain array
-    nv = tq.shape[0]
-    for v in range(nv):
-        _permute_rows(tq[v], order, scratch)
-        _permute_rows(rq[v], order, scratch)
-    _permute_rows(gp, order, scratch)
-    nw = whist.shape[1]
-    for w in range(nw):
-        _permute_rows(whist[:, w, :], order, scratch)
-    for w in range(wlam.shape[1]):
-        _permute_rows(wlam[:, w:w + 1], order, scratch)
-    _permute_int_rows(wst, order, iscratch)
-    _permute_int(ids, order, iscratch)
-    _permute_int(cell_of, order, iscratch)
+    _permute_grains(grains, walls, work, parallel)
     # 4. renumber the buffered contacts
     for q in range(m):
         a = new_of_old[cb_i[q]]
@@ -311,11 +339,12 @@ def _wall_rows(lo, hi, pos, gp, xref, wkind, wpar, wact, wnear, wst, skin):
         xref[p, 2] = pos[p, 2]
 
 
-@njit(cache=True)
-def _scatter(pos, gp, nbs, nb, hist, hst, lam, carry_lam, cb_i, cb_j, cb_z, cb_s, m, status):
-    """Restore the springs (and impulses) of the ``m`` buffered live contacts into their new
-    entries; ``ERR_LOST_CONTACT`` if a live contact finds none."""
-    for q in range(m):
+@njit(cache=True, inline="always")
+def _scatter_range(q0, q1, pos, gp, nbs, nb, hist, hst, lam, carry_lam, cb_i, cb_j, cb_z, cb_s):
+    """Restore the springs (and impulses) of the buffered live contacts q0:q1 into their new
+    entries; returns the first contact that found none and still touches, or -1. (Each
+    buffered contact has its own entry: ranges of contacts can be restored in parallel.)"""
+    for q in range(q0, q1):
         a = cb_i[q]
         b = cb_j[q]
         lo = min(a, b)
@@ -338,11 +367,41 @@ def _scatter(pos, gp, nbs, nb, hist, hst, lam, carry_lam, cb_i, cb_j, cb_z, cb_s
             ddz = pos[lo, 2] - pos[hi, 2]
             rc = gp[lo, 0] + gp[hi, 0]
             if ddx * ddx + ddy * ddy + ddz * ddz < rc * rc:
-                status[ST_CODE] = ERR_LOST_CONTACT
-                status[ST_I] = lo
-                status[ST_J] = hi
-                return ERR_LOST_CONTACT
-    return OK
+                return q
+    return -1
+
+
+@njit(cache=True, inline="always")
+def _clear_entries(e0, e1, hist, hst, lam, carry_lam):
+    """No contact in entries e0:e1 (the scatter then restores the live ones)."""
+    for e in range(e0, e1):
+        hst[e] = 0
+        hist[e, 0] = 0.0
+        hist[e, 1] = 0.0
+        hist[e, 2] = 0.0
+        if carry_lam:
+            lam[e] = 0.0
+
+
+@njit(cache=True, parallel=True)
+def _restore_parallel(nblock, m, pos, gp, nbs, nb, hist, hst, lam, carry_lam, cb_i, cb_j,
+                      cb_z, cb_s):
+    """:func:`_clear_entries` of each row block's entries, then :func:`_scatter_range` of
+    ``nblock`` equal ranges of the ``m`` buffered contacts, on Numba's threads; returns the
+    first lost contact or -1, as the serial scatter would."""
+    n = gp.shape[0]
+    for b in prange(nblock):
+        lo, hi = _block(b, nblock, n)
+        _clear_entries(nbs[lo], nbs[hi], hist, hst, lam, carry_lam)
+    lost = np.full(nblock, -1, dtype=np.int64)
+    for b in prange(nblock):
+        q0, q1 = _block(b, nblock, m)
+        lost[b] = _scatter_range(q0, q1, pos, gp, nbs, nb, hist, hst, lam, carry_lam, cb_i,
+                                 cb_j, cb_z, cb_s)
+    for b in range(nblock):
+        if lost[b] >= 0:
+            return lost[b]
+    return -1
 
 
 @njit(cache=True)
@@ -377,8 +436,8 @@ def build_and_scatter(grains, contacts, walls, work, stat, skin):
 @njit(cache=True)
 def build_and_scatter_parallel(grains, contacts, walls, work, stat, skin):
     """:func:`build_and_scatter` with the row blocks and the wall candidates on Numba's
-    threads (each block writes only its own rows and section); the same list, entry for entry.
-    The packing and the spring restore stay serial."""
+    threads (each block writes only its own rows and section), and the spring restore too;
+    the same list, entry for entry. The packing stays serial."""
     c = contacts
     _build_list_parallel(grains.tq[0], grains.gp, c.nbs, c.nb, work.nbsec, work.grid,
                          work.cell_start, skin, work.iscratch)
@@ -470,17 +529,20 @@ def _after_build(grains, contacts, walls, work, stat, skin, counts, parallel):
             status[ST_NEED_K] = _relayout(sec, counts, n, nb.shape[0])
             return OVERFLOW_NEIGHBORS
     used = _pack(nbs, nb, sec, counts, n)
-    for e in range(used):                   # no contact yet: _scatter restores the live ones
-        hst[e] = 0
-        hist[e, 0] = 0.0
-        hist[e, 1] = 0.0
-        hist[e, 2] = 0.0
-        if carry_lam:
-            lam[e] = 0.0
-    code = _scatter(pos, gp, nbs, nb, hist, hst, lam, carry_lam, work.cb_i, work.cb_j,
-                    work.cb_z, work.cb_s, status[ST_BUFFERED], status)
-    if code != OK:
-        return code
+    m = status[ST_BUFFERED]
+    cb_i, cb_j = work.cb_i, work.cb_j
+    if parallel:
+        lost = _restore_parallel(sec.shape[0], m, pos, gp, nbs, nb, hist, hst, lam, carry_lam,
+                                 cb_i, cb_j, work.cb_z, work.cb_s)
+    else:
+        _clear_entries(0, used, hist, hst, lam, carry_lam)
+        lost = _scatter_range(0, m, pos, gp, nbs, nb, hist, hst, lam, carry_lam, cb_i, cb_j,
+                              work.cb_z, work.cb_s)
+    if lost >= 0:
+        status[ST_CODE] = ERR_LOST_CONTACT
+        status[ST_I] = min(cb_i[lost], cb_j[lost])
+        status[ST_J] = max(cb_i[lost], cb_j[lost])
+        return ERR_LOST_CONTACT
     status[ST_BUFFERED] = 0
     if parallel:
         _wall_rows_parallel(n, sec.shape[0], pos, gp, xref, walls.wkind, walls.wpar,

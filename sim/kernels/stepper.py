@@ -12,8 +12,8 @@ The arrays come in the engine's five containers (:mod:`sim.state`). With ``paral
 force kernels run in T = ``work.cw_i.shape[0]`` chunks of about equal work on Numba's threads
 (see :mod:`sim.kernels.forces`), the integration kernels in T equal blocks of rows; so do the
 rebuild's list and wall candidates
-(:func:`sim.kernels.neighbors.build_and_scatter_parallel`), while its sort and spring restore
-stay serial.
+(:func:`sim.kernels.neighbors.build_and_scatter_parallel`), its permutation and its spring
+restore, while its sort and the partition's split stay serial.
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ import math
 
 from numba import njit
 
-from .forces import forces_of, partition
+from .forces import forces_of, partition, partition_parallel
 from .dashlist import dashpot_list_need
 from .dissipation import dashpots_of
 from .integrators import (gear_correct, gear_correct_parallel, gear_predict,
@@ -92,7 +92,8 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
         if not need:
             need = math.sqrt(track[0]) + 2.0 * math.sqrt(track[1]) * dt > 0.5 * skin
         if need:
-            code = prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells)
+            code = prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells,
+                                   parallel)
             if code != OK:
                 status[ST_STEP] = s
                 return s
@@ -105,7 +106,8 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
                 return s
             track[0] = 0.0
             force_rebuild = False
-            widest = partition(contacts, walls, work)
+            widest = (partition_parallel(contacts, walls, work) if parallel
+                      else partition(contacts, walls, work))
             if widest > work.spf.shape[1]:
                 status[ST_CODE] = OVERFLOW_SPILL
                 status[ST_NEED_S] = widest
