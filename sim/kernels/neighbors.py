@@ -92,17 +92,27 @@ def _cell_index(x, y, z, grid):
     return (cz * int(grid[5]) + cy) * int(grid[4]) + cx
 
 
+@njit(cache=True, inline="always")
+def _gather_rows(a, order, scratch, lo, hi):
+    """scratch[p, :] <- a[order[p], :] for the rows p in lo:hi."""
+    for p in range(lo, hi):
+        q = order[p]
+        for c in range(a.shape[1]):
+            scratch[p, c] = a[q, c]
+
+
+@njit(cache=True, inline="always")
+def _copy_rows(a, scratch, lo, hi):
+    for p in range(lo, hi):
+        for c in range(a.shape[1]):
+            a[p, c] = scratch[p, c]
+
+
 @njit(cache=True)
 def _permute_rows(a, order, scratch):
     """a[p, :] <- a[order[p], :] for a 2-D float array (scratch has at least as many columns)."""
-    n, m = a.shape
-    for p in range(n):
-        q = order[p]
-        for c in range(m):
-            scratch[p, c] = a[q, c]
-    for p in range(n):
-        for c in range(m):
-            a[p, c] = scratch[p, c]
+    _gather_rows(a, order, scratch, 0, a.shape[0])
+    _copy_rows(a, scratch, 0, a.shape[0])
 
 
 @njit(cache=True)
@@ -125,22 +135,19 @@ def _permute_int_rows(a, order, iscratch):
 
 
 @njit(cache=True, parallel=True)
-def _permute_rows_parallel(a, order, scratch):
-    """:func:`_permute_rows` with the rows on Numba's threads."""
-    n, m = a.shape
-    for p in prange(n):
-        q = order[p]
-        for c in range(m):
-            scratch[p, c] = a[q, c]
-    for p in prange(n):
-        for c in range(m):
-            a[p, c] = scratch[p, c]
+def _permute_rows_parallel(a, order, scratch, nblock):
+    """:func:`_permute_rows` in ``nblock`` equal blocks of rows on Numba's threads."""
+    n = a.shape[0]
+    for b in prange(nblock):
+        _gather_rows(a, order, scratch, n * b // nblock, n * (b + 1) // nblock)
+    for b in prange(nblock):
+        _copy_rows(a, scratch, n * b // nblock, n * (b + 1) // nblock)
 
 
 @njit(cache=True, inline="always")
-def _permute(a, order, scratch, parallel):
-    if parallel:
-        _permute_rows_parallel(a, order, scratch)
+def _permute(a, order, scratch, nblock):
+    if nblock > 1:
+        _permute_rows_parallel(a, order, scratch, nblock)
     else:
         _permute_rows(a, order, scratch)
 
@@ -151,14 +158,15 @@ def _permute_grains(grains, walls, work, parallel):
     Numba's threads with ``parallel``; the few integer ones serially)."""
     tq, rq, whist, wlam = grains.tq, grains.rq, walls.whist, walls.wlam
     order, scratch, iscratch = work.order, work.scratch, work.iscratch
+    nblock = work.chunk.shape[0] if parallel else 1
     for v in range(tq.shape[0]):
-        _permute(tq[v], order, scratch, parallel)
-        _permute(rq[v], order, scratch, parallel)
-    _permute(grains.gp, order, scratch, parallel)
+        _permute(tq[v], order, scratch, nblock)
+        _permute(rq[v], order, scratch, nblock)
+    _permute(grains.gp, order, scratch, nblock)
     for w in range(whist.shape[1]):
-        _permute(whist[:, w, :], order, scratch, parallel)
+        _permute(whist[:, w, :], order, scratch, nblock)
     for w in range(wlam.shape[1]):
-        _permute(wlam[:, w:w + 1], order, scratch, parallel)
+        _permute(wlam[:, w:w + 1], order, scratch, nblock)
     _permute_int_rows(walls.wst, order, iscratch)
     _permute_int(grains.ids, order, iscratch)
     _permute_int(work.cell_of, order, iscratch)
