@@ -149,7 +149,8 @@ class Work(NamedTuple):
     scratch : (N, 3) float64
         Scratch rows of the permutation (floating-point arrays).
     iscratch : (N,) int64
-        Scratch row of the permutation (integer arrays).
+        Scratch row: of the permutation (integer arrays), then the rows' lengths during a
+        build, then their costs during a partition.
     cb_i, cb_j : (M,) int32
         Contact buffer: the slots of each live contact, carried through a rebuild.
     cb_z : (M, 4) float64
