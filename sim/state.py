@@ -27,7 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .kernels import neighbors as nbk
-from .kernels.neighbors import even_sections
+from .kernels.neighbors import even_sections, with_margin
 from .kernels.dashlist import DP_COLUMNS
 from .kernels.forces import CW_SIZE
 
@@ -457,7 +457,7 @@ def packed_rows(d):
     nbc = np.asarray(d["nbc"], dtype=np.int64)
     valid = np.arange(np.shape(d["nb"])[1])[None, :] < nbc[:, None]
     used = int(nbc.sum())
-    cap = used + used // 8 + 64
+    cap = int(with_margin(used))
 
     def padded(a):
         out = np.zeros((cap,) + a.shape[1:], dtype=a.dtype)

@@ -28,6 +28,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .blocks import block_rows
 from .contact import (FASTMATH, normal_force, split_normal_force, tangential_force, MP_E_PAIR,
                       MP_E_WALL, MP_A, MP_KT, MP_GT, MP_MUS, MP_MUD, MP_MAXOV, MP_W_A, MP_W_KT,
                       MP_W_GT, MP_W_MUS, MP_W_MUD, MP_W_DECAY, MP_W_DT, MP_SPLIT, NO_CONTACT)
@@ -398,9 +399,8 @@ def partition(contacts, walls, work):
     COST_CONTACT x`` its live contacts ``+ COST_WALL x`` its wall candidates (the compressed
     bottom of a bed has far more contacts per grain than its top, so equal row counts would
     leave one thread idle); ``work.iscratch`` holds the rows' costs meanwhile."""
-    nbs, cost = contacts.nbs, work.iscratch
-    for i in range(nbs.shape[0] - 1):
-        cost[i] = _row_cost(i, nbs, contacts.hst, walls.wnear)
+    _row_costs(0, contacts.nbs.shape[0] - 1, contacts.nbs, contacts.hst, walls.wnear,
+               work.iscratch)
     return _split(contacts, work)
 
 
@@ -412,12 +412,18 @@ def partition_parallel(contacts, walls, work):
     return _split(contacts, work)
 
 
+@njit(cache=True, inline="always")
+def _row_costs(lo, hi, nbs, hst, wnear, cost):
+    for i in range(lo, hi):
+        cost[i] = _row_cost(i, nbs, hst, wnear)
+
+
 @njit(cache=True, parallel=True)
 def _row_costs_parallel(nbs, hst, wnear, cost, nblock):
     n = nbs.shape[0] - 1
     for b in prange(nblock):
-        for i in range(n * b // nblock, n * (b + 1) // nblock):
-            cost[i] = _row_cost(i, nbs, hst, wnear)
+        lo, hi = block_rows(b, nblock, n)
+        _row_costs(lo, hi, nbs, hst, wnear, cost)
 
 
 @njit(cache=True)

@@ -23,6 +23,8 @@ import math
 
 from numba import njit, prange
 
+from .blocks import block_rows
+
 
 @njit(cache=True)
 def gear_predict(q):
@@ -136,8 +138,9 @@ def gear_correct_parallel(tq, rq, f, tau, gp, grav, dt, gc, xref, track, cw_f, t
     nchunk = cw_f.shape[0]
     n = gp.shape[0]
     for c in prange(nchunk):
-        d2, v2, b = _gear_correct_rows(n * c // nchunk, n * (c + 1) // nchunk, tq, rq, f, tau,
-                                       gp, grav, dt, gc, xref, then_predict)
+        lo, hi = block_rows(c, nchunk, n)
+        d2, v2, b = _gear_correct_rows(lo, hi, tq, rq, f, tau, gp, grav, dt, gc, xref,
+                                       then_predict)
         cw_f[c, 2] = d2
         cw_f[c, 3] = v2
         cw_f[c, 4] = b
@@ -253,8 +256,9 @@ def verlet_second_half_parallel(tq, rq, f, tau, gp, grav, kick, xref, track, cw_
     nchunk = cw_f.shape[0]
     n = gp.shape[0]
     for c in prange(nchunk):
-        d2, v2, b = _verlet_second_rows(n * c // nchunk, n * (c + 1) // nchunk, tq, rq, f, tau,
-                                        gp, grav, kick, xref, dt, next_kick)
+        lo, hi = block_rows(c, nchunk, n)
+        d2, v2, b = _verlet_second_rows(lo, hi, tq, rq, f, tau, gp, grav, kick, xref, dt,
+                                        next_kick)
         cw_f[c, 2] = d2
         cw_f[c, 3] = v2
         cw_f[c, 4] = b

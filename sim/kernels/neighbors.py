@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from .blocks import block_rows
 from .wallgeom import wall_distance
 
 # status indices
@@ -139,9 +140,11 @@ def _permute_rows_parallel(a, order, scratch, nblock):
     """:func:`_permute_rows` in ``nblock`` equal blocks of rows on Numba's threads."""
     n = a.shape[0]
     for b in prange(nblock):
-        _gather_rows(a, order, scratch, n * b // nblock, n * (b + 1) // nblock)
+        lo, hi = block_rows(b, nblock, n)
+        _gather_rows(a, order, scratch, lo, hi)
     for b in prange(nblock):
-        _copy_rows(a, scratch, n * b // nblock, n * (b + 1) // nblock)
+        lo, hi = block_rows(b, nblock, n)
+        _copy_rows(a, scratch, lo, hi)
 
 
 @njit(cache=True, inline="always")
@@ -271,16 +274,10 @@ def with_margin(need):
 def even_sections(nbsec, capacity):
     """Lay the T = ``nbsec.shape[0]`` build sections evenly over a list of ``capacity``
     entries: ``nbsec[b] = [first entry, entries allowed]``."""
-    t = nbsec.shape[0]
-    for b in range(t):
-        nbsec[b, 0] = capacity * b // t
-        nbsec[b, 1] = capacity * (b + 1) // t - capacity * b // t
-
-
-@njit(cache=True, inline="always")
-def _block(b, nblock, n):
-    """Rows ``lo:hi`` of build block b of ``nblock`` (equal blocks)."""
-    return n * b // nblock, n * (b + 1) // nblock
+    for b in range(nbsec.shape[0]):
+        first, end = block_rows(b, nbsec.shape[0], capacity)
+        nbsec[b, 0] = first
+        nbsec[b, 1] = end - first
 
 
 @njit(cache=True, inline="always")
@@ -399,11 +396,11 @@ def _restore_parallel(nblock, m, pos, gp, nbs, nb, hist, hst, lam, carry_lam, cb
     first lost contact or -1, as the serial scatter would."""
     n = gp.shape[0]
     for b in prange(nblock):
-        lo, hi = _block(b, nblock, n)
+        lo, hi = block_rows(b, nblock, n)
         _clear_entries(nbs[lo], nbs[hi], hist, hst, lam, carry_lam)
     lost = np.full(nblock, -1, dtype=np.int64)
     for b in prange(nblock):
-        q0, q1 = _block(b, nblock, m)
+        q0, q1 = block_rows(b, nblock, m)
         lost[b] = _scatter_range(q0, q1, pos, gp, nbs, nb, hist, hst, lam, carry_lam, cb_i,
                                  cb_j, cb_z, cb_s)
     for b in range(nblock):
@@ -435,7 +432,7 @@ def build_and_scatter(grains, contacts, walls, work, stat, skin):
     n = gp.shape[0]
     nblock = sec.shape[0]
     for b in range(nblock):
-        lo, hi = _block(b, nblock, n)
+        lo, hi = block_rows(b, nblock, n)
         _build_rows(lo, hi, pos, gp, c.nbs, c.nb, sec[b, 0], sec[b, 1], work.grid,
                     work.cell_start, skin, work.iscratch)
     return _after_build(grains, contacts, walls, work, stat, skin, work.iscratch, False)
@@ -458,7 +455,7 @@ def _build_list_parallel(pos, gp, nbs, nb, sec, grid, cell_start, skin, counts):
     n = gp.shape[0]
     nblock = sec.shape[0]
     for b in prange(nblock):
-        lo, hi = _block(b, nblock, n)
+        lo, hi = block_rows(b, nblock, n)
         _build_rows(lo, hi, pos, gp, nbs, nb, sec[b, 0], sec[b, 1], grid, cell_start, skin,
                     counts)
 
@@ -467,13 +464,13 @@ def _build_list_parallel(pos, gp, nbs, nb, sec, grid, cell_start, skin, counts):
 def _wall_rows_parallel(n, nblock, pos, gp, xref, wkind, wpar, wact, wnear, wst, skin):
     """:func:`_wall_rows` over all rows in ``nblock`` equal blocks on Numba's threads."""
     for b in prange(nblock):
-        lo, hi = _block(b, nblock, n)
+        lo, hi = block_rows(b, nblock, n)
         _wall_rows(lo, hi, pos, gp, xref, wkind, wpar, wact, wnear, wst, skin)
 
 
 @njit(cache=True)
 def _block_entries(b, nblock, counts, n):
-    lo, hi = _block(b, nblock, n)
+    lo, hi = block_rows(b, nblock, n)
     total = 0
     for p in range(lo, hi):
         total += counts[p]
@@ -506,7 +503,7 @@ def _pack(nbs, nb, sec, counts, n):
     nblock = sec.shape[0]
     packed = 0
     for b in range(nblock):
-        lo, hi = _block(b, nblock, n)
+        lo, hi = block_rows(b, nblock, n)
         tot = _block_entries(b, nblock, counts, n)
         shift = sec[b, 0] - packed
         if shift > 0:
