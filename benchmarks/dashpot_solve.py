@@ -83,7 +83,8 @@ def _list_arrays(args, n_grains):
     no page fault of a fresh allocation lands in the timed solve)."""
     dp_sec = np.zeros((1, 4), np.int64)
     need = dl.dashpot_list_need(args[3], args[8], one_chunk(n_grains), dp_sec)
-    return np.ones((need, 3), np.int32), np.ones((need, dl.DP_COLUMNS)), dp_sec
+    return (np.ones((need, 3), np.int32), np.ones((need, dl.DP_COLUMNS)), dp_sec,
+            np.ones(n_grains), np.ones(need, np.int32))
 
 
 def replay(problems, lists, tol=dk.TOL_V):
@@ -93,7 +94,7 @@ def replay(problems, lists, tol=dk.TOL_V):
     in the stepper the force pass writes it) and then times the stepper's solve on it
     (:func:`sim.kernels.dissipation.solve_list`: the warm start, the sweeps, the store)."""
     t, sweeps, err = 0.0, [], 0.0
-    for (args, v_end, n), (dp_ij, dp_f, dp_sec) in zip(problems, lists):
+    for (args, v_end, n), (dp_ij, dp_f, dp_sec, chg, rows) in zip(problems, lists):
         pos, vel, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam0, wlam0 = args
         for timed in (False, True):   # untimed first: the caches as warm as in the stepper
             v, lam, wlam = vel.copy(), lam0.copy(), wlam0.copy()
@@ -101,7 +102,7 @@ def replay(problems, lists, tol=dk.TOL_V):
                               one_chunk(len(v)), dp_ij, dp_f, dp_sec)
             t0 = time.perf_counter()
             done = dk.solve_list(v, gp, lam, wlam, np.zeros(4), tol, dk.MAX_SWEEPS, dp_ij, dp_f,
-                                 dp_sec)
+                                 dp_sec, chg, rows)
             if timed:
                 t += time.perf_counter() - t0
         sweeps.append(done)
@@ -152,8 +153,9 @@ def main(argv=None):
           f"(flowing), {a.problems} solves, {a.rounds} rounds:")
     print(f"  step {1e3 * step:.2f} ms, solve {1e3 * solve:.2f} ms "
           f"({100 * solve / step:.0f} % of the step)")
-    print(f"  {mean_sweeps:.1f} sweeps per solve (most {max(sweeps)}), {entries:.0f} entries, "
-          f"{1e9 * solve / (entries * mean_sweeps):.1f} ns per visit; "
+    print(f"  {mean_sweeps:.1f} passes per solve (most {max(sweeps)}; full sweeps and worklists), "
+          f"{entries:.0f} entries, "
+          f"{1e9 * solve / (entries * mean_sweeps):.1f} ns per entry and pass; "
           f"{statistics.median(rebuilds):.0f} rebuilds per 100 steps")
     print(f"  replay against the stepper: largest |v - v_stepper| {worst:.1e} m/s")
     return 0 if worst <= 1e-12 else 1

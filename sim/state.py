@@ -166,6 +166,12 @@ class Work(NamedTuple):
         Its geometry and impulses (columns ``DP_*`` of :mod:`sim.kernels.dashlist`).
     dp_sec : (T, 4) int64
         Each chunk's part of that list: ``[first row, rows, internal entries, crossing entries]``.
+    dp_rows : (D,) int32
+        The dashpot solve's worklists: the list rows a pass visits
+        (:func:`sim.kernels.dissipation.solve_list`).
+    dp_chg : (N,) float64
+        Each grain's speed change in a pass of the dashpot solve, m s-1 (``(0,)`` for the
+        explicit integrators).
     spf, spt : (T, S, 3) float64
         Spill buffers of each chunk: force (N) and torque (N m) on rows of later chunks.
     chunk : (T, 3) int64
@@ -196,6 +202,8 @@ class Work(NamedTuple):
     dp_ij: np.ndarray
     dp_f: np.ndarray
     dp_sec: np.ndarray
+    dp_rows: np.ndarray
+    dp_chg: np.ndarray
     spf: np.ndarray
     spt: np.ndarray
     chunk: np.ndarray
@@ -219,7 +227,7 @@ class Status(NamedTuple):
         Values of an error: the overlap (m) and the radius it is measured against (m).
     track : (4,) float64
         ``[max |x - x_ref|^2 (m2), max speed^2 (m2 s-2), non-finite row or -1, sweeps]`` after
-        the last step: the rebuild criterion ``sqrt(track[0]) + 2 sqrt(track[1]) dt > skin/2``;
+        the last step: the rebuild criterion ``sqrt(track[0]) + ahead sqrt(track[1]) dt > skin/2`` (:mod:`sim.kernels.stepper`);
         ``sweeps`` is the most Gauss–Seidel sweeps one dashpot solve of the implicit
         integrator needed since Python last reset it (0 for the explicit integrators).
     """
@@ -338,6 +346,8 @@ class EngineState:
                          cb_z=np.zeros((m, 4)), cb_s=np.zeros(m, dtype=np.int8),
                          dp_ij=np.zeros((d, 3), dtype=np.int32), dp_f=np.zeros((d, DP_COLUMNS)),
                          dp_sec=np.zeros((threads, 4), dtype=np.int64),
+                         dp_rows=np.zeros(d, dtype=np.int32),
+                         dp_chg=np.zeros(n if self.dashpots else 0),
                          spf=np.zeros((threads, rows, 3)), spt=np.zeros((threads, rows, 3)),
                          chunk=chunk, cw_i=np.zeros((threads, CW_SIZE), dtype=np.int64),
                          cw_f=np.zeros((threads, CW_SIZE)),
@@ -378,7 +388,8 @@ class EngineState:
         """A compact dashpot list of ``d`` rows (filled afresh at every solve)."""
         d = int(d)
         self.work = self.work._replace(dp_ij=np.zeros((d, 3), dtype=np.int32),
-                                       dp_f=np.zeros((d, DP_COLUMNS)))
+                                       dp_f=np.zeros((d, DP_COLUMNS)),
+                                       dp_rows=np.zeros(d, dtype=np.int32))
 
     def grow_spill(self, rows):
         """Spill buffers of ``rows`` rows per chunk (zeroed by the force kernel every step)."""

@@ -30,8 +30,8 @@ import pytest
 
 import sim
 from sim.kernels.contact import dashpot_impulse, split_normal_force, NO_CONTACT, STICKING
-from sim.kernels.dashlist import dashpot_list_need, DP_COLUMNS, SEC_BASE, SEC_CAP, SEC_CROSS, \
-    SEC_INT
+from sim.kernels.dashlist import dashpot_list_need, DP_COLUMNS, DP_G, DP_LAM, DP_LOW, DP_NX, \
+    DP_NY, DP_NZ, SEC_BASE, SEC_CAP, SEC_CROSS, SEC_INT
 from sim.kernels.dissipation import (gather_compact, solve_compact, solve_compact_parallel,
                                      solve_dashpots, solve_dashpots_parallel)
 from sim.walls import pack_walls
@@ -235,11 +235,12 @@ def _compact(c, dt, vel=None, chunk=None, lam=None, wlam=None):
     dp_f = np.zeros((need, DP_COLUMNS))
     args = (c["pos"], v, c["gp"], c["nbs"], c["nb"], c["hst"], c["wkind"], c["wpar"],
             c["wnear"], c["wst"], c["mp"], dt, lam, wlam, np.zeros(4), SOLVE_TOL, SOLVE_SWEEPS)
+    work = (np.zeros(n), np.zeros(need, np.int32))     # dp_chg, dp_rows
     if chunk is None:
-        sweeps = solve_compact(*args, dp_ij, dp_f, dp_sec)
+        sweeps = solve_compact(*args, dp_ij, dp_f, dp_sec, *work)
     else:
-        sweeps = solve_compact_parallel(*args, chunks, np.zeros((len(chunks), 8)), dp_ij, dp_f,
-                                        dp_sec)
+        sweeps = solve_compact_parallel(*args, chunks, np.zeros((len(chunks), 8), np.int64),
+                                        np.zeros((len(chunks), 8)), dp_ij, dp_f, dp_sec, *work)
     return v, sweeps, lam, wlam
 
 
@@ -326,6 +327,103 @@ def test_force_pass_writes_the_gathers_list(threads):
     if threads == 2:
         assert work.dp_sec[0, SEC_CROSS] > 0                 # entries across the boundary
         assert work.dp_sec[1, SEC_BASE] == work.dp_sec[0, SEC_CAP]
+
+
+def _plain_gauss_seidel(ij, f, v, gp, tol, lam=None):
+    """The textbook projected Gauss-Seidel on compact-list rows (NumPy), from the free
+    velocities ``v`` (N, 3) and the warm-start impulses ``f[:, DP_LAM]``: every entry in every
+    sweep, until a sweep changes no separation speed by more than ``tol`` (m/s). Returns the
+    velocities, the impulses and the sweeps."""
+    v = v.copy()
+    lam = f[:, DP_LAM].copy() if lam is None else lam.copy()
+    im = gp[:, 1]
+    for q in range(len(ij)):                     # the warm start
+        i, j = ij[q, 0], ij[q, 1]
+        v[i] += lam[q] * im[i] * f[q, [DP_NX, DP_NY, DP_NZ]]
+        if j >= 0:
+            v[j] -= lam[q] * im[j] * f[q, [DP_NX, DP_NY, DP_NZ]]
+    for sweep in range(1, 100_000):
+        most = 0.0
+        for q in range(len(ij)):
+            i, j = ij[q, 0], ij[q, 1]
+            n = f[q, [DP_NX, DP_NY, DP_NZ]]
+            inv = im[i] + (im[j] if j >= 0 else 0.0)
+            u = np.dot(v[i] - (v[j] if j >= 0 else 0.0), n)
+            new = max(-f[q, DP_G] * (u - lam[q] * inv), f[q, DP_LOW])   # -G u_free, clamped
+            step = new - lam[q]
+            lam[q] = new
+            v[i] += step * im[i] * n
+            if j >= 0:
+                v[j] -= step * im[j] * n
+            most = max(most, abs(step) * inv)
+        if most <= tol:
+            return v, lam, sweep
+    raise AssertionError("no convergence")
+
+
+def _stepper_solve(s):
+    """One step of ``s`` without a rebuild, and what its dashpot solve started from and
+    ended with: (list rows, ij, f with the warm-start impulses, v*, v_end, lam_end)."""
+    rebuilds = -1
+    while s.stats().rebuilds != rebuilds:
+        rebuilds = s.stats().rebuilds
+        g, c, w, work, _ = s.state.containers()
+        lam0, wlam0 = c.lam.copy(), w.wlam.copy()
+        s.run(1)
+    g, c, w, work, _ = s.state.containers()
+    rows = _list_rows(work.dp_sec)
+    ij, f = work.dp_ij[rows].copy(), work.dp_f[rows].copy()
+    lam_end = f[:, DP_LAM].copy()
+    v_end = g.tq[1].copy()
+    vstar = v_end.copy()
+    for q in range(len(ij)):                     # v* = v - M^-1 sum lam B
+        i, j = ij[q, 0], ij[q, 1]
+        n = f[q, [DP_NX, DP_NY, DP_NZ]]
+        vstar[i] -= lam_end[q] * g.gp[i, 1] * n
+        if j >= 0:
+            vstar[j] += lam_end[q] * g.gp[j, 1] * n
+    f[:, DP_LAM] = [lam0[k] if j >= 0 else wlam0[i, k] for i, j, k in ij]
+    return rows, ij, f, vstar, v_end, lam_end
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("state", ["flowing", "settled"])
+def test_worklist_solve_matches_plain_gauss_seidel(threads, state):
+    """The stepper's solve (full sweep, then worklists of the entries whose grains moved,
+    then a checking full sweep) against textbook projected Gauss-Seidel from the same warm
+    start, on a collapsing pile (flowing) and the same pile stopped (settled: the solve holds
+    it against gravity and the springs), 1 and 2 threads: both reach
+    the exact solution (solved to 1e-13 m/s) within the tolerance, their impulses agree within
+    it, every impulse respects the clamp lam >= -dt f_el, and the pairs conserve momentum."""
+    if threads > numba.config.NUMBA_NUM_THREADS:
+        pytest.skip("needs 2 Numba threads")
+    tol = 1e-6
+    s = _implicit_pile(threads=threads)
+    s.dashpot_tolerance = tol
+    s.run(4000)                                  # the block collapsing on the plane
+    if state == "settled":                       # every grain stopped: the solve holds them
+        s.state.grains.tq[1][:] = 0.0            # against gravity and the springs
+        s.state.grains.rq[1][:] = 0.0
+        s.run(1)
+    rows, ij, f, vstar, v_end, lam_end = _stepper_solve(s)
+    gp = s.state.grains.gp
+    assert len(ij) > 100 and np.any(ij[:, 1] < 0)
+    speed = np.median(np.linalg.norm(v_end, axis=1))
+    assert (speed > 0.1) if state == "flowing" else (speed < 0.01)
+    v_gs, lam_gs, _ = _plain_gauss_seidel(ij, f, vstar, gp, tol)
+    v_exact, lam_exact, _ = _plain_gauss_seidel(ij, f, vstar, gp, 1e-13)
+    inv_meff = gp[ij[:, 0], 1] + np.where(ij[:, 1] >= 0, gp[np.maximum(ij[:, 1], 0), 1], 0.0)
+    for v, lam in ((v_end, lam_end), (v_gs, lam_gs)):
+        assert np.abs(v - v_exact).max() < 2 * tol
+        assert np.all(lam >= f[:, DP_LOW] - 1e-15)
+    assert np.abs((lam_end - lam_gs) * inv_meff).max() < 2 * tol
+    pairs = ij[:, 1] >= 0                        # the walls take momentum; the pairs none
+    m = 1.0 / gp[:, 1:2]
+    wall = np.zeros(3)
+    for q in np.flatnonzero(~pairs):
+        wall += lam_end[q] * f[q, [DP_NX, DP_NY, DP_NZ]]
+    np.testing.assert_allclose(np.sum(m * (v_end - vstar), axis=0), wall, rtol=0,
+                               atol=1e-12 * np.abs(m * vstar).sum())
 
 
 @pytest.mark.parametrize("bad", [0.0, -1e-7, 1e-2, float("nan"), True])

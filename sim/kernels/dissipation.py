@@ -60,6 +60,7 @@ import numpy as np
 from numba import njit, prange
 
 from .contact import dashpot_impulse, FASTMATH, MP_A, MP_E_PAIR, MP_E_WALL, MP_W_A, NO_CONTACT
+from .forces import CW_ACTIVE_CROSS, CW_ACTIVE_INT
 from .dashlist import (place, put_entry, section_end, section_start, DP_G, DP_LAM,
                        DP_LOW, DP_NX, DP_NY, DP_NZ, SEC_BASE, SEC_CAP, SEC_CROSS, SEC_INT)
 from .wallgeom import wall_distance
@@ -70,8 +71,14 @@ TOL_V = 1e-7
 #: the tolerances a user may set, m s-1 (below ~1e-12 round-off may keep a sweep from
 #: reaching it; above 1e-3 it is coarser than a step's gravity kick)
 TOL_V_RANGE = (1e-12, 1e-3)
-#: default: a solve stops after this many sweeps even if not converged (see track[3])
+#: default: a solve stops after this many passes even if not converged (see track[3])
 MAX_SWEEPS = 200
+#: a pass after the first visits only the entries with a grain whose speed changed by more
+#: than this fraction of the tolerance in the pass before (at most 1/2: a change of a
+#: separation speed above the tolerance then always marks one of its grains). 1/2 took the
+#: least time on recorded 20000-grain solves (1/4: 1.10 times as long, 1: more checking
+#: sweeps)
+ACTIVE_FRACTION = 0.5
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -327,22 +334,26 @@ def _warm(start, stop, vel, gp, dp_ij, dp_f):
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
-def _sweep_list(start, stop, vel, gp, dp_ij, dp_f):
-    """One Gauss–Seidel pass over entries start:stop of the compact list: each impulse set to
-    its exact value given the others, ``lam = max(-G u_free, -dt f_el)`` with
-    ``u_free = u - lam_old/m_eff`` (:func:`sim.kernels.contact.dashpot_impulse`). Returns the
-    largest change of a separation speed, m s-1.
+def _sweep_list(start, count, rows, full, vel, gp, dp_ij, dp_f, chg):
+    """One Gauss–Seidel pass over ``count`` entries of the compact list: entries
+    ``start:start + count`` (``full``), or the entries ``rows[start:start + count]`` (a
+    worklist, :func:`_active_rows`). Each impulse is set to its exact value given the others,
+    ``lam = max(-G u_free, -dt f_el)`` with ``u_free = u - lam_old/m_eff``
+    (:func:`sim.kernels.contact.dashpot_impulse`); every grain's speed change is added to
+    ``chg`` (N,), m s-1. Returns the largest change of a separation speed, m s-1.
 
     Written for the chain of dependent operations, not for the operation count: consecutive
     entries of a row share grain i, so each visit waits for the last one's ``v_i``. The visit
     computes the change directly, ``step = max(-G u + (G/m_eff - 1) lam_old, -dt f_el -
-    lam_old)`` with ``u = v_i.n - v_j.n`` and ``1/m_eff = 1/m_i + 1/m_j``, and every term without ``v_i`` (``v_j.n``,
-    ``lam_old``, the clamp) is formed before ``v_i`` is read: only ``v_i.n``, one fused
-    multiply-add, the clamp and the update of ``v_i`` stay on the chain. The same solve as
-    the textbook form to round-off; 1.13 times faster on recorded 20000-grain solves
-    (``benchmarks/dashpot_solve.py``'s problems, the two forms alternating)."""
+    lam_old)`` with ``u = v_i.n - v_j.n`` and ``1/m_eff = 1/m_i + 1/m_j``, and every term
+    without ``v_i`` (``v_j.n``, ``lam_old``, the clamp) is formed before ``v_i`` is read: only
+    ``v_i.n``, one fused multiply-add, the clamp and the update of ``v_i`` stay on the chain.
+    The same solve as the textbook form to round-off; 1.13 times faster on recorded
+    20000-grain solves (``benchmarks/dashpot_solve.py``'s problems, the two forms
+    alternating)."""
     most = 0.0
-    for q in range(start, stop):
+    for t in range(count):
+        q = start + t if full else rows[start + t]
         i = np.uint32(dp_ij[q, 0])      # unsigned: no negative-index wrap (j < 0: a wall)
         j = dp_ij[q, 1]
         ju = np.uint32(j if j >= 0 else 0)
@@ -365,15 +376,38 @@ def _sweep_list(start, stop, vel, gp, dp_ij, dp_f):
         vel[i, 0] += a * nx
         vel[i, 1] += a * ny
         vel[i, 2] += a * nz
+        chg[i] += abs(a)
         if j >= 0:
             b = step * im_j
             vel[ju, 0] -= b * nx
             vel[ju, 1] -= b * ny
             vel[ju, 2] -= b * nz
+            chg[ju] += abs(b)
         ch = abs(step) * (im_i + im_j)
         if ch > most:
             most = ch
     return most
+
+
+@njit(cache=True, inline="always")
+def _active_rows(start, stop, dp_ij, chg, eps, rows):
+    """The worklist of the next pass: the entries of ``start:stop`` with a grain whose speed
+    changed by more than ``eps`` (m s-1) in the last pass (``chg``), written to
+    ``rows[start:]`` in list order, branch-free. Returns their number."""
+    m = 0
+    for q in range(start, stop):
+        i = np.uint32(dp_ij[q, 0])
+        j = dp_ij[q, 1]
+        ju = np.uint32(j if j >= 0 else dp_ij[q, 0])
+        rows[start + m] = q
+        m += (chg[i] > eps) | (chg[ju] > eps)
+    return m
+
+
+@njit(cache=True, inline="always")
+def _zero(a, lo, hi):
+    for k in range(lo, hi):
+        a[k] = 0.0
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -387,51 +421,98 @@ def _store(start, stop, lam, wlam, dp_ij, dp_f):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def solve_list(vel, gp, lam, wlam, track, tol, max_sweeps, dp_ij, dp_f, dp_sec):
+def solve_list(vel, gp, lam, wlam, track, tol, max_sweeps, dp_ij, dp_f, dp_sec, chg, rows):
     """The stepper's dashpot solve on one thread, on the compact list of the step's contacts
     (written by the force pass, or by :func:`gather_compact`; all rows one chunk, ``dp_sec``
-    row 0): the warm start from the list's impulses, Gauss–Seidel sweeps until one moves no
-    velocity by more than ``tol`` (m s-1) or ``max_sweeps``, then each impulse kept in its
-    slot of ``lam``/``wlam`` for the next step. Returns the sweeps."""
+    row 0): the warm start from the list's impulses, then Gauss–Seidel passes until a *full*
+    sweep moves no velocity by more than ``tol`` (m s-1), or ``max_sweeps`` passes; then each
+    impulse is kept in its slot of ``lam``/``wlam`` for the next step. Returns the passes.
+
+    After the first full sweep, a pass visits only the worklist of the entries one of whose
+    grains changed speed by more than ``ACTIVE_FRACTION * tol`` in the pass before
+    (:func:`_active_rows`); when such a pass moves nothing by more than ``tol``, a full sweep
+    checks it, so the solve ends on the same criterion as plain Gauss–Seidel. ``chg`` (N,) and
+    ``rows`` (D,) are work space (:class:`sim.state.Work` ``dp_chg``, ``dp_rows``)."""
     b = dp_sec[0, SEC_BASE]
-    stop = b + dp_sec[0, SEC_INT]
-    _warm(b, stop, vel, gp, dp_ij, dp_f)
-    sweeps = 0
-    while sweeps < max_sweeps:
+    n = dp_sec[0, SEC_INT]
+    eps = ACTIVE_FRACTION * tol
+    _warm(b, b + n, vel, gp, dp_ij, dp_f)
+    _zero(chg, 0, chg.shape[0])
+    most = _sweep_list(b, n, rows, True, vel, gp, dp_ij, dp_f, chg)
+    sweeps = 1
+    while most > tol and sweeps < max_sweeps:
+        m = _active_rows(b, b + n, dp_ij, chg, eps, rows)
+        _zero(chg, 0, chg.shape[0])
         sweeps += 1
-        if _sweep_list(b, stop, vel, gp, dp_ij, dp_f) <= tol:
-            break
-    _store(b, stop, lam, wlam, dp_ij, dp_f)
+        most = _sweep_list(b, m, rows, False, vel, gp, dp_ij, dp_f, chg)
+        if most <= tol and sweeps < max_sweeps:      # quiet: a full sweep checks
+            sweeps += 1
+            most = _sweep_list(b, n, rows, True, vel, gp, dp_ij, dp_f, chg)
+    _store(b, b + n, lam, wlam, dp_ij, dp_f)
     _finish(vel, track, sweeps)
     return sweeps
 
 
 @njit(cache=True, fastmath=FASTMATH, parallel=True)
-def solve_list_parallel(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_f, dp_ij, dp_f,
-                        dp_sec):
-    """:func:`solve_list` on the chunks' threads. Per sweep: each chunk's internal entries
-    (pairs within its rows, its rows' wall contacts) in parallel, then the pairs across chunk
-    boundaries serially (``cw_f[c, 6]`` holds chunk c's largest change of the sweep)."""
+def _pass_parallel(full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, cw_i, cw_f):
+    """One pass of :func:`solve_list_parallel`: every chunk's internal entries (or their
+    worklist, ``cw_i[c, CW_ACTIVE_INT]`` rows) in parallel, then the crossing ones (or their
+    worklist, ``cw_i[c, CW_ACTIVE_CROSS]``) serially. Returns the largest change, m s-1."""
+    nchunk = dp_sec.shape[0]
+    for c in prange(nchunk):
+        b = dp_sec[c, SEC_BASE]
+        count = dp_sec[c, SEC_INT] if full else cw_i[c, CW_ACTIVE_INT]
+        cw_f[c, 6] = _sweep_list(b, count, rows, full, vel, gp, dp_ij, dp_f, chg)
+    most = 0.0
+    for c in range(nchunk):
+        most = max(most, cw_f[c, 6])
+        x = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP] - dp_sec[c, SEC_CROSS]
+        count = dp_sec[c, SEC_CROSS] if full else cw_i[c, CW_ACTIVE_CROSS]
+        most = max(most, _sweep_list(x, count, rows, full, vel, gp, dp_ij, dp_f, chg))
+    return most
+
+
+@njit(cache=True, parallel=True)
+def _worklists_parallel(eps, dp_ij, dp_sec, chg, rows, chunk, cw_i):
+    """Every chunk's worklists of the next pass (:func:`_active_rows`), internal and
+    crossing, counted in ``cw_i[c, CW_ACTIVE_INT]``, ``cw_i[c, CW_ACTIVE_CROSS]``; then the
+    speed changes ``chg`` zeroed, chunk by chunk."""
+    nchunk = dp_sec.shape[0]
+    for c in prange(nchunk):
+        b = dp_sec[c, SEC_BASE]
+        x = b + dp_sec[c, SEC_CAP] - dp_sec[c, SEC_CROSS]
+        cw_i[c, CW_ACTIVE_INT] = _active_rows(b, b + dp_sec[c, SEC_INT], dp_ij, chg, eps, rows)
+        cw_i[c, CW_ACTIVE_CROSS] = _active_rows(x, x + dp_sec[c, SEC_CROSS], dp_ij, chg, eps,
+                                                rows)
+    for c in prange(nchunk):
+        _zero(chg, chunk[c, 0], chunk[c, 1])
+
+
+@njit(cache=True, fastmath=FASTMATH, parallel=True)
+def solve_list_parallel(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_i, cw_f, dp_ij,
+                        dp_f, dp_sec, chg, rows):
+    """:func:`solve_list` on the chunks' threads. Per pass: each chunk's internal entries
+    (pairs within its rows, its rows' wall contacts), or their worklist, in parallel, then
+    the pairs across chunk boundaries serially (``cw_f[c, 6]`` holds chunk c's largest
+    change of the pass; ``cw_i[c, CW_ACTIVE_*]`` its worklists' lengths)."""
     nchunk = chunk.shape[0]
+    eps = ACTIVE_FRACTION * tol
     for c in prange(nchunk):
         b = dp_sec[c, SEC_BASE]
         _warm(b, b + dp_sec[c, SEC_INT], vel, gp, dp_ij, dp_f)
+        _zero(chg, chunk[c, 0], chunk[c, 1])
     for c in range(nchunk):
         e = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP]
         _warm(e - dp_sec[c, SEC_CROSS], e, vel, gp, dp_ij, dp_f)
-    sweeps = 0
-    while sweeps < max_sweeps:
+    most = _pass_parallel(True, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, cw_i, cw_f)
+    sweeps = 1
+    while most > tol and sweeps < max_sweeps:
+        _worklists_parallel(eps, dp_ij, dp_sec, chg, rows, chunk, cw_i)
         sweeps += 1
-        for c in prange(nchunk):
-            b = dp_sec[c, SEC_BASE]
-            cw_f[c, 6] = _sweep_list(b, b + dp_sec[c, SEC_INT], vel, gp, dp_ij, dp_f)
-        most = 0.0
-        for c in range(nchunk):
-            most = max(most, cw_f[c, 6])
-            e = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP]
-            most = max(most, _sweep_list(e - dp_sec[c, SEC_CROSS], e, vel, gp, dp_ij, dp_f))
-        if most <= tol:
-            break
+        most = _pass_parallel(False, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, cw_i, cw_f)
+        if most <= tol and sweeps < max_sweeps:      # quiet: a full sweep checks
+            sweeps += 1
+            most = _pass_parallel(True, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, cw_i, cw_f)
     for c in prange(nchunk):
         b = dp_sec[c, SEC_BASE]
         e = b + dp_sec[c, SEC_CAP]
@@ -453,35 +534,39 @@ def gather_compact(pos, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam, 
 
 @njit(cache=True, fastmath=FASTMATH)
 def solve_compact(pos, vel, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam,
-                  track, tol, max_sweeps, dp_ij, dp_f, dp_sec):
+                  track, tol, max_sweeps, dp_ij, dp_f, dp_sec, chg, rows):
     """:func:`gather_compact` then :func:`solve_list`, serially (``dp_sec`` laid out with
     ``chunk = [[0, N, 0]]``): the stepper's solve from the positions, for the tests and the
     benchmarks."""
     _gather_rows(0, 0, pos.shape[0], pos, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt,
                  lam, wlam, dp_ij, dp_f, dp_sec)
-    return solve_list(vel, gp, lam, wlam, track, tol, max_sweeps, dp_ij, dp_f, dp_sec)
+    return solve_list(vel, gp, lam, wlam, track, tol, max_sweeps, dp_ij, dp_f, dp_sec, chg,
+                      rows)
 
 
 @njit(cache=True, fastmath=FASTMATH)
 def solve_compact_parallel(pos, vel, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam,
-                           wlam, track, tol, max_sweeps, chunk, cw_f, dp_ij, dp_f, dp_sec):
+                           wlam, track, tol, max_sweeps, chunk, cw_i, cw_f, dp_ij, dp_f,
+                           dp_sec, chg, rows):
     """:func:`gather_compact` then :func:`solve_list_parallel` on ``chunk``."""
     gather_compact(pos, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam, chunk,
                    dp_ij, dp_f, dp_sec)
-    return solve_list_parallel(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_f, dp_ij,
-                               dp_f, dp_sec)
+    return solve_list_parallel(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_i, cw_f,
+                               dp_ij, dp_f, dp_sec, chg, rows)
 
 
 @njit(cache=True)
 def dashpots_of(grains, contacts, walls, work, stat, tol, parallel):
     """The step's dashpot solve on the engine's containers (:mod:`sim.state`), on the compact
     list that the step's force pass wrote: :func:`solve_list` (or, with ``parallel``,
-    :func:`solve_list_parallel`) until a sweep moves no velocity by more than ``tol`` (m s-1),
-    in at most :data:`MAX_SWEEPS` sweeps. Returns the number of sweeps. (The stepper checks
-    that the list fits when it starts and at every rebuild: ``OVERFLOW_DASHPOT``.)"""
+    :func:`solve_list_parallel`) until a full sweep moves no velocity by more than ``tol``
+    (m s-1), in at most :data:`MAX_SWEEPS` passes. Returns the number of passes. (The stepper
+    checks that the list fits when it starts and at every rebuild: ``OVERFLOW_DASHPOT``.)"""
     if parallel:
         return solve_list_parallel(grains.tq[1], grains.gp, contacts.lam, walls.wlam,
-                                   stat.track, tol, MAX_SWEEPS, work.chunk, work.cw_f,
-                                   work.dp_ij, work.dp_f, work.dp_sec)
+                                   stat.track, tol, MAX_SWEEPS, work.chunk, work.cw_i,
+                                   work.cw_f, work.dp_ij, work.dp_f, work.dp_sec, work.dp_chg,
+                                   work.dp_rows)
     return solve_list(grains.tq[1], grains.gp, contacts.lam, walls.wlam, stat.track, tol,
-                      MAX_SWEEPS, work.dp_ij, work.dp_f, work.dp_sec)
+                      MAX_SWEEPS, work.dp_ij, work.dp_f, work.dp_sec, work.dp_chg,
+                      work.dp_rows)

@@ -38,8 +38,9 @@ from .neighbors import (ST_CODE, ST_I, ST_J, ST_WALL, ST_PAIR_CONTACTS, ST_WALL_
 from .wallgeom import wall_distance
 
 
-#: per-chunk work array columns (int64)
-CW_CODE, CW_I, CW_J, CW_PAIRS, CW_WALLS = range(5)
+#: per-chunk work array columns (int64); the last two: the lengths of the chunk's worklists
+#: in a dashpot solve (:func:`sim.kernels.dissipation.solve_list_parallel`)
+CW_CODE, CW_I, CW_J, CW_PAIRS, CW_WALLS, CW_ACTIVE_INT, CW_ACTIVE_CROSS = range(7)
 CW_SIZE = 8
 
 

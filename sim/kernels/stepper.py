@@ -6,7 +6,9 @@ Python grows it and calls again) or when the run went wrong (an ERR code: Python
 SimulationError that names the step, the grains and the values).
 
 The neighbour list is rebuilt at the start of a step when a grain may have moved more than
-half the skin by the end of it: ``sqrt(max |x - x_ref|^2) + 2 v_max dt > skin/2``.
+half the skin by the step's force evaluation: ``sqrt(max |x - x_ref|^2) + ahead v_max dt >
+skin/2``, with ``ahead = 1`` for IMPLICIT (its drift is ``dt v`` with the velocities the last
+solve left) and 2 for Gear and Verlet (a margin for their predictor and half kick).
 
 The arrays come in the engine's five containers (:mod:`sim.state`). With ``parallel`` the
 force kernels run in T = ``work.cw_i.shape[0]`` chunks of about equal work on Numba's threads
@@ -79,6 +81,11 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
     status[ST_CODE] = OK
     status[ST_PREDICTED] = 1 if predicted else 0
     listing = method == IMPLICIT        # the force pass writes the compact dashpot list
+    # the rebuild's look-ahead: the step's drift moves a grain by at most ``ahead * dt *
+    # v_max`` before the forces. IMPLICIT drifts with exactly the velocities the last solve
+    # left (v_max = sqrt(track[1]), raised by the solve), so 1; Verlet's drift adds half a
+    # kick and Gear's predictor the higher derivatives, so 2 leaves them a margin
+    ahead = 1.0 if method == IMPLICIT else 2.0
     if listing and not (force_rebuild or rebuild_every_step):
         # lay it out (only a rebuild changes the layout, and it lays it out again)
         rows = dashpot_list_need(contacts.nbs, walls.wnear, work.chunk, work.dp_sec)
@@ -90,7 +97,7 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
     for s in range(n_steps):
         need = force_rebuild or rebuild_every_step
         if not need:
-            need = math.sqrt(track[0]) + 2.0 * math.sqrt(track[1]) * dt > 0.5 * skin
+            need = math.sqrt(track[0]) + ahead * math.sqrt(track[1]) * dt > 0.5 * skin
         if need:
             code = prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells,
                                    parallel)
