@@ -4,8 +4,8 @@
 The same case is built in both engines and run in one go, one after the other, each on one
 core (OMP_NUM_THREADS=1, one MPI rank, no Numba threads):
 
-* the alpha = 60 deg, D = 8R hopper of ``workflow.bench`` with the grains of its cached settled
-  bed (``workflow.bench.settled_bed(N)``: the same positions and radii in every engine, all at
+* the alpha = 60 deg, D = 8R hopper of ``workflow.run.bench`` with the grains of its cached settled
+  bed (``workflow.run.bench.settled_bed(N)``: the same positions and radii in every engine, all at
   rest);
 * the paper's contact law and parameters (E = 1e8 Pa per body, E_eff = 5e7 Pa, A = 0.01 s,
   k_t = 100 N/m, gamma_t = 0.1 kg/s, mu_s = 0.8, mu_d = 0.6), density 8000 kg/m3,
@@ -50,9 +50,7 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))     # peers, peer_profiles
-
-from peers import (DT, Case, HopperflowEngine, LammpsEngine, ensure_environment,  # noqa: E402
+from peers import (DT, Case, HopperflowEngine, LammpsEngine, ensure_environment,
                    load_average, machine_info, open_lammps)
 
 WARMUP_STEPS = 200
@@ -481,7 +479,7 @@ def main(argv=None):
                     r["profiles"], r["series_t"], r["series_m"], r["series_n"], case.rad,
                     *r["final"], engine=name, source=LABELS[name])
                 if a.profiles_nc:                    # before the analysis: the sums are kept
-                    from workflow.task import write_atomic
+                    from workflow.run.task import write_atomic
                     write_atomic(raws[name], Path(a.profiles_nc) / f"{name}.nc")
             if "series_t" in r:
                 rate = discharge_rate(r["series_t"], r["series_m"], rate_from)

@@ -56,16 +56,15 @@ import numpy as np
 import xarray as xr
 from scipy.stats import chi2, norm
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import sim
+from sim.hopper import HopperRun
+from sim.reference import reference_restitution
+from workflow import analysis
+from workflow.atomic import atomic_path, write_text_atomic
+from workflow.run.task import config_from_params, result_to_dataset
+from workflow.study.study import load_study
 
-import sim  # noqa: E402
-from sim.hopper import HopperRun  # noqa: E402
-from sim.reference import reference_restitution  # noqa: E402
-from workflow import analysis  # noqa: E402
-from workflow.atomic import atomic_path, write_text_atomic  # noqa: E402
-from workflow.study import load_study  # noqa: E402
-from workflow.task import config_from_params, result_to_dataset  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def collision(model, R, density, integrator, dt, v0):

@@ -32,18 +32,14 @@ import argparse
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from numba import njit
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
 import sim  # noqa: E402
 from sim.hopper import hopper_walls  # noqa: E402
 from sim.kernels import dashlist as dl, dissipation as dk  # noqa: E402
-from workflow.bench import settled_bed, standard_config  # noqa: E402
+from workflow.run.bench import settled_bed, standard_config  # noqa: E402
 
 
 @njit(cache=True)

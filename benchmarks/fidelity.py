@@ -26,9 +26,9 @@ import xarray as xr
 
 from workflow import analysis
 from workflow.atomic import write_text_atomic
-from workflow.convergence import block_series
-from workflow.cube import merge_tasks
-from workflow.study import load_study
+from workflow.analysis.convergence import block_series
+from workflow.data.cube import merge_tasks
+from workflow.study.study import load_study
 
 AVERAGES = {"vector": "mean velocity", "speed": "mean speed"}
 

@@ -3,7 +3,7 @@
 Every engine's velocities are binned during the discharge with
 :func:`sim.kernels.binning.accumulate_sample` (the kernel of :class:`sim.hopper.HopperRun`:
 the same bins, bands, (rho, phi) grid and time blocks), the sums become a dataset shaped like a
-task file (:func:`workflow.task.result_to_dataset`) and :func:`workflow.analysis.derive` turns
+task file (:func:`workflow.run.task.result_to_dataset`) and :func:`workflow.analysis.derive` turns
 it into v_c(rho), v_w(rho), I_LMF(rho), I_MF, the exponents and the discharge rate W, under
 both profile definitions (``profile`` = "grid", the paper's, and "band"). Nothing here bins or
 fits on its own: this module only feeds the engines' snapshots to that code, compares the
@@ -19,7 +19,7 @@ import xarray as xr
 from sim.hopper import HopperResult, bin_edges, velocity_accumulators
 from sim.kernels.binning import accumulate_sample
 from workflow import analysis
-from workflow.task import result_to_dataset
+from workflow.run.task import result_to_dataset
 
 SAMPLE_INTERVAL = 0.005        #: s between velocity snapshots (the paper's, HopperConfig's)
 QUANTITIES = ("v_center", "v_wall", "I_LMF")
@@ -90,7 +90,7 @@ def task_parameters(sampler) -> dict:
 
 def profile_dataset(sampler, time, mass, n_inside, radius, position, velocity, engine="",
                     source="") -> xr.Dataset:
-    """The engine's sums as a task-file dataset (:func:`workflow.task.result_to_dataset`).
+    """The engine's sums as a task-file dataset (:func:`workflow.run.task.result_to_dataset`).
 
     ``time``, ``mass``, ``n_inside``: the discharge clock (s after the opening, kg through
     z_o, grains above z_o); ``radius``, ``position``, ``velocity``: the grains at the end.
@@ -248,10 +248,10 @@ def profile_arrays(derived: dict) -> dict:
 def figure(derived: dict, labels: dict, window, path, title=""):
     """2 x 2 panels, one row per definition (grid, band): v_c (solid) and v_w (dashed) on
     log-log axes per engine, and I_LMF per engine; the rho window dotted. Written atomically
-    in the house style (workflow.plotstyle)."""
+    in the house style (workflow.figures.style)."""
     from matplotlib.ticker import FormatStrFormatter, NullFormatter
 
-    from workflow import plotstyle as ps
+    from workflow.figures import style as ps
     engines = list(derived)
     colors = dict(zip(engines, ps._colors(len(engines))))
     profs = [str(p) for p in next(iter(derived.values()))[analysis.PROFILE].values]

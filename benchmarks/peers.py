@@ -98,7 +98,7 @@ class Case:
 
     def __init__(self, n_grains, log):
         import numpy as np
-        from workflow.bench import settled_bed, standard_config
+        from workflow.run.bench import settled_bed, standard_config
         self.cfg = cfg = standard_config(n_grains)
         pos, rad, height, _cached = settled_bed(n_grains, log=log)
         self.pos = np.ascontiguousarray(pos, dtype=float)

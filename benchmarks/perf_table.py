@@ -36,11 +36,10 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 from workflow.atomic import write_text_atomic  # noqa: E402
-from workflow.plan import plan  # noqa: E402
-from workflow.study import load_study  # noqa: E402
+from workflow.run.plan import plan  # noqa: E402
+from workflow.study.study import load_study  # noqa: E402
 
 #: (integrator, dt in s, label) of the table's rows
 SCHEMES = [("gear4", 1e-6, "Gear, dt = 1e-6 s (the paper's)"),

@@ -40,7 +40,7 @@ import hashlib, json, sys, time
 import numpy as np
 import sim
 from sim.hopper import hopper_walls
-from workflow.bench import settled_bed, standard_config
+from workflow.run.bench import settled_bed, standard_config
 
 n, threads, phase = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
 pos, rad, height, _ = settled_bed(n, log=lambda *a: print(*a, file=sys.stderr))

@@ -2,7 +2,9 @@
 
 tests/ and the repository root go on sys.path and on PYTHONPATH, so that dask worker
 processes (spawned, or started as `dask worker` subprocesses) can import ``workflow`` and the
-fake task functions of tests/fake_task.py.
+fake task functions of tests/fake_task.py. benchmarks/ goes on sys.path (of this process
+only), so that the tests import its maintained tools (``compare_lammps``, ``peers``,
+``peer_profiles``, ``converge``) by name: a tool that cannot be imported fails its tests.
 """
 from __future__ import annotations
 
@@ -15,7 +17,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = ROOT / "tests"
-for _p in (str(ROOT), str(TESTS)):
+BENCHMARKS = ROOT / "benchmarks"
+for _p in (str(ROOT), str(TESTS), str(BENCHMARKS)):
     if _p not in sys.path:
         sys.path.insert(0, _p)
 _old = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]

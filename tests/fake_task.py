@@ -1,5 +1,5 @@
 """Fake task functions for the execution tests (importable by dask workers: tests/ is put on
-PYTHONPATH by conftest.py).  They follow the contract of ``workflow.task.run_task`` and write a
+PYTHONPATH by conftest.py).  They follow the contract of ``workflow.run.task.run_task`` and write a
 small NetCDF with the schema of docs/dataset.md, swept parameters as length-1 dimensions.
 
 State that must survive across processes (attempt counters, checkpoints) lives in files in
@@ -192,12 +192,12 @@ def gated_task(params, task_dir, name, progress=None, checkpoint_interval=600.0,
 
 def full_disk_task(params, task_dir, name, progress=None, checkpoint_interval=600.0, threads=1,
                    coords=None):
-    """Writes its output through the real writer (``workflow.task.write_atomic``) onto a disk
+    """Writes its output through the real writer (``workflow.run.task.write_atomic``) onto a disk
     that fills up: the NetCDF write puts 4 kB into its file, then raises OSError(ENOSPC)."""
     import errno
     from unittest import mock
 
-    from workflow.task import write_atomic
+    from workflow.run.task import write_atomic
 
     _log_call(task_dir, name)
 

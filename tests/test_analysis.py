@@ -1,4 +1,5 @@
-"""Tests of workflow.analysis, workflow.accessor and workflow.tables on synthetic cubes."""
+"""Tests of workflow.analysis, workflow.data.accessor and workflow.analysis.tables on synthetic
+cubes."""
 
 import csv
 import itertools
@@ -10,8 +11,8 @@ import xarray as xr
 from synthetic import make_raw, power_law
 from workflow import analysis
 from workflow.analysis import format_value_err
-import workflow.accessor  # noqa: F401  (registers ds.hopper)
-from workflow.tables import write_tables
+import workflow.data.accessor  # noqa: F401  (registers ds.hopper)
+from workflow.analysis.tables import write_tables
 
 R = 0.005
 

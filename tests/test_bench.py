@@ -6,11 +6,11 @@ import json
 import pytest
 from conftest import TINY
 
-from workflow import bench
+from workflow.run import bench
 from sim.kernels.dissipation import TOL_V
-from workflow.benchrecord import DEFAULT_DASHPOT_TOLERANCE, read_entries, save_entry
-from workflow.plan import DEFAULT_THROUGHPUT, format_plan, plan, read_throughput
-from workflow.study import load_study
+from workflow.run.benchrecord import DEFAULT_DASHPOT_TOLERANCE, read_entries, save_entry
+from workflow.run.plan import DEFAULT_THROUGHPUT, format_plan, plan, read_throughput
+from workflow.study.study import load_study
 
 
 def _bench(tmp_path, monkeypatch, capsys, *flags):

@@ -4,7 +4,8 @@ import numpy as np
 import xarray as xr
 
 from synthetic import make_raw
-from workflow import analysis, tables
+from workflow import analysis
+from workflow.analysis import tables
 
 R = 0.005
 

@@ -2,12 +2,13 @@
 has no rate, and the report (printed and stored in the JSON) says "–" instead of crashing."""
 import pytest
 
-from benchscripts import load_benchmark
+import compare_lammps
+import peer_profiles
 
 
 @pytest.fixture(scope="module")
 def cl():
-    return load_benchmark("compare_lammps")
+    return compare_lammps
 
 
 def test_rate_needs_three_samples(cl):
@@ -44,7 +45,7 @@ HEIGHT = 0.2
 
 class FakeCase:
     def __init__(self):
-        from workflow.bench import standard_config
+        from workflow.run.bench import standard_config
         self.cfg = standard_config(N_FAKE)
         self.n = N_FAKE
         self.z_o = self.cfg.z_orifice
@@ -151,11 +152,12 @@ def numpy_reference(case, steps):
 
 @pytest.fixture(scope="module")
 def script_run(cl):
-    pp = pytest.importorskip("peer_profiles")                 # benchmarks/ is on sys.path now
+    pp = peer_profiles
     case = FakeCase()
-    cl.HopperflowEngine = FakeEngine
-    res = cl.run_engine("gear4", case, None, "/nonexistent", 1000, 0, T_END, 1000,
-                        lambda *x: None, (T_START, T_END))
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(cl, "HopperflowEngine", FakeEngine)
+        res = cl.run_engine("gear4", case, None, "/nonexistent", 1000, 0, T_END, 1000,
+                            lambda *x: None, (T_START, T_END))
     ds = pp.profile_dataset(res["profiles"], res["series_t"], res["series_m"],
                             res["series_n"], case.rad, *res["final"], engine="gear4")
     return pp, case, res, ds

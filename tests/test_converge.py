@@ -7,12 +7,12 @@ import pytest
 import xarray as xr
 from scipy.stats import chi2
 
-from benchscripts import load_benchmark
+import converge
 
 
 @pytest.fixture(scope="module")
 def cv():
-    return load_benchmark("converge")
+    return converge
 
 
 def _profiles(shift_sigma=0.0, bins=8):

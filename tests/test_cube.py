@@ -9,8 +9,8 @@ import pytest
 import xarray as xr
 
 import fake_task
-from workflow.cube import CubeError, build_cube, cube_path, merge_tasks, open_cube
-from workflow.study import load_study
+from workflow.data.cube import CubeError, build_cube, cube_path, merge_tasks, open_cube
+from workflow.study.study import load_study
 
 
 def _write_tasks(study, out, which=None, fn=fake_task.run_task):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from workflow import design_chart as dc
+from workflow.analysis import design_chart as dc
 from workflow.cli import main
 
 RHO = np.linspace(0.05, 0.3, 14)

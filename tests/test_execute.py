@@ -18,11 +18,11 @@ import xarray as xr
 
 import fake_task
 from workflow.cli import main
-from workflow.execute import run_study
-from workflow.layout import task_state
-from workflow.plan import format_plan, plan
-from workflow.progress import ProgressBoard
-from workflow.study import load_study
+from workflow.run.execute import run_study
+from workflow.run.layout import task_state
+from workflow.run.plan import format_plan, plan
+from workflow.run.progress import ProgressBoard
+from workflow.study.study import load_study
 
 
 def _calls(out: Path, name: str = "t") -> list[str]:
@@ -216,8 +216,8 @@ def test_run_through_an_external_scheduler(tmp_path, make_study):
 
 
 def test_unreachable_scheduler_is_a_run_failure(tmp_path, make_study, capsys, monkeypatch):
-    import workflow.execute
-    monkeypatch.setattr(workflow.execute, "CONNECT_TIMEOUT", "2s")
+    import workflow.run.execute
+    monkeypatch.setattr(workflow.run.execute, "CONNECT_TIMEOUT", "2s")
     monkeypatch.setenv("HOPPER_TASK_FUNCTION", "fake_task:run_task")
     p = make_study()
     assert main(["run", str(p), "--output", str(tmp_path / "o"), "--scheduler",
@@ -233,7 +233,7 @@ def test_cli_run_merges_analyzes_plots_and_plan_reports(tmp_path, make_study, mo
     monkeypatch.setenv("HOPPER_TASK_FUNCTION", "fake_task:run_task")
     fake_analysis = types.ModuleType("workflow.analysis")
     fake_analysis.derive = lambda cube: cube.assign(I_MF=cube["task_done"] * 0.5)
-    fake_tables = types.ModuleType("workflow.tables")
+    fake_tables = types.ModuleType("workflow.analysis.tables")
     fake_tables.write_tables = lambda cube, d: {"imf": "| D | I_MF |\n|---|---|\n| 6 | 0.5 |"}
     fake_figures = types.ModuleType("workflow.figures")
 
@@ -242,7 +242,7 @@ def test_cli_run_merges_analyzes_plots_and_plan_reports(tmp_path, make_study, mo
         (Path(d) / "figure2.png").write_bytes(b"png")
         return [Path(d) / "figure2.png"]
     fake_figures.make_figures = make_figures
-    for name, mod in (("analysis", fake_analysis), ("tables", fake_tables),
+    for name, mod in (("analysis", fake_analysis), ("analysis.tables", fake_tables),
                       ("figures", fake_figures)):
         monkeypatch.setitem(sys.modules, f"workflow.{name}", mod)
 
@@ -294,7 +294,7 @@ def test_plan_cost_uses_measured_throughput(tmp_path, make_study):
 def test_unknown_worker_count_gives_no_eta_rather_than_a_guess():
     import io
 
-    from workflow.execute import _count_slots
+    from workflow.run.execute import _count_slots
 
     class Broken:
         def nthreads(self):
@@ -317,7 +317,7 @@ def test_unknown_worker_count_gives_no_eta_rather_than_a_guess():
 
 
 def test_failure_records_keep_the_traceback(dask_client):
-    from workflow.execute import _failure
+    from workflow.run.execute import _failure
 
     def boom():
         raise RuntimeError("deep down")
@@ -347,7 +347,7 @@ def test_local_cluster_runs_with_little_bookkeeping():
 
     import dask
     importlib.import_module("distributed")        # registers the distributed.* defaults
-    from workflow.execute import LOCAL_CLUSTER_CONFIG, open_client
+    from workflow.run.execute import LOCAL_CLUSTER_CONFIG, open_client
 
     before = dask.config.get("distributed.worker.profile.enabled")
     client, cluster = open_client("", 1)

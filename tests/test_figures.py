@@ -5,7 +5,8 @@ import pytest
 from matplotlib import image
 
 from synthetic import make_raw
-from workflow import analysis, figures, plotstyle
+from workflow import analysis, figures
+from workflow.figures import style as plotstyle
 
 R = 0.005
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

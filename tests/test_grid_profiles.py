@@ -104,7 +104,7 @@ def test_mean_speed_view_uses_the_speed_sums():
 def test_block_series_follows_a_drift_per_block_and_for_growing_windows():
     """The wall speed drifts block by block, w_b = 0.4 + 0.1 b, the axis stays at 1: the
     per-block I_MF is w_b, the growing-window I_MF is the mean of w_0..w_b (equal counts)."""
-    from workflow.convergence import block_series, stationary_from
+    from workflow.analysis.convergence import block_series, stationary_from
     B, nrho, nphi = 5, 12, 5
     w = 0.4 + 0.1 * np.arange(B)
     n = np.ones((B, nrho, nphi))

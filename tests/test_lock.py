@@ -18,10 +18,10 @@ import pytest
 import fake_task
 from workflow.atomic import create_exclusive
 from workflow.cli import main
-from workflow.execute import run_study
-from workflow.plan import format_plan
-from workflow.lock import LockError, LockInfo, _pid_start, read_lock
-from workflow.study import load_study
+from workflow.run.execute import run_study
+from workflow.run.plan import format_plan
+from workflow.run.lock import LockError, LockInfo, _pid_start, read_lock
+from workflow.study.study import load_study
 
 ROOT = Path(__file__).resolve().parents[1]
 

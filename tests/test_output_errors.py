@@ -22,11 +22,11 @@ from pathlib import Path
 import pytest
 
 import fake_task
-import workflow.outdir
+import workflow.run.outdir
 from workflow.cli import main
-from workflow.execute import run_study
-from workflow.outdir import OutputError, prepare_study_dir
-from workflow.study import load_study
+from workflow.run.execute import run_study
+from workflow.run.outdir import OutputError, prepare_study_dir
+from workflow.study.study import load_study
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -131,7 +131,7 @@ def test_permission_and_read_only_errors_simulated(tmp_path, make_study, capsys,
     first file-system write under the output root raises ``OSError(code)``."""
     out = tmp_path / "out"
     out.mkdir()
-    real_mkdir, real_mkstemp = os.mkdir, workflow.outdir.tempfile.mkstemp
+    real_mkdir, real_mkstemp = os.mkdir, workflow.run.outdir.tempfile.mkstemp
 
     def refuse(path):
         if Path(path).resolve().is_relative_to(out.resolve()):
@@ -151,7 +151,7 @@ def test_permission_and_read_only_errors_simulated(tmp_path, make_study, capsys,
                                       f"{out / 't' / 'tasks'}: {words}; expected a folder")
     monkeypatch.setattr(os, "mkdir", real_mkdir)
     (out / "t" / "tasks").mkdir(parents=True)                    # the folders exist already
-    monkeypatch.setattr(workflow.outdir.tempfile, "mkstemp", mkstemp)
+    monkeypatch.setattr(workflow.run.outdir.tempfile, "mkstemp", mkstemp)
     rc, err = _run(make_study(), out, capsys)
     assert rc == 2 and err.startswith(f"hopper: error: {out / 't'}: cannot create a file "
                                       f"here: {words}; expected a folder")
@@ -181,10 +181,10 @@ def test_full_disk_during_a_task_write(tmp_path, make_study, dask_client):
 
 
 def test_full_disk_in_the_task_writer_leaves_no_file(tmp_path, monkeypatch):
-    """workflow.task.write_atomic itself (in this process): the temporary file goes too."""
+    """workflow.run.task.write_atomic itself (in this process): the temporary file goes too."""
     import xarray as xr
 
-    from workflow.task import write_atomic
+    from workflow.run.task import write_atomic
 
     def to_netcdf(self, path, *a, **k):
         Path(path).write_bytes(b"\x89HDF" + b"\0" * 1000)

@@ -7,8 +7,8 @@ import xarray as xr
 import fake_task
 from synthetic import make_raw
 from workflow import analysis, figures
-from workflow.cube import build_cube
-from workflow.study import load_study
+from workflow.data.cube import build_cube
+from workflow.study.study import load_study
 
 R = 0.005
 

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from workflow import schema
+from workflow.study import schema
 from workflow.cli import main
-from workflow.task import config_from_params
-from workflow.study import (StudyError, derive_seed, load_study, param_hash, parse_study,
+from workflow.run.task import config_from_params
+from workflow.study.study import (StudyError, derive_seed, load_study, param_hash, parse_study,
                             write_resolved, TASK_PARAMETERS, ADDED_LATER)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -303,7 +303,7 @@ def test_docs_contain_exactly_the_schema_rendering():
                                           or schema.BEGIN_MARKER not in doc.read_text()):
             continue
         assert schema.between_markers(doc.read_text()) == rendering, (
-            f"{doc} is out of date: run `python -m workflow.schema {doc}`")
+            f"{doc} is out of date: run `python -m workflow.study.schema {doc}`")
         checked += 1
     assert checked >= 1
 

@@ -4,9 +4,9 @@ import pytest
 import xarray as xr
 
 from sim.hopper import HopperRun
-from workflow.study import load_study
-import workflow.task
-from workflow.task import CODE_COMMIT, config_from_params, run_task
+from workflow.study.study import load_study
+import workflow.run.task
+from workflow.run.task import CODE_COMMIT, config_from_params, run_task
 
 STUDY = "studies/tiny.toml"
 
@@ -17,7 +17,7 @@ def two_tasks(tmp_path_factory):
     tasks = load_study(STUDY).tasks()[:2]
     with pytest.MonkeyPatch.context() as mp:
         # the checkout "changes" while the tasks run: the files must keep the loaded commit
-        mp.setattr(workflow.task, "_git_commit", lambda: "changed-during-the-run")
+        mp.setattr(workflow.run.task, "_git_commit", lambda: "changed-during-the-run")
         paths = [run_task(t.params, out, t.name, coords=t.coords) for t in tasks]
     return tasks, paths
 
@@ -64,7 +64,7 @@ def test_task_files_combine_by_coords(two_tasks):
 
 
 def test_phase_timing_attrs():
-    from workflow.task import phase_timing_attrs
+    from workflow.run.task import phase_timing_attrs
     attrs = phase_timing_attrs({"settle": {"steps": 1000, "wall_s": 2.0, "engine_s": 1.5,
                                            "rebuilds": 0},
                                 "flow": {"steps": 500, "wall_s": 1.0, "engine_s": 0.9,

@@ -10,11 +10,11 @@ import pytest
 import xarray as xr
 
 import fake_task
-from workflow.cube import build_cube
-from workflow.execute import run_study
-from workflow.plan import format_plan, plan
-from workflow.study import load_study
-from workflow.taskfile import check_task_file, move_aside
+from workflow.data.cube import build_cube
+from workflow.run.execute import run_study
+from workflow.run.plan import format_plan, plan
+from workflow.study.study import load_study
+from workflow.run.taskfile import check_task_file, move_aside
 
 
 def test_truncated_task_file_is_moved_aside_and_rerun(tmp_path, make_study, dask_client):
@@ -100,10 +100,10 @@ def test_file_of_another_task_is_not_a_result(good):
 
 
 def test_check_of_a_real_task_file(tmp_path):
-    """A file of the real writer (workflow.task, from a HopperResult of the real shapes, no
+    """A file of the real writer (workflow.run.task, from a HopperResult of the real shapes, no
     simulation) passes the check; under another task's name it does not."""
     from sim.hopper import HopperResult
-    from workflow.task import config_from_params, result_to_dataset, write_atomic
+    from workflow.run.task import config_from_params, result_to_dataset, write_atomic
 
     study = load_study("studies/tiny.toml")
     t = study.tasks()[0]

@@ -2,4 +2,4 @@
 
 __version__ = "0.1.0"
 
-from . import accessor  # noqa: F401,E402  (registers the Dataset.hopper accessor)
+from .data import accessor  # noqa: F401,E402  (registers the Dataset.hopper accessor)

@@ -23,7 +23,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from .study import HopperError, RunError, load_study
+from .study.study import HopperError, RunError, load_study
 
 __all__ = ["main", "build_parser"]
 
@@ -84,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = study_cmd("plot", "draw the figures from the cube")
     p.set_defaults(func=_cmd_plot)
 
-    # Listed for `hopper -h` only: main() hands `hopper bench ...` to workflow.bench, which
+    # Listed for `hopper -h` only: main() hands `hopper bench ...` to workflow.run.bench, which
     # parses its own flags (`hopper bench -h`), before this parser runs.
     sub.add_parser("bench", help="engine throughput on the standard hopper case "
                                  "(flags: hopper bench -h)")
@@ -101,7 +101,7 @@ def _unavailable(module: str, what: str, e: ImportError) -> RunError:
 
 def _cube(study, output: str):
     """The study's cube: cube.nc if it exists, else merged now from the task files."""
-    from .cube import build_cube, cube_path, open_cube
+    from .data.cube import build_cube, cube_path, open_cube
 
     path = cube_path(study, output)
     if path.exists():
@@ -112,10 +112,10 @@ def _cube(study, output: str):
 
 def _tables(cube, sdir: Path) -> None:
     try:
-        from .tables import write_tables
+        from .analysis.tables import write_tables
     except ImportError as e:
-        raise _unavailable("workflow.tables", "writing tables (workflow.tables.write_tables)",
-                           e) from None
+        raise _unavailable("workflow.analysis.tables",
+                           "writing tables (workflow.analysis.tables.write_tables)", e) from None
     texts = write_tables(cube, sdir / "tables")
     for name, text in texts.items():
         print(f"\n## {name}\n\n{text.rstrip()}")
@@ -135,7 +135,7 @@ def _figures(cube, sdir: Path) -> None:
 
 # ------------------------------------------------------------------------------ verbs
 def _cmd_plan(args) -> int:
-    from .plan import format_plan
+    from .run.plan import format_plan
 
     study = load_study(args.study)
     print(format_plan(study, args.output, args.workers))
@@ -143,7 +143,7 @@ def _cmd_plan(args) -> int:
 
 
 def _cmd_unlock(study, args) -> int:
-    from .lock import lock_path, unlock
+    from .run.lock import lock_path, unlock
 
     sdir = Path(args.output) / study.name
     removed = unlock(sdir)
@@ -156,9 +156,9 @@ def _cmd_unlock(study, args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .layout import study_dir
-    from .lock import study_lock
-    from .outdir import prepare_study_dir
+    from .run.layout import study_dir
+    from .run.lock import study_lock
+    from .run.outdir import prepare_study_dir
 
     study = load_study(args.study)
     if args.unlock:
@@ -174,8 +174,8 @@ def _cmd_run(args) -> int:
 def _run_locked(study, args) -> int:
     """``hopper run`` while it holds the study lock: the tasks, then the merge, tables and
     figures."""
-    from .cube import build_cube
-    from .execute import run_study
+    from .data.cube import build_cube
+    from .run.execute import run_study
 
     result = run_study(study, args.output, workers=args.workers, scheduler=args.scheduler,
                        force=args.force, lock=False)
@@ -217,21 +217,22 @@ def _cmd_plot(args) -> int:
 
 def _cmd_bench(argv: list[str]) -> int:
     try:
-        from .bench import main as bench_main
+        from .run.bench import main as bench_main
     except ImportError as e:
-        raise _unavailable("workflow.bench", "the benchmark (workflow.bench.main)", e) from None
+        raise _unavailable("workflow.run.bench", "the benchmark (workflow.run.bench.main)",
+                           e) from None
     rc = bench_main(argv)
     return int(rc or 0)
 
 
 # ------------------------------------------------------------------------------ main
 def main(argv: list[str] | None = None) -> int:
-    from .execute import Interrupted
+    from .run.execute import Interrupted
 
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     try:
-        if argv and argv[0] == "bench":      # workflow.bench parses its own flags
+        if argv and argv[0] == "bench":      # workflow.run.bench parses its own flags
             return _cmd_bench(argv[1:])
         args = parser.parse_args(argv)
         args.argv = argv

@@ -8,8 +8,8 @@ from matplotlib.collections import EllipseCollection
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
-from . import analysis
-from .plotstyle import COLUMN_WIDTH, _new_figure, _title
+from .. import analysis
+from .style import COLUMN_WIDTH, _new_figure, _title
 
 #: half-thickness of the slab |y| < SLAB * R through the axis
 SLAB = 2.0

@@ -1,9 +1,9 @@
 """The cost plan of a study (``hopper plan``): every task with its state and estimated cost.
 
->>> from workflow.study import load_study
+>>> from workflow.study.study import load_study
 >>> print(format_plan(load_study("studies/tiny.toml"), "outputs"))
 
-A task's cost is its particle-steps (:meth:`workflow.study.Task.cost`), its estimated wall
+A task's cost is its particle-steps (:meth:`workflow.study.study.Task.cost`), its estimated wall
 time that cost over the throughput measured by ``hopper bench`` for the task's integrator and
 time step (:func:`read_throughput`). Nothing here runs a task or takes the study lock; the
 lock is only reported.
@@ -19,7 +19,7 @@ from .benchrecord import (DEFAULT_DT, DEFAULT_INTEGRATOR, THROUGHPUT_KEYS, dashp
                           read_entries, record_path, same_step, same_tolerance, select_entry)
 from .layout import read_failure, study_dir, study_hint, task_paths, task_state
 from .lock import describe as describe_lock, read_lock
-from .study import Study, Task
+from ..study.study import Study, Task
 from .taskfile import check_task_file, corrupt_copies
 from .texttable import format_table
 from .timefmt import format_seconds
@@ -102,7 +102,7 @@ def read_throughput(output: str | os.PathLike = "outputs", integrator: str = DEF
     ----------
     output : path-like
         The output root; the number is read from ``<output>/.bench.json``
-        (:mod:`workflow.benchrecord`; an old single-entry file describes the default, Gear
+        (:mod:`workflow.run.benchrecord`; an old single-entry file describes the default, Gear
         at dt = 1e-6 s).
     integrator : str
         The time integrator to estimate for (``protocol.integrator``; default ``gear4``).
@@ -111,7 +111,7 @@ def read_throughput(output: str | os.PathLike = "outputs", integrator: str = DEF
     threads : int
         Engine threads per task (``execution.threads_per_task``): a 2-thread bench gives a
         1-thread task the serial figure it timed in the same call
-        (:func:`workflow.benchrecord.entry_throughput_for`).
+        (:func:`workflow.run.benchrecord.entry_throughput_for`).
     dashpot_tolerance : float, optional
         The implicit integrator's ``protocol.dashpot_tolerance``, m/s (default 1e-7): the
         sweeps, and so the throughput, depend on it.
@@ -143,7 +143,7 @@ class PlanRow:
     task : Task
     state : str
         ``done``, ``partial``, ``pending``, ``failed`` or ``corrupt``
-        (:func:`workflow.layout.task_state`).
+        (:func:`workflow.run.layout.task_state`).
     particle_steps : float
         The task's cost, grains x time steps.
     wall_s : float

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import xarray as xr
 
-from . import analysis
+from .. import analysis
 
 __all__ = ["HopperAccessor"]
 

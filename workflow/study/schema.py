@@ -1,6 +1,6 @@
 """The study-file schema: every field with its type, default, unit, check and meaning.
 
-One table drives everything: validation of study files (:mod:`workflow.study`), the resolved
+One table drives everything: validation of study files (:mod:`workflow.study.study`), the resolved
 manifest written next to the outputs, and the field reference in the documentation
 (:func:`render_markdown`, kept in the README between ``<!-- schema:begin -->`` and
 ``<!-- schema:end -->``).
@@ -409,7 +409,7 @@ def _main(argv: list[str] | None = None) -> int:
     import pathlib
 
     ap = argparse.ArgumentParser(
-        prog="python -m workflow.schema",
+        prog="python -m workflow.study.schema",
         description="print the study-field table, or rewrite it between the schema markers "
                     "of the given Markdown files")
     ap.add_argument("files", nargs="*", type=pathlib.Path)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .study import Task
+from ..study.study import Task
 
 __all__ = ["REQUIRED_VARIABLES", "check_task_file", "move_aside", "corrupt_copies"]
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from . import analysis
+from .. import analysis
 
 #: quantities followed in time
 QUANTITIES = ("exponent_center", "exponent_wall", "I_MF", "I_LMF_low", "I_LMF_top")

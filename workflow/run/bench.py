@@ -12,7 +12,7 @@ Each phase is timed ``--repeats`` times for ``--steps`` steps; the medians are r
 particle-steps per second (grains x steps / wall second). Numba compilation (or loading its
 cache) is timed separately, before anything else. The result is added to
 ``<output>/.bench.json`` for ``hopper plan``, one entry per integrator and step (and dashpot
-tolerance; :mod:`workflow.benchrecord`): a bench of another integrator or step keeps the
+tolerance; :mod:`workflow.run.benchrecord`): a bench of another integrator or step keeps the
 others.
 
 Settling the bed with the paper's protocol (a sparse lattice, 0.5 s at dt = 1e-6 s) would take
@@ -38,7 +38,7 @@ import sim
 from sim.hopper import HopperConfig, hopper_walls, lattice_fill
 from sim.kernels.dissipation import TOL_V, TOL_V_RANGE
 
-from .atomic import atomic_path
+from ..atomic import atomic_path
 from .benchrecord import DEFAULT_DT, DEFAULT_INTEGRATOR, describe_key, save_entry
 
 R = 0.005

@@ -16,7 +16,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from .study import HopperError
+from ..study.study import HopperError
 
 __all__ = ["OutputError", "prepare_study_dir", "probe_writable"]
 

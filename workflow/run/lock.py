@@ -28,8 +28,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, Iterator
 
-from .atomic import create_exclusive
-from .study import HopperError
+from ..atomic import create_exclusive
+from ..study.study import HopperError
 from .timefmt import format_seconds
 
 __all__ = ["LOCK_NAME", "LockError", "LockInfo", "lock_path", "read_lock", "acquire",

@@ -10,11 +10,11 @@
   scale is the window's.
 * ``figure4.png``: the same across alpha at one D (paper: D = 8 R).
 * ``flow_rate.png``: flow rate against D with error bars and the Beverloo fit per alpha.
-* ``figure1.png`` (:mod:`workflow.figure_snapshot`): the grains in a slab through the axis at the
+* ``figure1.png`` (:mod:`workflow.figures.snapshot`): the grains in a slab through the axis at the
   end of the run, coloured by speed.
-* ``convergence.png`` and ``wall_friction.png`` (:mod:`workflow.figure_convergence`): the
+* ``convergence.png`` and ``wall_friction.png`` (:mod:`workflow.figures.convergence`): the
   quantities against time since the opening, and the friction the wall exerts along rho.
-* ``design_chart.png`` (:mod:`workflow.figure_design_chart`) when the grid has ``alpha`` and a
+* ``design_chart.png`` (:mod:`workflow.figures.design_chart`) when the grid has ``alpha`` and a
   wall-friction key.
 
 Each figure adapts to the grid of the cube: missing points (NaN) are skipped, a single D or
@@ -34,11 +34,11 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import NullFormatter
 
-from . import analysis
-from .figure_convergence import figure_convergence, figure_wall_friction
-from .figure_design_chart import figure_design_chart
-from .figure_snapshot import figure_snapshot
-from .plotstyle import (COLUMN_WIDTH, _colors, _new_figure, _panel_label, _style, _title,
+from .. import analysis
+from .convergence import figure_convergence, figure_wall_friction
+from .design_chart import figure_design_chart
+from .snapshot import figure_snapshot
+from .style import (COLUMN_WIDTH, _colors, _new_figure, _panel_label, _style, _title,
                         save_figure)
 
 __all__ = ["make_figures", "figure_field", "figure_profiles", "figure_flow_rate"]

@@ -9,8 +9,9 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from . import analysis, design_chart as dc
-from .plotstyle import COLUMN_WIDTH, _new_figure, _title
+from .. import analysis
+from ..analysis import design_chart as dc
+from .style import COLUMN_WIDTH, _new_figure, _title
 
 MARKERS = {1: ("o", "mass flow"), 0: ("s", "funnel-flow precursor"),
            -1: ("x", "funnel flow"), -2: ("", "undetermined")}

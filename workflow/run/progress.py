@@ -1,7 +1,7 @@
 """The study-wide progress display of ``hopper run``: tasks done, the simulated time of each
 running task, and an ETA.
 
-Fed by the progress messages the tasks send from the workers (:mod:`workflow.execute` passes
+Fed by the progress messages the tasks send from the workers (:mod:`workflow.run.execute` passes
 each one to :meth:`ProgressBoard.on_message`, in the client's event thread) and by the
 executor's accounting of finished tasks; drawn on a stream, redrawn in place on a terminal.
 """

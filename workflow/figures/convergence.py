@@ -9,9 +9,9 @@ import xarray as xr
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from . import analysis
-from .convergence import block_series
-from .plotstyle import COLUMN_WIDTH, _colors, _new_figure, _panel_label, _title
+from .. import analysis
+from ..analysis.convergence import block_series
+from .style import COLUMN_WIDTH, _colors, _new_figure, _panel_label, _title
 
 
 def _points(ds: xr.Dataset, var: str) -> list[tuple[str, dict]]:

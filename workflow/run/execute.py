@@ -1,18 +1,18 @@
 """Run the tasks of a study on dask.distributed: skip what is done, retry and record failures,
 show progress fed from the workers, end with a summary.
 
->>> from workflow.study import load_study
+>>> from workflow.study.study import load_study
 >>> result = run_study(load_study("studies/tiny.toml"), "outputs")
 >>> print(result.summary()); result.exit_code
 
-Layout under ``<output>/<study>/``: see :mod:`workflow.layout` (``study.toml``,
+Layout under ``<output>/<study>/``: see :mod:`workflow.run.layout` (``study.toml``,
 ``hopper.lock``, and per task in ``tasks/`` ``<task>.nc`` written by the task function,
 atomically, ``<task>.ckpt`` its checkpoint while it runs, ``<task>.failed.json`` why it
 failed, written here, and ``<task>.nc.corrupt-<UTC time>``, a task file that failed the check
-of :mod:`workflow.taskfile`, moved aside; the task reran).  The cost plan (``hopper plan``) is
-:mod:`workflow.plan`, the progress display :mod:`workflow.progress`.
+of :mod:`workflow.run.taskfile`, moved aside; the task reran).  The cost plan (``hopper plan``) is
+:mod:`workflow.run.plan`, the progress display :mod:`workflow.run.progress`.
 
-The task function is :func:`workflow.task.run_task` (imported plainly below), or a callable
+The task function is :func:`workflow.run.task.run_task` (imported plainly below), or a callable
 passed as ``task_fn``; the tests swap in fakes through the hook of
 :func:`resolve_task_function`.  It is called on a worker as
 ``task_fn(params, task_dir, name, progress=cb, checkpoint_interval=s, threads=n)`` (plus
@@ -37,15 +37,15 @@ import uuid
 from pathlib import Path
 from typing import Any, Callable, TextIO
 
-from .atomic import write_text_atomic
+from ..atomic import write_text_atomic
 from .layout import study_dir, study_hint, task_paths
 from .lock import study_lock
 from .outdir import OutputError, prepare_study_dir
 from .progress import ProgressBoard
-from .study import RunError, Study, Task, write_resolved
+from ..study.study import RunError, Study, Task, write_resolved
 # The real task function, imported at module level: it brings numba, xarray and sim, which
-# `hopper --help` and the other verbs load anyway (workflow.schema imports sim.hopper,
-# workflow.accessor xarray), so this costs the CLI a few milliseconds; the dask scheduler
+# `hopper --help` and the other verbs load anyway (workflow.study.schema imports sim.hopper,
+# workflow.data.accessor xarray), so this costs the CLI a few milliseconds; the dask scheduler
 # process never imports this module.
 from .task import run_task
 from .taskfile import check_task_file, move_aside
@@ -58,7 +58,7 @@ __all__ = ["RunResult", "TaskRecord", "Interrupted", "run_study", "resolve_task_
 CONNECT_TIMEOUT = "20s"       # how long to try reaching an existing scheduler
 SLOT_RECOUNT_S = 5.0          # how often a run recounts the worker threads (for the ETA)
 #: test hook: the environment variable naming a ``module:function`` to run instead of
-#: :func:`workflow.task.run_task` (the CLI tests run fake tasks through it, in-process and in
+#: :func:`workflow.run.task.run_task` (the CLI tests run fake tasks through it, in-process and in
 #: subprocesses); unset in production
 TASK_FUNCTION_ENV = "HOPPER_TASK_FUNCTION"
 log = logging.getLogger("hopperflow")
@@ -82,7 +82,7 @@ def resolve_task_function(task_fn: Callable | str | None = None) -> Callable:
         A callable is returned as it is.  Otherwise -- the test hook -- a ``"module:function"``
         string, else the one named by the environment variable ``$HOPPER_TASK_FUNCTION``
         (:data:`TASK_FUNCTION_ENV`), is imported by name; with neither, the real
-        :func:`workflow.task.run_task`.
+        :func:`workflow.run.task.run_task`.
 
     Raises
     ------
@@ -360,9 +360,9 @@ def run_study(study: Study, output: str | os.PathLike = "outputs", *,
     (``None``: silent).
 
     Before any task starts, the output folder is checked (:func:`prepare_study_dir`, raises
-    :class:`workflow.outdir.OutputError`) and, with ``lock`` (the default), the study lock is
-    taken for the run (:mod:`workflow.lock`; :class:`workflow.lock.LockError` when another run
-    holds it; ``command`` is recorded in it, default ``sys.argv``).  Pass ``lock=False`` when
+    :class:`workflow.run.outdir.OutputError`) and, with ``lock`` (the default), the study lock
+    is taken for the run (:mod:`workflow.run.lock`; :class:`workflow.run.lock.LockError` when
+    another run holds it; ``command`` is recorded in it, default ``sys.argv``).  Pass ``lock=False`` when
     the caller holds the lock already.  A task file that fails :func:`check_task_file` is
     moved aside and its task rerun.
     """

@@ -2,16 +2,16 @@
 entry per integrator, time step (and, for the implicit integrator, dashpot tolerance) and
 number of grains.
 
-``hopper bench`` (:mod:`workflow.bench`) adds its result with :func:`save_entry`, replacing
+``hopper bench`` (:mod:`workflow.run.bench`) adds its result with :func:`save_entry`, replacing
 the entry of the same integrator, step and grains and keeping the others; ``hopper plan``
-(:mod:`workflow.plan`) picks the entry of a study's integrator and step, nearest to its
+(:mod:`workflow.run.plan`) picks the entry of a study's integrator and step, nearest to its
 tasks' grains, with :func:`select_entry`. The file (version 2)::
 
     {"format": "hopperflow-bench", "version": 2,
      "entries": [{"integrator": "gear4", "dt": 1e-06, "particle_steps_per_s": 7.1e6, ...},
                  {"integrator": "verlet", "dt": 5e-06, ...}]}
 
-each entry being one :func:`workflow.bench.run_bench` result; an implicit entry also names its
+each entry being one :func:`workflow.run.bench.run_bench` result; an implicit entry also names its
 ``dashpot_tolerance`` (m/s; an implicit entry without it was measured at the default,
 :data:`DEFAULT_DASHPOT_TOLERANCE`). A file of an older hopperflow
 is one result at the top level: it is read as a single entry, and when it names no
@@ -26,7 +26,7 @@ import math
 import os
 from pathlib import Path
 
-from .atomic import write_text_atomic
+from ..atomic import write_text_atomic
 
 __all__ = ["BENCH_FILE", "DEFAULT_INTEGRATOR", "DEFAULT_DT", "DEFAULT_DASHPOT_TOLERANCE",
            "THROUGHPUT_KEYS", "record_path", "dashpot_key", "nondefault_tolerance",
@@ -213,7 +213,7 @@ def save_entry(output: str | os.PathLike, entry: dict, log=print) -> tuple[Path,
     output : path-like
         The output root.
     entry : dict
-        A :func:`workflow.bench.run_bench` result (``integrator``, ``dt`` in s,
+        A :func:`workflow.run.bench.run_bench` result (``integrator``, ``dt`` in s,
         ``particle_steps_per_s``).
     log : callable
         Told when an existing record cannot be read and is replaced.

@@ -19,8 +19,8 @@ import xarray as xr
 import sim
 from sim.hopper import HopperConfig, HopperRun, HopperResult
 
-from . import schema
-from .atomic import atomic_path
+from ..study import schema
+from ..atomic import atomic_path
 from .layout import task_files
 
 COMPONENTS = ["rho", "phi", "theta"]
@@ -69,6 +69,7 @@ def _git_commit() -> str:
     code's folders, ``sim/`` and ``workflow/``, differed from that commit; "unknown" outside a
     git checkout."""
     here = Path(__file__).resolve().parent
+    root = here.parents[1]              # the checkout: workflow/run/ -> workflow/ -> root
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
                              text=True, timeout=5)
@@ -76,7 +77,7 @@ def _git_commit() -> str:
         if not commit:
             return "unknown"
         dirty = subprocess.run(["git", "diff", "--quiet", "HEAD", "--", "sim", "workflow"],
-                               cwd=here.parent, capture_output=True, timeout=5).returncode
+                               cwd=root, capture_output=True, timeout=5).returncode
         return commit + ("+dirty" if dirty == 1 else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
@@ -199,7 +200,7 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
                       "Analysis of the velocity field of granular hopper flow, "
                       "arXiv:1507.06223 (2015); T. Poschel, T. Schwager, Computational "
                       "Granular Dynamics (Springer, 2005)",
-        "history": f"{now}: written by hopperflow workflow.task.run_task",
+        "history": f"{now}: written by hopperflow workflow.run.task.run_task",
         "task": name,
         "code_version": sim.__version__,
         "git_commit": CODE_COMMIT,

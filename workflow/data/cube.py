@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .atomic import atomic_path
-from .study import HopperError, Study, Task
+from ..atomic import atomic_path
+from ..study.study import HopperError, Study, Task
 
 __all__ = ["CubeError", "build_cube", "cube_path", "load_task_dataset", "merge_tasks",
            "open_cube", "GRID_COORD_ATTRS"]
@@ -199,7 +199,7 @@ def merge_tasks(study: Study, output: str | os.PathLike = "outputs") -> xr.Datas
     for k in list(cube.attrs):   # per-task attributes that survived a partial merge
         if k in study.grid or k in ("seed", "history", "hopper.task", "task"):
             del cube.attrs[k]
-    from . import __version__
+    from .. import __version__
     n_done = len(loaded)
     stamp = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
     cube.attrs.update({
@@ -210,7 +210,7 @@ def merge_tasks(study: Study, output: str | os.PathLike = "outputs") -> xr.Datas
         "hopper_tasks_done": n_done,
         "hopper_tasks_total": len(tasks),
         "history": f"{stamp}: merged {n_done} of {len(tasks)} tasks with hopperflow "
-                   f"{__version__} (workflow.cube)",
+                   f"{__version__} (workflow.data.cube)",
     })
     cube.attrs.setdefault("source", f"hopperflow {__version__}")
     return cube
@@ -218,7 +218,7 @@ def merge_tasks(study: Study, output: str | os.PathLike = "outputs") -> xr.Datas
 
 def _derive(cube: xr.Dataset) -> xr.Dataset:
     try:
-        from .analysis import derive
+        from ..analysis import derive
     except ImportError as e:
         raise CubeError("workflow.analysis", None, f"derive() is not available ({e}); cannot "
                         "add the user-facing variables (use derive=False for the raw cube)"

@@ -34,7 +34,7 @@ import math
 import numpy as np
 import xarray as xr
 
-from . import analysis
+from .. import analysis
 
 FUNNEL_ILMF = 0.3
 MASS_ILMF = 0.8

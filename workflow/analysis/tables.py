@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .atomic import write_text_atomic
-from . import analysis, design_chart
+from ..atomic import write_text_atomic
+from .. import analysis
+from . import design_chart
 
 __all__ = ["write_tables", "table_rows"]
 

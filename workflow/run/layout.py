@@ -1,11 +1,11 @@
 """Where a study's files live under the output root, and the state of each task read from them.
 
 Layout under ``<output>/<study>/``: ``study.toml`` (the resolved manifest), ``hopper.lock``
-(while a run holds the study, :mod:`workflow.lock`), and in ``tasks/`` per task ``<task>.nc``
+(while a run holds the study, :mod:`workflow.run.lock`), and in ``tasks/`` per task ``<task>.nc``
 (its result), ``<task>.ckpt`` (its checkpoint while it runs), ``<task>.failed.json`` (why it
 failed) and ``<task>.nc.corrupt-<UTC time>`` (a task file that failed the check of
-:mod:`workflow.taskfile`, moved aside).  Used by the executor (:mod:`workflow.execute`) and by
-the cost plan (:mod:`workflow.plan`).
+:mod:`workflow.run.taskfile`, moved aside).  Used by the executor (:mod:`workflow.run.execute`)
+and by the cost plan (:mod:`workflow.run.plan`).
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import json
 import os
 from pathlib import Path
 
-from .study import Study, Task
+from ..study.study import Study, Task
 from .taskfile import check_task_file
 
 __all__ = ["study_dir", "task_files", "task_paths", "task_state", "read_failure", "study_hint"]
