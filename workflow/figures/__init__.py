@@ -35,6 +35,7 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import NullFormatter
 
 from .. import analysis
+from ..analysis.params import _edges
 from .convergence import figure_convergence, figure_wall_friction
 from .design_chart import figure_design_chart
 from .snapshot import figure_snapshot
@@ -102,7 +103,7 @@ def figure_data(cube: xr.Dataset, profile: str = analysis.PROFILES[0]
         derived = derived.sel({analysis.PROFILE: profile})
         notes.append("profiles: " + ("the paper's (ρ, φ) grid" if profile == "grid"
                                      else "fixed-width bands"))
-    edges = {d: analysis._edges(reduced, d) for d in ("r", "z") if d in reduced.dims}
+    edges = {d: _edges(reduced, d) for d in ("r", "z") if d in reduced.dims}
     ds = _ensure_grid(derived, reduced)
     ds.attrs.update(reduced.attrs)
     return ds, edges, notes

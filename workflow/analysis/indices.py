@@ -1,0 +1,154 @@
+"""The classic mass flow index I_MF over a rho window (with its regime flag and its
+sensitivity to the window), and I_LMF near the orifice and at the top of the window."""
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from .params import BANDS, BLOCK
+from .speeds import _batch_se, block_speed, has_raw, profiles
+from .window import in_window, resolve_window
+
+MASS_FLOW_THRESHOLD = 0.3  #: I_MF >= threshold -> mass flow (Ketterhagen et al.)
+MASS_FLOW_FLAGS = {"flag_values": np.array([-1, 0, 1], dtype=np.int8),
+                   "flag_meanings": "undetermined funnel_flow mass_flow"}
+
+
+def _imf_blocks(ds: xr.Dataset, mask: xr.DataArray) -> xr.DataArray | None:
+    """Classic index per block (None without raw sums or blocks)."""
+    if not (has_raw(ds, "center") and has_raw(ds, "wall")) or BLOCK not in ds.dims:
+        return None
+    vc, vw = block_speed(ds, "center"), block_speed(ds, "wall")
+    both = mask & vc.notnull() & vw.notnull()
+    return vw.where(both).mean("rho") / vc.where(both).mean("rho")
+
+
+def _imf_propagated(prof: xr.Dataset, both: xr.DataArray, index: xr.DataArray) -> xr.DataArray:
+    """I_MF error from per-bin errors, bins and bands taken as independent."""
+    parts = []
+    for band in BANDS:
+        v, e = prof[f"v_{band}"].where(both), prof.get(f"v_{band}_err")
+        if e is None:
+            return xr.full_like(index, np.nan)
+        count = both.sum("rho")
+        mean = v.mean("rho")
+        se = np.sqrt((e.where(both) ** 2).sum("rho", skipna=False)) / count
+        parts.append((se / mean) ** 2)
+    return np.abs(index) * np.sqrt(parts[0] + parts[1])
+
+
+def mass_flow_flag(index: xr.DataArray) -> xr.DataArray:
+    """Regime flag: 1 mass flow (I_MF >= 0.3), 0 funnel flow, -1 undetermined (NaN)."""
+    flag = xr.where(index >= MASS_FLOW_THRESHOLD, 1, 0).where(index.notnull(), -1)
+    return flag.astype(np.int8).assign_attrs(
+        long_name="flow regime from the classic mass flow index (I_MF >= 0.3: mass flow)",
+        units="1", **MASS_FLOW_FLAGS)
+
+
+def mass_flow_index(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
+    """Classic mass flow index over a rho window.
+
+    I_MF = (mean of v_w over the rho bins of the window) / (mean of v_c over the same bins),
+    using the bins where both profiles are defined.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Raw or derived dataset.
+    rho_min, rho_max : float or xarray.DataArray, optional
+        Window bounds (m); default :func:`default_window`.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``I_MF``, ``I_MF_err`` (1) and ``mass_flow`` (flag), dims (grid...).  The error is
+        the batch-means SE of the per-block index when raw sums are present (this keeps the
+        correlation between the bands), else propagated from ``v_*_err``.
+    """
+    prof = profiles(ds)
+    lo, hi = resolve_window(ds, rho_min, rho_max)
+    mask = in_window(prof["rho"], lo, hi)
+    both = mask & prof["v_center"].notnull() & prof["v_wall"].notnull()
+    index = prof["v_wall"].where(both).mean("rho") / prof["v_center"].where(both).mean("rho")
+    per_block = _imf_blocks(ds, mask)
+    if per_block is not None:
+        err, how = _batch_se(per_block), "batch means of the per-block index"
+    else:
+        err, how = _imf_propagated(prof, both, index), "propagated from v_center/v_wall errors"
+    return xr.Dataset({
+        "I_MF": index.assign_attrs(units="1", long_name="mass flow index <v_wall>/<v_center> "
+                                   "over the rho window", cell_methods="time: mean rho: mean"),
+        "I_MF_err": err.assign_attrs(units="1", long_name=f"standard error of I_MF ({how})"),
+        "mass_flow": mass_flow_flag(index),
+    })
+
+
+def imf_window_scan(ds: xr.Dataset, widths=None, positions=None) -> xr.DataArray:
+    """I_MF for windows of several sizes and positions (the paper's sensitivity argument).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Raw or derived dataset.
+    widths : array_like, optional
+        Window lengths along rho (m).  Default: 1/4, 1/2, 3/4 and 1 of the mean default
+        window length.
+    positions : array_like, optional
+        Lower window edges rho_min (m).  Default: 6 positions from the mean default
+        ``rho_min`` to the mean default ``rho_max`` minus the smallest width.
+
+    Returns
+    -------
+    xarray.DataArray
+        ``I_MF`` with dims (grid..., width, position); window [position, position + width].
+        ``.max(["width", "position"]) - .min(...)`` is the spread the choice of window causes.
+    """
+    lo, hi = resolve_window(ds)
+    length = float((hi - lo).mean())
+    if widths is None:
+        widths = length * np.array([0.25, 0.5, 0.75, 1.0])
+    widths = np.atleast_1d(np.asarray(widths, dtype=float))
+    if positions is None:
+        positions = np.linspace(float(lo.mean()), float(hi.mean()) - widths.min(), 6)
+    positions = np.atleast_1d(np.asarray(positions, dtype=float))
+    prof = profiles(ds)
+    w = xr.DataArray(widths, dims="width", coords={"width": widths})
+    p = xr.DataArray(positions, dims="position", coords={"position": positions})
+    both = in_window(prof["rho"], p, p + w) & prof["v_center"].notnull() & prof["v_wall"].notnull()
+    index = prof["v_wall"].where(both).mean("rho") / prof["v_center"].where(both).mean("rho")
+    index = index.transpose(*[d for d in index.dims if d not in ("width", "position")],
+                            "width", "position")
+    index["width"].attrs.update(units="m", long_name="length of the rho window")
+    index["position"].attrs.update(units="m", long_name="lower rho bound of the window")
+    return index.rename("I_MF").assign_attrs(units="1", long_name="mass flow index for "
+                                             "window [position, position + width]")
+
+
+def window_ends(ilmf: xr.DataArray, bins: int = 3) -> tuple[xr.DataArray, xr.DataArray]:
+    """Means of an I_LMF profile already cut to the window (NaN outside) over its first and
+    its last ``bins`` defined rho bins."""
+    rank = ilmf.notnull().cumsum("rho").where(ilmf.notnull())
+    count = ilmf.notnull().sum("rho")
+    return (ilmf.where(rank <= bins).mean("rho"),
+            ilmf.where(rank > count - bins).mean("rho"))
+
+
+def ilmf_window_ends(ds: xr.Dataset, rho_min=None, rho_max=None, bins: int = 3
+                     ) -> xr.Dataset:
+    """I_LMF near the orifice and at the top of the rho window: the means of I_LMF over the
+    first and the last ``bins`` bins of the window where both profiles are defined.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``I_LMF_low`` and ``I_LMF_top`` (1), dims (grid..., [profile]).
+    """
+    prof = profiles(ds)
+    lo, hi = resolve_window(ds, rho_min, rho_max)
+    low, top = window_ends(prof["I_LMF"].where(in_window(prof["rho"], lo, hi)), bins)
+    where = f"mean over the first {bins} rho bins of the window"
+    return xr.Dataset({
+        "I_LMF_low": low.assign_attrs(units="1", long_name=f"I_LMF near the orifice ({where})"),
+        "I_LMF_top": top.assign_attrs(units="1", long_name=f"I_LMF at the top of the window "
+                                      f"(mean over the last {bins} rho bins of the window)"),
+    })

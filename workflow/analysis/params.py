@@ -1,0 +1,108 @@
+"""The grid and the bins of a dataset: its dimension names, the task parameters it carries
+(coordinates or attributes), the distance to the orifice, bin widths and edges, and the 3 x 3
+neighbourhood sums of the (r, z) and (rho, phi) grids."""
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+BLOCK = "block"
+COMPONENT = "component"
+BANDS = ("center", "wall")
+PHI = "phi_frac"
+PROFILE = "profile"
+#: profile definitions, the paper's first (the default in tables and figures)
+PROFILES = ("grid", "band")
+#: dimensions that are bins, frames or series, not grid parameters
+INTERNAL_DIMS = frozenset({"block", "rho", "r", "z", "component", "time", "nv", "phi_frac",
+                           "grain", "xyz", "profile"})
+DEFAULT_RADIUS = 0.005  #: m, mean grain radius when the attribute is missing
+
+
+def grid_dims(ds: xr.Dataset | xr.DataArray) -> list[str]:
+    """Names of the grid (parameter) dimensions of `ds`, in order: every dimension that is
+    not a bin, frame, block or time dimension (``D``, ``alpha``, ``replica``, ...)."""
+    return [d for d in ds.dims if d not in INTERNAL_DIMS]
+
+
+def parameter(ds: xr.Dataset, key: str, default: float = np.nan,
+              coord: str | None = None) -> xr.DataArray:
+    """A task parameter as a DataArray that broadcasts against the grid.
+
+    Looks for a coordinate named `coord` or `key` (a swept parameter), then for a global
+    attribute `key` or `coord` (a fixed parameter), then falls back to `default`.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+    key : str
+        Dotted parameter name, e.g. ``"grains.radius"`` or ``"hopper.D"``.
+    default : float
+        Value when the parameter is nowhere to be found.
+    coord : str, optional
+        Short coordinate name, e.g. ``"D"`` for ``"hopper.D"``.
+
+    Returns
+    -------
+    xarray.DataArray
+        Scalar, or 1-D along the swept dimension, dtype float.
+    """
+    for name in (coord, key):
+        if name and name in ds.coords:
+            return ds.coords[name].astype(float)
+    for name in (key, coord):
+        if name and name in ds.attrs:
+            return xr.DataArray(float(np.asarray(ds.attrs[name]).ravel()[0]))
+    return xr.DataArray(float(default))
+
+
+def orifice_distance(ds: xr.Dataset) -> xr.DataArray:
+    """Distance rho_o from the cone vertex to the orifice rim, ``(D R / 2) / cos(alpha)`` (m).
+
+    D comes from the coordinate ``D`` (units of R) or the attribute ``hopper.D``; alpha
+    (degrees) from ``alpha`` / ``hopper.alpha``; R from ``grains.radius`` (default 5 mm).
+    NaN where D or alpha is unknown.
+    """
+    radius = parameter(ds, "grains.radius", DEFAULT_RADIUS)
+    diameter = parameter(ds, "hopper.D", coord="D")
+    alpha = parameter(ds, "hopper.alpha", coord="alpha")
+    return diameter * radius / 2.0 / np.cos(np.deg2rad(alpha))
+
+
+def bin_width(ds: xr.Dataset, dim: str = "rho") -> float:
+    """Width of the bins along `dim` (m): from ``<dim>_bnds`` when present, else the median
+    spacing of the centres."""
+    bounds = f"{dim}_bnds"
+    if bounds in ds.variables:
+        edges = np.asarray(ds[bounds].values, dtype=float)
+        widths = np.abs(edges[..., 1] - edges[..., 0])
+    else:
+        widths = np.diff(np.asarray(ds[dim].values, dtype=float))
+    widths = widths[np.isfinite(widths)]
+    return float(np.median(widths)) if widths.size else np.nan
+
+
+def _edges(ds: xr.Dataset, dim: str) -> np.ndarray:
+    """Bin edges along `dim` (m), from ``<dim>_bnds`` or from the midpoints of the centres."""
+    bounds = f"{dim}_bnds"
+    if bounds in ds.variables:
+        b = np.asarray(ds[bounds].values, dtype=float)
+        return np.append(b[:, 0], b[-1, 1])
+    c = np.asarray(ds[dim].values, dtype=float)
+    if c.size == 1:
+        return np.array([c[0] - 0.5, c[0] + 0.5])
+    mid = 0.5 * (c[1:] + c[:-1])
+    return np.concatenate([[2 * c[0] - mid[0]], mid, [2 * c[-1] - mid[-1]]])
+
+
+def _box3(a: np.ndarray) -> np.ndarray:
+    """Sum over each cell and its 8 neighbours on the last two axes (zero outside)."""
+    p = np.pad(a, [(0, 0)] * (a.ndim - 2) + [(1, 1), (1, 1)])
+    nr, nz = a.shape[-2:]
+    return sum(p[..., i:i + nr, j:j + nz] for i in range(3) for j in range(3))
+
+
+def neighbour_sum(da: xr.DataArray, dims: tuple[str, str] = ("r", "z")) -> xr.DataArray:
+    """3x3 neighbourhood sum on `dims` (cells beyond the grid count as empty)."""
+    return xr.apply_ufunc(_box3, da, input_core_dims=[list(dims)],
+                          output_core_dims=[list(dims)])
