@@ -6,7 +6,7 @@ from matplotlib import image
 
 from synthetic import make_raw
 from workflow import analysis, figures
-from workflow.figures import style as plotstyle
+from workflow.figures import data as figdata, profiles as figprofiles, style as plotstyle
 
 R = 0.005
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -55,7 +55,7 @@ def test_degenerate_grid_one_D_one_alpha(tmp_path):
                                        "flow_rate.png"}
     for p in paths:
         check_png(p)
-    data, _, notes = figures.figure_data(ds)
+    data, _, notes = figdata.figure_data(ds)
     fig = figures.figure_flow_rate(data, notes)
     assert "needs ≥ 3 D" in fig._suptitle.get_text()
 
@@ -63,7 +63,7 @@ def test_degenerate_grid_one_D_one_alpha(tmp_path):
 def test_single_task_without_grid_dims(tmp_path):
     ds = cube().isel(D=0, alpha=0, drop=True)
     ds.attrs.update({"hopper.D": 8.0, "hopper.alpha": 45.0})
-    data, edges, _ = figures.figure_data(ds)
+    data, edges, _ = figdata.figure_data(ds)
     assert data["v_center"].dims[:2] == ("D", "alpha")
     assert data["alpha"].values.tolist() == [45.0] and data["D"].values.tolist() == [8.0]
     paths = figures.make_figures(ds, tmp_path)
@@ -72,7 +72,7 @@ def test_single_task_without_grid_dims(tmp_path):
 
 def test_figure2_panels_and_cone_wall():
     ds = cube(D=[6.0, 8.0, 16.0, 24.0], alpha=[60.0])
-    data, edges, notes = figures.figure_data(ds)
+    data, edges, notes = figdata.figure_data(ds)
     fig = figures.figure_field(data, edges, 60.0, [8.0, 16.0, 24.0], notes)
     panels = [ax for ax in fig.axes if ax.get_title().startswith("D = ")]
     assert [ax.get_title() for ax in panels] == ["D = 8R", "D = 16R", "D = 24R"]
@@ -87,24 +87,24 @@ def test_figure2_panels_and_cone_wall():
 
 
 def test_field_diameters_fall_back_to_the_grid():
-    assert figures._field_diameters(np.array([6.0, 8.0, 16.0, 24.0]), None) == [8.0, 16.0, 24.0]
-    assert figures._field_diameters(np.array([6.0, 12.0]), None) == [6.0, 12.0]
-    assert figures._field_diameters(np.array([5.0, 6.0, 7.0, 9.0, 10.0]), None) == [5.0, 7.0,
+    assert figdata._field_diameters(np.array([6.0, 8.0, 16.0, 24.0]), None) == [8.0, 16.0, 24.0]
+    assert figdata._field_diameters(np.array([6.0, 12.0]), None) == [6.0, 12.0]
+    assert figdata._field_diameters(np.array([5.0, 6.0, 7.0, 9.0, 10.0]), None) == [5.0, 7.0,
                                                                                    10.0]
     # no value wanted: the one nearest the default; a wanted value wins over the default
-    assert figures._nearest(np.array([45.0, 75.0]), None, 55.0) == 45.0
-    assert figures._nearest(np.array([45.0, 75.0]), None, 65.0) == 75.0
-    assert figures._nearest(np.array([75.0, 45.0]), None, 50.0) == 45.0
-    assert figures._nearest(np.array([45.0, 75.0]), 70.0, 50.0) == 75.0
-    assert figures._nearest(np.array([45.0, 60.0, 75.0]), None, 60.0) == 60.0
-    assert figures._nearest(np.array([]), 70.0, 60.0) is None
+    assert figdata._nearest(np.array([45.0, 75.0]), None, 55.0) == 45.0
+    assert figdata._nearest(np.array([45.0, 75.0]), None, 65.0) == 75.0
+    assert figdata._nearest(np.array([75.0, 45.0]), None, 50.0) == 45.0
+    assert figdata._nearest(np.array([45.0, 75.0]), 70.0, 50.0) == 75.0
+    assert figdata._nearest(np.array([45.0, 60.0, 75.0]), None, 60.0) == 60.0
+    assert figdata._nearest(np.array([]), 70.0, 60.0) is None
 
 
 def test_profiles_skip_missing_points_and_label_axes():
     ds = cube(D=[6.0, 8.0, 12.0], alpha=[60.0])
     ds["center_n"].loc[dict(D=12.0)] = 0.0  # the D = 12 task failed
-    data, _, notes = figures.figure_data(ds)
-    d_values = list(figures._with_data(data, "v_center", "D", {"alpha": 60.0}))
+    data, _, notes = figdata.figure_data(ds)
+    d_values = list(figdata._with_data(data, "v_center", "D", {"alpha": 60.0}))
     assert d_values == [6.0, 8.0]
     fig = figures.figure_profiles(data, "D", d_values, {"alpha": 60.0}, notes)
     ax_a, ax_b = fig.axes[:2]
@@ -113,7 +113,7 @@ def test_profiles_skip_missing_points_and_label_axes():
     # per D: centre solid, wall dashed, each drawn faded over all bins and at full strength
     # inside the fit window
     styles = [(line.get_linestyle(), line.get_alpha()) for line in ax_a.get_lines()]
-    assert styles == [("-", figures.FADED), ("-", None), ("--", figures.FADED), ("--", None)] * 2
+    assert styles == [("-", figprofiles.FADED), ("-", None), ("--", figprofiles.FADED), ("--", None)] * 2
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert len(labels) == 2 and labels[0].startswith("D = 6R") and "I_{MF}" in labels[0]
     keys = [t.get_text() for t in ax_a.get_legend().get_texts()]
@@ -122,7 +122,7 @@ def test_profiles_skip_missing_points_and_label_axes():
 
 def test_profiles_outside_the_fit_window_are_faded_and_do_not_set_the_scale():
     ds = cube(D=[8.0], alpha=[60.0])
-    data, _, notes = figures.figure_data(ds)
+    data, _, notes = figdata.figure_data(ds)
     lo, hi = float(data["fit_rho_min"].squeeze()), float(data["fit_rho_max"].squeeze())
     rho = data["rho"].values
     top = rho > hi
@@ -134,7 +134,7 @@ def test_profiles_outside_the_fit_window_are_faded_and_do_not_set_the_scale():
     x, y = np.asarray(strong.get_xdata()), np.asarray(strong.get_ydata())
     inside = (x >= lo) & (x <= hi)
     assert np.all(np.isnan(y[~inside])) and np.all(np.isfinite(y[inside]))
-    assert np.nanmax(faded.get_ydata()) == 7.0 and faded.get_alpha() == figures.FADED
+    assert np.nanmax(faded.get_ydata()) == 7.0 and faded.get_alpha() == figprofiles.FADED
     assert ax_b.get_ylim()[1] < 2.0                   # the window's scale, not the spike's
 
 
@@ -143,7 +143,7 @@ def test_a_clogged_case_is_named_and_kept_out_of_the_flow_rate_figure():
     m = ds["discharged_mass"]
     stuck = m.where(ds["time"] <= 0.8, m.sel(time=0.8, method="nearest"))
     ds["discharged_mass"] = m.where(ds["D"] != 6.0, stuck).transpose(*m.dims)
-    data, _, notes = figures.figure_data(ds)
+    data, _, notes = figdata.figure_data(ds)
     fig = figures.figure_profiles(data, "D", [6.0, 8.0, 12.0], {"alpha": 60.0}, notes)
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert labels[0] == "D = 6R, clogged at 0.80 s", labels
@@ -157,7 +157,7 @@ def test_a_clogged_case_is_named_and_kept_out_of_the_flow_rate_figure():
 
 def test_extra_dims_are_reduced_and_said(tmp_path):
     ds = cube(D=[8.0, 16.0], alpha=[60.0], extra={"replica": [0, 1], "contact.mu_s": [0.4, 0.8]})
-    data, _, notes = figures.figure_data(ds)
+    data, _, notes = figdata.figure_data(ds)
     assert "replica" not in data.dims and "contact.mu_s" not in data.dims
     assert any("2 replicas pooled" in n for n in notes)
     assert any("contact.mu_s = 0.4 (first of 2)" in n for n in notes)
@@ -167,8 +167,8 @@ def test_extra_dims_are_reduced_and_said(tmp_path):
 
 def test_font_sizes_are_at_least_8pt():
     ds = cube(D=[8.0, 16.0], alpha=[45.0, 60.0])
-    data, edges, notes = figures.figure_data(ds)
-    with figures._style():
+    data, edges, notes = figdata.figure_data(ds)
+    with plotstyle._style():
         fig = figures.figure_profiles(data, "alpha", [45.0, 60.0], {"D": 8.0}, notes)
         sizes = [t.get_fontsize() for ax in fig.axes
                  for t in [ax.xaxis.label, ax.yaxis.label, *ax.get_xticklabels(),

@@ -7,6 +7,7 @@ import xarray as xr
 import fake_task
 from synthetic import make_raw
 from workflow import analysis, figures
+from workflow.figures import data as figdata
 from workflow.data.cube import build_cube
 from workflow.study.study import load_study
 
@@ -54,7 +55,7 @@ def test_pool_stacks_blocks_averages_numbers_and_drops_strings():
 
 def test_figures_of_a_synthetic_cube_with_replicas_and_strings(tmp_path):
     ds = _synthetic(n_rep=2)
-    data, _, notes = figures.figure_data(ds)
+    data, _, notes = figdata.figure_data(ds)
     assert "replica" not in data.dims and "contact.mu_s" not in data.dims
     assert "2 replicas pooled" in notes and "contact.mu_s = 0.4 (first of 2)" in notes
     paths = figures.make_figures(ds, tmp_path)
@@ -85,5 +86,5 @@ def test_figures_of_a_merged_cube_with_replicas(merged_cube, tmp_path):
                                        "flow_rate.png"}
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    _, _, notes = figures.figure_data(cube)
+    _, _, notes = figdata.figure_data(cube)
     assert "2 replicas pooled" in notes and "contact.mu_s = 0.8 (first of 2)" in notes

@@ -1,0 +1,61 @@
+"""``flow_rate.png``: the flow rate against D per alpha, with error bars and the Beverloo fit."""
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+from matplotlib.figure import Figure
+
+from .. import analysis
+from .style import COLUMN_WIDTH, _colors, _new_figure, _title
+
+
+def _beverloo_label(fit: xr.Dataset, alpha: float) -> str:
+    f = fit.sel(alpha=alpha)
+    C = analysis.format_value_err(float(f["beverloo_C"]), float(f["beverloo_C_err"]))
+    k = analysis.format_value_err(float(f["beverloo_k"]), float(f["beverloo_k_err"]))
+    return f"C = {C}, k = {k}"
+
+
+def figure_flow_rate(ds: xr.Dataset, notes: list[str] = ()) -> Figure | None:
+    """Flow rate (kg s-1) against D (R) per alpha, with error bars and the Beverloo fit."""
+    if "flow_rate" not in ds or not np.isfinite(ds["flow_rate"].values).any():
+        return None
+    fit = analysis.beverloo_fit(ds)
+    radius, density = fit.attrs["grains.radius"], fit.attrs["grains.density"]
+    fig = _new_figure(COLUMN_WIDTH, 2.8)
+    ax = fig.subplots()
+    alphas, d_all = ds["alpha"].values, ds["D"].values.astype(float)
+    shown = []
+    for color, a in zip(_colors(len(alphas)), alphas):
+        W = ds["flow_rate"].sel(alpha=a).values
+        E = ds["flow_rate_err"].sel(alpha=a).values if "flow_rate_err" in ds else None
+        clogged = (np.isfinite(ds["flow_stopped_at"].sel(alpha=a).values)
+                   if "flow_stopped_at" in ds else np.zeros(W.shape, bool))
+        ok = np.isfinite(W) & (W > 0) & ~clogged          # a clog has no rate to show
+        if clogged.any():
+            notes = [*notes, "clogged: " + ", ".join(f"D = {d:g}R, α = {a:g}°"
+                                                      for d in d_all[clogged])]
+        if not ok.any():
+            continue
+        shown.append(W[ok])
+        C, k = float(fit["beverloo_C"].sel(alpha=a)), float(fit["beverloo_k"].sel(alpha=a))
+        label = f"α = {a:g}°"
+        if np.isfinite(C) and np.isfinite(k):
+            label += ": " + _beverloo_label(fit, a)
+            dd = np.linspace(max(d_all[ok].min() * 0.9, 2 * k + 0.5), d_all[ok].max() * 1.05, 200)
+            ax.plot(dd, analysis.beverloo_rate(dd * radius, C, k, radius, density), "-",
+                    color=color, lw=1.0)
+        ax.errorbar(d_all[ok], W[ok], yerr=None if E is None else E[ok], fmt="o", ms=3.5,
+                    color=color, capsize=2, label=label)
+    if not shown:
+        return None
+    if (fit["beverloo_n"] < 3).all():
+        notes = [*notes, "Beverloo fit needs ≥ 3 D values"]
+    values = np.concatenate(shown)
+    ax.set_yscale("log")
+    ax.set_ylim(values.min() / 2.0, values.max() * 2.0)
+    ax.set_xlabel("D (R)")
+    ax.set_ylabel("flow rate W (kg s$^{-1}$)")
+    ax.legend(loc="upper left", frameon=False)
+    _title(fig, "Flow rate; lines: Beverloo fit", list(notes))
+    return fig

@@ -1,0 +1,76 @@
+"""Every figure of a study cube at once (:func:`make_figures`), as PNG files."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import xarray as xr
+
+from .. import analysis
+from .convergence import figure_convergence, figure_wall_friction
+from .data import PAPER_ALPHA, PAPER_D, _field_diameters, _nearest, _with_data, figure_data
+from .design_chart import figure_design_chart
+from .field import figure_field
+from .flow_rate import figure_flow_rate
+from .profiles import figure_profiles
+from .snapshot import figure_snapshot
+from .style import _style, save_figure
+
+
+def make_figures(cube: xr.Dataset, figures_dir, figure3_alpha=None, figure4_D=None,
+                 figure2_D=None, figure2_alpha=None, profile: str = analysis.PROFILES[0]
+                 ) -> list[Path]:
+    """Draw the paper's figures 1-4, the flow-rate plot, the stationarity and the wall-friction
+    figures of a study cube.
+
+    Parameters
+    ----------
+    cube : xarray.Dataset
+        Raw cube (sums and counts) or one with the derived variables.
+    figures_dir : str or pathlib.Path
+        Output folder, created if needed.
+    figure3_alpha : float, optional
+        alpha (deg) of figure 3 (default 60, else the nearest present).
+    figure4_D : float, optional
+        D (R) of figure 4 (default 8, else the nearest present).
+    figure2_D : sequence of float, optional
+        D values (R) of the panels of figure 2 (default 8, 16, 24 where present).
+    figure2_alpha : float, optional
+        alpha (deg) of figure 2 (default: that of figure 3).
+    profile : {"grid", "band"}
+        Profile definition of figures 3 and 4 (default the paper's grid).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The PNG files written (a figure without any data to show is skipped).
+    """
+    out = Path(figures_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    ds, edges, notes = figure_data(cube, profile)
+    with _style():
+        figs = _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D, figure2_alpha)
+        figs += [("figure1", figure_snapshot(cube)),
+                 ("convergence", figure_convergence(cube, profile)),
+                 ("wall_friction", figure_wall_friction(cube)),
+                 ("design_chart", figure_design_chart(cube))]
+        return [save_figure(fig, out / f"{name}.png") for name, fig in figs if fig is not None]
+
+
+def _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D, figure2_alpha):
+    alpha3 = _nearest(_with_data(ds, "v_center", "alpha", {}), figure3_alpha, PAPER_ALPHA)
+    alpha2 = _nearest(_with_data(ds, "speed_field", "alpha", {}),
+                      figure2_alpha if figure2_alpha is not None else alpha3, PAPER_ALPHA)
+    d4 = _nearest(_with_data(ds, "v_center", "D", {}), figure4_D, PAPER_D)
+    figs = []
+    if alpha2 is not None:
+        ds2 = _with_data(ds, "speed_field", "D", {"alpha": alpha2})
+        figs.append(("figure2", figure_field(ds, edges, alpha2, _field_diameters(ds2, figure2_D),
+                                             notes)))
+    if alpha3 is not None:
+        d3 = list(_with_data(ds, "v_center", "D", {"alpha": alpha3}))
+        figs.append(("figure3", figure_profiles(ds, "D", d3, {"alpha": alpha3}, notes)))
+    if d4 is not None:
+        a4 = list(_with_data(ds, "v_center", "alpha", {"D": d4}))
+        figs.append(("figure4", figure_profiles(ds, "alpha", a4, {"D": d4}, notes)))
+    figs.append(("flow_rate", figure_flow_rate(ds, notes)))
+    return figs

@@ -1,0 +1,118 @@
+"""The paper's figures 3 and 4: v_c and v_w against rho (log-log) and I_LMF against rho, one
+curve per D (figure 3) or per alpha (figure 4), faded outside the fit window."""
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.ticker import NullFormatter
+
+from .. import analysis
+from .style import COLUMN_WIDTH, _colors, _new_figure, _panel_label, _title
+
+#: opacity of the profile bins outside the fit window in figures 3 and 4
+FADED = 0.35
+
+
+def _profile_series(ds: xr.Dataset, sel: dict):
+    """rho, v_c, v_w, I_LMF, I_LMF_err at one grid point, NaN/<=0 masked, and ``inside``: the
+    bins of the fit window (``fit_rho_min`` <= rho <= ``fit_rho_max``; all when the dataset
+    has no window)."""
+    p = ds.sel(sel)
+    rho = p["rho"].values
+    vc, vw = p["v_center"].values, p["v_wall"].values
+    ilmf = p["I_LMF"].values
+    err = p["I_LMF_err"].values if "I_LMF_err" in p else np.full_like(ilmf, np.nan)
+    ok = np.isfinite(vc) & np.isfinite(vw) & (vc > 0) & (vw > 0)
+    lo = float(p["fit_rho_min"]) if "fit_rho_min" in p else -np.inf
+    hi = float(p["fit_rho_max"]) if "fit_rho_max" in p else np.inf
+    inside = ~((rho < lo) | (rho > hi))           # a NaN bound excludes nothing
+    return rho[ok], vc[ok], vw[ok], ilmf[ok], err[ok], inside[ok]
+
+
+def _inside_only(values: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    """``values`` with the bins outside the fit window set to NaN (a gap in the line)."""
+    return np.where(inside, values, np.nan)
+
+
+def _stopped_at(ds: xr.Dataset, where: dict) -> float:
+    """The case's ``flow_stopped_at`` (s; NaN while it flows or without the variable)."""
+    if "flow_stopped_at" not in ds:
+        return np.nan
+    return float(ds["flow_stopped_at"].sel({k: v for k, v in where.items()
+                                            if k in ds["flow_stopped_at"].dims}))
+
+
+def _series_label(dim: str, value: float) -> str:
+    return f"D = {value:g}R" if dim == "D" else f"α = {value:g}°"
+
+
+def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
+                    notes: list[str] = ()) -> Figure | None:
+    """Figures 3 and 4: (a) v_c solid, v_w dashed vs rho (log-log), (b) I_LMF vs rho.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        From :func:`figure_data`.
+    dim : {"D", "alpha"}
+        The dimension that varies between the curves.
+    values : list of float
+        Its values to draw.
+    fixed : dict
+        The other dimension's value, e.g. ``{"alpha": 60.0}``.
+    """
+    series = [(v, _profile_series(ds, {dim: v, **fixed})) for v in values]
+    series = [(v, s) for v, s in series if s[0].size]
+    if not series:
+        return None
+    fig = _new_figure(2 * COLUMN_WIDTH, 3.6)
+    ax_a, ax_b = fig.subplots(1, 2)
+    for color, (v, (rho, vc, vw, ilmf, err, inside)) in zip(_colors(len(series)), series):
+        # the whole profile faded, then the fit window's part at full strength: the bins
+        # near the orifice and the free surface (re-inserted grains falling) are shown but
+        # marked as outside the window that I_MF and the exponents use
+        for values, style in ((vc, "-"), (vw, "--")):
+            ax_a.loglog(rho, values, style, color=color, alpha=FADED, lw=0.9)
+            ax_a.loglog(rho, _inside_only(values, inside), style, color=color)
+        imf = ds["I_MF"].sel({dim: v, **fixed}) if "I_MF" in ds else None
+        label = _series_label(dim, v)
+        stopped = _stopped_at(ds, {dim: v, **fixed})
+        if np.isfinite(stopped):          # a bed at rest above an arch: no I_MF to quote
+            label += f", clogged at {stopped:.2f} s"
+        elif imf is not None and np.isfinite(imf):
+            err_imf = float(ds["I_MF_err"].sel({dim: v, **fixed})) if "I_MF_err" in ds else np.nan
+            label += ", $I_{MF}$ = " + analysis.format_value_err(float(imf), err_imf)
+        ax_b.semilogx(rho, ilmf, "-", color=color, alpha=FADED, lw=0.9)
+        ax_b.semilogx(rho, _inside_only(ilmf, inside), "-", color=color, label=label)
+        ax_b.fill_between(rho, ilmf - err, ilmf + err, where=inside, color=color, alpha=0.2,
+                          lw=0)
+    # the line styles in (a)'s lower left corner, which the falling profiles leave free; the
+    # colours (with I_MF) once for both panels, below them
+    keys = [Line2D([], [], color="k", ls="-"), Line2D([], [], color="k", ls="--"),
+            Line2D([], [], color="k", ls="-", alpha=FADED, lw=0.9)]
+    ax_a.legend(keys, ["centre $v_c$", "wall $v_w$", "outside the fit window"],
+                loc="lower left", frameon=False)
+    handles, labels = ax_b.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(3, len(handles)),
+               frameon=False)
+    for ax in (ax_a, ax_b):     # unlabelled minor ticks: labels like 3x10^-2 collide
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    ax_a.set_xlabel("ρ (m)")
+    ax_a.set_ylabel(r"$|\langle \mathbf{v} \rangle|$ (m s$^{-1}$)")
+    ax_b.axhline(1.0, color="0.6", lw=0.8, ls=":")
+    # the scale of the window's values: outside it I_LMF may shoot far up (free surface)
+    in_window = [ilmf[inside] for _, (_, _, _, ilmf, _, inside) in series
+                 if np.any(inside & np.isfinite(ilmf))]
+    peak = max((float(np.nanmax(x)) for x in in_window), default=1.0)
+    ax_b.set_ylim(0.0, max(1.15, 1.1 * peak))
+    ax_b.set_xlabel("ρ (m)")
+    ax_b.set_ylabel(r"$I_{LMF} = v_w / v_c$")
+    _panel_label(ax_a, "(a)")
+    _panel_label(ax_b, "(b)")
+    other = next(iter(fixed))
+    main = (f"Velocity profiles at D = {fixed[other]:g}R" if other == "D"
+            else f"Velocity profiles at α = {fixed[other]:g}°")
+    _title(fig, main, list(notes))
+    return fig
