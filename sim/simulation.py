@@ -16,8 +16,8 @@ import numpy as np
 from .errors import SimulationError
 from .model import ContactModel
 from .walls import pack_walls, Wall
-from .kernels import neighbors as nbk
-from .kernels.neighbors import with_margin
+from .kernels import neighbors as nbk, status as kstatus
+from .kernels.status import with_margin
 from .kernels.stepper import run_steps, GEAR, IMPLICIT, VERLET
 from .kernels.dashlist import dashpot_list_need
 from .kernels.dissipation import TOL_V, TOL_V_RANGE
@@ -192,8 +192,8 @@ class Simulation:
         st = self.state
         while True:
             code = nbk.prepare_rebuild(*st.containers(), self.cutoff, st.max_cells, False)
-            if code == nbk.OVERFLOW_BUFFER:
-                st.grow_buffer(with_margin(st.status.status[nbk.ST_NEED_M]))
+            if code == kstatus.OVERFLOW_BUFFER:
+                st.grow_buffer(with_margin(st.status.status[kstatus.ST_NEED_M]))
                 continue
             break
         self._finish_rebuild()
@@ -202,12 +202,12 @@ class Simulation:
         st = self.state
         while True:
             code = nbk.build_and_scatter(*st.containers(), self.skin)
-            if code == nbk.OVERFLOW_NEIGHBORS:
-                need = int(st.status.status[nbk.ST_NEED_K])
+            if code == kstatus.OVERFLOW_NEIGHBORS:
+                need = int(st.status.status[kstatus.ST_NEED_K])
                 if need > st.contacts.nb.shape[0]:
                     st.grow_neighbors(need)      # its sections have their margins
                 continue
-            if code != nbk.OK:
+            if code != kstatus.OK:
                 self._raise(code)
             break
         self._check_spill()
@@ -237,7 +237,7 @@ class Simulation:
         code = forces_of(*st.containers(), 1.0 / self._vunit, self.mp, self.dt, False, False)
         if saved is not None:
             c.hist[...], c.hst[...], w.whist[...], w.wst[...] = saved
-        if code != nbk.OK:
+        if code != kstatus.OK:
             self._raise(code)
         g = st.grains
         a = g.f * g.gp[:, 1:2] + self.gravity
@@ -261,21 +261,21 @@ class Simulation:
                              self.dashpot_tolerance, self.gravity,
                              self.skin, cutoff, st.max_cells, *st.containers(), force,
                              self.rebuild_every_step, self.threads > 1,
-                             bool(status[nbk.ST_PREDICTED]))
+                             bool(status[kstatus.ST_PREDICTED]))
             self.step += done
             left -= done
             force = False
-            code = int(status[nbk.ST_CODE])
-            if code == nbk.OK:
+            code = int(status[kstatus.ST_CODE])
+            if code == kstatus.OK:
                 continue
-            if code == nbk.OVERFLOW_BUFFER:
-                st.grow_buffer(with_margin(status[nbk.ST_NEED_M]))
+            if code == kstatus.OVERFLOW_BUFFER:
+                st.grow_buffer(with_margin(status[kstatus.ST_NEED_M]))
                 force = True
-            elif code == nbk.OVERFLOW_NEIGHBORS:
+            elif code == kstatus.OVERFLOW_NEIGHBORS:
                 self._finish_rebuild()
-            elif code == nbk.OVERFLOW_SPILL:
-                st.grow_spill(with_margin(status[nbk.ST_NEED_S]))
-            elif code == nbk.OVERFLOW_DASHPOT:
+            elif code == kstatus.OVERFLOW_SPILL:
+                st.grow_spill(with_margin(status[kstatus.ST_NEED_S]))
+            elif code == kstatus.OVERFLOW_DASHPOT:
                 self._check_dashpot_list()
             else:
                 self._raise(code)
@@ -285,28 +285,28 @@ class Simulation:
     def _raise(self, code):
         st, ev = self.state.status.status, self.state.status.errval
         ids = self.state.grains.ids
-        step = self.step + (int(st[nbk.ST_STEP]) if code != nbk.ERR_LOST_CONTACT else 0)
+        step = self.step + (int(st[kstatus.ST_STEP]) if code != kstatus.ERR_LOST_CONTACT else 0)
         t = step * self.dt
-        i = int(ids[st[nbk.ST_I]])
+        i = int(ids[st[kstatus.ST_I]])
         where = f"at step {step} (t = {t:.6g} s)"
-        if code == nbk.ERR_NAN:
+        if code == kstatus.ERR_NAN:
             raise SimulationError(f"non-finite position or velocity of grain {i} {where}; "
                                   f"the time step may be too large for the damping "
                                   f"(dt = {self.dt:g} s)", step, t, (i,))
-        if code == nbk.ERR_OVERLAP:
-            j = int(ids[st[nbk.ST_J]])
+        if code == kstatus.ERR_OVERLAP:
+            j = int(ids[st[kstatus.ST_J]])
             raise SimulationError(
                 f"overlap of grains {i} and {j} is {ev[0]:.4g} m = {ev[0] / ev[1]:.3f} R_eff "
                 f"{where}, beyond the limit {self.model.max_overlap} R_eff", step, t, (i, j),
                 ev[0])
-        if code == nbk.ERR_WALL_OVERLAP:
-            w = int(st[nbk.ST_WALL])
+        if code == kstatus.ERR_WALL_OVERLAP:
+            w = int(st[kstatus.ST_WALL])
             raise SimulationError(
                 f"overlap of grain {i} with wall {w} ({self.walls[w]!r}) is {ev[0]:.4g} m = "
                 f"{ev[0] / ev[1]:.3f} R {where}, beyond the limit {self.model.max_overlap} R "
                 f"(did it pass through the wall?)", step, t, (i,), ev[0])
-        if code == nbk.ERR_LOST_CONTACT:
-            j = int(ids[st[nbk.ST_J]])
+        if code == kstatus.ERR_LOST_CONTACT:
+            j = int(ids[st[kstatus.ST_J]])
             raise SimulationError(f"contact of grains {i} and {j} found no neighbour slot "
                                   f"{where} (internal error)", step, t, (i, j))
         raise SimulationError(f"kernel returned unknown status {code} {where}", step, t)
@@ -378,7 +378,7 @@ class Simulation:
     def n_contacts(self):
         """(grain–grain, grain–wall) contacts at the last force evaluation."""
         st = self.state.status.status
-        return int(st[nbk.ST_PAIR_CONTACTS]), int(st[nbk.ST_WALL_CONTACTS])
+        return int(st[kstatus.ST_PAIR_CONTACTS]), int(st[kstatus.ST_WALL_CONTACTS])
 
     def wall_contacts(self, wall):
         """The contacts of the grains with ``wall`` (a wall or its index) at the current state.

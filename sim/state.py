@@ -26,8 +26,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .kernels import neighbors as nbk
-from .kernels.neighbors import even_sections, with_margin
+from .kernels import status as kstatus
+from .kernels.neighbors import even_sections
+from .kernels.status import with_margin
 from .kernels.dashlist import DP_COLUMNS
 from .kernels.forces import CW_SIZE
 
@@ -210,7 +211,7 @@ class Status(NamedTuple):
     Fields
     ------
     status : (STATUS_SIZE,) int64
-        Codes, counters and sizes at the ``ST_*`` indices of :mod:`sim.kernels.neighbors`:
+        Codes, counters and sizes at the ``ST_*`` indices of :mod:`sim.kernels.status`:
         the result code (``OK``, ``OVERFLOW_*``, ``ERR_*``), the step it happened at, the
         grains and wall involved, the sizes an overflow needs (E, M, S), the rebuild count,
         the buffered contacts, the contacts at the last force evaluation and whether the
@@ -343,7 +344,7 @@ class EngineState:
                          cw_f=np.zeros((threads, CW_SIZE)),
                          nbsec=np.zeros((threads, 2), dtype=np.int64))
         even_sections(self.work.nbsec, e)
-        self.status = Status(status=np.zeros(nbk.STATUS_SIZE, dtype=np.int64),
+        self.status = Status(status=np.zeros(kstatus.STATUS_SIZE, dtype=np.int64),
                              errval=np.zeros(4), track=np.zeros(4))
 
     def containers(self):
@@ -394,13 +395,13 @@ class EngineState:
     def stats(self, reset=False):
         """An :class:`EngineStats`; ``reset`` restarts its ``dashpot_sweeps`` count."""
         st = self.status.status
-        out = EngineStats(rebuilds=int(st[nbk.ST_REBUILDS]),
+        out = EngineStats(rebuilds=int(st[kstatus.ST_REBUILDS]),
                           list_entries=int(self.contacts.nbs[-1]),
                           list_capacity=int(self.contacts.nb.shape[0]),
                           buffer_rows=int(self.work.cb_i.shape[0]),
                           spill_rows=int(self.work.spf.shape[1]),
-                          pair_contacts=int(st[nbk.ST_PAIR_CONTACTS]),
-                          wall_contacts=int(st[nbk.ST_WALL_CONTACTS]),
+                          pair_contacts=int(st[kstatus.ST_PAIR_CONTACTS]),
+                          wall_contacts=int(st[kstatus.ST_WALL_CONTACTS]),
                           nbytes=self.nbytes(),
                           dashpot_sweeps=int(self.status.track[3]))
         if reset:

@@ -50,6 +50,7 @@ def test_parallel_rebuild_builds_the_serial_list_slot_for_slot():
     build_and_scatter, on the same state: the same list, springs, states and wall flags, also
     after its sections overflowed and were laid out again."""
     import sim.kernels.neighbors as nbk
+    import sim.kernels.status as ks
 
     a, b = _pile(THREADS, "verlet"), _pile(THREADS, "verlet")
     a.run(300)
@@ -58,13 +59,13 @@ def test_parallel_rebuild_builds_the_serial_list_slot_for_slot():
     for s, build in ((a, nbk.build_and_scatter), (b, nbk.build_and_scatter_parallel)):
         st = s.state
         assert nbk.prepare_rebuild(*st.containers(), s.cutoff, st.max_cells,
-                                   s is b) == nbk.OK
-        assert st.status.status[nbk.ST_BUFFERED] > 300     # live springs to carry over
+                                   s is b) == ks.OK
+        assert st.status.status[ks.ST_BUFFERED] > 300     # live springs to carry over
         if s is b:      # sections too small: the blocks count, the sections are laid out again
             st.work.nbsec[:, 1] = 5
-            assert build(*st.containers(), s.skin) == nbk.OVERFLOW_NEIGHBORS
+            assert build(*st.containers(), s.skin) == ks.OVERFLOW_NEIGHBORS
             assert st.work.nbsec[1, 0] >= st.work.nbsec[0, 1] > 5
-        assert build(*st.containers(), s.skin) == nbk.OK
+        assert build(*st.containers(), s.skin) == ks.OK
     ca, cb = a.state.contacts, b.state.contacts
     wa, wb = a.state.walls, b.state.walls
     assert np.array_equal(ca.nbs, cb.nbs)

@@ -19,7 +19,7 @@ sections) or the contact buffer (``Work.cb_*``) is too small, the kernel stops b
 past the end, sets ``status[ST_CODE]`` and the size it needs, and Python grows the array and
 resumes.
 
-Status array layout (int64): see the ``ST_*`` indices below.
+Status array layout (int64): the ``ST_*`` indices of :mod:`sim.kernels.status`.
 """
 from __future__ import annotations
 
@@ -28,23 +28,9 @@ import numpy as np
 from numba import njit, prange
 
 from .blocks import block_rows
+from .status import (ERR_LOST_CONTACT, OK, OVERFLOW_BUFFER, OVERFLOW_NEIGHBORS, ST_BUFFERED,
+                     ST_CODE, ST_I, ST_J, ST_NEED_K, ST_NEED_M, ST_REBUILDS, with_margin)
 from .wallgeom import wall_distance
-
-# status indices
-ST_CODE, ST_STEP, ST_I, ST_J, ST_NEED_K, ST_NEED_M, ST_REBUILDS, ST_BUFFERED, \
-    ST_PAIR_CONTACTS, ST_WALL_CONTACTS, ST_WALL, ST_NEED_S, ST_PREDICTED, ST_NEED_D = range(14)
-STATUS_SIZE = 16
-
-# status codes
-OK = 0
-OVERFLOW_NEIGHBORS = 1
-OVERFLOW_BUFFER = 2
-OVERFLOW_SPILL = 3
-OVERFLOW_DASHPOT = 4
-ERR_NAN = 10
-ERR_OVERLAP = 11
-ERR_LOST_CONTACT = 12
-ERR_WALL_OVERLAP = 13
 
 
 @njit(cache=True)
@@ -261,13 +247,6 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells, para
         cb_j[q] = b
     status[ST_REBUILDS] += 1
     return OK
-
-
-@njit(cache=True)
-def with_margin(need):
-    """The size to grow a fixed-size array to when ``need`` rows must fit: an eighth more, and
-    64 (growth is rare, and a smaller array is memory saved for the whole run)."""
-    return need + need // 8 + 64
 
 
 @njit(cache=True)

@@ -27,9 +27,9 @@ from .dissipation import dashpots_of
 from .integrators import (gear_correct, gear_correct_parallel, gear_predict,
                           gear_predict_parallel, verlet_first_half, verlet_first_half_parallel,
                           verlet_second_half, verlet_second_half_parallel)
-from .neighbors import (build_and_scatter, build_and_scatter_parallel, prepare_rebuild, ERR_NAN,
-                        OK, OVERFLOW_DASHPOT, OVERFLOW_SPILL, ST_CODE, ST_I, ST_NEED_D,
-                        ST_NEED_S, ST_PREDICTED, ST_STEP)
+from .neighbors import build_and_scatter, build_and_scatter_parallel, prepare_rebuild
+from .status import (ERR_NAN, OK, OVERFLOW_DASHPOT, OVERFLOW_SPILL, ST_CODE, ST_I, ST_NEED_D,
+                     ST_NEED_S, ST_PREDICTED, ST_STEP)
 
 GEAR = 0
 VERLET = 1
