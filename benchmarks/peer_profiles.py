@@ -16,8 +16,8 @@ import math
 import numpy as np
 import xarray as xr
 
-from sim.hopper import HopperResult, bin_edges, velocity_accumulators
-from sim.kernels.binning import accumulate_sample
+from sim.hopper import HopperResult, bin_edges
+from sim.kernels.binning import VelocityAccumulators, accumulate_sample
 from workflow import analysis
 from workflow.run.task import result_to_dataset
 
@@ -40,9 +40,9 @@ class ProfileSampler:
         self.rho_edges, self.r_edges, self.z_edges = bin_edges(cfg, height)
         self.phi_edges = np.linspace(0.0, cfg.phi_wall, cfg.phi_cells + 1)
         self.n_blocks = cfg.n_blocks
-        self.acc = velocity_accumulators(cfg.n_blocks, len(self.rho_edges) - 1,
-                                         len(self.r_edges) - 1, len(self.z_edges) - 1,
-                                         cfg.phi_cells)
+        self.acc = VelocityAccumulators.zeros(cfg.n_blocks, len(self.rho_edges) - 1,
+                                              len(self.r_edges) - 1, len(self.z_edges) - 1,
+                                              cfg.phi_cells)
         self.every = max(1, int(round(interval / dt)))
         self.start_step = int(round(t_start / dt))
         self.end_step = int(round(t_end / dt))
@@ -70,7 +70,7 @@ class ProfileSampler:
         accumulate_sample(np.ascontiguousarray(pos, dtype=np.float64),
                           np.ascontiguousarray(vel, dtype=np.float64), int(self.block(step)),
                           cfg.z_orifice, cfg.tan_alpha, cfg.band_width, cfg.radial_bin,
-                          cfg.cell_size, cfg.phi_wall / cfg.phi_cells, *self.acc.values())
+                          cfg.cell_size, cfg.phi_wall / cfg.phi_cells, *self.acc)
         self.snapshots += 1
 
 
@@ -103,7 +103,7 @@ def profile_dataset(sampler, time, mass, n_inside, radius, position, velocity, e
     n_inside = np.asarray(n_inside, dtype=np.int64)
     res = HopperResult(
         config=cfg, rho_edges=sampler.rho_edges, r_edges=sampler.r_edges,
-        z_edges=sampler.z_edges, phi_edges=sampler.phi_edges, **sampler.acc,
+        z_edges=sampler.z_edges, phi_edges=sampler.phi_edges, **sampler.acc._asdict(),
         wallc_n=zeros, wallc_sum_ratio=zeros, wallc_sliding=zeros, wallc_sum_fn=zeros,
         final_position=np.asarray(position), final_velocity=np.asarray(velocity),
         grain_radius=np.asarray(radius), time=np.asarray(time, dtype=float),

@@ -32,7 +32,8 @@ from .reinsertion import REINSERTION_CANDIDATES, HopperGeometry, ReinsertionErro
 from .simulation import Simulation, INTEGRATORS
 from .kernels.dissipation import TOL_V, TOL_V_RANGE
 from .walls import Cone, Disk
-from .kernels.binning import accumulate_sample, accumulate_wall_contacts
+from .kernels.binning import (VelocityAccumulators, WallContactAccumulators, accumulate_sample,
+                              accumulate_wall_contacts)
 
 #: smallest spacing of the initial lattice, in units of the largest grain radius: the largest
 #: grains start 5 % of their diameter apart (one rule, used by the study schema too)
@@ -328,21 +329,6 @@ def bin_edges(cfg: HopperConfig, height: float):
     return rho_edges, r_edges, z_edges
 
 
-def velocity_accumulators(n_blocks: int, nrho: int, nr: int, nz: int, nphi: int) -> dict:
-    """Zeroed sums and counts of the binned velocities, in the argument order of
-    :func:`sim.kernels.binning.accumulate_sample` (pass ``*acc.values()``)."""
-    B = n_blocks
-    return {
-        "center_n": np.zeros((B, nrho)), "center_sum_v": np.zeros((B, nrho, 3)),
-        "center_sum_v2": np.zeros((B, nrho, 3)), "center_sum_speed": np.zeros((B, nrho)),
-        "wall_n": np.zeros((B, nrho)), "wall_sum_v": np.zeros((B, nrho, 3)),
-        "wall_sum_v2": np.zeros((B, nrho, 3)), "wall_sum_speed": np.zeros((B, nrho)),
-        "field_n": np.zeros((B, nr, nz)), "field_sum_v": np.zeros((B, nr, nz, 3)),
-        "grid_n": np.zeros((B, nrho, nphi)), "grid_sum_v": np.zeros((B, nrho, nphi, 3)),
-        "grid_sum_speed": np.zeros((B, nrho, nphi)),
-    }
-
-
 # -------------------------------------------------------------------- the run
 
 class HopperRun:
@@ -399,9 +385,8 @@ class HopperRun:
         nr, nz = len(self.r_edges) - 1, len(self.z_edges) - 1
         nphi = cfg.phi_cells
         self.phi_edges = np.linspace(0.0, cfg.phi_wall, nphi + 1)
-        self.acc = velocity_accumulators(B, nrho, nr, nz, nphi)
-        self.wall_acc = {k: np.zeros((B, nrho)) for k in
-                         ("wallc_n", "wallc_sum_ratio", "wallc_sliding", "wallc_sum_fn")}
+        self.acc = VelocityAccumulators.zeros(B, nrho, nr, nz, nphi)
+        self.wall_acc = WallContactAccumulators.zeros(B, nrho)
         self.settle_steps = cfg.steps(cfg.settle_time)
         self.flow_steps = cfg.steps(cfg.duration)
         self.sample_every = cfg.steps(cfg.sample_interval)
@@ -488,10 +473,10 @@ class HopperRun:
                         (self.flow_step - self.average_from) * cfg.n_blocks // window)
             accumulate_sample(x, self.sim.velocity, int(block), cfg.z_orifice, cfg.tan_alpha,
                               cfg.band_width, cfg.radial_bin, cfg.cell_size,
-                              cfg.phi_wall / cfg.phi_cells, *self.acc.values())
+                              cfg.phi_wall / cfg.phi_cells, *self.acc)
             fn, ft, sliding = self.sim.wall_contacts(self.cone)
             accumulate_wall_contacts(x, fn, ft, sliding, int(block), cfg.radial_bin,
-                                     *self.wall_acc.values())
+                                     *self.wall_acc)
 
     def _next_event(self):
         """Steps to run until the next snapshot, reinsertion, opening or the end. The settling
@@ -583,11 +568,10 @@ class HopperRun:
 
     def _result(self, wall, steps_done, total_steps, timing=None):
         cfg = self.cfg
-        a = self.acc
         pss = cfg.n_grains * steps_done / wall if wall > 0 else float("nan")
         return HopperResult(
             config=cfg, rho_edges=self.rho_edges, r_edges=self.r_edges, z_edges=self.z_edges,
-            phi_edges=self.phi_edges, **a, **self.wall_acc,
+            phi_edges=self.phi_edges, **self.acc._asdict(), **self.wall_acc._asdict(),
             final_position=self.sim.position, final_velocity=self.sim.velocity,
             grain_radius=self.sim.radius,
             time=np.array(self.series["time"]),
@@ -601,6 +585,78 @@ class HopperRun:
             steps=total_steps, resumed=self.resumed)
 
     # ---------------------------------------------------------------- checkpoints
+    def state_dict(self, wall_s=0.0):
+        """The whole state of the run as named arrays: what a checkpoint holds.
+
+        Parameters
+        ----------
+        wall_s : float
+            Wall seconds of this session of the run, added to those before it, s.
+
+        Returns
+        -------
+        dict of str to ndarray
+            ``sim__<key>`` the engine's :meth:`sim.Simulation.state_dict`; ``acc__<field>``
+            the velocity and wall-contact accumulators (the fields of
+            :class:`~sim.kernels.binning.VelocityAccumulators` and
+            :class:`~sim.kernels.binning.WallContactAccumulators`); ``meta`` a 0-d string
+            array, JSON of the configuration's fingerprint, the random generator's state, the
+            discharge counters, the time series and the wall time so far (s); ``above`` (N,)
+            bool, the grain centres above the orifice plane.
+        """
+        state = {f"sim__{k}": np.asarray(v) for k, v in self.sim.state_dict().items()}
+        state.update({f"acc__{k}": v for k, v in
+                      {**self.acc._asdict(), **self.wall_acc._asdict()}.items()})
+        meta = {
+            "fingerprint": self.cfg.fingerprint(),
+            "rng": self.rng.bit_generator.state,
+            "opened": self.opened,
+            "discharged": self.discharged,
+            "crossed": self.crossed,
+            "n_reinserted": self.n_reinserted,
+            "ke_open": self.ke_open,
+            "series": self.series,
+            "wall_time": self.wall_time_before + wall_s,
+        }
+        state["meta"] = np.array(json.dumps(meta))
+        state["above"] = self.above
+        return state
+
+    def load_state_dict(self, state, source="the state"):
+        """Restore the run (built from the same configuration) from a :meth:`state_dict`.
+
+        Parameters
+        ----------
+        state : mapping of str to ndarray
+            As :meth:`state_dict` gives it (scalars may be 0-d arrays).
+        source : str
+            What ``state`` was read from, for the error message.
+
+        Raises
+        ------
+        ValueError
+            ``state`` belongs to other parameters (its fingerprint differs); nothing is
+            changed then.
+        """
+        meta = json.loads(str(state["meta"]))
+        if meta["fingerprint"] != self.cfg.fingerprint():
+            raise ValueError(f"{source} belongs to other parameters; remove it "
+                             f"or run with the parameters it was made with")
+        # scalars come back as 0-d arrays, which Simulation.load_state_dict accepts
+        self.sim.load_state_dict({k[5:]: state[k] for k in state if k.startswith("sim__")})
+        self.acc, self.wall_acc = (
+            kind(*(np.array(state[f"acc__{k}"]) for k in kind._fields))
+            for kind in (VelocityAccumulators, WallContactAccumulators))
+        self.above = np.array(state["above"])
+        self.rng.bit_generator.state = meta["rng"]
+        self.opened = meta["opened"]
+        self.discharged = meta["discharged"]
+        self.crossed = meta["crossed"]
+        self.n_reinserted = meta["n_reinserted"]
+        self.ke_open = meta["ke_open"]
+        self.series = meta["series"]
+        self.wall_time_before = meta["wall_time"]
+
     def save_checkpoint(self, path, wall_s=0.0):
         """Write the whole state to ``path`` atomically (:func:`sim.checkpoint.save_checkpoint`)."""
         save_checkpoint(self, path, wall_s)

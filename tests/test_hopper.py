@@ -9,7 +9,8 @@ from scipy.spatial import cKDTree
 
 import sim
 from sim.hopper import HopperConfig, HopperRun
-from sim.kernels.binning import accumulate_sample
+from sim.kernels.binning import (VelocityAccumulators, WallContactAccumulators, accumulate_sample,
+                                accumulate_wall_contacts)
 from sim.reinsertion import reinsert_positions
 
 R = 0.005
@@ -173,6 +174,25 @@ def test_binning_matches_numpy_reference():
         assert np.allclose(acc[k][1], v, rtol=1e-10, atol=1e-12), k
     assert acc["wall_n"].sum() > 100 and acc["center_n"].sum() > 100
     assert (acc["grid_n"][1] > 0).sum() > 100            # the grid is filled, not trivially 0
+
+
+def test_accumulators_are_in_the_kernels_argument_order():
+    """``*acc`` passes the fields of the NamedTuples as the kernels' last arguments: their
+    order is the kernels' (a field named ``center_sum_v`` is the argument ``center_sv``)."""
+    import inspect
+
+    def short(field):
+        return (field.replace("_sum_speed", "_ss").replace("_sum_v2", "_sv2")
+                .replace("_sum_v", "_sv").replace("wallc_", "wc_").replace("sum_", "")
+                .replace("sliding", "slide"))
+
+    for kind, kernel in ((VelocityAccumulators, accumulate_sample),
+                         (WallContactAccumulators, accumulate_wall_contacts)):
+        args = list(inspect.signature(kernel.py_func).parameters)
+        assert [short(f) for f in kind._fields] == args[-len(kind._fields):], kind.__name__
+    acc = VelocityAccumulators.zeros(2, 5, 3, 4, 6)
+    assert acc.grid_sum_v.shape == (2, 5, 6, 3) and acc.field_n.shape == (2, 3, 4)
+    assert WallContactAccumulators.zeros(2, 5).wallc_sum_fn.shape == (2, 5)
 
 
 # ---------------------------------------------------------------- checkpoint and resume

@@ -21,8 +21,89 @@ means) are accumulated, so windows, replicas and runs recombine exactly; the spe
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
+import numpy as np
 from numba import njit
+
+
+class VelocityAccumulators(NamedTuple):
+    """The binned velocity sums and counts of one run, in the order of the 13 accumulator
+    arguments of :func:`accumulate_sample` (pass ``*acc``); the field names are those of
+    :class:`sim.hopper.HopperResult` and of the task files.
+
+    Shapes: B time blocks, NRHO rho bins, NR x NZ field cells, NPHI polar-angle columns,
+    3 components (rho, phi, theta).
+
+    Fields
+    ------
+    center_n, wall_n : (B, NRHO) float64
+        Grain-samples in the centre and the wall band, 1.
+    center_sum_v, wall_sum_v : (B, NRHO, 3) float64
+        Sums of the velocity components, m s-1.
+    center_sum_v2, wall_sum_v2 : (B, NRHO, 3) float64
+        Sums of the squared velocity components, m2 s-2.
+    center_sum_speed, wall_sum_speed : (B, NRHO) float64
+        Sums of the speeds |v|, m s-1.
+    field_n : (B, NR, NZ) float64; field_sum_v : (B, NR, NZ, 3) float64
+        Samples and velocity sums (m s-1) per meridional (r, z) cell.
+    grid_n : (B, NRHO, NPHI) float64; grid_sum_v : (B, NRHO, NPHI, 3) float64;
+    grid_sum_speed : (B, NRHO, NPHI) float64
+        Samples, velocity sums and speed sums (m s-1) per cell of the (rho, phi) grid.
+    """
+
+    center_n: np.ndarray
+    center_sum_v: np.ndarray
+    center_sum_v2: np.ndarray
+    center_sum_speed: np.ndarray
+    wall_n: np.ndarray
+    wall_sum_v: np.ndarray
+    wall_sum_v2: np.ndarray
+    wall_sum_speed: np.ndarray
+    field_n: np.ndarray
+    field_sum_v: np.ndarray
+    grid_n: np.ndarray
+    grid_sum_v: np.ndarray
+    grid_sum_speed: np.ndarray
+
+    @classmethod
+    def zeros(cls, n_blocks: int, nrho: int, nr: int, nz: int,
+              nphi: int) -> "VelocityAccumulators":
+        """Zeroed accumulators of ``n_blocks`` blocks, ``nrho`` rho bins, ``nr`` x ``nz``
+        field cells and ``nphi`` polar-angle columns."""
+        B = n_blocks
+        return cls(
+            center_n=np.zeros((B, nrho)), center_sum_v=np.zeros((B, nrho, 3)),
+            center_sum_v2=np.zeros((B, nrho, 3)), center_sum_speed=np.zeros((B, nrho)),
+            wall_n=np.zeros((B, nrho)), wall_sum_v=np.zeros((B, nrho, 3)),
+            wall_sum_v2=np.zeros((B, nrho, 3)), wall_sum_speed=np.zeros((B, nrho)),
+            field_n=np.zeros((B, nr, nz)), field_sum_v=np.zeros((B, nr, nz, 3)),
+            grid_n=np.zeros((B, nrho, nphi)), grid_sum_v=np.zeros((B, nrho, nphi, 3)),
+            grid_sum_speed=np.zeros((B, nrho, nphi)))
+
+
+class WallContactAccumulators(NamedTuple):
+    """The grain–cone contacts of one run binned along rho, in the order of the 4 accumulator
+    arguments of :func:`accumulate_wall_contacts` (pass ``*acc``); field names as in
+    :class:`sim.hopper.HopperResult`. Each (B, NRHO) float64.
+
+    Fields
+    ------
+    wallc_n : contacts, 1
+    wallc_sum_ratio : sums of the mobilised friction |F_t|/f_n, 1
+    wallc_sliding : sliding contacts, 1
+    wallc_sum_fn : sums of the normal forces f_n, N
+    """
+
+    wallc_n: np.ndarray
+    wallc_sum_ratio: np.ndarray
+    wallc_sliding: np.ndarray
+    wallc_sum_fn: np.ndarray
+
+    @classmethod
+    def zeros(cls, n_blocks: int, nrho: int) -> "WallContactAccumulators":
+        """Zeroed accumulators of ``n_blocks`` blocks and ``nrho`` rho bins."""
+        return cls(*(np.zeros((n_blocks, nrho)) for _ in cls._fields))
 
 
 @njit(cache=True, inline="always")
