@@ -27,19 +27,16 @@ import numpy as np
 from .checkpoint import load_checkpoint, save_checkpoint
 from .errors import SimulationError
 from .model import ContactModel
-from .reinsertion import REINSERTION_CANDIDATES, HopperGeometry, ReinsertionError, \
-    reinsert_positions
+from .hopper_setup import bin_edges, hopper_geometry, hopper_walls, lattice_fill
+from .reinsertion import REINSERTION_CANDIDATES, ReinsertionError, reinsert_positions
 from .simulation import Simulation, INTEGRATORS
 from .kernels.dissipation import TOL_V, TOL_V_RANGE
-from .walls import Cone, Disk
 from .kernels.binning import (VelocityAccumulators, WallContactAccumulators, accumulate_sample,
                               accumulate_wall_contacts)
 
 #: smallest spacing of the initial lattice, in units of the largest grain radius: the largest
 #: grains start 5 % of their diameter apart (one rule, used by the study schema too)
 MIN_LATTICE_SPACING = 2.1
-#: head room of the cone above the initial lattice, as a fraction of the lattice height
-HEADROOM = 1.0
 #: parameters added after tasks had been run, with their defaults: left out of
 #: :meth:`HopperConfig.to_dict` (and so of the checkpoint fingerprint) while they hold them
 ADDED_LATER = {"dashpot_tolerance": TOL_V}
@@ -263,70 +260,6 @@ class HopperResult:
     particle_steps_per_s: float = 0.0
     steps: int = 0
     resumed: bool = False
-
-
-# -------------------------------------------------------------------- geometry helpers
-
-def lattice_fill(cfg: HopperConfig):
-    """Centres of the initial cubic lattice inside the cone, layer by layer from the orifice.
-
-    A site is kept when the largest grain there clears the wall by 10 % of its radius:
-    ``(z / tan(alpha) - r) sin(alpha) >= 1.1 R_max`` and ``z >= z_o + 1.1 R_max``.
-
-    Returns
-    -------
-    positions : (N, 3) float64, m
-    height : float
-        Cone height, m: the lattice top plus one spacing plus ``HEADROOM`` of the lattice
-        height (room for the surface to move during the discharge).
-    """
-    a = cfg.lattice_spacing
-    clear = 1.1 * cfg.r_max
-    sin_a = math.sin(math.radians(cfg.alpha_deg))
-    out = []
-    z = cfg.z_orifice + clear
-    while sum(len(layer) for layer in out) < cfg.n_grains:
-        rmax = z / cfg.tan_alpha - clear / sin_a
-        if rmax >= 0:
-            m = int(rmax / a)
-            g = np.arange(-m, m + 1) * a
-            # a small offset keeps the layers from stacking on the axis exactly
-            xx, yy = np.meshgrid(g + 0.25 * a * (len(out) % 2), g)
-            rr = np.hypot(xx, yy)
-            keep = rr <= rmax
-            layer = np.stack([xx[keep], yy[keep], np.full(keep.sum(), z)], axis=1)
-            out.append(layer)
-        z += a
-        if z > 1e3:
-            raise ValueError("lattice_fill: the hopper cannot hold the grains (z > 1 km)")
-    pos = np.concatenate(out)[: cfg.n_grains]
-    top = float(pos[:, 2].max())
-    height = top + a + cfg.r_max + HEADROOM * (top - cfg.z_orifice)
-    return pos, height
-
-
-def hopper_walls(cfg: HopperConfig, height: float):
-    """The cone and the lid (a disk closing the orifice): [Cone, Disk]."""
-    cone = Cone(alpha_deg=cfg.alpha_deg, orifice_diameter=cfg.orifice_diameter, height=height)
-    lid = Disk(z=cfg.z_orifice, radius=0.5 * cfg.orifice_diameter)
-    return cone, lid
-
-
-def hopper_geometry(cfg: HopperConfig, height: float) -> HopperGeometry:
-    """The cone, orifice and grain sizes of ``cfg`` with a cone of ``height`` (m), as
-    :func:`sim.reinsertion.reinsert_positions` takes them."""
-    return HopperGeometry(alpha_deg=cfg.alpha_deg, z_orifice=cfg.z_orifice, height=height,
-                          radius=cfg.radius, r_max=cfg.r_max)
-
-
-def bin_edges(cfg: HopperConfig, height: float):
-    """Edges of the rho bins and of the (r, z) field grid, m."""
-    r_top = height / cfg.tan_alpha
-    rho_top = math.hypot(r_top, height)
-    rho_edges = np.arange(0.0, rho_top + cfg.radial_bin, cfg.radial_bin)
-    r_edges = np.arange(0.0, r_top + cfg.cell_size, cfg.cell_size)
-    z_edges = np.arange(0.0, height + cfg.cell_size, cfg.cell_size)
-    return rho_edges, r_edges, z_edges
 
 
 # -------------------------------------------------------------------- the run
