@@ -508,7 +508,7 @@ def main(argv=None):
     print(f"\n(total {out['total_wall_s']:.0f} s)")
     out["report_markdown"] = text
     if a.json:
-        from workflow.atomic import write_text_atomic
+        from sim.atomic import write_text_atomic
         write_text_atomic(a.json, json.dumps(out, indent=1))
     return 0
 

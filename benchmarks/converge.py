@@ -60,7 +60,8 @@ import sim
 from sim.hopper import HopperRun
 from sim.reference import reference_restitution
 from workflow import analysis
-from workflow.atomic import atomic_path, write_text_atomic
+from sim.atomic import write_text_atomic
+from workflow.atomic import write_netcdf
 from workflow.run.task import config_from_params, result_to_dataset
 from workflow.study.study import load_study
 
@@ -154,8 +155,7 @@ def _cached_run(params, integrator, dt, path):
     ds, wall = run_case(params, integrator, dt)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_path(path) as tmp:
-            ds.assign_attrs(converge_params=key, converge_wall_s=wall).to_netcdf(tmp)
+        write_netcdf(ds.assign_attrs(converge_params=key, converge_wall_s=wall), path)
     return ds, wall
 
 

@@ -25,7 +25,7 @@ import numpy as np
 import xarray as xr
 
 from workflow import analysis
-from workflow.atomic import write_text_atomic
+from sim.atomic import write_text_atomic
 from workflow.analysis.convergence import block_series
 from workflow.data.cube import merge_tasks
 from workflow.study.study import load_study

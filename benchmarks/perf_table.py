@@ -37,7 +37,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
-from workflow.atomic import write_text_atomic  # noqa: E402
+from sim.atomic import write_text_atomic  # noqa: E402
 from workflow.run.plan import plan  # noqa: E402
 from workflow.study.study import load_study  # noqa: E402
 

@@ -26,7 +26,7 @@ def save_checkpoint(run: "HopperRun", path: str | os.PathLike, wall_s: float = 0
     ----------
     run : HopperRun
     path : path-like
-        The checkpoint file (its folder must exist).  On a failed write it keeps its previous
+        The checkpoint file.  On a failed write it keeps its previous
         content and no temporary file is left; the error propagates.
     wall_s : float
         Wall seconds of this session of the run, added to those before it, s.

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 import fake_task
-from workflow.atomic import create_exclusive
+from sim.atomic import create_exclusive
 from workflow.cli import main
 from workflow.run.execute import run_study
 from workflow.run.plan import format_plan

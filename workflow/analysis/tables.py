@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ..atomic import write_text_atomic
+from sim.atomic import write_text_atomic
 from .. import analysis
 from . import design_chart
 

@@ -5,7 +5,7 @@ Each task file carries its swept parameters as length-1 dimension coordinates (`
 on the grid.  A partial study merges what exists: missing tasks become NaN and the integer
 variable ``task_done`` (over the grid dimensions) says which points are real.  Then
 :func:`workflow.analysis.derive` adds the user-facing variables, and the cube is written
-atomically (temporary name in the same folder, then ``os.replace``).  Opening it needs only
+atomically (:mod:`sim.atomic`: a temporary file in the same folder, fsync, ``os.replace``).  Opening it needs only
 xarray: ``xarray.open_dataset("outputs/paper/cube.nc")``.
 """
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ..atomic import atomic_path
+from ..atomic import write_netcdf
 from ..study.study import HopperError, Study, Task
 
 __all__ = ["CubeError", "build_cube", "cube_path", "load_task_dataset", "merge_tasks",
@@ -233,9 +233,7 @@ def build_cube(study: Study, output: str | os.PathLike = "outputs", *, derive: b
     if derive:
         cube = _derive(cube)
     if write:
-        path = cube_path(study, output)
-        with atomic_path(path) as tmp:
-            cube.to_netcdf(tmp)
+        write_netcdf(cube, cube_path(study, output))
     return cube
 
 

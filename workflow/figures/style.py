@@ -8,7 +8,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..atomic import atomic_path
+from sim.atomic import atomic_path
 
 DPI = 200
 COLUMN_WIDTH = 3.4  #: in, one journal column per panel

@@ -38,7 +38,7 @@ import sim
 from sim.hopper import HopperConfig, hopper_walls, lattice_fill
 from sim.kernels.dissipation import TOL_V, TOL_V_RANGE
 
-from ..atomic import atomic_path
+from sim.atomic import atomic_write
 from .benchrecord import DEFAULT_DT, DEFAULT_INTEGRATOR, describe_key, save_entry
 
 R = 0.005
@@ -81,9 +81,8 @@ def settled_bed(n_grains: int, log=print):
         s.run(steps // 10)
         log(f"  settle {100 * (k + 1) // 10:3d} %  kinetic energy {s.kinetic_energy():.3g} J  "
             f"({time.perf_counter() - t0:.0f} s)")
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, position=s.position, radius=s.radius, height=height)
+    with atomic_write(path) as fh:
+        np.savez(fh, position=s.position, radius=s.radius, height=height)
     return s.position, s.radius, height, False
 
 

@@ -16,8 +16,8 @@ each entry being one :func:`workflow.run.bench.run_bench` result; an implicit en
 :data:`DEFAULT_DASHPOT_TOLERANCE`). A file of an older hopperflow
 is one result at the top level: it is read as a single entry, and when it names no
 integrator and step (written before ``hopper bench`` had ``--integrator`` and ``--dt``) it
-describes the bench's default, the Gear scheme at dt = 1e-6 s. Nothing here imports the
-engine.
+describes the bench's default, the Gear scheme at dt = 1e-6 s. Nothing here runs the engine
+or reads its constants (the file is written by :mod:`sim.atomic`).
 """
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ import math
 import os
 from pathlib import Path
 
-from ..atomic import write_text_atomic
+from sim.atomic import write_text_atomic
 
 __all__ = ["BENCH_FILE", "DEFAULT_INTEGRATOR", "DEFAULT_DT", "DEFAULT_DASHPOT_TOLERANCE",
            "THROUGHPUT_KEYS", "record_path", "dashpot_key", "nondefault_tolerance",

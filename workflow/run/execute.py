@@ -37,7 +37,7 @@ import uuid
 from pathlib import Path
 from typing import Any, Callable, TextIO
 
-from ..atomic import write_text_atomic
+from sim.atomic import write_text_atomic
 from .layout import study_dir, study_hint, task_paths
 from .lock import study_lock
 from .outdir import OutputError, prepare_study_dir

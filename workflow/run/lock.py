@@ -3,7 +3,7 @@
 ``hopper run`` holds it for its whole run.  The file is JSON — ``host``, ``pid``, ``started``
 (UTC), ``command``, plus ``pid_start`` and ``boot_id`` (to tell a reused pid or a rebooted
 machine from the original process) and a random ``token`` (so that a run removes only its
-own lock) — and it is created atomically and exclusively (:func:`workflow.atomic.create_exclusive`):
+own lock) — and it is created atomically and exclusively (:func:`sim.atomic.create_exclusive`):
 of two runs starting together exactly one gets it.
 
 A second run of the same study refuses at once (:class:`LockError`, exit status 2).  A lock
@@ -28,7 +28,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, Iterator
 
-from ..atomic import create_exclusive
+from sim.atomic import create_exclusive
 from ..study.study import HopperError
 from .timefmt import format_seconds
 

@@ -20,7 +20,7 @@ import sim
 from sim.hopper import HopperConfig, HopperRun, HopperResult
 
 from ..study import schema
-from ..atomic import atomic_path
+from ..atomic import write_netcdf
 from .layout import task_files
 
 COMPONENTS = ["rho", "phi", "theta"]
@@ -254,12 +254,11 @@ def phase_timing_attrs(timing: dict | None, n_grains: int) -> dict:
 
 
 def write_atomic(ds: xr.Dataset, path: Path) -> Path:
-    """Write a dataset to ``path`` through a temporary name in the same folder + rename."""
+    """Write a task's dataset to ``path`` atomically (:func:`workflow.atomic.write_netcdf`), its
+    numeric variables compressed (zlib, level 4)."""
     encoding = {v: {"zlib": True, "complevel": 4} for v in ds.data_vars
                 if ds[v].dtype.kind in "fiu"}
-    with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
-    return Path(path)
+    return write_netcdf(ds, path, engine="netcdf4", encoding=encoding)
 
 
 def run_task(params: dict, task_dir, name: str, progress=None,

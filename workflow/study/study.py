@@ -33,7 +33,7 @@ except ModuleNotFoundError:  # pragma: no cover
 
 import numpy as np
 
-from ..atomic import write_text_atomic
+from sim.atomic import write_text_atomic
 from . import schema
 from .schema import FIELD_BY_NAME, FIELDS, GRID_SHORTHANDS, SECTIONS, TOP_LEVEL
 
