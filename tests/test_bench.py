@@ -7,7 +7,7 @@ import pytest
 from conftest import TINY
 
 from workflow.run import bench
-from sim.kernels.dissipation import TOL_V
+from sim import DEFAULT_DASHPOT_TOLERANCE as TOL_V
 from workflow.run.benchrecord import DEFAULT_DASHPOT_TOLERANCE, read_entries, save_entry
 from workflow.run.plan import DEFAULT_THROUGHPUT, format_plan, plan, read_throughput
 from workflow.study.study import load_study

@@ -36,7 +36,7 @@ import numpy as np
 
 import sim
 from sim.hopper import HopperConfig, hopper_walls, lattice_fill
-from sim.kernels.dissipation import TOL_V, TOL_V_RANGE
+from sim import DASHPOT_TOLERANCE_RANGE as TOL_V_RANGE, DEFAULT_DASHPOT_TOLERANCE as TOL_V
 
 from sim.atomic import atomic_write
 from .benchrecord import DEFAULT_DT, DEFAULT_INTEGRATOR, describe_key, save_entry

@@ -18,8 +18,8 @@ import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from sim import DASHPOT_TOLERANCE_RANGE as TOL_V_RANGE, DEFAULT_DASHPOT_TOLERANCE as TOL_V
 from sim.hopper import MIN_LATTICE_SPACING
-from sim.kernels.dissipation import TOL_V, TOL_V_RANGE
 
 __all__ = [
     "Check", "Field", "FIELDS", "FIELD_BY_NAME", "SECTIONS", "TASK_SECTIONS", "TOP_LEVEL",
