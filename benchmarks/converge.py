@@ -20,7 +20,7 @@ Three comparisons, all with the paper's contact law:
    discharge rate W with its batch-means error;
 3. the same runs' centre and wall profiles v_c(rho), v_w(rho) inside the analysis window, for
    both profile definitions (the paper's grid, the bands): z-scores of the differences per
-   bin, the fraction within 2 sigma, chi^2 per bin and its p-value (the chance of a chi^2 at
+   bin, the bins within 2 sigma (|z| <= 2), chi^2 per bin and its p-value (the chance of a chi^2 at
    least this large if both runs sample the same profile, bins taken as independent), and
    the two-sided p-values of the flow-rate and the I_MF differences.
 
@@ -61,6 +61,7 @@ from sim.hopper import HopperRun
 from sim.reference import reference_restitution
 from workflow import analysis
 from sim.atomic import write_text_atomic
+from workflow.analysis.compare import compare_bins
 from workflow.atomic import write_netcdf
 from workflow.run.task import config_from_params, result_to_dataset
 from workflow.study.study import load_study
@@ -99,28 +100,33 @@ def run_case(params, integrator, dt):
 
 
 def compare_profiles(ref, other):
-    """z-scores of v_c and v_w differences over the reference's analysis window, per profile
-    definition: ``{profile: {band: {bins, within_2sigma, chi2_per_bin, median_rel_diff}}}``."""
+    """v_c and v_w of ``other`` against ``ref`` bin by bin
+    (:func:`workflow.analysis.compare.compare_bins`) over the reference's analysis window, per
+    profile definition: ``{profile: {band: {bins, within_2sigma (the bins with |z| <= 2),
+    chi2_per_bin, chi2_p, median_rel_diff}}}``."""
     out = {}
     for prof in ref["profile"].values:
         r, o = ref.sel(profile=prof), other.sel(profile=prof)
         lo, hi = float(r["fit_rho_min"]), float(r["fit_rho_max"])
         out[str(prof)] = {}
         for band in ("center", "wall"):
-            a, ea = r[f"v_{band}"], r[f"v_{band}_err"]
-            b, eb = o[f"v_{band}"], o[f"v_{band}_err"]
-            sel = (r.rho >= lo) & (r.rho <= hi) & np.isfinite(a) & np.isfinite(b) \
-                & np.isfinite(ea) & np.isfinite(eb) & (ea + eb > 0)
-            z = ((b - a) / np.sqrt(ea ** 2 + eb ** 2)).where(sel, drop=True).values
-            rel = ((b - a) / a).where(sel, drop=True).values
+            names = [f"v_{band}", f"v_{band}_err"]
+            mine, theirs = xr.align(r[names], o[names], join="inner")    # the common bins
+            inside = ((mine.rho >= lo) & (mine.rho <= hi)).values
+            a, ea = (mine[v].values[inside] for v in names)
+            b, eb = (theirs[v].values[inside] for v in names)
+            c = compare_bins(b, eb, a, ea)
+            used = np.isfinite(c["z"])
+            rel = (b[used] - a[used]) / a[used]
+            n = c["bins"]
             out[str(prof)][band] = {
-                "bins": int(z.size),
-                "within_2sigma": float(np.mean(np.abs(z) < 2)) if z.size else float("nan"),
-                "chi2_per_bin": float(np.mean(z ** 2)) if z.size else float("nan"),
+                "bins": n,
+                "within_2sigma": c["within_2sigma"],
+                "chi2_per_bin": c["chi2_per_bin"],
                 # the chance of a chi^2 this large if both runs sample the same profile
                 # (bins taken as independent)
-                "chi2_p": float(chi2.sf(np.sum(z ** 2), z.size)) if z.size else float("nan"),
-                "median_rel_diff": float(np.median(np.abs(rel))) if z.size else float("nan")}
+                "chi2_p": float(chi2.sf(c["chi2"], n)) if n else float("nan"),
+                "median_rel_diff": float(np.median(np.abs(rel))) if n else float("nan")}
     return out
 
 
@@ -313,8 +319,8 @@ def _compare(results, runs, ref):
                   f"{_fmt_p(row['flow_rate_p'])} | "
                   f"{prof} | {n_cell['exponent_center']} | {n_cell['exponent_wall']} | "
                   f"{f(float(d.I_MF), float(d.I_MF_err))} | {_fmt_p(p_imf)} | "
-                  f"{c['center']['within_2sigma']:.2f} of {c['center']['bins']} | "
-                  f"{c['wall']['within_2sigma']:.2f} of {c['wall']['bins']} | "
+                  f"{c['center']['within_2sigma']} of {c['center']['bins']} | "
+                  f"{c['wall']['within_2sigma']} of {c['wall']['bins']} | "
                   f"{c['center']['chi2_per_bin']:.2f}, {c['wall']['chi2_per_bin']:.2f} | "
                   f"{_fmt_p(c['center']['chi2_p'])}, {_fmt_p(c['wall']['chi2_p'])} |")
         results["runs"].append(row)

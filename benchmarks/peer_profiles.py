@@ -19,6 +19,7 @@ import xarray as xr
 from sim.hopper import HopperResult, bin_edges
 from sim.kernels.binning import VelocityAccumulators, accumulate_sample
 from workflow import analysis
+from workflow.analysis.compare import compare_bins
 from workflow.run.task import result_to_dataset
 
 SAMPLE_INTERVAL = 0.005        #: s between velocity snapshots (the paper's, HopperConfig's)
@@ -166,8 +167,9 @@ def summary_rows(derived: dict) -> list[dict]:
 
 def bin_comparison(derived: dict, a: str, b: str, window) -> dict:
     """Bin by bin, engine ``b`` against engine ``a`` inside the rho window, per definition and
-    quantity: z = (b - a) / sqrt(err_a^2 + err_b^2) over the bins where both have a value and
-    an error, with the per-bin rows."""
+    quantity (:func:`workflow.analysis.compare.compare_bins`: z = (b - a) / sqrt(err_a^2 +
+    err_b^2) over the bins where both have a value and an error; within k sigma: |z| <= k),
+    with the per-bin rows."""
     da, db = derived[a], derived[b]
     out = {}
     for prof in da[analysis.PROFILE].values:
@@ -180,13 +182,12 @@ def bin_comparison(derived: dict, a: str, b: str, window) -> dict:
         for q in QUANTITIES:
             va, ea = xa[q].values[inside], xa[f"{q}_err"].values[inside]
             vb, eb = xb[q].values[inside], xb[f"{q}_err"].values[inside]
-            z = (vb - va) / np.sqrt(ea ** 2 + eb ** 2)
+            c = compare_bins(vb, eb, va, ea)
+            z = c["z"]
             ok = np.isfinite(z)
-            per[q] = {"bins": int(ok.sum()),
-                      "within_1sigma": int((np.abs(z[ok]) <= 1).sum()),
-                      "within_2sigma": int((np.abs(z[ok]) <= 2).sum()),
-                      "chi2_per_bin": _f(np.mean(z[ok] ** 2)) if ok.any() else None,
-                      "max_abs_z": _f(np.max(np.abs(z[ok]))) if ok.any() else None,
+            per[q] = {"bins": c["bins"], "within_1sigma": c["within_1sigma"],
+                      "within_2sigma": c["within_2sigma"], "chi2_per_bin": _f(c["chi2_per_bin"]),
+                      "max_abs_z": _f(c["max_abs_z"]),
                       "mean_ratio": _f(np.mean(vb[ok] / va[ok])) if ok.any() else None}
             for k, row in enumerate(rows):
                 row.update({f"{q}_{a}": _f(va[k]), f"{q}_{a}_err": _f(ea[k]),

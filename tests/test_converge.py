@@ -31,7 +31,7 @@ def _profiles(shift_sigma=0.0, bins=8):
 
 def test_profile_comparison_statistics(cv):
     same = cv.compare_profiles(_profiles(), _profiles())["grid"]["center"]
-    assert same["bins"] == 8 and same["within_2sigma"] == 1.0
+    assert same["bins"] == 8 and same["within_2sigma"] == 8          # bins with |z| <= 2
     assert same["chi2_per_bin"] == 0.0 and same["chi2_p"] == pytest.approx(1.0)
     # every bin 3 combined sigma off: z = 3, chi^2 = 9 per bin
     off = cv.compare_profiles(_profiles(), _profiles(shift_sigma=3.0))["grid"]["wall"]
