@@ -5,6 +5,7 @@ import math
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -69,7 +70,7 @@ def test_defaults_fill_everything(tmp_path):
     assert set(t.params) == set(TASK_PARAMETERS) - set(ADDED_LATER) | {"seed"}
     assert t.name.startswith("task-")
     assert s.execution == {"workers": 2, "threads_per_task": 1, "scheduler": "",
-                           "checkpoint_interval": 600.0, "retries": 1}
+                           "checkpoint_interval": 600.0, "retries": 1, "max_tasks": 100000}
 
 
 def test_schema_fields_are_exactly_the_dataset_table():
@@ -79,7 +80,8 @@ def test_schema_fields_are_exactly_the_dataset_table():
     task_fields = {f.name for f in schema.FIELDS if f.is_task_parameter}
     assert keys == task_fields | {"seed"}
     exe = [f.key for f in schema.FIELDS if f.section == "execution"]
-    assert exe == ["workers", "threads_per_task", "scheduler", "checkpoint_interval", "retries"]
+    assert exe == ["workers", "threads_per_task", "scheduler", "checkpoint_interval", "retries",
+                   "max_tasks"]
     assert [f.name for f in schema.FIELDS if not f.section] == list(schema.TOP_LEVEL)
     for f in schema.FIELDS:
         assert f.unit and f.doc and f.check.text
@@ -138,12 +140,21 @@ REJECTIONS = [
     ('[execution]\nscheduler = "not an address"', "execution.scheduler",
      "expected empty (start a local cluster), a scheduler address"),
     ("[execution]\nretries = -1", "execution.retries", "expected ≥ 0, got -1"),
+    # a typo must not hang the tool: the size is counted before anything is expanded
+    ("replicas = 1000000000\n[grid]\nD = [6, 8]", "replicas",
+     "the study expands to 2 grid points × 1000000000 replicas = 2000000000 tasks, more than "
+     "[execution] max_tasks = 100000; expected at most 100000 tasks"),
+    ("[execution]\nmax_tasks = 3\n[grid]\nD = [6, 8]\nalpha = [45, 60]", "grid",
+     "4 grid points × 1 replica = 4 tasks, more than [execution] max_tasks = 3"),
+    ("[execution]\nmax_tasks = 0", "execution.max_tasks", "expected ≥ 1, got 0"),
 ]
 
 
 @pytest.mark.parametrize("text,field,message", REJECTIONS)
 def test_rejections_name_file_field_and_expectation(tmp_path, text, field, message):
+    t0 = time.perf_counter()
     p, err = _reject(tmp_path, text)
+    assert time.perf_counter() - t0 < 1.0
     line = next((ln for ln in err.splitlines() if ln.startswith(f"{p}: {field}: ")), None)
     assert line is not None, err
     assert message in line, err
@@ -219,6 +230,22 @@ def test_replicas_add_a_dimension_with_independent_seeds(tmp_path):
     # apart from the seed, replicas share their parameters
     strip = [{k: v for k, v in t.params.items() if k != "seed"} for t in ts[:3]]
     assert strip[0] == strip[1] == strip[2]
+
+
+def test_more_tasks_than_max_tasks_is_refused_before_any_is_made(tmp_path, capsys):
+    p = tmp_path / "typo.toml"
+    p.write_text("replicas = 1000000000\n[grid]\nD = [6, 8]\n")
+    for verb in ("plan", "run"):
+        t0 = time.perf_counter()
+        assert main([verb, str(p), "--output", str(tmp_path / "out")]) == 2
+        assert time.perf_counter() - t0 < 2.0
+        err = capsys.readouterr().err
+        assert err.startswith(f"hopper: error: {p}: replicas: the study expands to 2 grid "
+                              "points × 1000000000 replicas = 2000000000 tasks"), err
+    assert not (tmp_path / "out").exists()
+    _, s = _load_text(tmp_path, "replicas = 2\n[grid]\nD = [6, 8]\n[execution]\n"
+                                "max_tasks = 4\n", "fits.toml")
+    assert s.n_tasks == len(s.tasks()) == 4 and s.execution["max_tasks"] == 4
 
 
 # ------------------------------------------------------------------------------ hashing, seeds

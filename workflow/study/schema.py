@@ -226,6 +226,10 @@ FIELDS: tuple[Field, ...] = (
       "wall time between checkpoints of a running task"),
     F("execution.retries", int, 1, "1", NON_NEGATIVE,
       "extra attempts for a failed task before it is recorded as failed"),
+    F("execution.max_tasks", int, 100000, "1", _num("≥ 1", lambda v: v >= 1),
+      "the most tasks the study may expand to (grid points × replicas): a study of more is "
+      "an error, found before any task is made (a typo such as `replicas = 1000000000` must "
+      "not hang `hopper plan`); raise it for a study that means it"),
 )
 del F
 

@@ -16,11 +16,13 @@ task name is ``D8_alpha60-<first 8 hex digits of sha256(canonical JSON of the pa
 """
 from __future__ import annotations
 
+import collections
 import dataclasses
 import difflib
 import hashlib
 import itertools
 import json
+import math
 import os
 import re
 from pathlib import Path
@@ -39,7 +41,7 @@ from .schema import FIELD_BY_NAME, FIELDS, GRID_SHORTHANDS, SECTIONS, TOP_LEVEL
 
 __all__ = [
     "HopperError", "StudyError", "RunError", "Study", "Task", "load_study", "parse_study", "canonical_json", "param_hash",
-    "derive_seed", "task_name", "dim_name", "write_resolved", "TASK_PARAMETERS",
+    "derive_seed", "task_name", "task_count", "dim_name", "write_resolved", "TASK_PARAMETERS",
 ]
 
 #: the task-parameter fields, in schema order (the keys of a task's params, plus "seed")
@@ -116,6 +118,12 @@ def derive_seed(master_seed: int, params: dict, replica: int = 0) -> int:
     return int(ss.generate_state(1, dtype=np.uint32)[0])
 
 
+def task_count(grid: dict[str, list], replicas: int) -> int:
+    """Tasks a grid expands to: the product of its arrays' lengths times ``replicas``
+    (computed, not expanded)."""
+    return math.prod(len(v) for v in grid.values()) * replicas
+
+
 def dim_name(field_name: str) -> str:
     """Cube dimension of a swept field: ``D``, ``alpha``, else the dotted name itself."""
     return _DIM_OF_FIELD.get(field_name, field_name)
@@ -182,6 +190,11 @@ class Study:
         """Cube dimensions of the grid, in order (``replica`` last when replicas > 1)."""
         d = [dim_name(k) for k in self.grid]
         return d + (["replica"] if self.replicas > 1 else [])
+
+    @property
+    def n_tasks(self) -> int:
+        """The number of tasks :meth:`tasks` gives (grid points x replicas), not expanded."""
+        return task_count(self.grid, self.replicas)
 
     @property
     def coords(self) -> dict[str, list]:
@@ -406,7 +419,7 @@ def parse_study(data: dict, path: str | os.PathLike = "<study>") -> Study:
                 normed.append(norm)
         if not ok:
             continue
-        dups = sorted({repr(v) for v in normed if normed.count(v) > 1})
+        dups = sorted({repr(v) for v, n in collections.Counter(normed).items() if n > 1})
         if dups:
             bad(label, "expected distinct values, got duplicates: " + ", ".join(dups))
             continue
@@ -418,6 +431,17 @@ def parse_study(data: dict, path: str | os.PathLike = "<study>") -> Study:
 
     base = {k: get(k) for k in TASK_PARAMETERS if k not in grid}
     execution = {f.key: get(f.name) for f in FIELDS if f.section == "execution"}
+
+    # ---- the study's size, counted before anything is expanded
+    replicas, limit = get("replicas"), execution["max_tasks"]
+    n_tasks = task_count(grid, replicas)
+    if n_tasks > limit:
+        points = n_tasks // replicas
+        bad("replicas" if replicas > points else "grid",
+            f"the study expands to {points} grid point{'s' * (points != 1)} × {replicas} "
+            f"replica{'s' * (replicas != 1)} = {n_tasks} tasks, more than [execution] "
+            f"max_tasks = {limit}; expected at most {limit} tasks (raise max_tasks for a "
+            "study that means it)")
 
     # ---- cross-field rules, on the scalar fields and on every grid point
     if not problems:
