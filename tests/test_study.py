@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import random
 import re
 import subprocess
 import sys
@@ -127,6 +128,8 @@ REJECTIONS = [
     ("[grid]\nD = [8, 12, 8]", "grid.D", "expected distinct values, got duplicates: 8.0"),
     ("[grid]\nD = [8, 8.0]", "grid.D", "expected distinct values, got duplicates: 8.0"),
     ("[grid]\nD = 8", "grid.D", "expected an array of values, e.g. D = [8.0], got int 8"),
+    ('[grid]\n"wall.E" = 5', "grid.wall.E", "expected an array of values, e.g. wall.E = "
+     "[100000000.0], got int 5"),
     ('[grid]\n"contact.mu" = [0.4]', "grid.contact.mu", "did you mean 'contact.mu_s'?"),
     ('[grid]\n"execution.workers" = [1, 2]', "grid.execution.workers",
      "cannot be swept (only task parameters can)"),
@@ -317,6 +320,56 @@ def test_resolved_manifest_round_trips(tmp_path):
 def test_parse_study_accepts_a_dict():
     s = parse_study({"name": "x", "grid": {"alpha": [45, 60]}})
     assert [t.coords for t in s.tasks()] == [{"alpha": 45.0}, {"alpha": 60.0}]
+
+
+# ------------------------------------------------------------------------------ fuzz
+FUZZ_VALUES = ("0", "-1", "1e308", "-1e308", "1000000000", "nan", "inf", "-inf", "true", '"x"',
+               "[]", "[1, 1]", "{}", "[" + ", ".join(str(v) for v in range(2000)) + "]")
+FUZZ_LINES = ("replicas = 1000000000", "[grid]", '"contact.mu_s" = [0.1, 0.9]',
+              "[execution]\nmax_tasks = 1", "[grid]\nD = [" + ", ".join(
+                  str(6 + 0.01 * k) for k in range(5000)) + "]")
+
+
+def _fuzzed_studies(n: int = 150, seed: int = 5):
+    """``n`` mutations of the shipped study files: a value replaced by a bad or a huge one, a
+    line dropped, a line or a section added (a billion replicas, a 5000-value grid array)."""
+    rng = random.Random(seed)
+    bases = [(ROOT / "studies" / f"{name}.toml").read_text()
+             for name in ("tiny", "demo", "paper", "design_chart")]
+    for i in range(n):
+        lines = rng.choice(bases).split("\n")
+        for _ in range(rng.randint(1, 3)):
+            k = rng.randrange(len(lines))
+            how = rng.random()
+            if how < 0.6 and "=" in lines[k] and not lines[k].lstrip().startswith("#"):
+                lines[k] = lines[k].split("=", 1)[0] + "= " + rng.choice(FUZZ_VALUES)
+            elif how < 0.8:
+                lines.insert(rng.choice([0, k, len(lines)]), rng.choice(FUZZ_LINES))
+            else:
+                del lines[k]
+        yield i, "\n".join(lines)
+
+
+def test_fuzzed_study_files_are_answered_within_a_second_each(tmp_path):
+    """Whatever the file, load_study answers (a Study, or a StudyError) in well under 1 s,
+    and an accepted study expands to at most [execution] max_tasks tasks."""
+    outcomes = set()
+    for i, text in _fuzzed_studies():
+        p = tmp_path / f"fuzz{i}.toml"
+        p.write_text(text)
+        t0 = time.perf_counter()
+        try:
+            s = load_study(p)
+        except StudyError:
+            outcomes.add("refused")
+        else:
+            outcomes.add("accepted")
+            assert s.n_tasks <= s.execution["max_tasks"], text
+            if s.n_tasks <= 100:
+                assert len(s.tasks()) == s.n_tasks
+        elapsed = time.perf_counter() - t0
+        assert elapsed < 1.0, f"{p}: {elapsed:.2f} s\n{text}"
+    assert outcomes == {"refused", "accepted"}
 
 
 # ------------------------------------------------------------------------------ docs

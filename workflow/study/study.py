@@ -403,7 +403,9 @@ def parse_study(data: dict, path: str | os.PathLike = "<study>") -> Study:
                        "one place")
             continue
         if not isinstance(gval, list):
-            bad(label, f"expected an array of values, e.g. {gkey} = [{_toml_value(f.default)}"
+            example = f.default if f.default is not None else \
+                FIELD_BY_NAME["contact." + f.key].default     # an unset [wall] value's
+            bad(label, f"expected an array of values, e.g. {gkey} = [{_toml_value(example)}"
                        f"], got {schema._describe(gval)}")
             continue
         if not gval:
