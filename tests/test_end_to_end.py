@@ -63,4 +63,7 @@ def test_second_run_reuses_every_task(tiny_run, capsys):
     assert rc == 0
     after = {p.name: p.stat().st_mtime_ns for p in (root / "tasks").glob("*.nc")}
     assert after == before                               # nothing ran again, nothing rewritten
-    assert "0 ran, 4 skipped" in capsys.readouterr().out
+    out, err = capsys.readouterr()
+    assert "0 ran, 4 skipped" in out
+    # the one figure the tiny grid cannot give is named, with the reason
+    assert "hopper: design_chart.png not drawn: the grid does not sweep both alpha" in err

@@ -237,7 +237,7 @@ def test_cli_run_merges_analyzes_plots_and_plan_reports(tmp_path, make_study, mo
     fake_tables.write_tables = lambda cube, d: {"imf": "| D | I_MF |\n|---|---|\n| 6 | 0.5 |"}
     fake_figures = types.ModuleType("workflow.figures")
 
-    def make_figures(cube, d):
+    def make_figures(cube, d, skipped=None):
         Path(d).mkdir(parents=True, exist_ok=True)
         (Path(d) / "figure2.png").write_bytes(b"png")
         return [Path(d) / "figure2.png"]

@@ -185,3 +185,44 @@ def test_figures_without_a_part_are_skipped(tmp_path, missing):
     names = {p.name for p in figures.make_figures(stored, tmp_path)}
     gone = "figure2.png" if missing == "speed_field" else "flow_rate.png"
     assert gone not in names and "figure3.png" in names
+
+
+ALL_FIGURES = ["figure2.png", "figure3.png", "figure4.png", "flow_rate.png", "figure1.png",
+               "convergence.png", "wall_friction.png", "design_chart.png"]
+
+
+def test_every_figure_left_out_is_named_with_its_reason(tmp_path):
+    ds = cube(D=[6.0, 8.0, 16.0, 24.0], alpha=[45.0, 60.0])
+    left_out = {}
+    paths = figures.make_figures(ds, tmp_path, skipped=left_out.__setitem__)
+    assert sorted([p.name for p in paths] + list(left_out)) == sorted(ALL_FIGURES)
+    assert left_out["figure1.png"] == "the cube has no final grain positions (final_position)"
+    assert left_out["design_chart.png"].startswith("the grid does not sweep both alpha and a "
+                                                   "wall friction (wall.mu_d, wall.mu_s)")
+    assert all(left_out.values())
+
+
+def test_a_third_swept_key_whose_first_value_clogged_names_the_missing_flow_rate(tmp_path):
+    """The 800-task study's case: a third swept key (contact.mu_s) is fixed at its first
+    value, and there every task clogged: figures 2-4 are drawn, flow_rate.png is named."""
+    ds = cube(D=[6.0, 8.0, 16.0], alpha=[60.0], extra={"contact.mu_s": [0.4, 0.8]})
+    first = {"contact.mu_s": 0.4}
+    ds["discharged_mass"].loc[first] = ds["discharged_mass"].sel(first).isel(time=0)   # stuck
+    left_out = {}
+    names = [p.name for p in figures.make_figures(ds, tmp_path, skipped=left_out.__setitem__)]
+    assert names[:3] == ["figure2.png", "figure3.png", "figure4.png"]
+    assert "flow_rate.png" not in names
+    reason = left_out["flow_rate.png"]
+    assert reason.startswith("no task has a positive flow rate outside the clogged ones")
+    assert "contact.mu_s = 0.4 (first of 2)" in reason and "clogged: D = 6R" in reason
+
+
+def test_hopper_plot_prints_what_it_leaves_out(tmp_path, capsys):
+    from workflow.cli import _figures
+
+    _figures(cube(D=[8.0, 16.0], alpha=[60.0]), tmp_path)
+    out, err = capsys.readouterr()
+    assert f"[hopper] figure {tmp_path / 'figures' / 'figure3.png'}" in out
+    assert ("hopper: design_chart.png not drawn: the grid does not sweep both alpha and a wall "
+            "friction") in err
+    assert "hopper: figure1.png not drawn: the cube has no final grain positions" in err

@@ -128,7 +128,10 @@ def _figures(cube, sdir: Path) -> None:
     except ImportError as e:
         raise _unavailable("workflow.figures", "drawing figures (workflow.figures.make_figures)",
                            e) from None
-    paths = make_figures(cube, sdir / "figures")
+    def skipped(name: str, reason: str) -> None:
+        print(f"hopper: {name} not drawn: {reason}", file=sys.stderr)
+
+    paths = make_figures(cube, sdir / "figures", skipped=skipped)
     for p in paths or []:
         print(f"[hopper] figure {p}")
 

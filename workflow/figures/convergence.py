@@ -11,7 +11,7 @@ from matplotlib.lines import Line2D
 
 from .. import analysis
 from ..analysis.convergence import block_series
-from .style import COLUMN_WIDTH, _colors, _new_figure, _panel_label, _title
+from .style import COLUMN_WIDTH, NotDrawn, _colors, _new_figure, _panel_label, _title
 
 
 def _points(ds: xr.Dataset, var: str) -> list[tuple[str, dict]]:
@@ -29,22 +29,22 @@ def _points(ds: xr.Dataset, var: str) -> list[tuple[str, dict]]:
 
 
 def figure_convergence(cube: xr.Dataset, profile: str = analysis.PROFILES[0],
-                       notes: list[str] = ()) -> Figure | None:
+                       notes: list[str] = ()) -> Figure:
     """Exponents, I_MF and I_LMF (near the orifice, at the top of the window) per time block
     (markers) and for windows growing from the first block (lines), against the time since
-    the opening. None without blocks."""
+    the opening. Raises :class:`NotDrawn` without blocks."""
     if analysis.BLOCK not in cube.dims or cube.sizes[analysis.BLOCK] < 2 \
             or not analysis.has_raw(cube, "center"):
-        return None
+        raise NotDrawn("the cube has no per-block sums of 2 or more time blocks")
     try:
         series = block_series(cube)
-    except ValueError:              # no single averaging window in time: nothing to plot
-        return None
+    except ValueError as e:         # no single averaging window in time: nothing to plot
+        raise NotDrawn(f"no single averaging window in time ({e})") from None
     if analysis.PROFILE in series.dims:
         series = series.sel({analysis.PROFILE: profile})
     points = _points(series, "I_MF_block")
     if not points:
-        return None
+        raise NotDrawn("no grid point has an I_MF per block")
     fig = _new_figure(2 * COLUMN_WIDTH, 2.6)
     axes = fig.subplots(1, 3)
     panels = ((axes[0], ("exponent_center", "exponent_wall"), "exponent n (v ~ ρ$^{-n}$)"),
@@ -72,15 +72,16 @@ def figure_convergence(cube: xr.Dataset, profile: str = analysis.PROFILES[0],
     return fig
 
 
-def figure_wall_friction(cube: xr.Dataset, notes: list[str] = ()) -> Figure | None:
+def figure_wall_friction(cube: xr.Dataset, notes: list[str] = ()) -> Figure:
     """Mean mobilised friction |F_t|/f_n of the grain–cone contacts and the fraction that
-    slide, against rho, one colour per grid point. None without the wall diagnostic."""
+    slide, against rho, one colour per grid point. Raises :class:`NotDrawn` without the wall
+    diagnostic."""
     wf = analysis.wall_friction(cube)
     if not wf.data_vars:
-        return None
+        raise NotDrawn("the cube has no grain–wall contact sums (wallc_n, ...)")
     points = _points(wf, "wall_mobilised_friction")
     if not points:
-        return None
+        raise NotDrawn("no grid point has grain–wall contacts")
     fig = _new_figure(2 * COLUMN_WIDTH, 2.6)
     ax_a, ax_b = fig.subplots(1, 2)
     for color, (label, sel) in zip(_colors(len(points)), points):

@@ -11,7 +11,7 @@ from matplotlib.lines import Line2D
 
 from .. import analysis
 from ..analysis import design_chart as dc
-from .style import COLUMN_WIDTH, _new_figure, _title
+from .style import COLUMN_WIDTH, NotDrawn, _new_figure, _title
 
 MARKERS = {1: ("o", "mass flow"), 0: ("s", "funnel-flow precursor"),
            -1: ("x", "funnel flow"), -2: ("", "undetermined")}
@@ -61,11 +61,14 @@ def _window_text(chart: xr.Dataset, key: str, window: str, alpha: np.ndarray) ->
 
 
 def figure_design_chart(cube: xr.Dataset, delta: float = dc.EFFECTIVE_FRICTION_DEG,
-                        notes: list[str] = ()) -> Figure | None:
-    """The chart, or None when the grid lacks alpha or a wall-friction key."""
+                        notes: list[str] = ()) -> Figure:
+    """The chart; raises :class:`NotDrawn` when the grid lacks alpha or a wall-friction key."""
     key = dc.wall_friction_key(cube)
-    if key is None or "alpha" not in cube.dims or not analysis.has_raw(cube, "center"):
-        return None
+    if key is None or "alpha" not in cube.dims:
+        raise NotDrawn("the grid does not sweep both alpha and a wall friction ("
+                       + ", ".join(dc.WALL_FRICTION_KEYS) + ")")
+    if not analysis.has_raw(cube, "center"):
+        raise NotDrawn("the cube has no raw sums (center_n, center_sum_v)")
     chart = dc.chart_data(cube)
     norm = Normalize(vmin=0.0, vmax=max(1.0, float(np.nanmax(chart["I_MF"].values))))
     fig = _new_figure(2 * COLUMN_WIDTH, 3.2)

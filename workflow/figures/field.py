@@ -5,7 +5,7 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
-from .style import _new_figure, _title
+from .style import NotDrawn, _new_figure, _title
 
 
 def _field_panel(ax, field: xr.DataArray, edges: dict, alpha: float, norm):
@@ -30,16 +30,19 @@ def _field_panel(ax, field: xr.DataArray, edges: dict, alpha: float, norm):
 
 
 def figure_field(ds: xr.Dataset, edges: dict, alpha: float, diameters: list[float],
-                 notes: list[str] = ()) -> Figure | None:
-    """Figure 2: log10 speed maps (m s-1) on (r, z), one panel per D, shared colour bar."""
+                 notes: list[str] = ()) -> Figure:
+    """Figure 2: log10 speed maps (m s-1) on (r, z), one panel per D, shared colour bar.
+    Raises :class:`NotDrawn` without a speed field to show."""
     from matplotlib.colors import Normalize
-    if "speed_field" not in ds or not diameters or "r" not in edges:
-        return None
+    if "speed_field" not in ds or "r" not in edges:
+        raise NotDrawn("the cube has no (r, z) speed field (field_n, field_sum_v)")
+    if not diameters:
+        raise NotDrawn(f"no D has a speed field at α = {alpha:g}°")
     fields = [ds["speed_field"].sel(D=d, alpha=alpha) for d in diameters]
     logs = np.concatenate([np.log10(f.values[np.isfinite(f.values) & (f.values > 0)])
                            for f in fields])
     if logs.size == 0:
-        return None
+        raise NotDrawn(f"the speed field is zero or NaN everywhere at α = {alpha:g}°")
     norm = Normalize(vmin=np.floor(logs.min() * 4) / 4, vmax=np.ceil(logs.max() * 4) / 4)
     n = len(diameters)
     fig = _new_figure(min(2.3 * n + 0.9, 7.2), 3.0)

@@ -6,7 +6,7 @@ import xarray as xr
 from matplotlib.figure import Figure
 
 from .. import analysis
-from .style import COLUMN_WIDTH, _colors, _new_figure, _title
+from .style import COLUMN_WIDTH, NotDrawn, _colors, _new_figure, _title
 
 
 def _beverloo_label(fit: xr.Dataset, alpha: float) -> str:
@@ -16,10 +16,13 @@ def _beverloo_label(fit: xr.Dataset, alpha: float) -> str:
     return f"C = {C}, k = {k}"
 
 
-def figure_flow_rate(ds: xr.Dataset, notes: list[str] = ()) -> Figure | None:
-    """Flow rate (kg s-1) against D (R) per alpha, with error bars and the Beverloo fit."""
-    if "flow_rate" not in ds or not np.isfinite(ds["flow_rate"].values).any():
-        return None
+def figure_flow_rate(ds: xr.Dataset, notes: list[str] = ()) -> Figure:
+    """Flow rate (kg s-1) against D (R) per alpha, with error bars and the Beverloo fit.
+    Raises :class:`NotDrawn` when no task has a positive flow rate to show."""
+    if "flow_rate" not in ds:
+        raise NotDrawn("the cube has no flow rate (no discharged_mass series)")
+    if not np.isfinite(ds["flow_rate"].values).any():
+        raise NotDrawn("no task has a flow rate (the discharge series are NaN or too short)")
     fit = analysis.beverloo_fit(ds)
     radius, density = fit.attrs["grains.radius"], fit.attrs["grains.density"]
     fig = _new_figure(COLUMN_WIDTH, 2.8)
@@ -48,7 +51,8 @@ def figure_flow_rate(ds: xr.Dataset, notes: list[str] = ()) -> Figure | None:
         ax.errorbar(d_all[ok], W[ok], yerr=None if E is None else E[ok], fmt="o", ms=3.5,
                     color=color, capsize=2, label=label)
     if not shown:
-        return None
+        raise NotDrawn("no task has a positive flow rate outside the clogged ones"
+                       + (f" ({'; '.join(notes)})" if notes else ""))
     if (fit["beverloo_n"] < 3).all():
         notes = [*notes, "Beverloo fit needs ≥ 3 D values"]
     values = np.concatenate(shown)

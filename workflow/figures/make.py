@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 import xarray as xr
+from matplotlib.figure import Figure
 
 from .. import analysis
 from .convergence import figure_convergence, figure_wall_friction
@@ -13,12 +15,12 @@ from .field import figure_field
 from .flow_rate import figure_flow_rate
 from .profiles import figure_profiles
 from .snapshot import figure_snapshot
-from .style import _style, save_figure
+from .style import NotDrawn, _style, save_figure
 
 
 def make_figures(cube: xr.Dataset, figures_dir, figure3_alpha=None, figure4_D=None,
-                 figure2_D=None, figure2_alpha=None, profile: str = analysis.PROFILES[0]
-                 ) -> list[Path]:
+                 figure2_D=None, figure2_alpha=None, profile: str = analysis.PROFILES[0],
+                 skipped: Callable[[str, str], None] | None = None) -> list[Path]:
     """Draw the paper's figures 1-4, the flow-rate plot, the stationarity and the wall-friction
     figures of a study cube.
 
@@ -38,6 +40,9 @@ def make_figures(cube: xr.Dataset, figures_dir, figure3_alpha=None, figure4_D=No
         alpha (deg) of figure 2 (default: that of figure 3).
     profile : {"grid", "band"}
         Profile definition of figures 3 and 4 (default the paper's grid).
+    skipped : callable, optional
+        Called as ``skipped(file name, reason)`` for every figure left out because the cube
+        has no data for it, e.g. ``("design_chart.png", "the grid does not sweep ...")``.
 
     Returns
     -------
@@ -49,11 +54,26 @@ def make_figures(cube: xr.Dataset, figures_dir, figure3_alpha=None, figure4_D=No
     ds, edges, notes = figure_data(cube, profile)
     with _style():
         figs = _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D, figure2_alpha)
-        figs += [("figure1", figure_snapshot(cube)),
-                 ("convergence", figure_convergence(cube, profile)),
-                 ("wall_friction", figure_wall_friction(cube)),
-                 ("design_chart", figure_design_chart(cube))]
-        return [save_figure(fig, out / f"{name}.png") for name, fig in figs if fig is not None]
+        figs += [("figure1", _attempt(figure_snapshot, cube)),
+                 ("convergence", _attempt(figure_convergence, cube, profile)),
+                 ("wall_friction", _attempt(figure_wall_friction, cube)),
+                 ("design_chart", _attempt(figure_design_chart, cube))]
+        paths = []
+        for name, fig in figs:
+            if isinstance(fig, NotDrawn):
+                if skipped is not None:
+                    skipped(f"{name}.png", str(fig))
+            else:
+                paths.append(save_figure(fig, out / f"{name}.png"))
+        return paths
+
+
+def _attempt(draw: Callable, *args) -> Figure | NotDrawn:
+    """``draw(*args)``, or the :class:`NotDrawn` it raised."""
+    try:
+        return draw(*args)
+    except NotDrawn as e:
+        return e
 
 
 def _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D, figure2_alpha):
@@ -61,16 +81,24 @@ def _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D, figure2_alp
     alpha2 = _nearest(_with_data(ds, "speed_field", "alpha", {}),
                       figure2_alpha if figure2_alpha is not None else alpha3, PAPER_ALPHA)
     d4 = _nearest(_with_data(ds, "v_center", "D", {}), figure4_D, PAPER_D)
+    no_profiles = NotDrawn("no task has a centre profile (v_center)")
     figs = []
     if alpha2 is not None:
         ds2 = _with_data(ds, "speed_field", "D", {"alpha": alpha2})
-        figs.append(("figure2", figure_field(ds, edges, alpha2, _field_diameters(ds2, figure2_D),
-                                             notes)))
+        figs.append(("figure2", _attempt(figure_field, ds, edges, alpha2,
+                                         _field_diameters(ds2, figure2_D), notes)))
+    else:
+        figs.append(("figure2", NotDrawn("no task has a speed field (speed_field)")))
     if alpha3 is not None:
         d3 = list(_with_data(ds, "v_center", "D", {"alpha": alpha3}))
-        figs.append(("figure3", figure_profiles(ds, "D", d3, {"alpha": alpha3}, notes)))
+        figs.append(("figure3", _attempt(figure_profiles, ds, "D", d3, {"alpha": alpha3},
+                                         notes)))
+    else:
+        figs.append(("figure3", no_profiles))
     if d4 is not None:
         a4 = list(_with_data(ds, "v_center", "alpha", {"D": d4}))
-        figs.append(("figure4", figure_profiles(ds, "alpha", a4, {"D": d4}, notes)))
-    figs.append(("flow_rate", figure_flow_rate(ds, notes)))
+        figs.append(("figure4", _attempt(figure_profiles, ds, "alpha", a4, {"D": d4}, notes)))
+    else:
+        figs.append(("figure4", no_profiles))
+    figs.append(("flow_rate", _attempt(figure_flow_rate, ds, notes)))
     return figs

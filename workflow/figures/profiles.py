@@ -9,7 +9,7 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import NullFormatter
 
 from .. import analysis
-from .style import COLUMN_WIDTH, _colors, _new_figure, _panel_label, _title
+from .style import COLUMN_WIDTH, NotDrawn, _colors, _new_figure, _panel_label, _title
 
 #: opacity of the profile bins outside the fit window in figures 3 and 4
 FADED = 0.35
@@ -49,8 +49,9 @@ def _series_label(dim: str, value: float) -> str:
 
 
 def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
-                    notes: list[str] = ()) -> Figure | None:
+                    notes: list[str] = ()) -> Figure:
     """Figures 3 and 4: (a) v_c solid, v_w dashed vs rho (log-log), (b) I_LMF vs rho.
+    Raises :class:`NotDrawn` when no curve has a positive centre and wall speed.
 
     Parameters
     ----------
@@ -66,7 +67,9 @@ def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
     series = [(v, _profile_series(ds, {dim: v, **fixed})) for v in values]
     series = [(v, s) for v, s in series if s[0].size]
     if not series:
-        return None
+        at = ", ".join(_series_label(k, x) for k, x in fixed.items())
+        raise NotDrawn(f"no {'D' if dim == 'D' else 'α'} has positive centre and wall speeds "
+                       f"at {at}")
     fig = _new_figure(2 * COLUMN_WIDTH, 3.6)
     ax_a, ax_b = fig.subplots(1, 2)
     for color, (v, (rho, vc, vw, ilmf, err, inside)) in zip(_colors(len(series)), series):

@@ -9,7 +9,7 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
 from .. import analysis
-from .style import COLUMN_WIDTH, _new_figure, _title
+from .style import COLUMN_WIDTH, NotDrawn, _new_figure, _title
 
 #: half-thickness of the slab |y| < SLAB * R through the axis
 SLAB = 2.0
@@ -35,11 +35,12 @@ def _nearest_point(cube: xr.Dataset) -> tuple[xr.Dataset, list[str]]:
     return ds, notes
 
 
-def figure_snapshot(cube: xr.Dataset, notes: list[str] = ()) -> Figure | None:
+def figure_snapshot(cube: xr.Dataset, notes: list[str] = ()) -> Figure:
     """Grains with |y| < SLAB R in the x-z plane at the end of the run, coloured by speed (log
-    scale), drawn to scale, with the cone wall and the orifice. None without positions."""
+    scale), drawn to scale, with the cone wall and the orifice. Raises :class:`NotDrawn`
+    without positions."""
     if "final_position" not in cube:
-        return None
+        raise NotDrawn("the cube has no final grain positions (final_position)")
     point, extra = _nearest_point(cube)
     pos = point["final_position"]
     ok = point["grain_radius"].notnull().values
@@ -55,7 +56,7 @@ def figure_snapshot(cube: xr.Dataset, notes: list[str] = ()) -> Figure | None:
     speed = np.linalg.norm(v[inside], axis=1)
     xs, zs, rs = x[inside, 0], x[inside, 2], r[inside]
     if xs.size == 0:
-        return None
+        raise NotDrawn(f"no grain in the slab |y| < {SLAB:g}R above the orifice")
     top = float(zs.max()) + 2 * R
     fig = _new_figure(COLUMN_WIDTH, COLUMN_WIDTH * 1.1)
     ax = fig.add_subplot()

@@ -17,6 +17,11 @@ STYLE = {"font.size": 8, "axes.labelsize": 8, "axes.titlesize": 8, "legend.fonts
          "figure.titlesize": 8}
 
 
+class NotDrawn(Exception):
+    """A figure the cube has no data for; the message says what is missing (the figure is
+    left out, and ``hopper plot`` names it with this reason)."""
+
+
 def _new_figure(width: float, height: float) -> Figure:
     fig = Figure(figsize=(width, height), layout="constrained")
     FigureCanvasAgg(fig)
