@@ -43,6 +43,7 @@ def test_jenike_boundary():
     assert np.isnan(dc.jenike_half_angle(math.tan(math.radians(40.0)), d))  # phi_x > delta
 
 
+@pytest.mark.slow
 def test_chart_from_a_tiny_real_cube(tmp_path):
     study = tmp_path / "chart.toml"
     study.write_text('name = "chart"\nseed = 3\n[grid]\nD = [8]\nalpha = [60, 75]\n'

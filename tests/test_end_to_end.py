@@ -9,6 +9,7 @@ import workflow  # noqa: F401  (registers the accessor)
 from workflow.cli import main
 
 STUDY = "studies/tiny.toml"
+pytestmark = pytest.mark.slow         # the real engine through dask: about 20 s
 
 
 @pytest.fixture(scope="module")

@@ -31,6 +31,7 @@ def _calls(out: Path, name: str = "t") -> list[str]:
 
 
 # ------------------------------------------------------------------------------ skip / force
+@pytest.mark.slow
 def test_second_run_skips_changed_param_reruns_force_reruns(tmp_path, make_study, dask_client):
     out = tmp_path / "out"
     study = load_study(make_study())
@@ -107,6 +108,7 @@ def test_interrupted_task_resumes_from_checkpoint_on_rerun(tmp_path, make_study,
         assert not (tdir / f"{n}.ckpt").exists() and not (tdir / f"{n}.failed.json").exists()
 
 
+@pytest.mark.slow
 def test_killed_worker_resumes_from_checkpoint(tmp_path, make_study):
     from distributed import Client, LocalCluster
 
@@ -172,6 +174,7 @@ def _dask_cli() -> list[str]:
     return [str(exe)] if exe.exists() else [shutil.which("dask") or "dask"]
 
 
+@pytest.mark.slow
 def test_run_through_an_external_scheduler(tmp_path, make_study):
     sched_file = tmp_path / "scheduler.json"
     procs = []
@@ -228,6 +231,7 @@ def test_unreachable_scheduler_is_a_run_failure(tmp_path, make_study, capsys, mo
 
 
 # ------------------------------------------------------------------------------ CLI end to end
+@pytest.mark.slow
 def test_cli_run_merges_analyzes_plots_and_plan_reports(tmp_path, make_study, monkeypatch,
                                                         capsys):
     monkeypatch.setenv("HOPPER_TASK_FUNCTION", "fake_task:run_task")

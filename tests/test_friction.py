@@ -53,6 +53,7 @@ def _tilt_until_slip(model, theta_end_deg, rate_deg_per_s=30.0, chunk=500):
     return None
 
 
+@pytest.mark.slow
 def test_locked_block_slips_at_atan_mu_s():
     model = sim.ContactModel()
     critical = math.degrees(math.atan(model.mu_s))        # 38.66 deg

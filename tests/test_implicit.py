@@ -164,7 +164,7 @@ def _check_solution(c, v_free, v, dt, tol):
     np.testing.assert_allclose(v - v_free, dp / m[:, None], atol=tol * scale)
 
 
-@pytest.mark.parametrize("dt", [1e-6, 2.5e-5, 1e-4])
+@pytest.mark.parametrize("dt", [pytest.param(1e-6, marks=pytest.mark.slow), 2.5e-5, 1e-4])
 def test_solve_satisfies_its_conditions(dt):
     c = _cluster()
     assert len(_contacts(c)) > 25 and c["wst"].sum() > 0           # a real cluster
@@ -205,7 +205,7 @@ def test_solve_conserves_momentum_and_dissipates():
     assert np.sum(mcol * v ** 2) < np.sum(mcol * c["vel"] ** 2)
 
 
-@pytest.mark.parametrize("dt", [2.5e-5, 1e-4])
+@pytest.mark.parametrize("dt", [pytest.param(2.5e-5, marks=pytest.mark.slow), 1e-4])
 def test_parallel_solve_satisfies_the_same_conditions(dt):
     """One cluster in two chunks, pairs crossing the boundary: the threaded solve reaches the
     same solution within the tolerance."""
@@ -243,7 +243,7 @@ def _compact(c, dt, vel=None, chunk=None, lam=None, wlam=None):
     return v, sweeps, lam, wlam
 
 
-@pytest.mark.parametrize("dt", [2.5e-5, 1e-4])
+@pytest.mark.parametrize("dt", [pytest.param(2.5e-5, marks=pytest.mark.slow), 1e-4])
 @pytest.mark.parametrize("chunked", [False, True])
 def test_compact_solve_matches_the_reference(dt, chunked):
     """The stepper's solve (compact list, threads by chunk) reaches the reference's solution."""

@@ -47,6 +47,7 @@ def _dead_pid() -> int:
     return p.pid
 
 
+@pytest.mark.slow
 def test_second_run_refuses_at_once_while_the_first_completes(tmp_path, make_study,
                                                               dask_client):
     out = tmp_path / "out"

@@ -19,7 +19,7 @@ def _pile(threads, integrator):
 
 
 @pytest.mark.skipif(THREADS < 2, reason="needs 2 Numba threads")
-@pytest.mark.parametrize("integrator", ["gear4", "verlet"])
+@pytest.mark.parametrize("integrator", [pytest.param("gear4", marks=pytest.mark.slow), "verlet"])
 def test_parallel_kernels_match_serial(integrator):
     serial = _pile(1, integrator)
     par = _pile(THREADS, integrator)

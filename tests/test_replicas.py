@@ -75,6 +75,7 @@ def merged_cube(tmp_path, make_study):
     return build_cube(study, out)
 
 
+@pytest.mark.slow
 def test_figures_of_a_merged_cube_with_replicas(merged_cube, tmp_path):
     cube = merged_cube
     assert cube["task_name"].dtype.kind in "UO" and "replica" in cube["task_name"].dims

@@ -17,6 +17,7 @@ from workflow.study.study import load_study
 from workflow.run.taskfile import check_task_file, move_aside
 
 
+@pytest.mark.slow
 def test_truncated_task_file_is_moved_aside_and_rerun(tmp_path, make_study, dask_client):
     study = load_study(make_study())
     clean = tmp_path / "clean"
