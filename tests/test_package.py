@@ -44,3 +44,39 @@ def test_every_folder_of_modules_is_a_package():
         for folder in [ROOT / top, *(p for p in (ROOT / top).rglob("*") if p.is_dir())]:
             if any(folder.glob("*.py")):
                 assert (folder / "__init__.py").exists(), folder
+
+
+#: what each subpackage of workflow may import of the others (docs/design.md, "Layout")
+ALLOWED = {"study": set(), "run": {"study"}, "analysis": set(), "data": {"study", "analysis"},
+           "figures": {"analysis"}}
+
+
+def _workflow_imports(path: Path) -> set[str]:
+    """The subpackages of workflow (or its top-level modules) that ``path`` imports."""
+    import ast
+
+    here = path.relative_to(ROOT).parts[:-1]            # ("workflow", "run"), ...
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = list(here[:len(here) - node.level + 1])
+                target = base + (node.module.split(".") if node.module else [])
+                names = [target + [a.name] for a in node.names] if not node.module else [target]
+            else:
+                names = [node.module.split(".")] if node.module else []
+        elif isinstance(node, ast.Import):
+            names = [a.name.split(".") for a in node.names]
+        else:
+            continue
+        for parts in names:
+            if parts[0] == "workflow" and len(parts) > 1:
+                found.add(parts[1])
+    return found
+
+
+def test_the_subpackages_import_one_way():
+    for sub, allowed in ALLOWED.items():
+        for path in sorted((ROOT / "workflow" / sub).glob("*.py")):
+            others = _workflow_imports(path) - {sub, "atomic", "__version__"}
+            assert others <= allowed, f"{path.relative_to(ROOT)} imports {sorted(others)}"
