@@ -113,7 +113,8 @@ def test_profiles_skip_missing_points_and_label_axes():
     # per D: centre solid, wall dashed, each drawn faded over all bins and at full strength
     # inside the fit window
     styles = [(line.get_linestyle(), line.get_alpha()) for line in ax_a.get_lines()]
-    assert styles == [("-", figprofiles.FADED), ("-", None), ("--", figprofiles.FADED), ("--", None)] * 2
+    faded = figprofiles.FADED
+    assert styles == [("-", faded), ("-", None), ("--", faded), ("--", None)] * 2
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert len(labels) == 2 and labels[0].startswith("D = 6R") and "I_{MF}" in labels[0]
     keys = [t.get_text() for t in ax_a.get_legend().get_texts()]

@@ -5,8 +5,8 @@ Each task file carries its swept parameters as length-1 dimension coordinates (`
 on the grid.  A partial study merges what exists: missing tasks become NaN and the integer
 variable ``task_done`` (over the grid dimensions) says which points are real.  Then
 :func:`workflow.analysis.derive` adds the user-facing variables, and the cube is written
-atomically (:mod:`sim.atomic`: a temporary file in the same folder, fsync, ``os.replace``).  Opening it needs only
-xarray: ``xarray.open_dataset("outputs/paper/cube.nc")``.
+atomically (:mod:`sim.atomic`: a temporary file in the same folder, fsync, ``os.replace``).
+Opening it needs only xarray: ``xarray.open_dataset("outputs/paper/cube.nc")``.
 """
 from __future__ import annotations
 

@@ -362,8 +362,8 @@ def run_study(study: Study, output: str | os.PathLike = "outputs", *,
     Before any task starts, the output folder is checked (:func:`prepare_study_dir`, raises
     :class:`workflow.run.outdir.OutputError`) and, with ``lock`` (the default), the study lock
     is taken for the run (:mod:`workflow.run.lock`; :class:`workflow.run.lock.LockError` when
-    another run holds it; ``command`` is recorded in it, default ``sys.argv``).  Pass ``lock=False`` when
-    the caller holds the lock already.  A task file that fails :func:`check_task_file` is
+    another run holds it; ``command`` is recorded in it, default ``sys.argv``).  Pass
+    ``lock=False`` when the caller holds the lock already.  A task file that fails :func:`check_task_file` is
     moved aside and its task rerun.
     """
     sdir = prepare_study_dir(study_dir(study, output))
