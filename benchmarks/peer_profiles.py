@@ -3,7 +3,7 @@
 Every engine's velocities are binned during the discharge with
 :func:`sim.kernels.binning.accumulate_sample` (the kernel of :class:`sim.hopper.HopperRun`:
 the same bins, bands, (rho, phi) grid and time blocks), the sums become a dataset shaped like a
-task file (:func:`workflow.task.result_to_dataset`) and :func:`workflow.analysis.derive` turns
+task file (:func:`workflow.run.task.result_to_dataset`) and :func:`workflow.analysis.derive` turns
 it into v_c(rho), v_w(rho), I_LMF(rho), I_MF, the exponents and the discharge rate W, under
 both profile definitions (``profile`` = "grid", the paper's, and "band"). Nothing here bins or
 fits on its own: this module only feeds the engines' snapshots to that code, compares the
@@ -16,10 +16,11 @@ import math
 import numpy as np
 import xarray as xr
 
-from sim.hopper import HopperResult, bin_edges, velocity_accumulators
-from sim.kernels.binning import accumulate_sample
+from sim.hopper import HopperResult, bin_edges
+from sim.kernels.binning import VelocityAccumulators, accumulate_sample
 from workflow import analysis
-from workflow.task import result_to_dataset
+from workflow.analysis.compare import compare_bins
+from workflow.run.task import result_to_dataset
 
 SAMPLE_INTERVAL = 0.005        #: s between velocity snapshots (the paper's, HopperConfig's)
 QUANTITIES = ("v_center", "v_wall", "I_LMF")
@@ -40,9 +41,9 @@ class ProfileSampler:
         self.rho_edges, self.r_edges, self.z_edges = bin_edges(cfg, height)
         self.phi_edges = np.linspace(0.0, cfg.phi_wall, cfg.phi_cells + 1)
         self.n_blocks = cfg.n_blocks
-        self.acc = velocity_accumulators(cfg.n_blocks, len(self.rho_edges) - 1,
-                                         len(self.r_edges) - 1, len(self.z_edges) - 1,
-                                         cfg.phi_cells)
+        self.acc = VelocityAccumulators.zeros(cfg.n_blocks, len(self.rho_edges) - 1,
+                                              len(self.r_edges) - 1, len(self.z_edges) - 1,
+                                              cfg.phi_cells)
         self.every = max(1, int(round(interval / dt)))
         self.start_step = int(round(t_start / dt))
         self.end_step = int(round(t_end / dt))
@@ -70,7 +71,7 @@ class ProfileSampler:
         accumulate_sample(np.ascontiguousarray(pos, dtype=np.float64),
                           np.ascontiguousarray(vel, dtype=np.float64), int(self.block(step)),
                           cfg.z_orifice, cfg.tan_alpha, cfg.band_width, cfg.radial_bin,
-                          cfg.cell_size, cfg.phi_wall / cfg.phi_cells, *self.acc.values())
+                          cfg.cell_size, cfg.phi_wall / cfg.phi_cells, *self.acc)
         self.snapshots += 1
 
 
@@ -90,7 +91,7 @@ def task_parameters(sampler) -> dict:
 
 def profile_dataset(sampler, time, mass, n_inside, radius, position, velocity, engine="",
                     source="") -> xr.Dataset:
-    """The engine's sums as a task-file dataset (:func:`workflow.task.result_to_dataset`).
+    """The engine's sums as a task-file dataset (:func:`workflow.run.task.result_to_dataset`).
 
     ``time``, ``mass``, ``n_inside``: the discharge clock (s after the opening, kg through
     z_o, grains above z_o); ``radius``, ``position``, ``velocity``: the grains at the end.
@@ -103,7 +104,7 @@ def profile_dataset(sampler, time, mass, n_inside, radius, position, velocity, e
     n_inside = np.asarray(n_inside, dtype=np.int64)
     res = HopperResult(
         config=cfg, rho_edges=sampler.rho_edges, r_edges=sampler.r_edges,
-        z_edges=sampler.z_edges, phi_edges=sampler.phi_edges, **sampler.acc,
+        z_edges=sampler.z_edges, phi_edges=sampler.phi_edges, **sampler.acc._asdict(),
         wallc_n=zeros, wallc_sum_ratio=zeros, wallc_sliding=zeros, wallc_sum_fn=zeros,
         final_position=np.asarray(position), final_velocity=np.asarray(velocity),
         grain_radius=np.asarray(radius), time=np.asarray(time, dtype=float),
@@ -166,8 +167,9 @@ def summary_rows(derived: dict) -> list[dict]:
 
 def bin_comparison(derived: dict, a: str, b: str, window) -> dict:
     """Bin by bin, engine ``b`` against engine ``a`` inside the rho window, per definition and
-    quantity: z = (b - a) / sqrt(err_a^2 + err_b^2) over the bins where both have a value and
-    an error, with the per-bin rows."""
+    quantity (:func:`workflow.analysis.compare.compare_bins`: z = (b - a) / sqrt(err_a^2 +
+    err_b^2) over the bins where both have a value and an error; within k sigma: |z| <= k),
+    with the per-bin rows."""
     da, db = derived[a], derived[b]
     out = {}
     for prof in da[analysis.PROFILE].values:
@@ -180,13 +182,12 @@ def bin_comparison(derived: dict, a: str, b: str, window) -> dict:
         for q in QUANTITIES:
             va, ea = xa[q].values[inside], xa[f"{q}_err"].values[inside]
             vb, eb = xb[q].values[inside], xb[f"{q}_err"].values[inside]
-            z = (vb - va) / np.sqrt(ea ** 2 + eb ** 2)
+            c = compare_bins(vb, eb, va, ea)
+            z = c["z"]
             ok = np.isfinite(z)
-            per[q] = {"bins": int(ok.sum()),
-                      "within_1sigma": int((np.abs(z[ok]) <= 1).sum()),
-                      "within_2sigma": int((np.abs(z[ok]) <= 2).sum()),
-                      "chi2_per_bin": _f(np.mean(z[ok] ** 2)) if ok.any() else None,
-                      "max_abs_z": _f(np.max(np.abs(z[ok]))) if ok.any() else None,
+            per[q] = {"bins": c["bins"], "within_1sigma": c["within_1sigma"],
+                      "within_2sigma": c["within_2sigma"], "chi2_per_bin": _f(c["chi2_per_bin"]),
+                      "max_abs_z": _f(c["max_abs_z"]),
                       "mean_ratio": _f(np.mean(vb[ok] / va[ok])) if ok.any() else None}
             for k, row in enumerate(rows):
                 row.update({f"{q}_{a}": _f(va[k]), f"{q}_{a}_err": _f(ea[k]),
@@ -248,10 +249,10 @@ def profile_arrays(derived: dict) -> dict:
 def figure(derived: dict, labels: dict, window, path, title=""):
     """2 x 2 panels, one row per definition (grid, band): v_c (solid) and v_w (dashed) on
     log-log axes per engine, and I_LMF per engine; the rho window dotted. Written atomically
-    in the house style (workflow.plotstyle)."""
+    in the house style (workflow.figures.style)."""
     from matplotlib.ticker import FormatStrFormatter, NullFormatter
 
-    from workflow import plotstyle as ps
+    from workflow.figures import style as ps
     engines = list(derived)
     colors = dict(zip(engines, ps._colors(len(engines))))
     profs = [str(p) for p in next(iter(derived.values()))[analysis.PROFILE].values]

@@ -9,6 +9,7 @@ import workflow  # noqa: F401  (registers the accessor)
 from workflow.cli import main
 
 STUDY = "studies/tiny.toml"
+pytestmark = pytest.mark.slow         # the real engine through dask: about 20 s
 
 
 @pytest.fixture(scope="module")
@@ -63,4 +64,7 @@ def test_second_run_reuses_every_task(tiny_run, capsys):
     assert rc == 0
     after = {p.name: p.stat().st_mtime_ns for p in (root / "tasks").glob("*.nc")}
     assert after == before                               # nothing ran again, nothing rewritten
-    assert "0 ran, 4 skipped" in capsys.readouterr().out
+    out, err = capsys.readouterr()
+    assert "0 ran, 4 skipped" in out
+    # the one figure the tiny grid cannot give is named, with the reason
+    assert "hopper: design_chart.png not drawn: the grid does not sweep both alpha" in err

@@ -16,12 +16,12 @@ from pathlib import Path
 import pytest
 
 import fake_task
-from workflow.atomic import create_exclusive
+from sim.atomic import create_exclusive
 from workflow.cli import main
-from workflow.execute import run_study
-from workflow.plan import format_plan
-from workflow.lock import LockError, LockInfo, _pid_start, read_lock
-from workflow.study import load_study
+from workflow.run.execute import run_study
+from workflow.run.plan import format_plan
+from workflow.run.lock import LockError, LockInfo, _pid_start, read_lock
+from workflow.study.study import load_study
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -47,6 +47,7 @@ def _dead_pid() -> int:
     return p.pid
 
 
+@pytest.mark.slow
 def test_second_run_refuses_at_once_while_the_first_completes(tmp_path, make_study,
                                                               dask_client):
     out = tmp_path / "out"

@@ -2,17 +2,19 @@
 from __future__ import annotations
 
 import math
+import random
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 
-from workflow import schema
+from workflow.study import schema
 from workflow.cli import main
-from workflow.task import config_from_params
-from workflow.study import (StudyError, derive_seed, load_study, param_hash, parse_study,
+from workflow.run.task import config_from_params
+from workflow.study.study import (StudyError, derive_seed, load_study, param_hash, parse_study,
                             write_resolved, TASK_PARAMETERS, ADDED_LATER)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -69,7 +71,7 @@ def test_defaults_fill_everything(tmp_path):
     assert set(t.params) == set(TASK_PARAMETERS) - set(ADDED_LATER) | {"seed"}
     assert t.name.startswith("task-")
     assert s.execution == {"workers": 2, "threads_per_task": 1, "scheduler": "",
-                           "checkpoint_interval": 600.0, "retries": 1}
+                           "checkpoint_interval": 600.0, "retries": 1, "max_tasks": 100000}
 
 
 def test_schema_fields_are_exactly_the_dataset_table():
@@ -79,7 +81,8 @@ def test_schema_fields_are_exactly_the_dataset_table():
     task_fields = {f.name for f in schema.FIELDS if f.is_task_parameter}
     assert keys == task_fields | {"seed"}
     exe = [f.key for f in schema.FIELDS if f.section == "execution"]
-    assert exe == ["workers", "threads_per_task", "scheduler", "checkpoint_interval", "retries"]
+    assert exe == ["workers", "threads_per_task", "scheduler", "checkpoint_interval", "retries",
+                   "max_tasks"]
     assert [f.name for f in schema.FIELDS if not f.section] == list(schema.TOP_LEVEL)
     for f in schema.FIELDS:
         assert f.unit and f.doc and f.check.text
@@ -125,6 +128,8 @@ REJECTIONS = [
     ("[grid]\nD = [8, 12, 8]", "grid.D", "expected distinct values, got duplicates: 8.0"),
     ("[grid]\nD = [8, 8.0]", "grid.D", "expected distinct values, got duplicates: 8.0"),
     ("[grid]\nD = 8", "grid.D", "expected an array of values, e.g. D = [8.0], got int 8"),
+    ('[grid]\n"wall.E" = 5', "grid.wall.E", "expected an array of values, e.g. wall.E = "
+     "[100000000.0], got int 5"),
     ('[grid]\n"contact.mu" = [0.4]', "grid.contact.mu", "did you mean 'contact.mu_s'?"),
     ('[grid]\n"execution.workers" = [1, 2]', "grid.execution.workers",
      "cannot be swept (only task parameters can)"),
@@ -138,12 +143,21 @@ REJECTIONS = [
     ('[execution]\nscheduler = "not an address"', "execution.scheduler",
      "expected empty (start a local cluster), a scheduler address"),
     ("[execution]\nretries = -1", "execution.retries", "expected ≥ 0, got -1"),
+    # a typo must not hang the tool: the size is counted before anything is expanded
+    ("replicas = 1000000000\n[grid]\nD = [6, 8]", "replicas",
+     "the study expands to 2 grid points × 1000000000 replicas = 2000000000 tasks, more than "
+     "[execution] max_tasks = 100000; expected at most 100000 tasks"),
+    ("[execution]\nmax_tasks = 3\n[grid]\nD = [6, 8]\nalpha = [45, 60]", "grid",
+     "4 grid points × 1 replica = 4 tasks, more than [execution] max_tasks = 3"),
+    ("[execution]\nmax_tasks = 0", "execution.max_tasks", "expected ≥ 1, got 0"),
 ]
 
 
 @pytest.mark.parametrize("text,field,message", REJECTIONS)
 def test_rejections_name_file_field_and_expectation(tmp_path, text, field, message):
+    t0 = time.perf_counter()
     p, err = _reject(tmp_path, text)
+    assert time.perf_counter() - t0 < 1.0
     line = next((ln for ln in err.splitlines() if ln.startswith(f"{p}: {field}: ")), None)
     assert line is not None, err
     assert message in line, err
@@ -221,6 +235,22 @@ def test_replicas_add_a_dimension_with_independent_seeds(tmp_path):
     assert strip[0] == strip[1] == strip[2]
 
 
+def test_more_tasks_than_max_tasks_is_refused_before_any_is_made(tmp_path, capsys):
+    p = tmp_path / "typo.toml"
+    p.write_text("replicas = 1000000000\n[grid]\nD = [6, 8]\n")
+    for verb in ("plan", "run"):
+        t0 = time.perf_counter()
+        assert main([verb, str(p), "--output", str(tmp_path / "out")]) == 2
+        assert time.perf_counter() - t0 < 2.0
+        err = capsys.readouterr().err
+        assert err.startswith(f"hopper: error: {p}: replicas: the study expands to 2 grid "
+                              "points × 1000000000 replicas = 2000000000 tasks"), err
+    assert not (tmp_path / "out").exists()
+    _, s = _load_text(tmp_path, "replicas = 2\n[grid]\nD = [6, 8]\n[execution]\n"
+                                "max_tasks = 4\n", "fits.toml")
+    assert s.n_tasks == len(s.tasks()) == 4 and s.execution["max_tasks"] == 4
+
+
 # ------------------------------------------------------------------------------ hashing, seeds
 def test_task_names_and_seeds_are_stable(tmp_path):
     _, s = _load_text(tmp_path, "seed = 1\n[grid]\nD = [8]\nalpha = [60]\n")
@@ -292,6 +322,56 @@ def test_parse_study_accepts_a_dict():
     assert [t.coords for t in s.tasks()] == [{"alpha": 45.0}, {"alpha": 60.0}]
 
 
+# ------------------------------------------------------------------------------ fuzz
+FUZZ_VALUES = ("0", "-1", "1e308", "-1e308", "1000000000", "nan", "inf", "-inf", "true", '"x"',
+               "[]", "[1, 1]", "{}", "[" + ", ".join(str(v) for v in range(2000)) + "]")
+FUZZ_LINES = ("replicas = 1000000000", "[grid]", '"contact.mu_s" = [0.1, 0.9]',
+              "[execution]\nmax_tasks = 1", "[grid]\nD = [" + ", ".join(
+                  str(6 + 0.01 * k) for k in range(5000)) + "]")
+
+
+def _fuzzed_studies(n: int = 150, seed: int = 5):
+    """``n`` mutations of the shipped study files: a value replaced by a bad or a huge one, a
+    line dropped, a line or a section added (a billion replicas, a 5000-value grid array)."""
+    rng = random.Random(seed)
+    bases = [(ROOT / "studies" / f"{name}.toml").read_text()
+             for name in ("tiny", "demo", "paper", "design_chart")]
+    for i in range(n):
+        lines = rng.choice(bases).split("\n")
+        for _ in range(rng.randint(1, 3)):
+            k = rng.randrange(len(lines))
+            how = rng.random()
+            if how < 0.6 and "=" in lines[k] and not lines[k].lstrip().startswith("#"):
+                lines[k] = lines[k].split("=", 1)[0] + "= " + rng.choice(FUZZ_VALUES)
+            elif how < 0.8:
+                lines.insert(rng.choice([0, k, len(lines)]), rng.choice(FUZZ_LINES))
+            else:
+                del lines[k]
+        yield i, "\n".join(lines)
+
+
+def test_fuzzed_study_files_are_answered_within_a_second_each(tmp_path):
+    """Whatever the file, load_study answers (a Study, or a StudyError) in well under 1 s,
+    and an accepted study expands to at most [execution] max_tasks tasks."""
+    outcomes = set()
+    for i, text in _fuzzed_studies():
+        p = tmp_path / f"fuzz{i}.toml"
+        p.write_text(text)
+        t0 = time.perf_counter()
+        try:
+            s = load_study(p)
+        except StudyError:
+            outcomes.add("refused")
+        else:
+            outcomes.add("accepted")
+            assert s.n_tasks <= s.execution["max_tasks"], text
+            if s.n_tasks <= 100:
+                assert len(s.tasks()) == s.n_tasks
+        elapsed = time.perf_counter() - t0
+        assert elapsed < 1.0, f"{p}: {elapsed:.2f} s\n{text}"
+    assert outcomes == {"refused", "accepted"}
+
+
 # ------------------------------------------------------------------------------ docs
 def test_docs_contain_exactly_the_schema_rendering():
     rendering = schema.render_markdown()
@@ -303,7 +383,7 @@ def test_docs_contain_exactly_the_schema_rendering():
                                           or schema.BEGIN_MARKER not in doc.read_text()):
             continue
         assert schema.between_markers(doc.read_text()) == rendering, (
-            f"{doc} is out of date: run `python -m workflow.schema {doc}`")
+            f"{doc} is out of date: run `python -m workflow.study.schema {doc}`")
         checked += 1
     assert checked >= 1
 

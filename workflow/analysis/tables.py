@@ -1,0 +1,270 @@
+"""Tables of a study: exponents, I_MF with the regime, flow rates, Beverloo fits.
+
+:func:`write_tables` writes each table as CSV (plain ``value`` and ``value_err`` columns,
+full precision) and Markdown (values in the paper's notation ``1.868(3)``), atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from sim.atomic import write_text_atomic
+from .. import analysis
+from . import design_chart
+
+__all__ = ["write_tables", "table_rows"]
+
+_REGIME = {1: "mass flow", 0: "funnel flow", -1: "undetermined"}
+_UNITS = {"D": "R", "alpha": "deg", "fit_rho_min": "m", "fit_rho_max": "m",
+          "flow_rate": "kg/s"}
+
+
+def _prepared(cube: xr.Dataset) -> xr.Dataset:
+    """The cube with derived variables (recomputed from raw sums when present)."""
+    if analysis.has_raw(cube, "center") or "I_MF" not in cube:
+        return analysis.derive(cube)
+    return cube
+
+
+def _grid_points(ds: xr.Dataset, dims: list[str]):
+    """Yield (labels dict, isel dict) for every point of the grid `dims`."""
+    values = [ds[d].values if d in ds.coords else np.arange(ds.sizes[d]) for d in dims]
+    for idx in itertools.product(*[range(len(v)) for v in values]):
+        labels = {d: _plain(values[i][j]) for i, (d, j) in enumerate(zip(dims, idx))}
+        yield labels, dict(zip(dims, idx))
+
+
+def _plain(x):
+    """numpy scalar -> Python scalar (float, int or str)."""
+    return x.item() if hasattr(x, "item") else x
+
+
+def table_rows(ds: xr.Dataset, variables: list[str], dims: list[str] | None = None
+               ) -> list[dict]:
+    """One dict per grid point: grid labels then `variables` (Python scalars).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Variables with (a subset of) the grid dimensions.
+    variables : list of str
+        Names to read; missing ones are skipped.
+    dims : list of str, optional
+        Grid dimensions to iterate (default: all grid dims of the variables).
+    """
+    present = [v for v in variables if v in ds]
+    if dims is None:
+        dims = [d for d in analysis.grid_dims(ds[present]) if d in ds.dims] if present else []
+    rows = []
+    for labels, where in _grid_points(ds, dims):
+        row = dict(labels)
+        for v in present:
+            da = ds[v].isel({k: i for k, i in where.items() if k in ds[v].dims})
+            row[v] = _plain(da.values[()]) if da.ndim == 0 else _plain(da.values.ravel()[0])
+        rows.append(row)
+    return rows
+
+
+def _header(name: str) -> str:
+    unit = _UNITS.get(name)
+    return f"{name} ({unit})" if unit else name
+
+
+def _markdown(title: str, note: str, rows: list[dict], columns: list[tuple]) -> str:
+    """Markdown table; `columns` are (header, function(row) -> str)."""
+    lines = [f"# {title}", "", note, "", "| " + " | ".join(h for h, _ in columns) + " |",
+             "|" + "|".join("---" for _ in columns) + "|"]
+    lines += ["| " + " | ".join(fn(r) for _, fn in columns) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _csv(rows: list[dict]) -> str:
+    if not rows:
+        return ""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    for r in rows:
+        writer.writerow({k: _csv_value(v) for k, v in r.items()})
+    return buf.getvalue()
+
+
+def _csv_value(v):
+    """Floats with 12 significant digits, NaN as an empty field."""
+    if isinstance(v, float):
+        return "" if np.isnan(v) else f"{v:.12g}"
+    return v
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    """Write `text` to a temporary file beside `path`, then rename it onto `path`."""
+    write_text_atomic(path, text)
+
+
+def _label_columns(dims: list[str]) -> list[tuple]:
+    return [(_header(d), lambda r, d=d: f"{r[d]:g}" if isinstance(r[d], float) else str(r[d]))
+            for d in dims]
+
+
+def _pair(name: str, header: str | None = None) -> tuple:
+    return (header or name, lambda r: analysis.format_value_err(r[name], r[f"{name}_err"]))
+
+
+def _table_dims(ds: xr.Dataset, var: str) -> list[str]:
+    """The row dimensions of a table of `var`: the profile definition (when present) first,
+    then the grid dimensions."""
+    grid = analysis.grid_dims(ds[[var]])
+    return ([analysis.PROFILE] if analysis.PROFILE in ds[var].dims else []) + grid
+
+
+_PROFILE_NOTE = (" Profiles: grid = the paper's (rho, phi) grid (axis and wall columns, each "
+                 "cell averaged with its neighbours); band = fixed-width centre and wall bands.")
+
+
+def _window_columns() -> list[tuple]:
+    return [(_header(n), lambda r, n=n: f"{r[n]:.3f}") for n in ("fit_rho_min", "fit_rho_max")]
+
+
+def _clogged(ds: xr.Dataset) -> bool:
+    """Whether any task of ``ds`` clogged (``flow_stopped_at`` finite somewhere)."""
+    return "flow_stopped_at" in ds and bool(np.isfinite(ds["flow_stopped_at"].values).any())
+
+
+def _clog_parts(ds: xr.Dataset) -> tuple[list[str], list[tuple], str]:
+    """For a table of ``ds``: the extra variable, column and note that mark clogged tasks
+    (nothing when none clogged, so that a flowing study's tables keep their columns)."""
+    if not _clogged(ds):
+        return [], [], ""
+    note = (f" flow: 'clogged at t' where no grain left the orifice during the last "
+            f"{analysis.CLOG_TIME:g} s of the run (t: the last discharge, s after the "
+            "opening); those rows describe a bed at rest above an arch, not a discharge.")
+    column = ("flow", lambda r: ("flowing" if not np.isfinite(r["flow_stopped_at"])
+                                 else f"clogged at {r['flow_stopped_at']:.2f} s"))
+    return ["flow_stopped_at"], [column], note
+
+
+def exponents_table(ds: xr.Dataset) -> tuple[list[dict], str]:
+    """Rows and Markdown of the power-law exponents (v ~ rho^-n)."""
+    names = ["fit_rho_min", "fit_rho_max", "exponent_center", "exponent_center_err",
+             "exponent_wall", "exponent_wall_err"]
+    dims = _table_dims(ds, "exponent_center")
+    clog_vars, clog_cols, clog_note = _clog_parts(ds)
+    rows = table_rows(ds, names + clog_vars, dims)
+    cols = _label_columns(dims) + _window_columns() + [
+        _pair("exponent_center", "n centre"), _pair("exponent_wall", "n wall")] + clog_cols
+    note = ("Exponents n of v ~ rho^-n from weighted least squares on log v over the window "
+            "[fit_rho_min, fit_rho_max]; incompressible flow gives n = 2."
+            + (_PROFILE_NOTE if analysis.PROFILE in dims else "") + clog_note)
+    return rows, _markdown("Power-law exponents of the velocity profiles", note, rows, cols)
+
+
+def imf_table(ds: xr.Dataset) -> tuple[list[dict], str]:
+    """Rows and Markdown of the classic mass flow index with its regime label."""
+    dims = _table_dims(ds, "I_MF")
+    clog_vars, clog_cols, clog_note = _clog_parts(ds)
+    rows = table_rows(ds, ["fit_rho_min", "fit_rho_max", "I_MF", "I_MF_err", "mass_flow"]
+                      + clog_vars, dims)
+    for r in rows:
+        r["regime"] = _REGIME.get(int(r.pop("mass_flow", -1)), "undetermined")
+        if np.isfinite(r.get("flow_stopped_at", np.nan)):
+            r["regime"] = "none (clogged)"
+    cols = _label_columns(dims) + _window_columns() + [
+        _pair("I_MF"), ("regime", lambda r: r["regime"])] + clog_cols
+    note = ("I_MF = <v_wall>/<v_center>, means over the rho bins of the window; mass flow if "
+            f"I_MF >= {analysis.MASS_FLOW_THRESHOLD}, funnel flow otherwise."
+            + (_PROFILE_NOTE if analysis.PROFILE in dims else "") + clog_note)
+    return rows, _markdown("Mass flow index", note, rows, cols)
+
+
+def flow_rate_table(ds: xr.Dataset) -> tuple[list[dict], str]:
+    """Rows and Markdown of the mass flow rates (kg/s)."""
+    dims = analysis.grid_dims(ds[["flow_rate"]])
+    clog_vars, clog_cols, clog_note = _clog_parts(ds)
+    rows = table_rows(ds, ["flow_rate", "flow_rate_err"] + clog_vars, dims)
+    cols = _label_columns(dims) + [_pair("flow_rate", _header("flow_rate"))] + clog_cols
+    note = ("Slope of the discharged mass vs time over the averaging window; error by batch "
+            "means of the slope over consecutive blocks of the series." + clog_note)
+    return rows, _markdown("Mass flow rate", note, rows, cols)
+
+
+def beverloo_table(ds: xr.Dataset) -> tuple[list[dict], str]:
+    """Rows and Markdown of the Beverloo fits (one per grid point other than D)."""
+    fit = analysis.beverloo_fit(ds)
+    dims = list(fit["beverloo_C"].dims)
+    names = ["beverloo_C", "beverloo_C_err", "beverloo_k", "beverloo_k_err", "beverloo_n",
+             "beverloo_note"]
+    rows = table_rows(fit, names, dims)
+    cols = _label_columns(dims) + [_pair("beverloo_C", "C"), _pair("beverloo_k", "k"),
+                                   ("D values", lambda r: str(r["beverloo_n"])),
+                                   ("note", lambda r: str(r["beverloo_note"]))]
+    note = ("W = C rho_b sqrt(g) (D - k d)^(5/2), rho_b = 0.6 x grain density, g = 10 m/s2, "
+            "d = 2R; weighted by flow_rate_err.")
+    title = "Beverloo fit of the flow rate"
+    notes = {str(r["beverloo_note"]) for r in rows}
+    if len(notes) == 1 and not str(rows[0]["beverloo_note"]).startswith("ok"):
+        # the same failure everywhere (a grid with fewer than 3 D values): say it once
+        once = f"No fit at any of the {len(rows)} grid points: {rows[0]['beverloo_note']}."
+        return rows, f"# {title}\n\n{note}\n\n{once}\n"
+    return rows, _markdown(title, note, rows, cols)
+
+
+def design_chart_table(cube: xr.Dataset) -> tuple[list[dict], str] | None:
+    """Rows and Markdown of the design chart (None unless the grid has alpha and a wall
+    friction key): I_MF with its error and window, the I_LMF regime, W."""
+    if design_chart.wall_friction_key(cube) is None or "alpha" not in cube.dims \
+            or not analysis.has_raw(cube, "center"):
+        return None
+    chart = design_chart.chart_data(cube).sel(window="default")
+    dims = ["alpha", design_chart.wall_friction_key(cube)]
+    rows = table_rows(chart, ["fit_rho_min", "fit_rho_max", "I_MF", "I_MF_err", "ilmf_regime",
+                              "flow_rate"], dims)
+    for r in rows:
+        r["regime"] = design_chart.REGIMES[int(r.pop("ilmf_regime"))]
+    cols = _label_columns(dims) + _window_columns() + [
+        _pair("I_MF"), ("I_LMF regime", lambda r: r["regime"]),
+        (_header("flow_rate"), lambda r: f"{r['flow_rate']:.3g}")]
+    note = ("I_MF over the default rho window (paper's grid profiles); the regime is read from "
+            "I_LMF(rho) over the same window: funnel flow where its 3-bin running mean drops "
+            f"below {design_chart.FUNNEL_ILMF}, mass flow where it ends at or above "
+            f"{design_chart.MASS_ILMF} without falling, else a funnel-flow precursor.")
+    return rows, _markdown("Design chart", note, rows, cols)
+
+
+def write_tables(cube: xr.Dataset, tables_dir) -> dict[str, str]:
+    """Write exponents, imf, flow_rate and beverloo tables as ``.csv`` and ``.md``.
+
+    Parameters
+    ----------
+    cube : xarray.Dataset
+        The study cube (raw sums, or derived variables).
+    tables_dir : str or pathlib.Path
+        Folder, created if needed.  Each file is written atomically.
+
+    Returns
+    -------
+    dict of str to str
+        Table name (``"exponents"``, ``"imf"``, ``"flow_rate"``, ``"beverloo"``) -> Markdown.
+    """
+    out = Path(tables_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    ds = _prepared(cube)
+    texts = {}
+    for name, build in (("exponents", exponents_table), ("imf", imf_table),
+                        ("flow_rate", flow_rate_table), ("beverloo", beverloo_table)):
+        rows, md = build(ds)
+        _atomic_write(out / f"{name}.csv", _csv(rows))
+        _atomic_write(out / f"{name}.md", md)
+        texts[name] = md
+    chart = design_chart_table(cube)
+    if chart is not None:
+        rows, md = chart
+        _atomic_write(out / "design_chart.csv", _csv(rows))
+        _atomic_write(out / "design_chart.md", md)
+        texts["design_chart"] = md
+    return texts
