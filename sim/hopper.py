@@ -280,11 +280,18 @@ class HopperRun:
         ``phase``, ``sim_time``, ``total_time``, ``wall_s``, ``n_inside``, ``discharged_mass``.
     threads : int
         Threads of the engine's kernels (see :class:`sim.Simulation`).
+    threads_request : callable, optional
+        Called as ``threads_request()`` every ``progress_interval`` wall seconds; an integer
+        other than the engine's thread count moves the run onto that many threads
+        (:meth:`set_threads`), ``None`` leaves it.
     """
 
     def __init__(self, cfg: HopperConfig, checkpoint_path=None, checkpoint_interval=600.0,
-                 progress=None, progress_interval=2.0, skin=None, threads=1):
+                 progress=None, progress_interval=2.0, skin=None, threads=1,
+                 threads_request=None):
         self.cfg = cfg
+        self.skin = skin
+        self.threads_request = threads_request
         self.checkpoint_path = None if checkpoint_path is None else os.fspath(checkpoint_path)
         self.checkpoint_interval = float(checkpoint_interval)
         self.progress = progress
@@ -423,6 +430,19 @@ class HopperRun:
         to_reinsert = self.reinsert_every - f % self.reinsert_every
         return min(to_sample, to_reinsert, self.flow_steps - f)
 
+    def set_threads(self, threads: int) -> bool:
+        """Move the run onto ``threads`` engine threads: the engine is built again and the
+        whole state (:meth:`state_dict`) restored into it, so the run continues where it was;
+        only the summation order of the threaded kernels changes (round-off). Returns whether
+        anything changed."""
+        threads = int(threads)
+        if threads == self.sim.threads:
+            return False
+        state = self.state_dict()
+        self._build(self.skin, threads)
+        self.load_state_dict(state)
+        return True
+
     # ---------------------------------------------------------------- main loop
     @property
     def done(self):
@@ -458,9 +478,13 @@ class HopperRun:
                     self._sample()
             self._check_inside()
             now = _time.perf_counter()
-            if self.progress is not None and now - last_prog >= self.progress_interval:
+            if now - last_prog >= self.progress_interval:
                 last_prog = now
-                self._report("settle" if not self.opened else "flow", now - t_wall0)
+                if self.progress is not None:
+                    self._report("settle" if not self.opened else "flow", now - t_wall0)
+                want = self.threads_request() if self.threads_request is not None else None
+                if want is not None:
+                    self.set_threads(want)
             if self.checkpoint_path and now - last_ckpt >= self.checkpoint_interval:
                 last_ckpt = now
                 self.save_checkpoint(self.checkpoint_path, now - t_wall0)

@@ -33,7 +33,7 @@ from __future__ import annotations
 import bisect
 
 __all__ = ["CANDIDATE_STEPS", "COLLISION_SPEEDS", "CONTACT_TIME_TOL", "E_N_TOL_ABS",
-           "E_N_TOL_REL", "VALIDATED_STEPS", "step_warning", "validated_step"]
+           "E_N_TOL_REL", "TESTED_GRAINS", "VALIDATED_STEPS", "step_warning", "validated_step"]
 
 #: impact speeds of the collision tests, m s-1
 COLLISION_SPEEDS = (0.1, 1.0)
@@ -42,6 +42,9 @@ E_N_TOL_ABS = 0.005
 E_N_TOL_REL = 0.03
 #: contact time within this fraction of the reference's
 CONTACT_TIME_TOL = 0.08
+
+#: the grains of the collision tests: Young's modulus (Pa), radius (m), density (kg m-3)
+TESTED_GRAINS = {"E": 1e8, "radius": 0.005, "density": 8000.0}
 
 #: the steps the tests try, s, per integrator (ascending)
 CANDIDATE_STEPS = {
@@ -74,9 +77,19 @@ def validated_step(integrator: str, A: float) -> float | None:
     return min(table[k - 1][1], table[k][1])
 
 
-def step_warning(integrator: str, dt: float, A: float) -> str | None:
+def step_warning(integrator: str, dt: float, A: float, **grains: float) -> str | None:
     """``None`` when the collision tests validate ``dt`` (s) for ``integrator`` at dashpot
-    time ``A`` (s); otherwise a sentence saying why not and which step would be valid."""
+    time ``A`` (s); otherwise a sentence saying why not and which step would be valid.
+
+    ``grains`` may give ``E`` (Pa), ``radius`` (m) and ``density`` (kg m-3): grains other than
+    the tested ones (:data:`TESTED_GRAINS`, within 1e-6 relative) are not covered, since the
+    dashpot's ``c dt/m_eff`` and the contact time depend on them."""
+    other = [f"{k} = {v:g}" for k, v in grains.items()
+             if abs(v - TESTED_GRAINS[k]) > 1e-6 * abs(TESTED_GRAINS[k])]
+    if other:
+        tested = ", ".join(f"{k} = {v:g}" for k, v in TESTED_GRAINS.items())
+        return (f"the collision tests use other grains ({tested}; here {', '.join(other)}): "
+                f"dt = {dt:g} s is not validated for these")
     limit = validated_step(integrator, A)
     if limit is None:
         tested = VALIDATED_STEPS.get(integrator, ())

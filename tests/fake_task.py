@@ -209,3 +209,20 @@ def full_disk_task(params, task_dir, name, progress=None, checkpoint_interval=60
     ds = make_dataset(params, coords, {"task": name})
     with mock.patch.object(xr.Dataset, "to_netcdf", to_netcdf):
         return write_atomic(ds, Path(task_dir) / f"{name}.nc")
+
+
+def waits_for_threads_task(params, task_dir, name, progress=None, checkpoint_interval=600.0,
+                           threads=1, coords=None):
+    """D = 8, alpha = 75: waits (up to 30 s) until ``<name>.threads`` asks for 2 engine
+    threads (the run's idle cores, once it is the last task running), records what it saw in
+    ``<name>.saw``, then succeeds. The others finish at once."""
+    _log_call(task_dir, name)
+    if params["hopper.D"] == 8 and params["hopper.alpha"] == 75:
+        path = Path(task_dir) / f"{name}.threads"
+        t0 = time.time()
+        while not (path.exists() and path.read_text().strip() == "2"):
+            if time.time() - t0 > 30:
+                raise RuntimeError("no request for 2 threads within 30 s")
+            time.sleep(0.05)
+        (Path(task_dir) / f"{name}.saw").write_text(path.read_text())
+    return _write(make_dataset(params, coords), Path(task_dir), name)

@@ -54,6 +54,8 @@ def test_run_produces_cube_tables_and_figures(tiny_run):
         assert (root / "tables" / f"{t}.csv").exists() and (root / "tables" / f"{t}.md").exists()
     assert (root / "study.toml").exists()
     assert not list((root / "tasks").glob("*.ckpt"))     # checkpoints are removed when done
+    for f in (root / "tasks").glob("*.nc"):              # Gear at 1e-6 s: a validated step
+        assert xr.open_dataset(f).attrs["step_warning"] == ""
 
 
 def test_second_run_reuses_every_task(tiny_run, capsys):

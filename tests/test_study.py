@@ -71,7 +71,8 @@ def test_defaults_fill_everything(tmp_path):
     assert set(t.params) == set(TASK_PARAMETERS) - set(ADDED_LATER) | {"seed"}
     assert t.name.startswith("task-")
     assert s.execution == {"workers": 2, "threads_per_task": 1, "scheduler": "",
-                           "checkpoint_interval": 600.0, "retries": 1, "max_tasks": 100000}
+                           "checkpoint_interval": 600.0, "retries": 1, "max_tasks": 100000,
+                           "fill_idle_cores": True}
 
 
 def test_schema_fields_are_exactly_the_dataset_table():
@@ -82,7 +83,7 @@ def test_schema_fields_are_exactly_the_dataset_table():
     assert keys == task_fields | {"seed"}
     exe = [f.key for f in schema.FIELDS if f.section == "execution"]
     assert exe == ["workers", "threads_per_task", "scheduler", "checkpoint_interval", "retries",
-                   "max_tasks"]
+                   "fill_idle_cores", "max_tasks"]
     assert [f.name for f in schema.FIELDS if not f.section] == list(schema.TOP_LEVEL)
     for f in schema.FIELDS:
         assert f.unit and f.doc and f.check.text
@@ -97,6 +98,8 @@ REJECTIONS = [
     ("[grain]\ncount = 100", "grain", "did you mean 'grains'?"),
     ("mu_s = 0.5", "mu_s", "did you mean [contact] mu_s?"),
     ('[grains]\ncount = "many"', "grains.count", "expected an integer (≥ 10), got string 'many'"),
+    ("[execution]\nfill_idle_cores = 1", "execution.fill_idle_cores",
+     "expected true or false, got int 1"),
     ("[grains]\ncount = 1500.0", "grains.count", "expected an integer (≥ 10), got float 1500.0"),
     ("[grains]\ncount = 5", "grains.count", "expected ≥ 10, got 5"),
     ("[contact]\nE = true", "contact.E", "expected a number (> 0), got boolean true"),

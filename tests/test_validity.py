@@ -60,3 +60,26 @@ def test_warning_for_A_1e3_at_the_old_preset_step_and_not_for_the_preset():
     assert step_warning("implicit", 2.5e-5, 1e-2) is None
     assert step_warning("gear4", 1e-6, 1e-2) is None
     assert "no collision test covers" in step_warning("implicit", 2.5e-5, 0.05)
+    assert step_warning("implicit", 2.5e-5, 1e-2, E=1e8, radius=0.005, density=8000.0) is None
+    assert "other grains" in step_warning("implicit", 2.5e-5, 1e-2, E=1e9)
+
+
+def _study(tmp_path, text):
+    from workflow import load_study
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    return load_study(path)
+
+
+def test_plan_warns_for_A_1e3_at_2_5e5_and_not_for_the_preset(tmp_path):
+    from workflow import format_plan, load_study
+    from workflow.run.task import step_warnings
+    preset = load_study("studies/paper-fast.toml")
+    assert all(step_warnings(t.params) == [] for t in preset.tasks())
+    assert "warning:" not in format_plan(preset, tmp_path)
+    bad = _study(tmp_path, 'name = "bad"\n[grid]\nD = [8]\n[grains]\ncount = 500\n'
+                           '[contact]\nA = 1e-3\n[protocol]\nintegrator = "implicit"\n'
+                           'dt = 2.5e-5\n')
+    (warning,) = step_warnings(bad.tasks()[0].params)       # contact and wall: one sentence
+    assert "A = 0.001 s" in warning and "dt <= 1e-05 s" in warning
+    assert f"warning: {warning}" in format_plan(bad, tmp_path)

@@ -26,10 +26,11 @@ def study_dir(study: Study, output: str | os.PathLike = "outputs") -> Path:
 
 def task_files(task_dir: str | os.PathLike, name: str) -> dict[str, Path]:
     """The files of task ``name`` in the tasks folder ``task_dir``: keys ``nc`` (result),
-    ``ckpt`` (checkpoint) and ``failed`` (failure record)."""
+    ``ckpt`` (checkpoint), ``failed`` (failure record) and ``threads`` (the engine threads
+    the run asks a running task to take, while it has idle cores: :mod:`workflow.run.execute`)."""
     tdir = Path(task_dir)
     return {"nc": tdir / f"{name}.nc", "ckpt": tdir / f"{name}.ckpt",
-            "failed": tdir / f"{name}.failed.json"}
+            "failed": tdir / f"{name}.failed.json", "threads": tdir / f"{name}.threads"}
 
 
 def task_paths(sdir: Path, name: str) -> dict[str, Path]:

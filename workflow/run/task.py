@@ -18,12 +18,30 @@ import xarray as xr
 
 import sim
 from sim.hopper import HopperConfig, HopperRun, HopperResult
+from sim.validity import step_warning
 
 from ..study import schema
 from ..atomic import write_netcdf
 from .layout import task_files
 
 COMPONENTS = ["rho", "phi", "theta"]
+
+
+def step_warnings(params: dict) -> list[str]:
+    """What the collision tests say of a task's time step (:func:`sim.validity.step_warning`),
+    for its grain–grain dashpot (``contact.A``) and its grain–wall one (``wall.A``, as
+    resolved): one sentence per problem, none when the step is validated."""
+    integrator = str(params["protocol.integrator"])
+    dt = float(params["protocol.dt"])
+    grains = {"radius": float(params["grains.radius"]),
+              "density": float(params["grains.density"])}
+    out = []
+    for key, modulus in (("contact.A", "contact.E"), ("wall.A", "wall.E")):
+        text = step_warning(integrator, dt, float(params[key]), E=float(params[modulus]),
+                            **grains)
+        if text and text not in out:
+            out.append(f"{key}: {text}" if key == "wall.A" else text)
+    return out
 
 
 def config_from_params(params: dict) -> HopperConfig:
@@ -215,6 +233,8 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
         "cone_height_m": float(res.cone_height),
         "z_orifice_m": float(cfg.z_orifice),
         "resumed_from_checkpoint": int(res.resumed),
+        # "" when the collision tests validate the step (sim.validity), else why not
+        "step_warning": "; ".join(step_warnings(params)),
     })
     attrs.update(phase_timing_attrs(res.phase_timing, cfg.n_grains))
     ds.attrs.update(attrs)
@@ -268,7 +288,9 @@ def run_task(params: dict, task_dir, name: str, progress=None,
     While it runs, the full state is checkpointed to ``task_dir/<name>.ckpt`` every
     ``checkpoint_interval`` wall seconds; a later call with the same parameters resumes from
     it. ``progress(dict)`` receives the engine's reports with the task name added.
-    ``threads`` is the number of threads of the engine's kernels (``threads_per_task``).
+    ``threads`` is the number of threads of the engine's kernels (``threads_per_task``);
+    while it runs, a number in ``task_dir/<name>.threads`` (written by the run when cores
+    fall idle at the end of a study) moves it onto that many (at most Numba's threads).
     """
     task_dir = Path(task_dir)
     task_dir.mkdir(parents=True, exist_ok=True)
@@ -280,9 +302,18 @@ def run_task(params: dict, task_dir, name: str, progress=None,
         if progress is not None:
             progress({"task": name, **d})
 
-    threads = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
+    most = numba.config.NUMBA_NUM_THREADS
+
+    def threads_request():
+        """The threads the run asks for now (``<name>.threads``), or None."""
+        try:
+            return max(1, min(int(files["threads"].read_text()), most))
+        except (OSError, ValueError):
+            return None
+
+    threads = max(1, min(int(threads), most), threads_request() or 1)
     run = HopperRun(cfg, checkpoint_path=ckpt, checkpoint_interval=checkpoint_interval,
-                    progress=report, threads=threads)
+                    progress=report, threads=threads, threads_request=threads_request)
     res = run.run()
     ds = result_to_dataset(res, params, coords, name)
     out = write_atomic(ds, files["nc"])

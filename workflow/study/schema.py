@@ -119,7 +119,7 @@ class Field:
 
     @property
     def type_name(self) -> str:
-        return {int: "integer", float: "number", str: "string"}[self.type]
+        return {int: "integer", float: "number", str: "string", bool: "boolean"}[self.type]
 
 
 TASK_SECTIONS = ("grains", "hopper", "contact", "wall", "protocol", "bins")
@@ -226,6 +226,10 @@ FIELDS: tuple[Field, ...] = (
       "wall time between checkpoints of a running task"),
     F("execution.retries", int, 1, "1", NON_NEGATIVE,
       "extra attempts for a failed task before it is recorded as failed"),
+    F("execution.fill_idle_cores", bool, True, "—", Check("true or false", lambda v: True),
+      "when fewer tasks are left than the local cluster has workers, the running tasks take "
+      "the idle cores as engine threads (from their next progress report; a local cluster "
+      "only: on a scheduler the idle workers may sit on other machines)"),
     F("execution.max_tasks", int, 100000, "1", _num("≥ 1", lambda v: v >= 1),
       "the most tasks the study may expand to (grid points × replicas): a study of more is "
       "an error, found before any task is made (a typo such as `replicas = 1000000000` must "
@@ -272,6 +276,9 @@ def check_value(f: Field, value: Any) -> tuple[Any, str | None]:
     elif f.type is str:
         if not isinstance(value, str):
             return None, f"expected a string ({f.check.text}), got {_describe(value)}"
+    elif f.type is bool:
+        if not isinstance(value, bool):
+            return None, f"expected true or false, got {_describe(value)}"
     if not f.check(value):
         unit = "" if f.unit in ("1", "—") else f" {f.unit}"
         return None, f"expected {f.check.text}{unit}, got {value!r}"
@@ -368,6 +375,8 @@ def _fmt_default(f: Field) -> str:
     v = f.default
     if isinstance(v, str):
         return f'`"{v}"`'
+    if isinstance(v, bool):
+        return f"`{str(v).lower()}`"
     if isinstance(v, float):
         return f"`{v!r}`"
     return f"`{v}`"
