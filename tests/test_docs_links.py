@@ -17,9 +17,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: pages written on another branch that this one links to already (the link is checked as
-#: soon as the page exists; drop the name once the branches are merged)
-WRITTEN_ELSEWHERE = {"docs/development.md"}
 
 FENCE = re.compile(r"^(```|~~~).*?^\1[^\n]*$", re.M | re.S)
 INLINE_CODE = re.compile(r"`[^`\n]*`")
@@ -82,13 +79,12 @@ def broken_links(page: Path) -> list[str]:
         dest = (page.parent / path).resolve() if path else page
         where = f"{page.relative_to(ROOT)}:{lineno}: {target}"
         try:
-            rel = dest.relative_to(ROOT).as_posix()
+            dest.relative_to(ROOT)
         except ValueError:
             bad.append(f"{where} (outside the repository)")
             continue
         if not dest.exists():
-            if rel not in WRITTEN_ELSEWHERE:
-                bad.append(f"{where} (no such file)")
+            bad.append(f"{where} (no such file)")
             continue
         if anchor and dest.suffix == ".md" and anchor not in anchors(dest):
             bad.append(f"{where} (no heading with the anchor #{anchor})")
@@ -125,10 +121,3 @@ def test_the_checker_sees_what_it_must(tmp_path, monkeypatch):
 @pytest.mark.parametrize("page", pages(), ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_every_relative_link_resolves(page):
     assert not broken_links(page), "broken links:\n" + "\n".join(broken_links(page))
-
-
-def test_the_pages_written_elsewhere_are_still_linked():
-    """The exception for pages of another branch is for links that exist."""
-    linked = {(p.parent / t.partition("#")[0]).resolve() for p in pages() for _, t in links(p)}
-    for name in WRITTEN_ELSEWHERE:
-        assert (ROOT / name).resolve() in linked, f"{name} is not linked any more: drop it"
