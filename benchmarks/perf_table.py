@@ -5,8 +5,9 @@ One after the other, on an otherwise idle machine (each figure is a median of th
 repetitions; every ratio is of two figures measured in this run):
 
 1. ``hopper bench`` on the 20000-grain flowing bed, one thread, for each integrator at its
-   step (Gear 1e-6 s, the paper's; Verlet 5e-6 s; the implicit preset 2.5e-5 s, at the
-   preset's ``protocol.dashpot_tolerance``). These become
+   step (Gear 1e-6 s, the paper's; Verlet 5e-6 s; the implicit preset at the step and
+   ``protocol.dashpot_tolerance`` of ``studies/paper-fast.toml``), with each scheme's
+   simulated seconds per wall hour over Verlet's (the engine ratio). These become
    the entries of ``OUT/bench/.bench.json``, and ``hopper plan`` turns them into the wall time
    of the paper's study (``studies/paper.toml``, its Verlet variant, ``studies/paper-fast.toml``;
    15 tasks on 2 workers of one thread each).
@@ -20,9 +21,11 @@ repetitions; every ratio is of two figures measured in this run):
    (hopperflow's Verlet against ``pair_style gran/hertz/history``, both at dt = 1e-6 s, one
    core each), if the ``lammps`` package is installed (``pip install -e '.[lammps]'``).
 
-Usage: ``python benchmarks/perf_table.py [--out DIR] [--quick]`` (``--quick``: 5000 grains and
-short phases, to try the script; its numbers are not the table's). Writes ``DIR/perf.json``
-and prints the table in Markdown.
+Usage: ``python benchmarks/perf_table.py [--out DIR] [--quick] [--update FILE ...]``
+(``--quick``: 5000 grains and short phases, to try the script; its numbers are not the
+table's). Writes ``DIR/perf.json`` and prints the table in Markdown, headed by the date, the
+commit and the machine; ``--update`` puts it between the ``<!-- perf:begin -->`` and
+``<!-- perf:end -->`` lines of each FILE (the README, docs/performance.md).
 """
 from __future__ import annotations
 
@@ -41,10 +44,42 @@ from sim.atomic import write_text_atomic  # noqa: E402
 from workflow.run.plan import plan  # noqa: E402
 from workflow.study.study import load_study  # noqa: E402
 
+PRESET = ROOT / "studies" / "paper-fast.toml"
+_PRESET_DT = float(load_study(PRESET).base["protocol.dt"])
 #: (integrator, dt in s, label) of the table's rows
 SCHEMES = [("gear4", 1e-6, "Gear, dt = 1e-6 s (the paper's)"),
            ("verlet", 5e-6, "velocity Verlet, dt = 5e-6 s"),
-           ("implicit", 2.5e-5, "implicit preset, dt = 2.5e-5 s (studies/paper-fast.toml)")]
+           ("implicit", _PRESET_DT,
+            f"implicit preset, dt = {_PRESET_DT:g} s (studies/paper-fast.toml)")]
+BEGIN, END = "<!-- perf:begin -->", "<!-- perf:end -->"
+
+
+def provenance() -> dict:
+    """The commit (``+dirty`` when sim/, workflow/ or benchmarks/ differ from it) and the
+    machine's CPU model, for the table's heading."""
+    def out(*cmd):
+        try:
+            return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True,
+                                  check=True).stdout.strip()
+        except (OSError, subprocess.CalledProcessError):
+            return ""
+    commit = out("git", "rev-parse", "--short", "HEAD") or "unknown"
+    if out("git", "status", "--porcelain", "--", "sim", "workflow", "benchmarks"):
+        commit += "+dirty"
+    model = next((line.split(":", 1)[1].strip() for line in out("lscpu").splitlines()
+                  if line.startswith("Model name")), "unknown CPU")
+    return {"commit": commit, "cpu": model}
+
+
+def update_files(paths: list[Path], table: str) -> None:
+    """Replace the block between :data:`BEGIN` and :data:`END` in each file by ``table``."""
+    for path in paths:
+        text = path.read_text()
+        if BEGIN not in text or END not in text:
+            raise SystemExit(f"{path}: no {BEGIN} ... {END} block to update")
+        head, rest = text.split(BEGIN, 1)
+        tail = rest.split(END, 1)[1]
+        write_text_atomic(path, f"{head}{BEGIN}\n{table}\n{END}{tail}")
 
 
 def log(*a):
@@ -161,6 +196,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", default="outputs/perf", help="folder of the results")
     p.add_argument("--quick", action="store_true", help="small and short, to try the script")
+    p.add_argument("--update", nargs="*", type=Path, default=[],
+                   help="files whose perf:begin/perf:end block gets the table")
     a = p.parse_args(argv)
     out = Path(a.out).resolve()
     (out / "bench").mkdir(parents=True, exist_ok=True)
@@ -169,14 +206,14 @@ def main(argv=None) -> int:
     steps, repeats = (200, 2) if a.quick else (1000, 5)
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     result = {"started": started, "grains": grains, "cpu_count": os.cpu_count(),
-              "schemes": {}}
+              "schemes": {}, **provenance()}
     log(f"[perf] {started}: {grains} grains")
     with tempfile.TemporaryDirectory() as td:
         tmp = Path(td)
         for integ, dt, label in SCHEMES:
             st, rp = (steps // 2, max(2, repeats - 2)) if integ == "implicit" else (steps,
                                                                                    repeats)
-            src = ROOT / "studies" / ("paper-fast.toml" if integ == "implicit" else "paper.toml")
+            src = PRESET if integ == "implicit" else ROOT / "studies" / "paper.toml"
             tol = (load_study(src).base.get("protocol.dashpot_tolerance")
                    if integ == "implicit" else None)       # the preset's, if it sets one
             b = bench(out / "bench", integ, dt, grains, 1, st, rp, tol)
@@ -201,7 +238,9 @@ def main(argv=None) -> int:
                              task["flow_particle_steps_per_s"] / b2["particle_steps_per_s"]}
         result["lammps"] = lammps(tmp, 5000, steps, repeats)
     write_text_atomic(out / "perf.json", json.dumps(result, indent=1))
-    print(markdown(result))
+    table = markdown(result)
+    print(table)
+    update_files(a.update, table)
     return 0
 
 
@@ -210,12 +249,19 @@ def _hours(s: float) -> str:
 
 
 def markdown(r: dict) -> str:
-    lines = [f"Measured {r['started']} on {r['cpu_count']} cores, {r['grains']} grains.", "",
-             "| scheme | M particle-steps/s (1 thread) | simulated s per wall hour | "
-             "the paper's study (15 tasks, 2 workers) |", "|---|---|---|---|"]
+    lines = [f"Measured {r['started']} by `benchmarks/perf_table.py` on commit "
+             f"{r.get('commit', '?')}, {r['cpu_count']} cores ({r.get('cpu', '?')}), "
+             f"{r['grains']} grains, flowing bed, one thread per scheme.", "",
+             "| scheme | M particle-steps/s | simulated s per wall hour | over Verlet | "
+             "the paper's study (15 tasks, 2 workers), `hopper plan` | engine memory |",
+             "|---|---|---|---|---|---|"]
+    verlet = r["schemes"]["verlet"]["simulated_s_per_wall_hour"]
     for s in r["schemes"].values():
         lines.append(f"| {s['label']} | {s['particle_steps_per_s'] / 1e6:.2f} | "
-                     f"{s['simulated_s_per_wall_hour']:.1f} | {_hours(s['paper_study_wall_s'])} |")
+                     f"{s['simulated_s_per_wall_hour']:.1f} | "
+                     f"{s['simulated_s_per_wall_hour'] / verlet:.2f}x | "
+                     f"{_hours(s['paper_study_wall_s'])} | "
+                     f"{s['engine_bytes_per_grain']:.0f} B/grain |")
     t2, it = r["threads2"], r["in_task"]
     lines += ["", f"- 2 threads (Verlet 5e-6 s, flowing): {t2['particle_steps_per_s'] / 1e6:.2f} "
               f"against {t2['serial_particle_steps_per_s'] / 1e6:.2f} M particle-steps/s serial, "
