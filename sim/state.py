@@ -228,9 +228,10 @@ class Status(NamedTuple):
         Values of an error: the overlap (m) and the radius it is measured against (m).
     track : (4,) float64
         ``[max |x - x_ref|^2 (m2), max speed^2 (m2 s-2), non-finite row or -1, sweeps]`` after
-        the last step: the rebuild criterion ``sqrt(track[0]) + ahead sqrt(track[1]) dt > skin/2`` (:mod:`sim.kernels.stepper`);
-        ``sweeps`` is the most Gauss–Seidel sweeps one dashpot solve of the implicit
-        integrator needed since Python last reset it (0 for the explicit integrators).
+        the last step: the rebuild criterion ``sqrt(track[0]) + ahead sqrt(track[1]) dt >
+        skin/2`` (:mod:`sim.kernels.stepper`); ``sweeps`` is the most Gauss–Seidel passes
+        (full sweeps and worklists) one dashpot solve of the implicit integrator needed since
+        Python last reset it (0 for the explicit integrators).
     """
     status: np.ndarray
     errval: np.ndarray
