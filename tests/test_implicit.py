@@ -581,3 +581,14 @@ def test_column_beyond_the_explicit_limit(n, dt):
     # not the step), so 1 s and 1e-4
     assert R - z[0] == pytest.approx((n * MASS * 10.0 / K_WALL) ** (2 / 3), rel=1e-4)
     assert np.abs(s.velocity).max() < 1e-5
+
+
+def test_threaded_solve_does_not_depend_on_thread_timing():
+    """The same problem on 2 chunks, solved 20 times: bit-identical every time (a race, such as
+    one chunk zeroing the speed changes another still reads, shows as 1e-12 differences)."""
+    c = _cluster()
+    n = len(c["pos"])
+    chunk = np.array([[0, n // 2, 0], [n // 2, n, 0]], np.int64)
+    first = _compact(c, 1e-4, chunk=chunk)[0]
+    for _ in range(20):
+        assert np.array_equal(_compact(c, 1e-4, chunk=chunk)[0], first)

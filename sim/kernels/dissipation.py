@@ -454,12 +454,17 @@ def solve_list(vel, gp, lam, wlam, track, tol, max_sweeps, dp_ij, dp_f, dp_sec, 
 
 
 @njit(cache=True, fastmath=FASTMATH, parallel=True)
-def _pass_parallel(full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, cw_i, cw_f):
+def _pass_parallel(full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f):
     """One pass of :func:`solve_list_parallel`: every chunk's internal entries (or their
     worklist, ``cw_i[c, CW_ACTIVE_INT]`` rows) in parallel, then the crossing ones (or their
-    worklist, ``cw_i[c, CW_ACTIVE_CROSS]``) serially. Returns the largest change, m s-1."""
+    worklist, ``cw_i[c, CW_ACTIVE_CROSS]``) serially; the speed changes ``chg`` start from
+    zero, chunk by chunk on its own thread (the worklists of this pass were read from them
+    before, in a separate parallel region: Numba fuses adjacent parallel loops over the same
+    range, which would let one chunk zero what another still reads). Returns the largest
+    change, m s-1."""
     nchunk = dp_sec.shape[0]
     for c in prange(nchunk):
+        _zero(chg, chunk[c, 0], chunk[c, 1])
         b = dp_sec[c, SEC_BASE]
         count = dp_sec[c, SEC_INT] if full else cw_i[c, CW_ACTIVE_INT]
         cw_f[c, 6] = _sweep_list(b, count, rows, full, vel, gp, dp_ij, dp_f, chg)
@@ -473,10 +478,10 @@ def _pass_parallel(full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, cw_i, cw_f):
 
 
 @njit(cache=True, parallel=True)
-def _worklists_parallel(eps, dp_ij, dp_sec, chg, rows, chunk, cw_i):
+def _worklists_parallel(eps, dp_ij, dp_sec, chg, rows, cw_i):
     """Every chunk's worklists of the next pass (:func:`_active_rows`), internal and
-    crossing, counted in ``cw_i[c, CW_ACTIVE_INT]``, ``cw_i[c, CW_ACTIVE_CROSS]``; then the
-    speed changes ``chg`` zeroed, chunk by chunk."""
+    crossing, counted in ``cw_i[c, CW_ACTIVE_INT]``, ``cw_i[c, CW_ACTIVE_CROSS]``. Only reads
+    ``chg``: the next pass zeroes it (:func:`_pass_parallel`)."""
     nchunk = dp_sec.shape[0]
     for c in prange(nchunk):
         b = dp_sec[c, SEC_BASE]
@@ -484,8 +489,6 @@ def _worklists_parallel(eps, dp_ij, dp_sec, chg, rows, chunk, cw_i):
         cw_i[c, CW_ACTIVE_INT] = _active_rows(b, b + dp_sec[c, SEC_INT], dp_ij, chg, eps, rows)
         cw_i[c, CW_ACTIVE_CROSS] = _active_rows(x, x + dp_sec[c, SEC_CROSS], dp_ij, chg, eps,
                                                 rows)
-    for c in prange(nchunk):
-        _zero(chg, chunk[c, 0], chunk[c, 1])
 
 
 @njit(cache=True, fastmath=FASTMATH, parallel=True)
@@ -500,19 +503,20 @@ def solve_list_parallel(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_i,
     for c in prange(nchunk):
         b = dp_sec[c, SEC_BASE]
         _warm(b, b + dp_sec[c, SEC_INT], vel, gp, dp_ij, dp_f)
-        _zero(chg, chunk[c, 0], chunk[c, 1])
     for c in range(nchunk):
         e = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP]
         _warm(e - dp_sec[c, SEC_CROSS], e, vel, gp, dp_ij, dp_f)
-    most = _pass_parallel(True, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, cw_i, cw_f)
+    most = _pass_parallel(True, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f)
     sweeps = 1
     while most > tol and sweeps < max_sweeps:
-        _worklists_parallel(eps, dp_ij, dp_sec, chg, rows, chunk, cw_i)
+        _worklists_parallel(eps, dp_ij, dp_sec, chg, rows, cw_i)
         sweeps += 1
-        most = _pass_parallel(False, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, cw_i, cw_f)
+        most = _pass_parallel(False, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i,
+                              cw_f)
         if most <= tol and sweeps < max_sweeps:      # quiet: a full sweep checks
             sweeps += 1
-            most = _pass_parallel(True, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, cw_i, cw_f)
+            most = _pass_parallel(True, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i,
+                                  cw_f)
     for c in prange(nchunk):
         b = dp_sec[c, SEC_BASE]
         e = b + dp_sec[c, SEC_CAP]
