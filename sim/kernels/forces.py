@@ -13,7 +13,7 @@ Because ``a_i + a_j = |x_i - x_j|`` both forces act at the same point, so angula
 conserved exactly. Grain–wall contacts use the same expressions with the wall as a body of
 infinite mass at rest, ``R_eff = R_i``, the wall's parameters (``E_eff``, A, k_t, gamma_t, mu_s,
 mu_d; by default the grains') and the lever arm ``a = R_i - xi`` (the contact point lies on the
-wall surface).
+wall surface; the contact point's velocity: :mod:`sim.kernels.wallkin`).
 
 With the "implicit" integrator (``mp[MP_SPLIT]`` = 1) ``f_n`` in ``F`` is only the elastic push
 ``E_eff sqrt(R_eff) xi^(3/2)``: the dashpot is solved afterwards by
@@ -36,6 +36,7 @@ from .dashlist import place, put_entry, section_end, section_start
 from .status import (ST_CODE, ST_I, ST_J, ST_WALL, ST_PAIR_CONTACTS, ST_WALL_CONTACTS,
                      ERR_OVERLAP, ERR_WALL_OVERLAP, OK)
 from .wallgeom import wall_distance
+from .wallkin import grain_motion, wall_contact_velocity
 
 
 #: per-chunk work array columns (int64); the last two: the lengths of the chunk's worklists
@@ -96,12 +97,7 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nbs, nb, hist, hst, wkind, wpar,
         yi = pos[i, 1]
         zi = pos[i, 2]
         ri = gp[i, 0]
-        vix = vel[i, 0] * vscale
-        viy = vel[i, 1] * vscale
-        viz = vel[i, 2] * vscale
-        wix = omega[i, 0] * vscale
-        wiy = omega[i, 1] * vscale
-        wiz = omega[i, 2] * vscale
+        vix, viy, viz, wix, wiy, wiz = grain_motion(vel, omega, vscale, i)
         fxi = 0.0
         fyi = 0.0
         fzi = 0.0
@@ -225,11 +221,9 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nbs, nb, hist, hst, wkind, wpar,
                 return
             n_wall += 1
             ai = dist
-            vn = vix * nx + viy * ny + viz * nz
+            vn, vtx, vty, vtz = wall_contact_velocity(vix, viy, viz, wix, wiy, wiz, nx, ny, nz,
+                                                      ai)
             xi_dot = -vn
-            vtx = vix - vn * nx - ai * (wiy * nz - wiz * ny)
-            vty = viy - vn * ny - ai * (wiz * nx - wix * nz)
-            vtz = viz - vn * nz - ai * (wix * ny - wiy * nx)
             if split:
                 fn_push, fn, cn = split_normal_force(E_wall, ri, ov, xi_dot, A_w)
                 if listing:
