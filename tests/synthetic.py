@@ -145,3 +145,31 @@ def _mass(flow, Dg, ag, duration, dt, mass_noise, rng, extra):
     walk -= walk[..., :1]
     mass = rate * t + xr.DataArray(walk, dims=[*dims, "time"])
     return {"discharged_mass": mass.transpose(*dims, "time")}
+
+
+def add_wall_contacts(raw: xr.Dataset, sticking, mobilised=0.3, fn=2.0) -> xr.Dataset:
+    """``raw`` with the grain–cone contact sums ``wallc_*`` of a known sticking fraction.
+
+    Block b holds (b + 1) x ``wall_n`` contacts in each rho bin (so that pooling over the
+    blocks is weighted by their contacts), of which the fraction ``1 - sticking`` slides.
+
+    Parameters
+    ----------
+    raw : xarray.Dataset
+        A dataset of :func:`make_raw` (it gives ``wall_n``, (grid..., block, rho)).
+    sticking : float or xarray.DataArray
+        Fraction of the contacts that stick, 1; any of the dims of ``wall_n``.
+    mobilised : float or xarray.DataArray
+        Mobilised friction |F_t|/f_n of every contact, 1.
+    fn : float
+        Normal force of every contact, N.
+    """
+    n = raw["wall_n"] * (1.0 + raw["block"])
+    order = n.dims
+    out = raw.copy()
+    out["wallc_n"] = n
+    out["wallc_sliding"] = (n * (1.0 - sticking)).transpose(*order)
+    out["wallc_sum_ratio"] = (n * mobilised).transpose(*order)
+    out["wallc_sum_fn"] = n * fn
+    return out
+
