@@ -173,3 +173,36 @@ def add_wall_contacts(raw: xr.Dataset, sticking, mobilised=0.3, fn=2.0) -> xr.Da
     out["wallc_sum_fn"] = n * fn
     return out
 
+
+def hopper_result(cfg, *, nrho=6, nr=4, nz=5, nt=7, nphi=3, ng=11, **fields):
+    """A :class:`sim.hopper.HopperResult` of the real shapes without a simulation: edges from
+    0 to 1 m (rho, r, z; phi to 0.5 rad), every sum and count 1, the grains at rest at the
+    origin with R = 5 mm; ``fields`` replace any of them (``field_n=...``, ``r_edges=...``).
+
+    Parameters
+    ----------
+    cfg : sim.hopper.HopperConfig
+        The run's configuration (its ``n_blocks`` sizes the blocks).
+    nrho, nr, nz, nt, nphi, ng : int
+        The numbers of rho bins, r and z cells, samples in time, phi columns and grains.
+    """
+    from sim.hopper import HopperResult
+
+    nb = cfg.n_blocks
+    ones = {
+        "center_n": (nb, nrho), "center_sum_v": (nb, nrho, 3), "center_sum_v2": (nb, nrho, 3),
+        "center_sum_speed": (nb, nrho), "wall_n": (nb, nrho), "wall_sum_v": (nb, nrho, 3),
+        "wall_sum_v2": (nb, nrho, 3), "wall_sum_speed": (nb, nrho), "field_n": (nb, nr, nz),
+        "field_sum_v": (nb, nr, nz, 3), "discharged_mass": (nt,), "n_inside": (nt,),
+        "discharged_count": (nt,), "reinserted_count": (nt,), "grid_n": (nb, nrho, nphi),
+        "grid_sum_v": (nb, nrho, nphi, 3), "grid_sum_speed": (nb, nrho, nphi),
+        "wallc_n": (nb, nrho), "wallc_sum_ratio": (nb, nrho), "wallc_sliding": (nb, nrho),
+        "wallc_sum_fn": (nb, nrho)}
+    values = {k: np.ones(shape) for k, shape in ones.items()}
+    values.update(
+        rho_edges=np.linspace(0, 1, nrho + 1), r_edges=np.linspace(0, 1, nr + 1),
+        z_edges=np.linspace(0, 1, nz + 1), phi_edges=np.linspace(0, 0.5, nphi + 1),
+        time=np.linspace(0, 1, nt), final_position=np.zeros((ng, 3)),
+        final_velocity=np.zeros((ng, 3)), grain_radius=np.full(ng, 0.005))
+    values.update(fields)
+    return HopperResult(config=cfg, **values)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import re
 import shutil
 
-import numpy as np
 import pytest
 import xarray as xr
 
@@ -103,29 +102,12 @@ def test_file_of_another_task_is_not_a_result(good):
 def test_check_of_a_real_task_file(tmp_path):
     """A file of the real writer (workflow.run.task, from a HopperResult of the real shapes, no
     simulation) passes the check; under another task's name it does not."""
-    from sim.hopper import HopperResult
+    from synthetic import hopper_result
     from workflow.run.task import config_from_params, result_to_dataset, write_atomic
 
     study = load_study("studies/tiny.toml")
     t = study.tasks()[0]
-    cfg = config_from_params(t.params)
-    nb, nrho, nr, nz, nt, nphi, ng = cfg.n_blocks, 6, 4, 5, 7, 3, 11
-    res = HopperResult(
-        config=cfg, rho_edges=np.linspace(0, 1, nrho + 1), r_edges=np.linspace(0, 1, nr + 1),
-        z_edges=np.linspace(0, 1, nz + 1), center_n=np.ones((nb, nrho)),
-        center_sum_v=np.ones((nb, nrho, 3)), center_sum_v2=np.ones((nb, nrho, 3)),
-        wall_n=np.ones((nb, nrho)), wall_sum_v=np.ones((nb, nrho, 3)),
-        wall_sum_v2=np.ones((nb, nrho, 3)), field_n=np.ones((nb, nr, nz)),
-        field_sum_v=np.ones((nb, nr, nz, 3)), time=np.linspace(0, 1, nt),
-        discharged_mass=np.ones(nt), n_inside=np.ones(nt), discharged_count=np.ones(nt),
-        reinserted_count=np.ones(nt), center_sum_speed=np.ones((nb, nrho)),
-        wall_sum_speed=np.ones((nb, nrho)), phi_edges=np.linspace(0, 0.5, nphi + 1),
-        grid_n=np.ones((nb, nrho, nphi)), grid_sum_v=np.ones((nb, nrho, nphi, 3)),
-        grid_sum_speed=np.ones((nb, nrho, nphi)),
-        **{k: np.ones((nb, nrho)) for k in ("wallc_n", "wallc_sum_ratio", "wallc_sliding",
-                                             "wallc_sum_fn")},
-        final_position=np.zeros((ng, 3)), final_velocity=np.zeros((ng, 3)),
-        grain_radius=np.full(ng, 0.005))
+    res = hopper_result(config_from_params(t.params))
     path = write_atomic(result_to_dataset(res, t.params, t.coords, t.name),
                         tmp_path / f"{t.name}.nc")
     assert check_task_file(path, t) is None
