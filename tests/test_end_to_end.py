@@ -68,3 +68,27 @@ def test_second_run_reuses_every_task(tiny_run, capsys):
     assert "0 ran, 4 skipped" in out
     # the one figure the tiny grid cannot give is named, with the reason
     assert "hopper: design_chart.png not drawn: the grid does not sweep both alpha" in err
+
+
+def test_export_writes_every_real_task_for_paraview(tiny_run):
+    """`hopper export` on the real tasks: the grains (200, at the end of the run) and the
+    speed map read back as the task files and the analysis hold them."""
+    pytest.importorskip("pyevtk", reason="the optional 'vtk' extra (pyevtk) is not installed")
+    from vtkread import read_vtk_xml
+    from workflow import analysis
+
+    root, _ = tiny_run
+    assert main(["export", STUDY, "--output", str(root.parent)]) == 0
+    tasks = sorted((root / "tasks").glob("*.nc"))
+    assert len(list((root / "export").iterdir())) == 2 * len(tasks) == 8
+    for f in tasks:
+        ds = xr.load_dataset(f).squeeze(drop=True)
+        _, grains = read_vtk_xml(root / "export" / f"{f.stem}.grains.vtu")
+        assert grains["Points/points"].shape == (200, 3)
+        assert np.array_equal(grains["Points/points"], ds["final_position"].values)
+        assert np.array_equal(grains["PointData/velocity"], ds["final_velocity"].values)
+        _, field = read_vtk_xml(root / "export" / f"{f.stem}.field.vtr")
+        speed = analysis.speed_field(ds)["speed_field"].transpose("r", "z")
+        got = field["CellData/speed_field"].reshape(ds.sizes["z"], ds.sizes["r"]).T
+        assert np.array_equal(got, speed.values, equal_nan=True)
+        assert np.isfinite(got).sum() > 10

@@ -5,6 +5,8 @@
     hopper plan STUDY.toml [--output DIR]          tasks, their state, estimated cost
     hopper analyze STUDY.toml [--output DIR]       tables from the cube
     hopper plot STUDY.toml [--output DIR]          figures from the cube
+    hopper export STUDY.toml [--task NAME] [--output DIR] [--force]
+                                                   VTK files of the done tasks (ParaView)
     hopper bench [--grains N] [--integrator I] [--dt S] [--json]
                                                    engine throughput on the standard hopper case
 
@@ -83,6 +85,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = study_cmd("plot", "draw the figures from the cube")
     p.set_defaults(func=_cmd_plot)
+
+    p = study_cmd("export", "write VTK files for ParaView of the done tasks: the grains at the "
+                            "end of the run (.grains.vtu) and the (r, z) speed map "
+                            "(.field.vtr), in DIR/<name>/export/; needs the optional extra "
+                            "'vtk' (pip install \"hopperflow[vtk]\")")
+    p.add_argument("--task", metavar="NAME",
+                   help="only this task (a name as `hopper plan` lists it; default: every "
+                        "done task)")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite the files of an earlier export")
+    p.set_defaults(func=_cmd_export)
 
     # Listed for `hopper -h` only: main() hands `hopper bench ...` to workflow.run.bench, which
     # parses its own flags (`hopper bench -h`), before this parser runs.
@@ -215,6 +228,18 @@ def _cmd_analyze(args) -> int:
 def _cmd_plot(args) -> int:
     study = load_study(args.study)
     _figures(_cube(study, args.output), Path(args.output) / study.name)
+    return 0
+
+
+def _cmd_export(args) -> int:
+    from .export import export_study
+
+    study = load_study(args.study)
+    skipped = lambda file, reason: print(f"hopper: {file} not written: {reason}",  # noqa: E731
+                                         file=sys.stderr)
+    paths = export_study(study, args.output, task=args.task, force=args.force, skipped=skipped)
+    for p in paths:
+        print(f"[hopper] wrote {p}")
     return 0
 
 
