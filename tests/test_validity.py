@@ -73,13 +73,13 @@ def _study(tmp_path, text):
 
 def test_plan_warns_for_A_1e3_at_2_5e5_and_not_for_the_preset(tmp_path):
     from workflow import format_plan, load_study
-    from workflow.run.task import step_warnings
+    from workflow.run.task import config_from_params, step_warnings
     preset = load_study("studies/paper-fast.toml")
-    assert all(step_warnings(t.params) == [] for t in preset.tasks())
+    assert all(step_warnings(config_from_params(t.params)) == [] for t in preset.tasks())
     assert "warning:" not in format_plan(preset, tmp_path)
     bad = _study(tmp_path, 'name = "bad"\n[grid]\nD = [8]\n[grains]\ncount = 500\n'
                            '[contact]\nA = 1e-3\n[protocol]\nintegrator = "implicit"\n'
                            'dt = 2.5e-5\n')
-    (warning,) = step_warnings(bad.tasks()[0].params)       # contact and wall: one sentence
+    (warning,) = step_warnings(config_from_params(bad.tasks()[0].params))   # one sentence
     assert "A = 0.001 s" in warning and "dt <= 1e-05 s" in warning
     assert f"warning: {warning}" in format_plan(bad, tmp_path)

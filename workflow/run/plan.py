@@ -21,7 +21,7 @@ from .layout import read_failure, study_dir, study_hint, task_paths, task_state
 from .lock import describe as describe_lock, read_lock
 from ..study.study import Study, Task
 from .taskfile import check_task_file, corrupt_copies
-from .task import step_warnings
+from .task import config_from_params, step_warnings
 from .texttable import format_table
 from .timefmt import format_seconds
 
@@ -258,8 +258,8 @@ def format_plan(study: Study, output: str | os.PathLike = "outputs",
     n_corrupt = sum(r.state == "corrupt" for r in rows)
     lock = describe_lock(read_lock(study_dir(study, output)), study_hint(study, output))
     warnings = []
-    for t in study.tasks() or []:
-        warnings += [w for w in step_warnings(t.params) if w not in warnings]
+    for t in study.tasks():
+        warnings += [w for w in step_warnings(config_from_params(t.params)) if w not in warnings]
     head = (f"study {study.name}: {len(rows)} tasks over {' x '.join(study.dims) or 'no grid'} "
             f"({', '.join(f'{n} {s}' for s, n in counts.items())}"
             f"{f', {n_corrupt} corrupt' if n_corrupt else ''}) -> {study_dir(study, output)}\n"

@@ -27,20 +27,19 @@ from .layout import task_files
 COMPONENTS = ["rho", "phi", "theta"]
 
 
-def step_warnings(params: dict) -> list[str]:
+def step_warnings(cfg: HopperConfig) -> list[str]:
     """What the collision tests say of a task's time step (:func:`sim.validity.step_warning`),
     for its grain–grain dashpot (``contact.A``) and its grain–wall one (``wall.A``, as
-    resolved): one sentence per problem, none when the step is validated."""
-    integrator = str(params["protocol.integrator"])
-    dt = float(params["protocol.dt"])
-    grains = {"radius": float(params["grains.radius"]),
-              "density": float(params["grains.density"])}
+    resolved), from its SI configuration (:func:`config_from_params`): one sentence per
+    problem, none when the step is validated."""
+    model = cfg.model
+    grains = {"radius": cfg.radius, "density": cfg.density}
     out = []
-    for key, modulus in (("contact.A", "contact.E"), ("wall.A", "wall.E")):
-        text = step_warning(integrator, dt, float(params[key]), E=float(params[modulus]),
-                            **grains)
+    for label, A, E in (("contact", model.A, model.E),
+                        ("wall", model.wall_value("A"), model.wall_value("E"))):
+        text = step_warning(cfg.integrator, cfg.dt, A, E=E, **grains)
         if text and text not in out:
-            out.append(f"{key}: {text}" if key == "wall.A" else text)
+            out.append(f"wall.A: {text}" if label == "wall" else text)
     return out
 
 
@@ -234,7 +233,7 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
         "z_orifice_m": float(cfg.z_orifice),
         "resumed_from_checkpoint": int(res.resumed),
         # "" when the collision tests validate the step (sim.validity), else why not
-        "step_warning": "; ".join(step_warnings(params)),
+        "step_warning": "; ".join(step_warnings(cfg)),
     })
     attrs.update(phase_timing_attrs(res.phase_timing, cfg.n_grains))
     ds.attrs.update(attrs)
