@@ -6,6 +6,7 @@ Usage::
     python benchmarks/converge.py [--study studies/demo.toml] [--D 8] [--alpha 60]
                                   [--grains 3000] [--duration 0.8] [--dts 5e-6,1e-5]
                                   [--integrator verlet|implicit|gear4] [--seed S]
+                                  [--seeds S1,S2,...]
                                   [--As 1e-4,1e-3,1e-2] [--skip-hopper]
                                   [--reference FILE.nc] [--json FILE]
                                   [--runs-dir DIR] [--no-reference]
@@ -39,6 +40,18 @@ the same steps and the default tolerance (from ``--runs-dir``, or run) instead o
 whether the tolerance changes anything beyond the spread of realisations, apart from what the
 scheme itself does at that step.
 
+``--seeds S1,S2,...`` runs the reference and every candidate once per seed
+(``DIR/<integrator>_<dt>_seed<S>[_tol<TOL>].nc`` with ``--runs-dir``: one file per run), pools
+each scheme's runs (:func:`pool_runs`: their sums concatenated along ``replica`` and pooled by
+``workflow.analysis.pool``, so the seeds' time blocks become the batches of one longer run) and
+compares the pooled runs with the same statistics as one run; a second table gives each seed's
+W, I_MF and exponents, their mean with the standard error from the seed-to-seed scatter
+(:func:`seed_spread`) next to the pooled block error, and Welch's p-value of the per-seed values
+against Gear's. The runs are shared out as with one seed: ``--seeds 1,2 --integrator gear4
+--dts 1e-6 --no-reference`` runs only the Gear runs of seeds 1 and 2, ``--seeds 3 --integrator
+implicit --dts 2.5e-5 --no-reference`` only the candidates of seed 3, and a last call with every
+seed compares them from the files.
+
 The runs are independent realisations (the dynamics is chaotic), so agreement means agreement
 within the statistical errors, not bit for bit.
 """
@@ -54,7 +67,7 @@ from pathlib import Path
 
 import numpy as np
 import xarray as xr
-from scipy.stats import chi2, norm
+from scipy.stats import chi2, norm, ttest_ind
 
 import sim
 from sim.hopper import HopperRun
@@ -175,6 +188,201 @@ def _run_path(runs_dir, integrator, dt, seed=None, tol=None):
     return Path(runs_dir) / f"{integrator}_{dt:g}{tail}.nc"
 
 
+def _candidate(params, integrator, seed=None, tol=None):
+    """The parameters of a candidate run and its label in the tables.
+
+    Parameters
+    ----------
+    params : dict
+        The task's parameters (the reference's).
+    integrator : str
+        The candidate scheme.
+    seed : int, optional
+        Its seed, when not the task's.
+    tol : float, optional
+        Its ``protocol.dashpot_tolerance`` (m/s), when not the default.
+
+    Returns
+    -------
+    dict, str
+        The parameters with ``seed`` and the tolerance set, and e.g. ``"implicit (tol 1e-06)"``.
+    """
+    cand = params if seed is None else dict(params, seed=seed)
+    label = integrator + ("" if seed is None else f" (seed {seed})")
+    if tol is not None:
+        cand = dict(cand, **{"protocol.dashpot_tolerance": tol})
+        label += f" (tol {tol:g})"
+    return cand, label
+
+
+#: the verdict's rule: a scheme passes when none of its p-values against the reference (W, I_MF
+#: on both profiles, the four chi^2) is below this
+PASS_P = 0.01
+#: the seed table's quantities: W, then I_MF and the exponents per profile definition
+SEED_QUANTITIES = ("I_MF", "exponent_center", "exponent_wall")
+
+
+def _seed_runs(params, integrator, dt, seeds, runs_dir, tol=None):
+    """The runs of one scheme at ``dt`` (s), one per seed, each through :func:`_cached_run`
+    (its own file in ``runs_dir``, when given). Returns [(derived dataset, wall time in s)]."""
+    out = []
+    for seed in seeds:
+        cand, _ = _candidate(params, integrator, seed, tol)
+        ds, wall = _cached_run(cand, integrator, dt,
+                               _run_path(runs_dir, integrator, dt, seed, tol))
+        print(f"[converge] {integrator} {dt:g} seed {seed}: {wall:.0f} s", file=sys.stderr,
+              flush=True)
+        out.append((ds, wall))
+    return out
+
+
+def pool_runs(runs):
+    """Several realisations of one scheme as one run.
+
+    The raw sums and counts are concatenated along ``replica`` and pooled with
+    :func:`workflow.analysis.pool`: every run's time blocks become batches of one longer run
+    (the profiles are sum over all blocks of ``sum_v`` / sum of ``n``, an exact recombination,
+    and the batch-means errors run over all the blocks; the realisations are independent, so
+    their blocks are at least as independent as the blocks of one run), and the discharged mass
+    is averaged over the runs (W is the mean of the runs' W, its batch-means error that of the
+    mean series). Then everything is derived again, over the pooled run's default window.
+
+    Parameters
+    ----------
+    runs : sequence of xarray.Dataset
+        Raw or derived datasets of single runs with the same bins, blocks and sample times.
+
+    Returns
+    -------
+    xarray.Dataset
+        The derived pooled run (its ``block`` dimension the runs' blocks end to end). The final
+        grain state (variables on ``grain``) is left out.
+
+    Raises
+    ------
+    ValueError
+        When the runs' bins or sample times differ.
+    """
+    raws = [ds.drop_vars([v for v in ds.data_vars
+                          if v in analysis.DERIVED_VARIABLES or "grain" in ds[v].dims])
+            for ds in runs]
+    cube = xr.concat(raws, dim="replica", join="exact", coords="minimal", compat="override",
+                     combine_attrs="drop_conflicts")
+    return analysis.derive(analysis.pool(cube, "replica"))
+
+
+def _seed_quantities(ds):
+    """{key: (value, block error)} of one derived run: ``flow_rate`` (kg/s), and ``"<q> <profile>"``
+    for q in :data:`SEED_QUANTITIES` (I_MF, the exponents: 1) and each profile definition."""
+    out = {"flow_rate": (float(ds.flow_rate), float(ds.flow_rate_err))}
+    for prof in ds["profile"].values:
+        d = ds.sel(profile=prof)
+        out.update({f"{q} {prof}": (float(d[q]), float(d[q + "_err"])) for q in SEED_QUANTITIES})
+    return out
+
+
+def seed_spread(runs, pooled, reference=None):
+    """The spread of one scheme's realisations, next to its pooled run.
+
+    Parameters
+    ----------
+    runs : sequence of xarray.Dataset
+        The derived single runs, one per seed (n of them).
+    pooled : xarray.Dataset
+        Their pooled run (:func:`pool_runs`).
+    reference : dict, optional
+        The reference's :func:`seed_spread`, for the p-values.
+
+    Returns
+    -------
+    dict
+        Per quantity (``flow_rate`` in kg/s, ``"I_MF grid"``, ``"exponent_center band"``, ... in
+        1): ``values`` (each seed's, in the order of `runs`), ``mean``, ``scatter_err`` (the
+        standard error of the mean from the seed-to-seed scatter, std(ddof=1) / sqrt(n); NaN
+        for n < 2), ``pooled`` and ``pooled_err`` (the pooled run's value and batch-means
+        error); with `reference` also ``p_block`` (two-sided p of pooled minus the reference's
+        pooled, the block errors taken as independent and Gaussian) and ``p_welch`` (Welch's
+        t-test of the per-seed values against the reference's; NaN with fewer than two seeds
+        on either side).
+    """
+    per_seed = [_seed_quantities(ds) for ds in runs]
+    out = {}
+    for key, (value, err) in _seed_quantities(pooled).items():
+        vals = np.array([q[key][0] for q in per_seed])
+        n = vals.size
+        row = {"values": vals.tolist(), "mean": float(vals.mean()),
+               "scatter_err": float(vals.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan,
+               "pooled": value, "pooled_err": err}
+        if reference is not None:
+            ref = reference[key]
+            row["p_block"] = _p_differ(value, err, ref["pooled"], ref["pooled_err"])
+            row["p_welch"] = (float(ttest_ind(vals, ref["values"], equal_var=False).pvalue)
+                              if n > 1 and len(ref["values"]) > 1 else math.nan)
+        out[key] = row
+    return out
+
+
+def smallest_p(row):
+    """The smallest p-value of a row of :func:`_compare` against its reference, over W, I_MF on
+    each profile definition and the centre and wall chi^2 of each: (p, what), e.g.
+    ``(0.04, "W")`` or ``(0.2, "band centre chi2")``."""
+    ps = [(row["flow_rate_p"], "W")]
+    for prof, values in row["profiles"].items():
+        ps.append((values["I_MF_p"], f"I_MF {prof}"))
+        ps += [(c["chi2_p"], f"{prof} {band} chi2")
+               for band, c in row["profiles_vs_gear"][prof].items()]
+    return min(ps, key=lambda t: t[0] if t[0] == t[0] else math.inf)
+
+
+def _main_seeds(a, params, dts, seeds, results):
+    """``--seeds``: every scheme run once per seed, pooled (:func:`pool_runs`) and compared
+    (:func:`_compare`), then the seed table (:func:`seed_spread`) and the verdicts; with
+    ``--no-reference`` only the candidates' runs. Adds ``seeds``, and per row of
+    ``results["runs"]`` the ``seed_walls_s``, the ``spread``, ``smallest_p`` (with
+    ``smallest_p_of``) and ``verdict``, and writes ``--json``."""
+    results["seeds"] = seeds
+    tol = a.dashpot_tolerance
+    label = _candidate(params, a.integrator, None, tol)[1]
+    cands = [(dt, _seed_runs(params, a.integrator, dt, seeds, a.runs_dir, tol)) for dt in dts]
+    if a.no_reference:
+        for dt, runs in cands:
+            for seed, (ds, w) in zip(seeds, runs):
+                print(f"| {label} | {dt:g} | seed {seed} | {w:.0f} s | "
+                      f"W {float(ds.flow_rate):.4g} kg/s |")
+        return
+    ref_runs = _seed_runs(params, "gear4", 1e-6, seeds, a.runs_dir)
+    schemes = [("gear4", 1e-6, ref_runs)] + [(label, dt, runs) for dt, runs in cands]
+    pooled = [pool_runs([ds for ds, _ in runs]) for _, _, runs in schemes]
+    print(f"### Pooled over seeds {', '.join(map(str, seeds))} (wall: the seeds' total)\n")
+    _compare(results, [(name, dt, ds, sum(w for _, w in runs))
+                       for (name, dt, runs), ds in zip(schemes, pooled)], pooled[0])
+    ref_spread = seed_spread([ds for ds, _ in ref_runs], pooled[0])
+    print("\n### Seed by seed: the mean with the error from the scatter, the pooled run with its"
+          " block error, p against Gear by the block errors and by Welch's t-test of the seeds\n")
+    print("| integrator | dt (s) | quantity | per seed | mean (scatter) | pooled (blocks) | "
+          "p: blocks | p: Welch |")
+    print("|---|---|---|---|---|---|---|---|")
+    f = analysis.format_value_err
+    for row, (name, dt, runs), ds in zip(results["runs"], schemes, pooled):
+        first = name == "gear4"
+        spread = ref_spread if first else seed_spread([d for d, _ in runs], ds, ref_spread)
+        row.update(seed_walls_s=[w for _, w in runs], spread=spread)
+        if not first:
+            row["smallest_p"], row["smallest_p_of"] = smallest_p(row)
+            row["verdict"] = "passes" if row["smallest_p"] >= PASS_P else "fails"
+        for key, q in spread.items():
+            ps = ("—", "—") if first else (_fmt_p(q["p_block"]), _fmt_p(q["p_welch"]))
+            print(f"| {name} | {dt:g} | {key} | {', '.join(f'{v:.3f}' for v in q['values'])} | "
+                  f"{f(q['mean'], q['scatter_err'])} | {f(q['pooled'], q['pooled_err'])} | "
+                  f"{ps[0]} | {ps[1]} |")
+    print()
+    for row in results["runs"][1:]:
+        print(f"{row['integrator']} {row['dt']:g} s: smallest p {_fmt_p(row['smallest_p'])} "
+              f"({row['smallest_p_of']}): {row['verdict']} (the rule: every p >= {PASS_P:g})")
+    if a.json:
+        write_text_atomic(a.json, json.dumps(results, indent=1, default=float))
+
+
 def _collisions(params, integrator, dts, As, results):
     R, rho_g = params["grains.radius"], params["grains.density"]
     base = config_from_params(params).model
@@ -215,6 +423,10 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=None,
                     help="the candidates' seed (default: the study's, as the reference's): "
                          "another realisation of the same flow")
+    ap.add_argument("--seeds", default=None,
+                    help="comma-separated seeds: the reference and every candidate run once "
+                         "per seed, each scheme's runs pooled and the pooled runs compared, "
+                         "with the seed-to-seed spread")
     ap.add_argument("--As", default=None,
                     help="dashpot times A (s) of the collision tests (default: the study's)")
     ap.add_argument("--skip-hopper", action="store_true", help="only the collisions")
@@ -238,6 +450,12 @@ def main(argv=None):
         ap.error("--dashpot-tolerance needs --integrator implicit")
     if a.versus_default_tolerance and (a.dashpot_tolerance is None or a.no_reference):
         ap.error("--versus-default-tolerance needs --dashpot-tolerance (and a comparison)")
+    seeds = [int(x) for x in a.seeds.split(",") if x.strip()] if a.seeds else []
+    if seeds and (a.seed is not None or a.reference or a.versus_default_tolerance):
+        ap.error("--seeds replaces --seed and --reference, and does not take "
+                 "--versus-default-tolerance")
+    if seeds and a.integrator == "gear4" and not a.no_reference:
+        ap.error("--seeds with --integrator gear4 only runs the reference (--no-reference)")
     study = load_study(a.study)
     params = dict(study.tasks()[0].params)
     params.update({"hopper.D": a.D, "hopper.alpha": a.alpha, "grains.count": a.grains,
@@ -255,14 +473,13 @@ def main(argv=None):
 
     print(f"## Hopper task D = {a.D:g}R, alpha = {a.alpha:g} deg, {a.grains} grains, "
           f"{a.duration} s of flow\n")
+    if seeds:
+        _main_seeds(a, params, dts, seeds, results)
+        return 0
     if a.integrator == "gear4" and a.seed is None and dts:
         raise SystemExit("--integrator gear4 is the reference itself: give --seed for another "
                          "realisation")
-    cand = params if a.seed is None else dict(params, seed=a.seed)
-    label = a.integrator + ("" if a.seed is None else f" (seed {a.seed})")
-    if a.dashpot_tolerance is not None:
-        cand = dict(cand, **{"protocol.dashpot_tolerance": a.dashpot_tolerance})
-        label += f" (tol {a.dashpot_tolerance:g})"
+    cand, label = _candidate(params, a.integrator, a.seed, a.dashpot_tolerance)
     runs = []
     for dt in dts:
         ds, w = _cached_run(cand, a.integrator, dt,
