@@ -244,8 +244,10 @@ def pool_runs(runs):
     (the profiles are sum over all blocks of ``sum_v`` / sum of ``n``, an exact recombination,
     and the batch-means errors run over all the blocks; the realisations are independent, so
     their blocks are at least as independent as the blocks of one run), and the discharged mass
-    is averaged over the runs (W is the mean of the runs' W, its batch-means error that of the
-    mean series). Then everything is derived again, over the pooled run's default window.
+    is averaged over the runs (W is the mean of the runs' W; its batch-means error is that of
+    the mean series, cut into as many batches as the pooled run has blocks, each a run's block
+    over the number of runs long). Then everything is derived again, over the pooled run's
+    default window.
 
     Parameters
     ----------
@@ -297,21 +299,24 @@ def seed_spread(runs, pooled, reference=None):
     -------
     dict
         Per quantity (``flow_rate`` in kg/s, ``"I_MF grid"``, ``"exponent_center band"``, ... in
-        1): ``values`` (each seed's, in the order of `runs`), ``mean``, ``scatter_err`` (the
-        standard error of the mean from the seed-to-seed scatter, std(ddof=1) / sqrt(n); NaN
-        for n < 2), ``pooled`` and ``pooled_err`` (the pooled run's value and batch-means
-        error); with `reference` also ``p_block`` (two-sided p of pooled minus the reference's
-        pooled, the block errors taken as independent and Gaussian) and ``p_welch`` (Welch's
-        t-test of the per-seed values against the reference's; NaN with fewer than two seeds
-        on either side).
+        1): ``values`` and ``errors`` (each seed's, with its batch-means error, in the order of
+        `runs`), ``mean``, ``scatter_err`` (the standard error of the mean from the
+        seed-to-seed scatter, std(ddof=1) / sqrt(n); NaN for n < 2), ``mean_err`` (the same
+        mean's error from the seeds' own errors, sqrt(sum err**2) / n: what the scatter should
+        be if each seed's error were right), ``pooled`` and ``pooled_err`` (the pooled run's
+        value and batch-means error); with `reference` also ``p_block`` (two-sided p of pooled
+        minus the reference's pooled, the block errors taken as independent and Gaussian) and
+        ``p_welch`` (Welch's t-test of the per-seed values against the reference's; NaN with
+        fewer than two seeds on either side).
     """
     per_seed = [_seed_quantities(ds) for ds in runs]
     out = {}
     for key, (value, err) in _seed_quantities(pooled).items():
-        vals = np.array([q[key][0] for q in per_seed])
+        vals, errs = (np.array([q[key][i] for q in per_seed]) for i in (0, 1))
         n = vals.size
-        row = {"values": vals.tolist(), "mean": float(vals.mean()),
+        row = {"values": vals.tolist(), "errors": errs.tolist(), "mean": float(vals.mean()),
                "scatter_err": float(vals.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan,
+               "mean_err": float(np.sqrt(np.sum(errs ** 2)) / n),
                "pooled": value, "pooled_err": err}
         if reference is not None:
             ref = reference[key]
@@ -357,11 +362,12 @@ def _main_seeds(a, params, dts, seeds, results):
     _compare(results, [(name, dt, ds, sum(w for _, w in runs))
                        for (name, dt, runs), ds in zip(schemes, pooled)], pooled[0])
     ref_spread = seed_spread([ds for ds, _ in ref_runs], pooled[0])
-    print("\n### Seed by seed: the mean with the error from the scatter, the pooled run with its"
-          " block error, p against Gear by the block errors and by Welch's t-test of the seeds\n")
-    print("| integrator | dt (s) | quantity | per seed | mean (scatter) | pooled (blocks) | "
-          "p: blocks | p: Welch |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("\n### Seed by seed: their mean with the error from their scatter and from their own "
+          "errors, the pooled run with its block error, p against Gear by the block errors and "
+          "by Welch's t-test of the seeds\n")
+    print("| integrator | dt (s) | quantity | per seed | mean (scatter) | mean (seeds' errors) | "
+          "pooled (blocks) | p: blocks | p: Welch |")
+    print("|---|---|---|---|---|---|---|---|---|")
     f = analysis.format_value_err
     for row, (name, dt, runs), ds in zip(results["runs"], schemes, pooled):
         first = name == "gear4"
@@ -373,7 +379,8 @@ def _main_seeds(a, params, dts, seeds, results):
         for key, q in spread.items():
             ps = ("—", "—") if first else (_fmt_p(q["p_block"]), _fmt_p(q["p_welch"]))
             print(f"| {name} | {dt:g} | {key} | {', '.join(f'{v:.3f}' for v in q['values'])} | "
-                  f"{f(q['mean'], q['scatter_err'])} | {f(q['pooled'], q['pooled_err'])} | "
+                  f"{f(q['mean'], q['scatter_err'])} | {f(q['mean'], q['mean_err'])} | "
+                  f"{f(q['pooled'], q['pooled_err'])} | "
                   f"{ps[0]} | {ps[1]} |")
     print()
     for row in results["runs"][1:]:

@@ -168,6 +168,7 @@ def test_seed_spread_on_a_known_case(cv):
     assert w["values"] == pytest.approx([1.0, 1.2, 1.4]) and w["mean"] == pytest.approx(1.2)
     assert w["scatter_err"] == pytest.approx(0.2 / np.sqrt(3))       # std(ddof=1) / sqrt(n)
     assert ref["I_MF grid"]["scatter_err"] == pytest.approx(0.01 / np.sqrt(3))
+    assert w["mean_err"] == pytest.approx(0.05 / np.sqrt(3))        # sqrt(3 * 0.05**2) / 3
     assert w["pooled"] == 1.2 and w["pooled_err"] == 0.05 and "p_welch" not in w
     other = cv.seed_spread(runs(1.2), _derived().assign(flow_rate=1.4, flow_rate_err=0.05), ref)
     # Welch: t = 0.2 / sqrt(2 * 0.04 / 3) = 1.2247 with 4 degrees of freedom
