@@ -10,6 +10,8 @@ import numpy as np
 import xarray as xr
 
 COMPONENTS = ["rho", "phi", "theta"]
+DT = 1e-5          #: s, protocol.dt of a dataset with a solid fraction
+BAND_WIDTH = 2.0   #: R, bins.band_width of a dataset with a solid fraction
 
 
 def power_law(amplitude: float, exponent: float, rho_ref: float = 0.1):
@@ -48,7 +50,7 @@ def make_raw(v_center=None, v_wall=None, *, D=(8.0,), alpha=(60.0,), extra=None,
              rho_top=None, empty_blocks=None, noise=0.0, seed=0, angle_deg=20.0,
              field_speed=None, cell=0.01, n_r=12, n_z=30, flow=None, duration=4.0,
              sample_interval=0.005, mass_noise=0.0, radius=0.005, density=8000.0,
-             average_start=1.0):
+             average_start=1.0, solid_fraction=None):
     """A raw dataset / cube with known profiles.
 
     Parameters
@@ -77,6 +79,13 @@ def make_raw(v_center=None, v_wall=None, *, D=(8.0,), alpha=(60.0,), extra=None,
     flow : callable(D, alpha) -> kg s-1, optional
         Discharge rate (default 1 kg/s); the series is W t plus a random walk of
         `mass_noise` kg per sqrt(s).
+    solid_fraction : callable(rho, D, alpha) -> solid fraction, optional
+        A bed of this time-averaged solid fraction (1): the counts of each band become
+        solid fraction x band volume x snapshots per block / grain volume (zero where
+        `rho_top` or `empty_blocks` empty them; `count` is then unused), and the dataset
+        carries the sampling parameters the analysis needs to recover it. Without it the
+        counts are `count` everywhere and the sampling parameters are left out (the
+        analysis then has no solid fraction).
     """
     rng = np.random.default_rng(seed)
     v_center = v_center or power_law(0.05, 2.0)
@@ -98,10 +107,21 @@ def make_raw(v_center=None, v_wall=None, *, D=(8.0,), alpha=(60.0,), extra=None,
     order = ["D", "alpha", *(extra or {}), "block", "rho"]
     counts = counts.transpose(*order).drop_vars(list(counts.coords))
     direction = _direction(angle_deg)
+    attrs = {"grains.radius": radius, "grains.density": density,
+             "protocol.average_start": average_start, "Conventions": "CF-1.10"}
+    by_band = {"center": counts, "wall": counts}
+    if solid_fraction is not None:
+        attrs.update({"protocol.dt": DT, "protocol.sample_interval": sample_interval,
+                      "protocol.duration": duration, "bins.blocks": n_blocks,
+                      "bins.band_width": BAND_WIDTH, "grains.polydispersity": 0.0})
+        skeleton = xr.Dataset(coords={**grid, "block": np.arange(n_blocks), "rho": rho_c},
+                              attrs=attrs)
+        skeleton["rho_bnds"] = (("rho", "nv"), _bounds(rho_c, rho_width))
+        by_band = _bed_counts(solid_fraction(rho, Dg, ag), counts, skeleton, n_blocks, order)
     data = {}
     for band, fn in (("center", v_center), ("wall", v_wall)):
         speed = fn(rho, Dg, ag).drop_vars(["rho", "D", "alpha"], errors="ignore")
-        n, s = _band(speed, counts, n_blocks, noise, rng, direction)
+        n, s = _band(speed, by_band[band], n_blocks, noise, rng, direction)
         data[f"{band}_n"] = n.transpose(*order)
         data[f"{band}_sum_v"] = s.transpose(*order, "component")
         data[f"{band}_sum_v2"] = (s ** 2 / n.where(n > 0, 1)).transpose(*order, "component")
@@ -115,9 +135,21 @@ def make_raw(v_center=None, v_wall=None, *, D=(8.0,), alpha=(60.0,), extra=None,
     ds["rho_bnds"] = (("rho", "nv"), _bounds(rho_c, rho_width))
     ds["r_bnds"] = (("r", "nv"), _bounds(r_c, cell))
     ds["z_bnds"] = (("z", "nv"), _bounds(z_c, cell))
-    ds.attrs.update({"grains.radius": radius, "grains.density": density,
-                     "protocol.average_start": average_start, "Conventions": "CF-1.10"})
+    ds.attrs.update(attrs)
     return ds
+
+
+def _bed_counts(fraction, counts, skeleton, n_blocks, order):
+    """Counts per band of a bed of solid fraction `fraction` (1, over rho and the grid):
+    fraction x region volume x snapshots per block / grain volume where `counts` > 0."""
+    from workflow import analysis
+
+    per_block = analysis.snapshots(skeleton) / n_blocks / analysis.grain_volume(skeleton)
+    volumes = analysis.region_volumes(skeleton)
+    fraction = fraction.drop_vars(["rho", "D", "alpha"], errors="ignore")
+    return {band: ((counts > 0) * fraction * volumes[band].drop_vars(list(volumes[band].coords))
+                   * per_block).transpose(*order)
+            for band in ("center", "wall")}
 
 
 def _field(field_speed, Dg, ag, ones, count, cell, n_r, n_z, direction, extra):

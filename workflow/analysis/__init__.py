@@ -22,16 +22,20 @@ Conventions (see the README, section Analysis):
   SE = std(ddof=1) / sqrt(number of blocks with data); NaN with fewer than 2 such blocks).
 * Default rho window (for I_MF and the exponents), see :func:`default_window`:
   ``rho_min = rho_o + 3 * bin width`` with ``rho_o = (D R / 2) / cos(alpha)`` the distance from
-  the vertex to the orifice rim, ``rho_max = 0.8 * (largest rho where both bands have data in at
-  least half of the blocks)``.  Every function takes ``rho_min`` / ``rho_max`` (m) to override.
+  the vertex to the orifice rim, ``rho_max`` = the lower of ``0.8 * (largest rho where both
+  bands have data in at least half of the blocks)`` and the top of the dense bed (the solid
+  fraction of :func:`solid_fraction` above half its dense value); none (NaN, with the reason in
+  ``window_note``) for a dilute bed or fewer than 4 bins.  Every function takes ``rho_min`` /
+  ``rho_max`` (m) to override.
 """
 
 # The modules, one job each (what the sections of one module were): params (the grid, the
 # task parameters, bins), speeds (band and grid speed profiles, I_LMF), field (the (r, z)
-# speed map), window (the rho window), indices (I_MF, I_LMF at the window's ends), powerlaw
-# (the exponents), wall (the wall-contact diagnostic), flowrate (flow rate, clog, Beverloo),
-# pooling (replicas into blocks), derived (derive: everything at once), notation (1.868(3)),
-# compare (z-scores of two profiles); and on top of them convergence, design_chart, tables.
+# speed map), density (the solid fraction along rho), window (the rho window), indices (I_MF,
+# I_LMF at the window's ends), powerlaw (the exponents), wall (the wall-contact diagnostic),
+# flowrate (flow rate, clog, Beverloo), pooling (replicas into blocks), derived (derive:
+# everything at once), notation (1.868(3)), compare (z-scores of two profiles); and on top of
+# them convergence, design_chart, tables.
 from __future__ import annotations
 
 from .params import (BANDS, BLOCK, COMPONENT, DEFAULT_RADIUS, INTERNAL_DIMS, PHI, PROFILE,
@@ -39,8 +43,11 @@ from .params import (BANDS, BLOCK, COMPONENT, DEFAULT_RADIUS, INTERNAL_DIMS, PHI
 from .speeds import (band_profile, block_speed, grid_column_sums, has_raw, local_mass_flow_index,
                      mean_speed_view, profile_definitions, profiles)
 from .field import speed_field
-from .window import (COVERAGE_FRACTION, WINDOW_SKIP_BINS, WINDOW_TOP_FRACTION, default_window,
-                     in_window, resolve_window, window_dataset)
+from .density import grain_volume, region_volumes, snapshots, solid_fraction
+from .window import (COVERAGE_FRACTION, DENSE_FRACTION, DENSE_REFERENCE_PART,
+                     DILUTE_SOLID_FRACTION, MIN_WINDOW_BINS, WINDOW_SKIP_BINS, WINDOW_TOP_FRACTION,
+                     default_window, dense_window, in_window, resolve_window, window_dataset,
+                     window_variables)
 from .indices import (MASS_FLOW_FLAGS, MASS_FLOW_THRESHOLD, ilmf_window_ends, imf_window_scan,
                       mass_flow_flag, mass_flow_index, window_ends)
 from .powerlaw import exponents, fit_power_law
@@ -54,11 +61,14 @@ from .notation import format_value_err
 __all__ = [
     "BLOCK", "COMPONENT", "BANDS", "PHI", "PROFILE", "PROFILES", "INTERNAL_DIMS", "DEFAULT_RADIUS",
     "DEFAULT_DENSITY", "BULK_FRACTION", "GRAVITY", "MASS_FLOW_THRESHOLD", "WINDOW_SKIP_BINS",
-    "WINDOW_TOP_FRACTION", "COVERAGE_FRACTION", "DEFAULT_FLOW_BLOCKS", "CLOG_TIME",
+    "WINDOW_TOP_FRACTION", "COVERAGE_FRACTION", "DENSE_FRACTION", "DENSE_REFERENCE_PART",
+    "DILUTE_SOLID_FRACTION", "MIN_WINDOW_BINS", "DEFAULT_FLOW_BLOCKS", "CLOG_TIME",
     "MASS_FLOW_FLAGS", "DERIVED_VARIABLES", "grid_dims", "parameter", "orifice_distance",
     "bin_width", "has_raw", "grid_column_sums", "profile_definitions", "mean_speed_view",
     "block_speed", "band_profile", "profiles", "local_mass_flow_index", "neighbour_sum",
-    "speed_field", "default_window", "resolve_window", "window_dataset", "in_window",
+    "speed_field", "grain_volume", "region_volumes", "snapshots", "solid_fraction",
+    "default_window", "dense_window", "window_variables", "resolve_window", "window_dataset",
+    "in_window",
     "mass_flow_flag", "mass_flow_index", "imf_window_scan", "fit_power_law", "exponents",
     "window_ends", "ilmf_window_ends", "wall_friction", "fit_flow_rate", "flow_rate", "clog_time",
     "flow_stop", "beverloo_rate", "beverloo_fit", "pool", "derive", "format_value_err"

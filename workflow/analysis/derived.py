@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import xarray as xr
 
+from .density import solid_fraction
 from .field import speed_field
 from .flowrate import flow_rate, flow_stop
 from .indices import ilmf_window_ends, mass_flow_index
@@ -10,7 +11,7 @@ from .params import BANDS
 from .powerlaw import exponents
 from .speeds import has_raw, profiles
 from .wall import wall_friction
-from .window import resolve_window, window_dataset
+from .window import window_variables
 
 DERIVED_VARIABLES = (
     "v_center", "v_center_err", "n_center", "v_wall", "v_wall_err", "n_wall",
@@ -18,7 +19,8 @@ DERIVED_VARIABLES = (
     "I_MF", "I_MF_err", "mass_flow", "exponent_center", "exponent_center_err",
     "exponent_wall", "exponent_wall_err", "flow_rate", "flow_rate_err", "I_LMF_low",
     "I_LMF_top", "wall_mobilised_friction", "wall_sliding_fraction", "wall_contacts",
-    "flow_stopped_at",
+    "flow_stopped_at", "dense_rho_max", "window_note", "solid_fraction_center",
+    "solid_fraction_wall",
 )
 
 
@@ -38,16 +40,22 @@ def derive(raw: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
     xarray.Dataset
         `raw` plus ``v_center``, ``v_wall``, ``*_err``, ``n_center``, ``n_wall`` and
         ``I_LMF`` (grid..., rho); ``speed_field``, ``n_field`` (grid..., r, z);
-        ``fit_rho_min``, ``fit_rho_max``, ``I_MF``, ``I_MF_err``, ``mass_flow``,
+        ``fit_rho_min``, ``fit_rho_max``, ``dense_rho_max`` (m), ``window_note`` (str: why a
+        case has no default window, NaN values), ``I_MF``, ``I_MF_err``, ``mass_flow``,
         ``exponent_center``, ``exponent_wall`` (+ ``_err``), ``flow_rate``,
-        ``flow_rate_err``, ``flow_stopped_at`` (grid...).
+        ``flow_rate_err``, ``flow_stopped_at`` (grid...); ``solid_fraction_center``,
+        ``solid_fraction_wall`` (grid..., rho) where the counts give them.
     """
     out = raw.drop_vars([v for v in DERIVED_VARIABLES if v in raw.data_vars])
     parts = []
     if all(has_raw(raw, b) or f"v_{b}" in raw for b in BANDS):
-        lo, hi = resolve_window(raw, rho_min, rho_max)
-        parts += [profiles(raw), window_dataset(lo, hi), mass_flow_index(raw, lo, hi),
+        window = window_variables(raw, rho_min, rho_max)
+        lo, hi = window["fit_rho_min"], window["fit_rho_max"]
+        parts += [profiles(raw), window, mass_flow_index(raw, lo, hi),
                   exponents(raw, lo, hi), ilmf_window_ends(raw, lo, hi)]
+        fraction = solid_fraction(raw)
+        if fraction is not None:
+            parts.append(fraction)
     parts.append(wall_friction(raw))
     if has_raw(raw, "field"):
         parts.append(speed_field(raw))

@@ -128,7 +128,25 @@ _PROFILE_NOTE = (" Profiles: grid = the paper's (rho, phi) grid (axis and wall c
 
 
 def _window_columns() -> list[tuple]:
-    return [(_header(n), lambda r, n=n: f"{r[n]:.3f}") for n in ("fit_rho_min", "fit_rho_max")]
+    return [(_header(n), lambda r, n=n: f"{r[n]:.3f}" if np.isfinite(r[n]) else "—")
+            for n in ("fit_rho_min", "fit_rho_max")]
+
+
+def _noted(ds: xr.Dataset) -> bool:
+    """Whether a case of ``ds`` has no default window (a non-empty ``window_note``)."""
+    return "window_note" in ds and bool((ds["window_note"].astype(str) != "").any())
+
+
+def _note_parts(ds: xr.Dataset, columns: list[tuple]) -> tuple[list[str], list[tuple], str]:
+    """For a table of ``ds``: the extra variable, the value ``columns`` with a case's
+    ``window_note`` in place of its numbers, and the note that says so (nothing added when
+    every case has its window)."""
+    if not _noted(ds):
+        return [], columns, ""
+    note = (" Where a case has no dense default window (docs/analysis.md, the default window), "
+            "the reason stands in place of its numbers.")
+    noted = [(head, lambda r, fn=fn: str(r["window_note"]) or fn(r)) for head, fn in columns]
+    return ["window_note"], noted, note
 
 
 def _clogged(ds: xr.Dataset) -> bool:
@@ -155,12 +173,13 @@ def exponents_table(ds: xr.Dataset) -> tuple[list[dict], str]:
              "exponent_wall", "exponent_wall_err"]
     dims = _table_dims(ds, "exponent_center")
     clog_vars, clog_cols, clog_note = _clog_parts(ds)
-    rows = table_rows(ds, names + clog_vars, dims)
-    cols = _label_columns(dims) + _window_columns() + [
-        _pair("exponent_center", "n centre"), _pair("exponent_wall", "n wall")] + clog_cols
+    note_vars, values, window_note = _note_parts(
+        ds, [_pair("exponent_center", "n centre"), _pair("exponent_wall", "n wall")])
+    rows = table_rows(ds, names + note_vars + clog_vars, dims)
+    cols = _label_columns(dims) + _window_columns() + values + clog_cols
     note = ("Exponents n of v ~ rho^-n from weighted least squares on log v over the window "
             "[fit_rho_min, fit_rho_max]; incompressible flow gives n = 2."
-            + (_PROFILE_NOTE if analysis.PROFILE in dims else "") + clog_note)
+            + (_PROFILE_NOTE if analysis.PROFILE in dims else "") + window_note + clog_note)
     return rows, _markdown("Power-law exponents of the velocity profiles", note, rows, cols)
 
 
@@ -168,17 +187,18 @@ def imf_table(ds: xr.Dataset) -> tuple[list[dict], str]:
     """Rows and Markdown of the classic mass flow index with its regime label."""
     dims = _table_dims(ds, "I_MF")
     clog_vars, clog_cols, clog_note = _clog_parts(ds)
+    note_vars, values, window_note = _note_parts(ds, [_pair("I_MF")])
     rows = table_rows(ds, ["fit_rho_min", "fit_rho_max", "I_MF", "I_MF_err", "mass_flow"]
-                      + clog_vars, dims)
+                      + note_vars + clog_vars, dims)
     for r in rows:
         r["regime"] = _REGIME.get(int(r.pop("mass_flow", -1)), "undetermined")
         if np.isfinite(r.get("flow_stopped_at", np.nan)):
             r["regime"] = "none (clogged)"
-    cols = _label_columns(dims) + _window_columns() + [
-        _pair("I_MF"), ("regime", lambda r: r["regime"])] + clog_cols
+    cols = _label_columns(dims) + _window_columns() + values + [
+        ("regime", lambda r: r["regime"])] + clog_cols
     note = ("I_MF = <v_wall>/<v_center>, means over the rho bins of the window; mass flow if "
             f"I_MF >= {analysis.MASS_FLOW_THRESHOLD}, funnel flow otherwise."
-            + (_PROFILE_NOTE if analysis.PROFILE in dims else "") + clog_note)
+            + (_PROFILE_NOTE if analysis.PROFILE in dims else "") + window_note + clog_note)
     return rows, _markdown("Mass flow index", note, rows, cols)
 
 

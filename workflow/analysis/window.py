@@ -1,15 +1,24 @@
-"""The rho window of I_MF and the exponent fits: the default (clear of the orifice and of the
-free surface), the window actually used, and its mask and variables."""
+"""The rho window of I_MF and the exponent fits: the default (clear of the orifice, of the
+free surface and of the dilute part of the bed), the reason a case has none, the window
+actually used, and its mask and variables."""
 from __future__ import annotations
 
+import numpy as np
 import xarray as xr
 
-from .params import BANDS, BLOCK, bin_width, orifice_distance
+from .density import solid_fraction
+from .params import BANDS, BLOCK, PROFILE, bin_width, orifice_distance
 from .speeds import _raw, has_raw
 
 WINDOW_SKIP_BINS = 3  #: default window starts this many rho bins above the orifice rim
 WINDOW_TOP_FRACTION = 0.8  #: default window ends at this fraction of the covered rho range
 COVERAGE_FRACTION = 0.5  #: a rho bin is covered if both bands have data in this many blocks
+DENSE_FRACTION = 0.5  #: the dense bed ends below this fraction of its dense solid fraction
+DENSE_REFERENCE_PART = 0.5  #: the dense value: median over this lower part of the range
+DILUTE_SOLID_FRACTION = 0.3  #: a bed whose dense value is below this solid fraction is dilute
+MIN_WINDOW_BINS = 4  #: fewer rho bins in the default window: no window, NaN and a note
+#: the variables of the window in a derived dataset
+WINDOW_VARIABLES = ("fit_rho_min", "fit_rho_max", "dense_rho_max", "window_note")
 
 
 def _coverage(ds: xr.Dataset) -> xr.DataArray:
@@ -27,18 +36,71 @@ def _coverage(ds: xr.Dataset) -> xr.DataArray:
     return ok
 
 
-def default_window(ds: xr.Dataset) -> tuple[xr.DataArray, xr.DataArray]:
-    """Default rho window (m) for I_MF and the exponent fits.
-
-    ``rho_min = rho_o + 3 * (rho bin width)`` with ``rho_o = (D R / 2)/cos(alpha)`` (clear of
-    the orifice); where D or alpha is unknown, 3 bins above the first covered bin.
-    ``rho_max = 0.8 * (largest rho covered by both bands in at least half of the blocks)``
-    (clear of the free surface).
+def _dense_top(ds: xr.Dataset, rho_min: xr.DataArray, covered_top: xr.DataArray
+               ) -> tuple[xr.DataArray, xr.DataArray]:
+    """The top of the dense bed and its dense value, dims (grid...).
 
     Returns
     -------
-    rho_min, rho_max : xarray.DataArray
-        In m, broadcast over the grid dimensions.
+    top : xarray.DataArray
+        Centre (m) of the last rho bin, going up from ``rho_min``, before the solid fraction of
+        the axis or of the wall region falls below :data:`DENSE_FRACTION` of its dense value;
+        NaN where the first bin is already below, +inf where the solid fraction is unknown.
+    dense : xarray.DataArray
+        The bed's dense solid fraction (1), the smaller of the two regions' dense values: the
+        median over the bins from ``rho_min`` up to :data:`DENSE_REFERENCE_PART` of the way
+        to ``covered_top`` (m; the highest over the profile definitions).
+    """
+    frac = solid_fraction(ds)
+    if frac is None:
+        return xr.DataArray(np.inf), xr.DataArray(np.nan)
+    rho = ds["rho"].astype(float)
+    if PROFILE in covered_top.dims:
+        covered_top = covered_top.max(PROFILE)
+    above = rho >= rho_min
+    lower = above & (rho <= rho_min + DENSE_REFERENCE_PART * (covered_top - rho_min))
+    dense, refs = True, []
+    for region in BANDS:
+        nu = frac[f"solid_fraction_{region}"]
+        refs.append(nu.where(lower).median("rho"))
+        dense = dense & (nu >= DENSE_FRACTION * refs[-1])
+    run = above & ((above & ~dense).cumsum("rho") == 0)
+    known = refs[0].notnull() & refs[1].notnull()
+    top = xr.where(known, rho.where(run).max("rho"), np.inf)
+    return top, np.minimum(refs[0], refs[1]).where(known)
+
+
+def _note(has_data: bool, dense: float, bins: int, shallow: bool) -> str:
+    """The reason a case has no default window ("" where it has one)."""
+    if not has_data:
+        return "no samples"
+    if dense < DILUTE_SOLID_FRACTION:
+        return (f"dilute: no dense window (solid fraction {dense:.2f} < "
+                f"{DILUTE_SOLID_FRACTION:g})")
+    if bins < MIN_WINDOW_BINS:
+        what = "dense bed too shallow" if shallow else "window too short"
+        return f"{what}: {bins} rho bins (< {MIN_WINDOW_BINS})"
+    return ""
+
+
+def dense_window(ds: xr.Dataset) -> xr.Dataset:
+    """The default rho window (the rules: :func:`default_window`), the top of the dense bed
+    and the reason a case has no window.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Raw dataset or cube (or derived profiles, for the coverage rule alone).
+
+    Returns
+    -------
+    xarray.Dataset
+        ``fit_rho_min`` (m, dims (grid...)), ``fit_rho_max`` (m, dims (grid..., [profile]);
+        NaN where the case has no window), ``dense_rho_max`` (m, dims (grid...): the top of the
+        dense bed; NaN where unknown or below ``rho_min``) and ``window_note`` (str, dims
+        (grid...): ``""`` where the case has a window, else ``"no samples"``, ``"dilute: no
+        dense window (solid fraction 0.12 < 0.3)"``, ``"dense bed too shallow: 2 rho bins
+        (< 4)"`` or ``"window too short: 2 rho bins (< 4)"``).
     """
     width = bin_width(ds, "rho")
     covered = _coverage(ds)
@@ -47,25 +109,100 @@ def default_window(ds: xr.Dataset) -> tuple[xr.DataArray, xr.DataArray]:
     rho_o = orifice_distance(ds)
     rho_o = xr.where(rho_o.notnull(), rho_o, first)
     rho_min = rho_o + WINDOW_SKIP_BINS * width
-    rho_max = WINDOW_TOP_FRACTION * rho.where(covered).max("rho")
-    return rho_min, rho_max
+    covered_top = rho.where(covered).max("rho")
+    top, dense = _dense_top(ds, rho_min, covered_top)
+    rho_max = np.minimum(WINDOW_TOP_FRACTION * covered_top, top)
+    bins = in_window(rho, rho_min, rho_max).sum("rho")
+    has_data = covered.any("rho")
+    shallow = ~(top >= WINDOW_TOP_FRACTION * covered_top)      # (NaN top: shallow)
+    if PROFILE in bins.dims:
+        bins, has_data, shallow = bins.min(PROFILE), has_data.any(PROFILE), shallow.any(PROFILE)
+    with np.errstate(invalid="ignore"):          # (NaN dense values: no solid fraction)
+        note = xr.apply_ufunc(np.vectorize(_note, otypes=[object]), has_data, dense, bins,
+                              shallow)
+    order = [d for d in covered.dims if d != "rho"]
+    rho_max, top, note = (v.transpose(*[d for d in order if d in v.dims])
+                          for v in (rho_max, top, note))
+    return xr.Dataset({
+        "fit_rho_min": rho_min, "fit_rho_max": rho_max.where(note == ""),
+        "dense_rho_max": top.where(np.isfinite(top)).assign_attrs(
+            units="m", long_name="top of the dense bed: the last rho bin above fit_rho_min "
+            "before the solid fraction falls below half its dense value"),
+        "window_note": note.astype(str).assign_attrs(
+            long_name="why the case has no default rho window ('' where it has one)"),
+    })
+
+
+def default_window(ds: xr.Dataset) -> tuple[xr.DataArray, xr.DataArray]:
+    """Default rho window (m) for I_MF and the exponent fits.
+
+    * ``rho_min = rho_o + 3 * (rho bin width)`` (:data:`WINDOW_SKIP_BINS`) with
+      ``rho_o = (D R / 2) / cos(alpha)`` (m), clear of the orifice; where D or alpha is
+      unknown, 3 bins above the first covered bin.
+    * ``rho_max`` (m) = the lower of
+
+      - ``0.8 * (largest rho covered by both profiles in at least half of the blocks)``
+        (:data:`WINDOW_TOP_FRACTION`, :data:`COVERAGE_FRACTION`), clear of the free surface;
+      - the top of the dense bed: the centre of the last rho bin, going up from ``rho_min``,
+        before the time-averaged solid fraction (1, :func:`analysis.solid_fraction`: samples x
+        mean grain volume / (snapshots x the region's volume in m3)) of the axis or of the
+        wall region falls below 0.5 (:data:`DENSE_FRACTION`) of its dense value, the median
+        over the lower half (:data:`DENSE_REFERENCE_PART`) of the bins from ``rho_min`` to the
+        largest covered rho. Without the counts or the sampling parameters for a solid
+        fraction, the first rule alone.
+
+    * None (``rho_max`` NaN, so NaN exponents, I_MF and I_LMF at the window's ends) where the
+      bed's dense value, the smaller of the two regions', is below a solid fraction of 0.3
+      (:data:`DILUTE_SOLID_FRACTION`), or where the window holds fewer than 4 rho bins
+      (:data:`MIN_WINDOW_BINS`; the fewest over the profile definitions). The reason is the
+      ``window_note`` of :func:`dense_window`.
+
+    Returns
+    -------
+    rho_min, rho_max : xarray.DataArray
+        In m, broadcast over the grid dimensions (rho_max also over ``profile``).
+    """
+    w = dense_window(ds)
+    return w["fit_rho_min"], w["fit_rho_max"]
+
+
+def _stored_or_default(ds: xr.Dataset) -> xr.Dataset:
+    """The default window: the stored one of a dataset carrying ``fit_rho_min`` /
+    ``fit_rho_max`` (from :func:`derive`) and no raw sums, else :func:`dense_window`."""
+    if not has_raw(ds, "center") and "fit_rho_min" in ds and "fit_rho_max" in ds:
+        return ds[[v for v in WINDOW_VARIABLES if v in ds]]
+    return dense_window(ds)
+
+
+def _resolved(default: xr.Dataset | None, rho_min, rho_max
+              ) -> tuple[xr.DataArray, xr.DataArray]:
+    """Given bounds (m) where given, else those of the ``default`` window."""
+    rho_min = default["fit_rho_min"] if rho_min is None else rho_min
+    rho_max = default["fit_rho_max"] if rho_max is None else rho_max
+    return xr.DataArray(rho_min).astype(float), xr.DataArray(rho_max).astype(float)
 
 
 def resolve_window(ds: xr.Dataset, rho_min=None, rho_max=None
                    ) -> tuple[xr.DataArray, xr.DataArray]:
-    """The window actually used: given bounds (m, float or DataArray) or the defaults.
+    """The window actually used: given bounds (m, float or DataArray) or the defaults
+    (:func:`_stored_or_default`)."""
+    given = rho_min is not None and rho_max is not None
+    return _resolved(None if given else _stored_or_default(ds), rho_min, rho_max)
 
-    A dataset carrying ``fit_rho_min`` / ``fit_rho_max`` (from :func:`derive`) and no raw
-    sums uses those as defaults.
-    """
-    if rho_min is None or rho_max is None:
-        if not has_raw(ds, "center") and "fit_rho_min" in ds and "fit_rho_max" in ds:
-            lo, hi = ds["fit_rho_min"], ds["fit_rho_max"]
-        else:
-            lo, hi = default_window(ds)
-        rho_min = lo if rho_min is None else rho_min
-        rho_max = hi if rho_max is None else rho_max
-    return xr.DataArray(rho_min).astype(float), xr.DataArray(rho_max).astype(float)
+
+def window_variables(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
+    """The window of :func:`resolve_window` as the variables of :data:`WINDOW_VARIABLES`:
+    ``fit_rho_min``, ``fit_rho_max`` (m), and where the dataset gives them ``dense_rho_max``
+    (m) and ``window_note`` (str, dims (grid...)). The note belongs to the default top: it is
+    ``""`` everywhere when ``rho_max`` is given."""
+    default = _stored_or_default(ds)
+    out = window_dataset(*_resolved(default, rho_min, rho_max))
+    for name in ("dense_rho_max", "window_note"):
+        if name in default:
+            out[name] = default[name]
+    if rho_max is not None and "window_note" in out:
+        out["window_note"] = xr.full_like(out["window_note"], "")
+    return out
 
 
 def window_dataset(rho_min: xr.DataArray, rho_max: xr.DataArray) -> xr.Dataset:

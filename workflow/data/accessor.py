@@ -52,8 +52,10 @@ class HopperAccessor:
         return self._ds["I_LMF"]
 
     def window(self) -> xr.Dataset:
-        """The default rho window (m): ``fit_rho_min``, ``fit_rho_max``, dims (grid...)."""
-        return analysis.window_dataset(*analysis.resolve_window(self._ds))
+        """The default rho window (m): ``fit_rho_min``, ``fit_rho_max``, and where known the
+        top of the dense bed ``dense_rho_max`` (m) and ``window_note`` (str: why a case has
+        no window), dims (grid..., [profile]) (:func:`analysis.window_variables`)."""
+        return analysis.window_variables(self._ds)
 
     def imf(self, rho_min=None, rho_max=None) -> xr.Dataset:
         """Classic index I_MF, ``I_MF_err`` and the ``mass_flow`` flag over a rho window (m).

@@ -14,7 +14,8 @@ PAPER_ALPHA = 60.0
 PAPER_D = 8.0
 FIGURE_VARIABLES = ("v_center", "v_wall", "v_center_err", "v_wall_err", "I_LMF", "I_LMF_err",
                     "speed_field", "I_MF", "I_MF_err", "flow_rate", "flow_rate_err",
-                    "fit_rho_min", "fit_rho_max", "flow_stopped_at")
+                    "fit_rho_min", "fit_rho_max", "flow_stopped_at", "dense_rho_max",
+                    "window_note")
 
 
 def _reduce_extra(cube: xr.Dataset) -> tuple[xr.Dataset, list[str]]:
@@ -79,6 +80,26 @@ def _with_data(ds: xr.Dataset, var: str, dim: str, fixed: dict) -> np.ndarray:
     other = [d for d in da.dims if d != dim]
     have = da.notnull().any(other) if other else da.notnull()
     return ds[dim].values[have.values]
+
+
+def profile_cases(ds: xr.Dataset, dim: str, fixed: dict) -> tuple[list[float], dict]:
+    """The cases figures 3 and 4 draw along ``dim`` at ``fixed`` (e.g. ``{"alpha": 60.0}``):
+    every value with a centre profile, less those without a default window.
+
+    Returns
+    -------
+    drawn : list of float
+        The values of ``dim`` to draw.
+    left_out : dict of float to str
+        The values left out, each with its ``window_note`` (e.g. ``"dilute: no dense
+        window (...)"``).
+    """
+    values = [float(v) for v in _with_data(ds, "v_center", dim, fixed)]
+    if "window_note" not in ds:
+        return values, {}
+    notes = {v: str(ds["window_note"].sel({dim: v, **fixed}).values) for v in values}
+    left_out = {v: note for v, note in notes.items() if note}
+    return [v for v in values if v not in left_out], left_out
 
 
 def _nearest(values: np.ndarray, wanted: float | None, default: float) -> float | None:

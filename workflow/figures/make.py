@@ -9,11 +9,12 @@ from matplotlib.figure import Figure
 
 from .. import analysis
 from .convergence import figure_convergence, figure_wall_friction
-from .data import PAPER_ALPHA, PAPER_D, _field_diameters, _nearest, _with_data, figure_data
+from .data import (PAPER_ALPHA, PAPER_D, _field_diameters, _nearest, _with_data, figure_data,
+                   profile_cases)
 from .design_chart import figure_design_chart
 from .field import figure_field
 from .flow_rate import figure_flow_rate
-from .profiles import figure_profiles
+from .profiles import _series_label, figure_profiles
 from .snapshot import figure_snapshot
 from .style import NotDrawn, _style, save_figure
 
@@ -42,7 +43,9 @@ def make_figures(cube: xr.Dataset, figures_dir, figure3_alpha=None, figure4_D=No
         Profile definition of figures 3 and 4 (default the paper's grid).
     skipped : callable, optional
         Called as ``skipped(file name, reason)`` for every figure left out because the cube
-        has no data for it, e.g. ``("design_chart.png", "the grid does not sweep ...")``.
+        has no data for it, e.g. ``("design_chart.png", "the grid does not sweep ...")``, and
+        for every case figures 3 and 4 leave out, e.g. ``("figure3.png (D = 24R)", "dilute:
+        no dense window (...)")``.
 
     Returns
     -------
@@ -53,12 +56,16 @@ def make_figures(cube: xr.Dataset, figures_dir, figure3_alpha=None, figure4_D=No
     out.mkdir(parents=True, exist_ok=True)
     ds, edges, notes = figure_data(cube, profile)
     with _style():
-        figs = _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D, figure2_alpha)
+        figs, cases = _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D,
+                                figure2_alpha)
         figs += [("figure1", _attempt(figure_snapshot, cube)),
                  ("convergence", _attempt(figure_convergence, cube, profile)),
                  ("wall_friction", _attempt(figure_wall_friction, cube)),
                  ("design_chart", _attempt(figure_design_chart, cube))]
         paths = []
+        for name, reason in cases:
+            if skipped is not None:
+                skipped(name, reason)
         for name, fig in figs:
             if isinstance(fig, NotDrawn):
                 if skipped is not None:
@@ -76,13 +83,24 @@ def _attempt(draw: Callable, *args) -> Figure | NotDrawn:
         return e
 
 
+def _profile_figure(name: str, ds, dim: str, fixed: dict, notes, cases: list) -> tuple:
+    """(name, figure 3 or 4 or its :class:`NotDrawn`) over the cases of
+    :func:`data.profile_cases`; appends ``("<name>.png (D = 24R)", reason)`` to ``cases`` for
+    each case left out."""
+    drawn, left_out = profile_cases(ds, dim, fixed)
+    cases += [(f"{name}.png ({_series_label(dim, v)})", r) for v, r in left_out.items()]
+    return name, _attempt(figure_profiles, ds, dim, drawn, fixed, notes, left_out)
+
+
 def _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D, figure2_alpha):
+    """The figures drawn from the derived variables, as (name, figure or NotDrawn), and the
+    cases figures 3 and 4 leave out, as (name, reason)."""
     alpha3 = _nearest(_with_data(ds, "v_center", "alpha", {}), figure3_alpha, PAPER_ALPHA)
     alpha2 = _nearest(_with_data(ds, "speed_field", "alpha", {}),
                       figure2_alpha if figure2_alpha is not None else alpha3, PAPER_ALPHA)
     d4 = _nearest(_with_data(ds, "v_center", "D", {}), figure4_D, PAPER_D)
     no_profiles = NotDrawn("no task has a centre profile (v_center)")
-    figs = []
+    figs, cases = [], []
     if alpha2 is not None:
         ds2 = _with_data(ds, "speed_field", "D", {"alpha": alpha2})
         figs.append(("figure2", _attempt(figure_field, ds, edges, alpha2,
@@ -90,15 +108,12 @@ def _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D, figure2_alp
     else:
         figs.append(("figure2", NotDrawn("no task has a speed field (speed_field)")))
     if alpha3 is not None:
-        d3 = list(_with_data(ds, "v_center", "D", {"alpha": alpha3}))
-        figs.append(("figure3", _attempt(figure_profiles, ds, "D", d3, {"alpha": alpha3},
-                                         notes)))
+        figs.append(_profile_figure("figure3", ds, "D", {"alpha": alpha3}, notes, cases))
     else:
         figs.append(("figure3", no_profiles))
     if d4 is not None:
-        a4 = list(_with_data(ds, "v_center", "alpha", {"D": d4}))
-        figs.append(("figure4", _attempt(figure_profiles, ds, "alpha", a4, {"D": d4}, notes)))
+        figs.append(_profile_figure("figure4", ds, "alpha", {"D": d4}, notes, cases))
     else:
         figs.append(("figure4", no_profiles))
     figs.append(("flow_rate", _attempt(figure_flow_rate, ds, notes)))
-    return figs
+    return figs, cases

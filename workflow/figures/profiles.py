@@ -16,15 +16,17 @@ FADED = 0.35
 
 
 def _profile_series(ds: xr.Dataset, sel: dict):
-    """rho, v_c, v_w, I_LMF, I_LMF_err at one grid point, NaN/<=0 masked, and ``inside``: the
-    bins of the fit window (``fit_rho_min`` <= rho <= ``fit_rho_max``; all when the dataset
-    has no window)."""
+    """rho, v_c, v_w, I_LMF, I_LMF_err at one grid point, NaN/<=0 masked and cut above the
+    dense bed (``dense_rho_max``, where known), and ``inside``: the bins of the fit window
+    (``fit_rho_min`` <= rho <= ``fit_rho_max``; all when the dataset has no window)."""
     p = ds.sel(sel)
     rho = p["rho"].values
     vc, vw = p["v_center"].values, p["v_wall"].values
     ilmf = p["I_LMF"].values
     err = p["I_LMF_err"].values if "I_LMF_err" in p else np.full_like(ilmf, np.nan)
     ok = np.isfinite(vc) & np.isfinite(vw) & (vc > 0) & (vw > 0)
+    if "dense_rho_max" in p:                      # (a NaN top cuts nothing)
+        ok &= ~(rho > float(p["dense_rho_max"]))
     lo = float(p["fit_rho_min"]) if "fit_rho_min" in p else -np.inf
     hi = float(p["fit_rho_max"]) if "fit_rho_max" in p else np.inf
     inside = ~((rho < lo) | (rho > hi))           # a NaN bound excludes nothing
@@ -48,8 +50,17 @@ def _series_label(dim: str, value: float) -> str:
     return f"D = {value:g}R" if dim == "D" else f"α = {value:g}°"
 
 
+def left_out_note(dim: str, left_out: dict) -> str:
+    """Caption text naming the cases a profile figure leaves out, with their reasons
+    (``""`` when none)."""
+    if not left_out:
+        return ""
+    return "left out: " + ", ".join(f"{_series_label(dim, v)} ({reason})"
+                                    for v, reason in left_out.items())
+
+
 def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
-                    notes: list[str] = ()) -> Figure:
+                    notes: list[str] = (), left_out: dict | None = None) -> Figure:
     """Figures 3 and 4: (a) v_c solid, v_w dashed vs rho (log-log), (b) I_LMF vs rho.
     Raises :class:`NotDrawn` when no curve has a positive centre and wall speed.
 
@@ -63,13 +74,19 @@ def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
         Its values to draw.
     fixed : dict
         The other dimension's value, e.g. ``{"alpha": 60.0}``.
+    notes : list of str
+        Title notes.
+    left_out : dict of float to str, optional
+        Values of ``dim`` not drawn, with the reason (:func:`data.profile_cases`); the title
+        names them.
     """
     series = [(v, _profile_series(ds, {dim: v, **fixed})) for v in values]
     series = [(v, s) for v, s in series if s[0].size]
+    left = left_out_note(dim, left_out or {})
     if not series:
         at = ", ".join(_series_label(k, x) for k, x in fixed.items())
         raise NotDrawn(f"no {'D' if dim == 'D' else 'α'} has positive centre and wall speeds "
-                       f"at {at}")
+                       f"at {at}" + (f"; {left}" if left else ""))
     fig = _new_figure(2 * COLUMN_WIDTH, 3.6)
     ax_a, ax_b = fig.subplots(1, 2)
     for color, (v, (rho, vc, vw, ilmf, err, inside)) in zip(_colors(len(series)), series):
@@ -117,5 +134,5 @@ def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
     other = next(iter(fixed))
     main = (f"Velocity profiles at D = {fixed[other]:g}R" if other == "D"
             else f"Velocity profiles at α = {fixed[other]:g}°")
-    _title(fig, main, list(notes))
+    _title(fig, main, list(notes) + ([left] if left else []))
     return fig

@@ -1,0 +1,156 @@
+"""The solid fraction of the bed along rho, near the axis and near the wall, from the stored
+grain-sample counts: the samples of a rho bin's region over the snapshots, times the mean grain
+volume, divided by the volume of the region where a binned grain centre can lie.
+
+The regions are those of the profiles: with the (rho, phi) grid (the paper's), the axis region
+is its first :data:`DENSITY_COLUMNS` polar-angle columns and the wall region its last ones (the
+columns the grid profiles pool); without it, the fixed-width centre and wall bands. Each region
+is cut to where the engine bins a grain centre: inside the cone and above the orifice plane
+``z_o = rho_o sin(alpha)``. No grain centre comes closer to the wall than its radius, and the
+grains touching the wall pack in a layer, so the wall region's solid fraction is not the bed's
+packing (in the demo's dense beds 0.45-0.65 near the wall against 0.45-0.75 on the axis, bin
+by bin); it serves to find where the bed thins out, against its own dense value.
+"""
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from .params import BANDS, BLOCK, DEFAULT_RADIUS, PHI, _edges, orifice_distance, parameter
+
+DENSITY_COLUMNS = 2  #: polar-angle columns of the grid in the axis and in the wall region
+VOLUME_STEPS = 32    #: midpoint-rule steps per rho bin of the region volumes
+DEFAULT_BAND_WIDTH = 2.0  #: R, ``bins.band_width`` when the dataset does not carry it
+
+
+def _sub_rho(ds: xr.Dataset) -> tuple[xr.DataArray, xr.DataArray]:
+    """Midpoints (m) of :data:`VOLUME_STEPS` equal steps across each rho bin, dims (rho, step),
+    and the step length (m), dims (rho,)."""
+    edges = _edges(ds, "rho")
+    step = np.diff(edges) / VOLUME_STEPS
+    frac = (np.arange(VOLUME_STEPS) + 0.5)
+    mid = edges[:-1, None] + step[:, None] * frac[None, :]
+    coords = {"rho": ds["rho"].values}
+    return (xr.DataArray(mid, dims=("rho", "step"), coords=coords),
+            xr.DataArray(step, dims="rho", coords=coords))
+
+
+def _accessible(ds: xr.Dataset, rho: xr.DataArray) -> tuple[xr.DataArray, xr.DataArray]:
+    """The polar angle of the wall phi_w (rad, over the grid) and the largest polar angle
+    (rad) of a binned grain centre at distance ``rho`` (m): inside the cone, above the orifice
+    plane (not cut where D is unknown)."""
+    alpha = parameter(ds, "hopper.alpha", coord="alpha")
+    phi_wall = np.deg2rad(90.0 - alpha)
+    z_o = (orifice_distance(ds) * np.sin(np.deg2rad(alpha))).fillna(0.0)
+    return phi_wall, np.minimum(phi_wall, np.arccos(np.clip(z_o / rho, -1.0, 1.0)))
+
+
+def _volume(rho: xr.DataArray, step: xr.DataArray, phi_lo, phi_hi) -> xr.DataArray:
+    """Volume (m3) per rho bin of the solid of revolution phi_lo(rho) <= phi <= phi_hi(rho)
+    (rad; empty where phi_hi < phi_lo): the integral of 2 pi rho^2 (cos phi_lo - cos phi_hi)
+    over each bin."""
+    ring = 2.0 * np.pi * rho ** 2 * (np.cos(phi_lo) - np.cos(np.maximum(phi_hi, phi_lo)))
+    return ring.sum("step") * step
+
+
+def region_volumes(ds: xr.Dataset) -> dict[str, xr.DataArray]:
+    """Volume (m3) of the axis (``"center"``) and the wall (``"wall"``) region of every rho
+    bin where a binned grain centre can lie, dims (grid..., rho).
+
+    With the (rho, phi) grid: the first and the last :data:`DENSITY_COLUMNS` columns (edges
+    from ``phi_frac_bnds``, fractions of phi_w = 90 deg - alpha); otherwise the centre band
+    (cylindrical radius below ``bins.band_width``) and the wall band (distance to the wall,
+    normal to it, below ``bins.band_width``). Both cut to where the engine bins a grain
+    centre (module docstring).
+    """
+    rho, step = _sub_rho(ds)
+    phi_wall, top = _accessible(ds, rho)
+    if PHI in ds.dims:
+        frac = _edges(ds, PHI)
+        lo = {"center": 0.0, "wall": frac[-1 - DENSITY_COLUMNS] * phi_wall}
+        hi = {"center": np.minimum(frac[DENSITY_COLUMNS] * phi_wall, top), "wall": top}
+    else:
+        radius = parameter(ds, "grains.radius", DEFAULT_RADIUS)
+        width = parameter(ds, "bins.band_width", DEFAULT_BAND_WIDTH) * radius
+        reach = np.arcsin(np.clip(width / rho, 0.0, 1.0))
+        lo = {"center": 0.0, "wall": np.maximum(phi_wall - reach, 0.0)}
+        hi = {"center": np.minimum(reach, top), "wall": top}
+    return {region: _volume(rho, step, lo[region], hi[region]) for region in BANDS}
+
+
+def region_counts(ds: xr.Dataset) -> dict[str, xr.DataArray] | None:
+    """Grain-samples (1) of the axis and the wall region per rho bin, summed over the blocks,
+    dims (grid..., rho); the regions of :func:`region_volumes`. None without the counts."""
+    if PHI in ds.dims and "grid_n" in ds:
+        n = ds["grid_n"].fillna(0)
+        columns = {"center": slice(0, DENSITY_COLUMNS), "wall": slice(-DENSITY_COLUMNS, None)}
+        counts = {r: n.isel({PHI: columns[r]}).sum(PHI) for r in BANDS}
+    elif all(f"{r}_n" in ds for r in BANDS):
+        counts = {r: ds[f"{r}_n"].fillna(0) for r in BANDS}
+    else:
+        return None
+    return {r: c.sum(BLOCK) if BLOCK in c.dims else c for r, c in counts.items()}
+
+
+def _steps(seconds: xr.DataArray, dt: xr.DataArray) -> xr.DataArray:
+    """Time steps in ``seconds`` as the engine counts them (``sim.hopper.HopperConfig.steps``:
+    rounded, at least 1 for a positive interval)."""
+    return xr.where(seconds > 0, np.maximum(1.0, np.round(seconds / dt)), 0.0)
+
+
+def snapshots(ds: xr.Dataset) -> xr.DataArray:
+    """Snapshots (1) behind the counts summed over the blocks, dims (grid...); NaN where the
+    dataset lacks a sampling parameter.
+
+    The engine bins the velocities at flow steps f = k s (k >= 1, s the steps of
+    ``protocol.sample_interval``) with ``f`` at least the steps of ``protocol.average_start``
+    and at most those of ``protocol.duration`` (all with ``protocol.dt``). Pooled replicas
+    (more blocks than ``bins.blocks``) count once per replica.
+    """
+    names = ("protocol.dt", "protocol.sample_interval", "protocol.average_start",
+             "protocol.duration")
+    dt, every, start, duration = (parameter(ds, n) for n in names)
+    every, start, end = (_steps(x, dt) for x in (every, start, duration))
+    first = np.ceil(np.maximum(start, every) / every)
+    count = np.maximum(np.floor(end / every) - first + 1.0, 0.0)
+    blocks = ds.sizes.get(BLOCK, 1)
+    return count * blocks / parameter(ds, "bins.blocks", blocks)
+
+
+def grain_volume(ds: xr.Dataset) -> xr.DataArray:
+    """Mean grain volume (m3): 4/3 pi R^3 (1 + p^2) for radii uniform in R [1 - p, 1 + p]
+    (``grains.radius``, ``grains.polydispersity``)."""
+    radius = parameter(ds, "grains.radius", DEFAULT_RADIUS)
+    p = parameter(ds, "grains.polydispersity", 0.0)
+    return 4.0 / 3.0 * np.pi * radius ** 3 * (1.0 + p ** 2)
+
+
+def solid_fraction(ds: xr.Dataset) -> xr.Dataset | None:
+    """Time-averaged solid fraction of the axis and the wall region per rho bin.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Raw dataset or cube with ``grid_n`` (or ``center_n``, ``wall_n``) and the
+        ``discharged_mass`` series.
+
+    Returns
+    -------
+    xarray.Dataset or None
+        ``solid_fraction_center``, ``solid_fraction_wall`` (1), dims (grid..., rho):
+        samples x mean grain volume / (snapshots x region volume); NaN where the region has
+        no volume or the snapshots are unknown (:func:`snapshots`). None without the counts.
+    """
+    counts = region_counts(ds)
+    if counts is None:
+        return None
+    volumes = region_volumes(ds)
+    per_sample = grain_volume(ds) / snapshots(ds)
+    out = {}
+    for region in BANDS:
+        where = "axis" if region == "center" else "cone wall"
+        frac = counts[region] * per_sample / volumes[region].where(volumes[region] > 0)
+        out[f"solid_fraction_{region}"] = frac.assign_attrs(
+            units="1", long_name=f"solid fraction near the {where} (time average)",
+            cell_methods="time: mean")
+    return xr.Dataset(out)
