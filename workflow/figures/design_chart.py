@@ -70,7 +70,7 @@ def figure_design_chart(cube: xr.Dataset, delta: float = dc.EFFECTIVE_FRICTION_D
     if not analysis.has_raw(cube, "center"):
         raise NotDrawn("the cube has no raw sums (center_n, center_sum_v)")
     chart = dc.chart_data(cube)
-    norm = Normalize(vmin=0.0, vmax=max(1.0, float(np.nanmax(chart["I_MF"].values))))
+    norm = Normalize(vmin=0.0, vmax=max(1.0, float(chart["I_MF"].max())))   # NaN: 1
     fig = _new_figure(2 * COLUMN_WIDTH, 3.2)
     grid = fig.add_gridspec(1, 4, width_ratios=[2, 1, 1, 0.08])
     main = fig.add_subplot(grid[0, 0])
