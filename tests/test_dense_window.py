@@ -121,6 +121,23 @@ def test_the_window_ends_at_the_free_surface(surface, noise):
     assert float(old.squeeze()) > surface + 3 * WIDTH
 
 
+def test_with_the_grid_profiles_the_note_is_over_the_grid_dimensions_only():
+    ds = bed(surface=0.15, D=[8.0, 24.0], dilute_D=24.0)
+    frac = np.linspace(0, 1, 11)
+    ds = ds.assign_coords(phi_frac=0.5 * (frac[1:] + frac[:-1]))
+    ds["phi_frac_bnds"] = (("phi_frac", "nv"), np.stack([frac[:-1], frac[1:]], -1))
+    # the grid's columns with the bands' samples spread evenly: the solid fraction of the
+    # first and the last two columns is not the bed's, but it falls at the same surface
+    ds["grid_n"] = ds["center_n"].expand_dims(phi_frac=ds["phi_frac"].values, axis=-1)
+    ds["grid_sum_v"] = ds["center_sum_v"].expand_dims(phi_frac=ds["phi_frac"].values, axis=-2)
+    w = analysis.dense_window(ds)
+    assert set(w["fit_rho_max"].dims) == {"profile", "D", "alpha"}
+    for name in ("fit_rho_min", "dense_rho_max", "window_note"):
+        assert w[name].dims == ("D", "alpha"), name
+    assert w["window_note"].sel(D=24.0).item().startswith("dilute")
+    assert abs(w["dense_rho_max"].sel(D=8.0).item() - 0.15) <= WIDTH
+
+
 def test_a_dense_bed_keeps_the_coverage_window():
     dense = analysis.derive(bed(D=[8.0, 16.0], alpha=[45.0, 60.0]))
     plain = analysis.derive(make_raw(D=[8.0, 16.0], alpha=[45.0, 60.0], n_r=4, n_z=4,

@@ -106,6 +106,8 @@ def dense_window(ds: xr.Dataset) -> xr.Dataset:
     covered = _coverage(ds)
     rho = ds["rho"].astype(float)
     first = rho.where(covered).min("rho") - 0.5 * width
+    if PROFILE in first.dims:                   # one start for both profile definitions
+        first = first.min(PROFILE)
     rho_o = orifice_distance(ds)
     rho_o = xr.where(rho_o.notnull(), rho_o, first)
     rho_min = rho_o + WINDOW_SKIP_BINS * width
@@ -120,9 +122,9 @@ def dense_window(ds: xr.Dataset) -> xr.Dataset:
     with np.errstate(invalid="ignore"):          # (NaN dense values: no solid fraction)
         note = xr.apply_ufunc(np.vectorize(_note, otypes=[object]), has_data, dense, bins,
                               shallow)
-    order = [d for d in covered.dims if d != "rho"]
-    rho_max, top, note = (v.transpose(*[d for d in order if d in v.dims])
-                          for v in (rho_max, top, note))
+    rho_max = rho_max.transpose(*[d for d in covered.dims if d in rho_max.dims])
+    order = [*rho_min.dims, *[d for d in covered.dims if d not in rho_min.dims]]
+    top, note = (v.transpose(*[d for d in order if d in v.dims]) for v in (top, note))
     return xr.Dataset({
         "fit_rho_min": rho_min, "fit_rho_max": rho_max.where(note == ""),
         "dense_rho_max": top.where(np.isfinite(top)).assign_attrs(
