@@ -138,10 +138,15 @@ def test_with_the_grid_profiles_the_note_is_over_the_grid_dimensions_only():
     assert abs(w["dense_rho_max"].sel(D=8.0).item() - 0.15) <= WIDTH
 
 
-def test_a_dense_bed_keeps_the_coverage_window():
-    dense = analysis.derive(bed(D=[8.0, 16.0], alpha=[45.0, 60.0]))
+@pytest.mark.parametrize("top", [None, 0.16])
+def test_a_dense_bed_keeps_the_coverage_window(top):
+    """A bed dense up to its last sample: today's window, also where the coverage rule makes
+    it short (samples up to 0.16 m: at D = 16R, alpha = 60 deg a window of one bin, while
+    the dense bed holds five above rho_min = 0.11 m)."""
+    rho_top = None if top is None else (lambda D, a: top + 0 * D * a)
+    dense = analysis.derive(bed(D=[8.0, 16.0], alpha=[45.0, 60.0], rho_top=rho_top))
     plain = analysis.derive(make_raw(D=[8.0, 16.0], alpha=[45.0, 60.0], n_r=4, n_z=4,
-                                     duration=2.0, noise=0.02))
+                                     duration=2.0, noise=0.02, rho_top=rho_top))
     for name in ("fit_rho_min", "fit_rho_max"):
         xr.testing.assert_allclose(dense[name], plain[name])
     xr.testing.assert_allclose(dense["I_MF"], plain["I_MF"])
@@ -154,7 +159,7 @@ def test_a_dilute_case_has_no_window_and_says_why():
     fine, dilute = out.sel(D=8.0).squeeze(), out.sel(D=24.0).squeeze()
     assert str(fine["window_note"].values) == ""
     assert str(dilute["window_note"].values) == \
-        f"dilute: no dense window (solid fraction {FALLING:.2f} < 0.3)"
+        f"dilute: no dense window (axis solid fraction {FALLING:.2f} < 0.3)"
     for name in ("fit_rho_max", "I_MF", "I_MF_err", "exponent_center", "exponent_wall",
                  "exponent_center_err", "I_LMF_low", "I_LMF_top"):
         assert np.isnan(dilute[name].values).all(), name
@@ -201,7 +206,7 @@ def test_the_note_survives_netcdf_and_the_accessor(tmp_path):
 # --------------------------------------------------------------------------- tables, figures
 def test_the_tables_print_the_note_in_place_of_the_numbers(tmp_path):
     texts = write_tables(bed(D=[8.0, 24.0], dilute_D=24.0), tmp_path)
-    note = f"dilute: no dense window (solid fraction {FALLING:.2f} < 0.3)"
+    note = f"dilute: no dense window (axis solid fraction {FALLING:.2f} < 0.3)"
     rows = [line for line in texts["exponents"].splitlines() if line.startswith("| 24 |")]
     assert rows == [f"| 24 | 60 | 0.150 | — | {note} | {note} |"]
     fine = [line for line in texts["exponents"].splitlines() if line.startswith("| 8 |")]

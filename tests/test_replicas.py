@@ -82,14 +82,9 @@ def test_figures_of_a_merged_cube_with_replicas(merged_cube, tmp_path):
     pooled = analysis.pool(cube, "replica")
     assert "task_name" not in pooled and "replica" not in pooled.dims
     assert pooled.sizes["block"] == 2 * cube.sizes["block"]
-    left_out = {}
-    paths = figures.make_figures(cube, tmp_path / "figs", skipped=left_out.__setitem__)
-    # the fake tasks' 4-6 rho bins end below the window's start, 3 bins above the orifice:
-    # no case has a window, and figures 3 and 4 name every case they leave out
-    assert {p.name for p in paths} == {"figure2.png", "flow_rate.png"}
-    assert left_out["figure3.png (D = 6R)"] == "window too short: 0 rho bins (< 4)"
-    assert left_out["figure4.png (α = 75°)"] == "window too short: 0 rho bins (< 4)"
-    assert "window too short" in left_out["figure3.png"]
+    paths = figures.make_figures(cube, tmp_path / "figs")
+    assert {p.name for p in paths} == {"figure2.png", "figure3.png", "figure4.png",
+                                       "flow_rate.png"}
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     _, _, notes = figdata.figure_data(cube)

@@ -16,7 +16,7 @@ COVERAGE_FRACTION = 0.5  #: a rho bin is covered if both bands have data in this
 DENSE_FRACTION = 0.5  #: the dense bed ends below this fraction of its dense solid fraction
 DENSE_REFERENCE_PART = 0.5  #: the dense value: median over this lower part of the range
 DILUTE_SOLID_FRACTION = 0.3  #: a bed whose dense value is below this solid fraction is dilute
-MIN_WINDOW_BINS = 4  #: fewer rho bins in the default window: no window, NaN and a note
+MIN_WINDOW_BINS = 4  #: fewer dense rho bins above rho_min: no window, NaN and a note
 #: the variables of the window in a derived dataset
 WINDOW_VARIABLES = ("fit_rho_min", "fit_rho_max", "dense_rho_max", "window_note")
 
@@ -37,8 +37,9 @@ def _coverage(ds: xr.Dataset) -> xr.DataArray:
 
 
 def _dense_top(ds: xr.Dataset, rho_min: xr.DataArray, covered_top: xr.DataArray
-               ) -> tuple[xr.DataArray, xr.DataArray]:
-    """The top of the dense bed and its dense value, dims (grid...).
+               ) -> tuple[xr.DataArray, xr.DataArray, xr.DataArray]:
+    """The top of the dense bed and the dense values of its axis and wall regions, dims
+    (grid...).
 
     Returns
     -------
@@ -46,14 +47,14 @@ def _dense_top(ds: xr.Dataset, rho_min: xr.DataArray, covered_top: xr.DataArray
         Centre (m) of the last rho bin, going up from ``rho_min``, before the solid fraction of
         the axis or of the wall region falls below :data:`DENSE_FRACTION` of its dense value;
         NaN where the first bin is already below, +inf where the solid fraction is unknown.
-    dense : xarray.DataArray
-        The bed's dense solid fraction (1), the smaller of the two regions' dense values: the
-        median over the bins from ``rho_min`` up to :data:`DENSE_REFERENCE_PART` of the way
-        to ``covered_top`` (m; the highest over the profile definitions).
+    dense_center, dense_wall : xarray.DataArray
+        Each region's dense solid fraction (1): its median over the bins from ``rho_min`` up
+        to :data:`DENSE_REFERENCE_PART` of the way to ``covered_top`` (m; the highest over the
+        profile definitions). NaN, both, where either is unknown.
     """
     frac = solid_fraction(ds)
     if frac is None:
-        return xr.DataArray(np.inf), xr.DataArray(np.nan)
+        return xr.DataArray(np.inf), xr.DataArray(np.nan), xr.DataArray(np.nan)
     rho = ds["rho"].astype(float)
     if PROFILE in covered_top.dims:
         covered_top = covered_top.max(PROFILE)
@@ -67,19 +68,22 @@ def _dense_top(ds: xr.Dataset, rho_min: xr.DataArray, covered_top: xr.DataArray
     run = above & ((above & ~dense).cumsum("rho") == 0)
     known = refs[0].notnull() & refs[1].notnull()
     top = xr.where(known, rho.where(run).max("rho"), np.inf)
-    return top, np.minimum(refs[0], refs[1]).where(known)
+    return top, refs[0].where(known), refs[1].where(known)
 
 
-def _note(has_data: bool, dense: float, bins: int, shallow: bool) -> str:
-    """The reason a case has no default window ("" where it has one)."""
-    if not has_data:
-        return "no samples"
+def _note(has_data: bool, dense_center: float, dense_wall: float, bins: int) -> str:
+    """The reason a case has no default window: a region's dense value (1) is dilute, or
+    the dense bed gives fewer than :data:`MIN_WINDOW_BINS` ``bins``; "" where it has one,
+    where the dense values are unknown (NaN) and where the case has no samples at all (a
+    missing task)."""
+    if not has_data or not np.isfinite(dense_center):
+        return ""
+    region, dense = min(("axis", dense_center), ("wall", dense_wall), key=lambda x: x[1])
     if dense < DILUTE_SOLID_FRACTION:
-        return (f"dilute: no dense window (solid fraction {dense:.2f} < "
+        return (f"dilute: no dense window ({region} solid fraction {dense:.2f} < "
                 f"{DILUTE_SOLID_FRACTION:g})")
     if bins < MIN_WINDOW_BINS:
-        what = "dense bed too shallow" if shallow else "window too short"
-        return f"{what}: {bins} rho bins (< {MIN_WINDOW_BINS})"
+        return f"dense bed too shallow: {bins} rho bins (< {MIN_WINDOW_BINS})"
     return ""
 
 
@@ -98,9 +102,8 @@ def dense_window(ds: xr.Dataset) -> xr.Dataset:
         ``fit_rho_min`` (m, dims (grid...)), ``fit_rho_max`` (m, dims (grid..., [profile]);
         NaN where the case has no window), ``dense_rho_max`` (m, dims (grid...): the top of the
         dense bed; NaN where unknown or below ``rho_min``) and ``window_note`` (str, dims
-        (grid...): ``""`` where the case has a window, else ``"no samples"``, ``"dilute: no
-        dense window (solid fraction 0.12 < 0.3)"``, ``"dense bed too shallow: 2 rho bins
-        (< 4)"`` or ``"window too short: 2 rho bins (< 4)"``).
+        (grid...): ``""`` where the case has a window, else ``"dilute: no dense window (axis
+        solid fraction 0.03 < 0.3)"`` or ``"dense bed too shallow: 2 rho bins (< 4)"``).
     """
     width = bin_width(ds, "rho")
     covered = _coverage(ds)
@@ -112,16 +115,15 @@ def dense_window(ds: xr.Dataset) -> xr.Dataset:
     rho_o = xr.where(rho_o.notnull(), rho_o, first)
     rho_min = rho_o + WINDOW_SKIP_BINS * width
     covered_top = rho.where(covered).max("rho")
-    top, dense = _dense_top(ds, rho_min, covered_top)
+    top, dense_center, dense_wall = _dense_top(ds, rho_min, covered_top)
     rho_max = np.minimum(WINDOW_TOP_FRACTION * covered_top, top)
-    bins = in_window(rho, rho_min, rho_max).sum("rho")
+    bins = in_window(rho, rho_min, top).sum("rho")        # the dense bins above rho_min
     has_data = covered.any("rho")
-    shallow = ~(top >= WINDOW_TOP_FRACTION * covered_top)      # (NaN top: shallow)
-    if PROFILE in bins.dims:
-        bins, has_data, shallow = bins.min(PROFILE), has_data.any(PROFILE), shallow.any(PROFILE)
+    if PROFILE in has_data.dims:
+        has_data = has_data.any(PROFILE)
     with np.errstate(invalid="ignore"):          # (NaN dense values: no solid fraction)
-        note = xr.apply_ufunc(np.vectorize(_note, otypes=[object]), has_data, dense, bins,
-                              shallow)
+        note = xr.apply_ufunc(np.vectorize(_note, otypes=[object]), has_data, dense_center,
+                              dense_wall, bins)
     rho_max = rho_max.transpose(*[d for d in covered.dims if d in rho_max.dims])
     order = [*rho_min.dims, *[d for d in covered.dims if d not in rho_min.dims]]
     top, note = (v.transpose(*[d for d in order if d in v.dims]) for v in (top, note))
@@ -154,10 +156,10 @@ def default_window(ds: xr.Dataset) -> tuple[xr.DataArray, xr.DataArray]:
         fraction, the first rule alone.
 
     * None (``rho_max`` NaN, so NaN exponents, I_MF and I_LMF at the window's ends) where the
-      bed's dense value, the smaller of the two regions', is below a solid fraction of 0.3
-      (:data:`DILUTE_SOLID_FRACTION`), or where the window holds fewer than 4 rho bins
-      (:data:`MIN_WINDOW_BINS`; the fewest over the profile definitions). The reason is the
-      ``window_note`` of :func:`dense_window`.
+      dense value of the axis or of the wall region is below a solid fraction of 0.3
+      (:data:`DILUTE_SOLID_FRACTION`), or where the dense bed holds fewer than 4 rho bins
+      from ``rho_min`` up (:data:`MIN_WINDOW_BINS`). The reason is the ``window_note`` of
+      :func:`dense_window`. (A window that the first rule alone makes short stays as it was.)
 
     Returns
     -------
