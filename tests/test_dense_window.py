@@ -121,21 +121,38 @@ def test_the_window_ends_at_the_free_surface(surface, noise):
     assert float(old.squeeze()) > surface + 3 * WIDTH
 
 
-def test_with_the_grid_profiles_the_note_is_over_the_grid_dimensions_only():
-    ds = bed(surface=0.15, D=[8.0, 24.0], dilute_D=24.0)
-    frac = np.linspace(0, 1, 11)
+def _with_grid(ds, n_phi=10):
+    """``ds`` with (rho, phi) grid counts of the same bed: the first and the last two columns
+    hold the centre and the wall band's samples scaled to their volumes, the others the mean
+    of the two; the velocity sums are the centre band's mean velocity."""
+    band = analysis.region_volumes(ds)
+    frac = np.linspace(0, 1, n_phi + 1)
     ds = ds.assign_coords(phi_frac=0.5 * (frac[1:] + frac[:-1]))
     ds["phi_frac_bnds"] = (("phi_frac", "nv"), np.stack([frac[:-1], frac[1:]], -1))
-    # the grid's columns with the bands' samples spread evenly: the solid fraction of the
-    # first and the last two columns is not the bed's, but it falls at the same surface
-    ds["grid_n"] = ds["center_n"].expand_dims(phi_frac=ds["phi_frac"].values, axis=-1)
-    ds["grid_sum_v"] = ds["center_sum_v"].expand_dims(phi_frac=ds["phi_frac"].values, axis=-2)
+    grid = analysis.region_volumes(ds)
+    axis, wall = (ds[f"{r}_n"] * (grid[r] / band[r]).fillna(0.0) / 2 for r in ("center", "wall"))
+    columns = [axis] * 2 + [0.5 * (axis + wall)] * (n_phi - 4) + [wall] * 2
+    n = xr.concat(columns, dim="phi_frac").transpose(*ds["center_n"].dims, "phi_frac")
+    ds["grid_n"] = n
+    mean = (ds["center_sum_v"] / ds["center_n"]).fillna(0.0)
+    ds["grid_sum_v"] = (ds["grid_n"] * mean).transpose(*ds["grid_n"].dims, "component")
+    return ds
+
+
+def test_with_the_grid_profiles_the_note_is_over_the_grid_dimensions_only():
+    ds = _with_grid(bed(surface=0.15, D=[8.0, 24.0], dilute_D=24.0))
+    frac = analysis.solid_fraction(ds)
+    np.testing.assert_allclose(frac["solid_fraction_center"].sel(D=8.0).sel(rho=[0.105, 0.205],
+                                                                        method="nearest"),
+                               [[DENSE, FALLING]], rtol=1e-10)
     w = analysis.dense_window(ds)
     assert set(w["fit_rho_max"].dims) == {"profile", "D", "alpha"}
     for name in ("fit_rho_min", "dense_rho_max", "window_note"):
         assert w[name].dims == ("D", "alpha"), name
     assert w["window_note"].sel(D=24.0).item().startswith("dilute")
+    assert w["window_note"].sel(D=8.0).item() == ""
     assert abs(w["dense_rho_max"].sel(D=8.0).item() - 0.15) <= WIDTH
+    assert (abs(w["fit_rho_max"].sel(D=8.0) - 0.15) <= WIDTH).all()
 
 
 @pytest.mark.parametrize("top", [None, 0.16])
@@ -165,6 +182,7 @@ def test_a_dilute_case_has_no_window_and_says_why():
         assert np.isnan(dilute[name].values).all(), name
         assert np.isfinite(fine[name].values).all(), name
     assert int(dilute["mass_flow"]) == -1
+    assert np.isnan(float(dilute["dense_rho_max"])) and np.isfinite(float(fine["dense_rho_max"]))
     assert np.isfinite(dilute["v_center"]).any()          # the profiles themselves stay
 
 

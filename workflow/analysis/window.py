@@ -101,7 +101,7 @@ def dense_window(ds: xr.Dataset) -> xr.Dataset:
     xarray.Dataset
         ``fit_rho_min`` (m, dims (grid...)), ``fit_rho_max`` (m, dims (grid..., [profile]);
         NaN where the case has no window), ``dense_rho_max`` (m, dims (grid...): the top of the
-        dense bed; NaN where unknown or below ``rho_min``) and ``window_note`` (str, dims
+        dense bed; NaN where unknown, below ``rho_min`` or the bed is dilute) and ``window_note`` (str, dims
         (grid...): ``""`` where the case has a window, else ``"dilute: no dense window (axis
         solid fraction 0.03 < 0.3)"`` or ``"dense bed too shallow: 2 rho bins (< 4)"``).
     """
@@ -124,6 +124,7 @@ def dense_window(ds: xr.Dataset) -> xr.Dataset:
     with np.errstate(invalid="ignore"):          # (NaN dense values: no solid fraction)
         note = xr.apply_ufunc(np.vectorize(_note, otypes=[object]), has_data, dense_center,
                               dense_wall, bins)
+    top = top.where(~(np.minimum(dense_center, dense_wall) < DILUTE_SOLID_FRACTION))
     rho_max = rho_max.transpose(*[d for d in covered.dims if d in rho_max.dims])
     order = [*rho_min.dims, *[d for d in covered.dims if d not in rho_min.dims]]
     top, note = (v.transpose(*[d for d in order if d in v.dims]) for v in (top, note))
