@@ -101,9 +101,10 @@ def dense_window(ds: xr.Dataset) -> xr.Dataset:
     xarray.Dataset
         ``fit_rho_min`` (m, dims (grid...)), ``fit_rho_max`` (m, dims (grid..., [profile]);
         NaN where the case has no window), ``dense_rho_max`` (m, dims (grid...): the top of the
-        dense bed; NaN where unknown, below ``rho_min`` or the bed is dilute) and ``window_note`` (str, dims
-        (grid...): ``""`` where the case has a window, else ``"dilute: no dense window (axis
-        solid fraction 0.03 < 0.3)"`` or ``"dense bed too shallow: 2 rho bins (< 4)"``).
+        dense bed; NaN where unknown, below ``rho_min`` or the bed is dilute) and
+        ``window_note`` (str, dims (grid...): ``""`` where the case has a window, else
+        ``"dilute: no dense window (axis solid fraction 0.03 < 0.3)"`` or ``"dense bed too
+        shallow: 2 rho bins (< 4)"``).
     """
     width = bin_width(ds, "rho")
     covered = _coverage(ds)
