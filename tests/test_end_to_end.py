@@ -47,9 +47,15 @@ def test_run_produces_cube_tables_and_figures(tiny_run):
     # I_LMF is the ratio of the profiles the cube holds
     ratio = (cube.v_wall / cube.v_center).values
     assert np.allclose(cube.I_LMF.values[np.isfinite(ratio)], ratio[np.isfinite(ratio)])
-    for f in ("figure1.png", "figure2.png", "figure3.png", "figure4.png", "flow_rate.png",
-              "convergence.png", "wall_friction.png"):
+    for f in ("figure1.png", "figure2.png", "flow_rate.png", "wall_friction.png"):
         assert (root / "figures" / f).stat().st_size > 10_000, f
+    # 200 grains make a bed a few grains deep: dilute (solid fraction about 0.1) in every case,
+    # so no case has a default window, and figures 3, 4 and the convergence are left out
+    notes = cube["window_note"].values.astype(str).ravel()
+    assert all(n.startswith("dilute: no dense window") for n in notes), notes
+    assert np.isnan(cube["I_MF"].values).all()
+    for f in ("figure3.png", "figure4.png", "convergence.png"):
+        assert not (root / "figures" / f).exists(), f
     for t in ("exponents", "imf", "flow_rate"):
         assert (root / "tables" / f"{t}.csv").exists() and (root / "tables" / f"{t}.md").exists()
     assert (root / "study.toml").exists()

@@ -120,4 +120,7 @@ def test_the_from_python_snippet_wrote_the_tables_and_figures(demo_folder):
     tiny = demo_folder / "outputs" / "tiny"
     for name in ("exponents", "imf", "flow_rate", "beverloo"):
         assert (tiny / "tables" / f"{name}.md").exists(), name
-    assert (tiny / "figures" / "figure3.png").exists()
+    assert (tiny / "figures" / "figure2.png").exists()
+    # the tiny study's 200-grain beds are dilute: no default window, so no figure 3
+    # (tests/test_end_to_end.py)
+    assert not (tiny / "figures" / "figure3.png").exists()

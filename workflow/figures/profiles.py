@@ -85,8 +85,9 @@ def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
     left = left_out_note(dim, left_out or {})
     if not series:
         at = ", ".join(_series_label(k, x) for k, x in fixed.items())
-        raise NotDrawn(f"no {'D' if dim == 'D' else 'α'} has positive centre and wall speeds "
-                       f"at {at}" + (f"; {left}" if left else ""))
+        what = (f"no {'D' if dim == 'D' else 'α'} has positive centre and wall speeds at {at}"
+                if values or not left else f"no case at {at} has a default window")
+        raise NotDrawn(what + (f"; {left}" if left else ""))
     fig = _new_figure(2 * COLUMN_WIDTH, 3.6)
     ax_a, ax_b = fig.subplots(1, 2)
     for color, (v, (rho, vc, vw, ilmf, err, inside)) in zip(_colors(len(series)), series):
