@@ -50,8 +50,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from peers import (DT, Case, HopperflowEngine, LammpsEngine, ensure_environment,
-                   load_average, machine_info, open_lammps)
+try:                        # python -m benchmarks.compare_lammps
+    from .peers import (DT, Case, HopperflowEngine, LammpsEngine, ensure_environment,
+                        load_average, machine_info, open_lammps)
+except ImportError:         # python benchmarks/compare_lammps.py, or imported from tests/
+    from peers import (DT, Case, HopperflowEngine, LammpsEngine, ensure_environment,
+                       load_average, machine_info, open_lammps)
 
 WARMUP_STEPS = 200
 FLOW_UNTIMED = 2000
@@ -337,7 +341,10 @@ def run_engines(order, case, coeffs, workdir, a, engines, discharge, profile_win
 def profiles_section(out, raws, a):
     """Derive, compare, store (JSON, NetCDF) and draw the engines' velocity profiles; returns
     the Markdown."""
-    import peer_profiles as pp
+    try:
+        from . import peer_profiles as pp
+    except ImportError:
+        import peer_profiles as pp
     derived, window = pp.derive_all(raws)
     names = list(derived)
     ref = names[0]

@@ -3,7 +3,7 @@ import pytest
 
 import fake_task
 from workflow import load_study, run_study
-from workflow.run.execute import _IdleCores
+from workflow.run.idle import IdleCores
 from workflow.run.layout import task_files
 
 
@@ -19,7 +19,7 @@ def _asked(tdir, names):
 def test_requests_share_the_slots_once_fewer_tasks_are_left(tmp_path):
     names = ["a", "b", "c", "d"]
     task_files(tmp_path, "a")["threads"].write_text("7\n")      # left by a crashed run
-    share = _IdleCores(tmp_path, 3, 1, names)
+    share = IdleCores(tmp_path, 3, 1, names)
     assert _asked(tmp_path, names) == {}
     share.update(names)                       # 4 tasks on 3 slots: nothing idle
     assert _asked(tmp_path, names) == {}
@@ -32,10 +32,10 @@ def test_requests_share_the_slots_once_fewer_tasks_are_left(tmp_path):
 
 
 def test_never_fewer_than_threads_per_task_and_off_without_slots(tmp_path):
-    share = _IdleCores(tmp_path, 3, 2, ["a", "b"])
+    share = IdleCores(tmp_path, 3, 2, ["a", "b"])
     share.update(["a", "b"])                  # 3 slots as 2 + 1, but each takes 2 anyway
     assert _asked(tmp_path, ["a", "b"]) == {}
-    off = _IdleCores(tmp_path, 0, 1, ["a"])
+    off = IdleCores(tmp_path, 0, 1, ["a"])
     off.update(["a"])
     assert _asked(tmp_path, ["a"]) == {}
 

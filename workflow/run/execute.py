@@ -38,7 +38,8 @@ from pathlib import Path
 from typing import Any, Callable, TextIO
 
 from sim.atomic import write_text_atomic
-from .layout import study_dir, study_hint, task_files, task_paths
+from .idle import IdleCores
+from .layout import study_dir, study_hint, task_paths
 from .lock import study_lock
 from .outdir import OutputError, prepare_study_dir
 from .progress import ProgressBoard
@@ -460,41 +461,6 @@ def _settle_attempt(fut, t: Task, sdir: Path, attempts: list[dict], retries: int
                       corrupt=moved)
 
 
-class _IdleCores:
-    """The engine threads each running task is asked to take (``tasks/<name>.threads``,
-    read by :func:`workflow.run.task.run_task`) once fewer tasks are left than there are
-    worker slots: the ``slots`` shared out as evenly as possible (the earlier tasks get the
-    remainder), never fewer than ``threads_per_task``. ``slots = 0`` turns it off.
-    Requests left by an earlier run of these tasks are removed first."""
-
-    def __init__(self, tdir: Path, slots: int, threads_per_task: int, names: list[str]):
-        self.tdir, self.slots, self.base = tdir, int(slots or 0), int(threads_per_task)
-        self.asked: dict[str, int] = {}
-        for name in names:
-            task_files(tdir, name)["threads"].unlink(missing_ok=True)
-
-    def update(self, running: list[str], board: ProgressBoard | None = None) -> None:
-        """Ask again, given the names of the tasks not yet finished (in submission order)."""
-        for name in [n for n in self.asked if n not in running]:
-            task_files(self.tdir, name)["threads"].unlink(missing_ok=True)
-            del self.asked[name]
-        if not running or len(running) >= self.slots:
-            return
-        each, extra = divmod(self.slots, len(running))
-        for k, name in enumerate(running):
-            want = max(self.base, each + (k < extra))
-            if self.asked.get(name, self.base) != want:
-                write_text_atomic(task_files(self.tdir, name)["threads"], f"{want}\n")
-                self.asked[name] = want
-                if board is not None:
-                    board.say(f"[hopper] {name}: {want} engine threads (idle cores at the end "
-                              "of the study)")
-
-    def clear(self) -> None:
-        """Remove every request still standing."""
-        self.update([])
-
-
 def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, client,
                on_event, stream, display_interval, poll) -> RunResult:
     ex = study.execution
@@ -539,7 +505,7 @@ def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, 
     attempts: dict[str, list[dict]] = {t.name: [] for t in todo}
     pending: dict[Any, Task] = {}
     # idle cores at the end go to the running tasks (a local cluster: all on this machine)
-    share = _IdleCores(tdir, slots if cluster is not None and ex["fill_idle_cores"] else 0,
+    share = IdleCores(tdir, slots if cluster is not None and ex["fill_idle_cores"] else 0,
                        int(ex["threads_per_task"]), [t.name for t in todo])
 
     def submit(t: Task) -> None:
