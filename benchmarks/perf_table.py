@@ -42,6 +42,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 from sim.atomic import write_text_atomic  # noqa: E402
 from workflow.run.plan import plan  # noqa: E402
+from workflow.run.task import CODE_COMMIT  # noqa: E402
 from workflow.study.study import load_study  # noqa: E402
 
 PRESET = ROOT / "studies" / "paper-fast.toml"
@@ -55,20 +56,17 @@ BEGIN, END = "<!-- perf:begin -->", "<!-- perf:end -->"
 
 
 def provenance() -> dict:
-    """The commit (``+dirty`` when sim/, workflow/ or benchmarks/ differ from it) and the
-    machine's CPU model, for the table's heading."""
-    def out(*cmd):
-        try:
-            return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True,
-                                  check=True).stdout.strip()
-        except (OSError, subprocess.CalledProcessError):
-            return ""
-    commit = out("git", "rev-parse", "--short", "HEAD") or "unknown"
-    if out("git", "status", "--porcelain", "--", "sim", "workflow", "benchmarks"):
-        commit += "+dirty"
-    model = next((line.split(":", 1)[1].strip() for line in out("lscpu").splitlines()
+    """The commit of the measured code (as task files record it, ``+dirty`` when sim/ or
+    workflow/ differ from it; :data:`workflow.run.task.CODE_COMMIT`) and the CPU model, for
+    the table's heading."""
+    commit, _, dirty = CODE_COMMIT.partition("+")
+    try:
+        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        lscpu = ""
+    model = next((line.split(":", 1)[1].strip() for line in lscpu.splitlines()
                   if line.startswith("Model name")), "unknown CPU")
-    return {"commit": commit, "cpu": model}
+    return {"commit": commit[:7] + (f"+{dirty}" if dirty else ""), "cpu": model}
 
 
 def update_files(paths: list[Path], table: str) -> None:

@@ -21,7 +21,7 @@ from .layout import read_failure, study_dir, study_hint, task_paths, task_state
 from .lock import describe as describe_lock, read_lock
 from ..study.study import Study, Task
 from .taskfile import check_task_file, corrupt_copies
-from .task import config_from_params, step_warnings
+from .task import STEP_PARAMETERS, config_from_params, step_warnings
 from .texttable import format_table
 from .timefmt import format_seconds
 
@@ -237,10 +237,23 @@ def _throughput_lines(throughputs: dict[tuple, tuple[float, str]]) -> str:
         for k, (rate, source) in throughputs.items())
 
 
+def _step_warnings(rows: list[PlanRow]) -> list[str]:
+    """The step warnings of the plan's tasks (:func:`workflow.run.task.step_warnings`), each
+    once; one configuration is built per distinct set of the parameters they depend on."""
+    out, seen = [], set()
+    for r in rows:
+        key = tuple(r.task.params[k] for k in STEP_PARAMETERS)
+        if key not in seen:
+            seen.add(key)
+            cfg = config_from_params(r.task.params)
+            out += [w for w in step_warnings(cfg) if w not in out]
+    return out
+
+
 def format_plan(study: Study, output: str | os.PathLike = "outputs",
                 workers: int | None = None) -> str:
-    """The text of ``hopper plan``: a header (task counts by state, the lock, the
-    throughput of each integrator and step, and which bench record gave it), the table of
+    """The text of ``hopper plan``: a header (task counts by state, the lock, the step
+    warnings (:func:`_step_warnings`), the throughput of each integrator and step, and which bench record gave it), the table of
     :func:`plan` and the total still to run.
 
     Parameters
@@ -257,9 +270,7 @@ def format_plan(study: Study, output: str | os.PathLike = "outputs",
     counts = {s: sum(r.state == s for r in rows) for s in ("done", "partial", "pending", "failed")}
     n_corrupt = sum(r.state == "corrupt" for r in rows)
     lock = describe_lock(read_lock(study_dir(study, output)), study_hint(study, output))
-    warnings = []
-    for t in study.tasks():
-        warnings += [w for w in step_warnings(config_from_params(t.params)) if w not in warnings]
+    warnings = _step_warnings(rows)
     head = (f"study {study.name}: {len(rows)} tasks over {' x '.join(study.dims) or 'no grid'} "
             f"({', '.join(f'{n} {s}' for s, n in counts.items())}"
             f"{f', {n_corrupt} corrupt' if n_corrupt else ''}) -> {study_dir(study, output)}\n"

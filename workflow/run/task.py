@@ -27,6 +27,11 @@ from .layout import task_files
 COMPONENTS = ["rho", "phi", "theta"]
 
 
+#: the task parameters :func:`step_warnings` depends on (through :func:`config_from_params`)
+STEP_PARAMETERS = ("protocol.integrator", "protocol.dt", "contact.A", "contact.E", "wall.A",
+                   "wall.E", "grains.radius", "grains.density")
+
+
 def step_warnings(cfg: HopperConfig) -> list[str]:
     """What the collision tests say of a task's time step (:func:`sim.validity.step_warning`),
     for its grain–grain dashpot (``contact.A``) and its grain–wall one (``wall.A``, as
