@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.atomic import write_text_atomic
-from workflow.analysis.convergence import block_series
+from workflow.analysis.convergence import halves
 from workflow.data.cube import merge_tasks
 from workflow.study.study import load_study
 
@@ -76,8 +76,9 @@ def half_window(study_path: str, output: str, rows: list[dict]) -> list[str]:
     files (empty without a finished, flowing case)."""
     if not _flowing_grid(rows):
         return []
-    raw = merge_tasks(load_study(study_path), output)
-    return half_window_lines(block_series(raw).sel(profile="grid"), rows)
+    first, second, times = halves(merge_tasks(load_study(study_path), output))
+    return half_window_lines(first.sel(profile="grid"), second.sel(profile="grid"), times,
+                             rows)
 
 
 def _flowing_grid(rows: list[dict]) -> dict:
@@ -86,33 +87,30 @@ def _flowing_grid(rows: list[dict]) -> dict:
             and not np.isfinite(r.get("flow_stopped_at", np.nan))}
 
 
-def half_window_lines(series, rows: list[dict]) -> list[str]:
+def half_window_lines(first, second, times: tuple[float, float, float],
+                      rows: list[dict]) -> list[str]:
     """Per flowing case of ``rows``: each quantity of :data:`HALF_QUANTITIES` over the first
-    half of the time blocks (the growing window of ``series``, a
-    :func:`workflow.analysis.convergence.block_series` of one profile) against the whole
-    window, and the difference in units of the row's (whole window's) error. Markdown table
-    lines. The windows overlap, but with equal halves this is the z-score of the first half
-    against the second: the difference is half theirs, the whole window's error 1/sqrt(2) of
-    a half's."""
+    half of the time blocks against the second half (``first``, ``second``: datasets of the
+    quantities on D x alpha, :func:`workflow.analysis.convergence.halves`), and their
+    difference in units of twice the row's (whole window's) error: for equal halves, the
+    z-score of one half against the other. Markdown table lines."""
     grid = _flowing_grid(rows)
     if not grid:
         return []
-    half = series.sizes["block"] // 2 - 1
-    t_half, t_all = float(series["t_end"][half]), float(series["t_end"][-1])
-    head = ["D (R)", "α (°)"] + [f"{label}: {t_half:g} s → {t_all:g} s (Δ/σ)"
+    start, split, end = times
+    head = ["D (R)", "α (°)"] + [f"{label}: {start:g}–{split:g} s → {split:g}–{end:g} s (z)"
                                  for _, _, label in HALF_QUANTITIES]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for (d, a), r in sorted(grid.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-        case = series.sel(D=d, alpha=a)
         cells = []
         for q, key, _ in HALF_QUANTITIES:
-            v_half = float(case[f"{q}_growing"][half])
-            v_all = float(case[f"{q}_growing"][-1])
+            v1 = float(first[q].sel(D=d, alpha=a))
+            v2 = float(second[q].sel(D=d, alpha=a))
             err = r[f"{key}_err"]
             if np.isfinite(err) and err > 0:
-                cells.append(f"{v_half:.3f} → {v_all:.3f} ({(v_half - v_all) / err:+.1f})")
+                cells.append(f"{v1:.3f} → {v2:.3f} ({(v1 - v2) / (2 * err):+.1f})")
             else:
-                cells.append(f"{v_half:.3f} → {v_all:.3f}")
+                cells.append(f"{v1:.3f} → {v2:.3f}")
         out.append("| " + " | ".join([f"{d:g}", f"{a:g}", *cells]) + " |")
     return out
 
@@ -173,10 +171,10 @@ def markdown(name: str, rows: list[dict], missing: list[tuple],
                 "cases):", "", *t]
     if half:
         out += ["", "Would half the flow time do? Each quantity over the first half of the "
-                "time blocks (a growing window from the start of the averaging) against the "
-                "whole window; in brackets the difference in units of the whole window's "
-                "batch-means error, which for equal halves is the z-score of the first half against the "
-                "second:", "", *half]
+                "time blocks against the second half, each half pooled, over the whole run's "
+                "window; in brackets their difference in units of twice the whole window's "
+                "batch-means error, which for equal halves is the z-score of one half against "
+                "the other:", "", *half]
     return "\n".join(out) + "\n"
 
 

@@ -123,3 +123,24 @@ def test_block_series_follows_a_drift_per_block_and_for_growing_windows():
     assert np.isnan(stationary_from(out["I_MF_block"], 0.01))
     flat = out["I_MF_block"] * 0 + 0.7
     assert stationary_from(flat, 0.01) == 0.75
+
+
+def test_halves_pool_each_half_of_the_blocks_over_the_whole_runs_window():
+    """w_b = 0.4 + 0.1 b over 5 blocks: the first half is blocks 0, 1 (I_MF 0.45), the second
+    2..4 (I_MF 0.7); the split falls at the end of block 1; fewer than two blocks is an
+    error."""
+    from workflow.analysis.convergence import halves
+    B, nrho, nphi = 5, 12, 5
+    w = 0.4 + 0.1 * np.arange(B)
+    n = np.ones((B, nrho, nphi))
+    sv = np.zeros((B, nrho, nphi, 3))
+    sv[:, :, :2, 0] = 1.0
+    sv[:, :, 3:, 0] = w[:, None, None]
+    ds = _grid_dataset(n, sv)
+    ds.attrs.update({"protocol.average_start": 0.5, "protocol.duration": 3.0})
+    first, second, times = halves(ds, 0.02, 0.1)
+    assert np.allclose(first["I_MF"].sel(profile="grid"), 0.45)
+    assert np.allclose(second["I_MF"].sel(profile="grid"), 0.7)
+    assert times == pytest.approx((0.5, 1.5, 3.0))
+    with pytest.raises(ValueError, match="two time blocks"):
+        halves(ds.isel(block=[0]), 0.02, 0.1)

@@ -1,5 +1,5 @@
-"""benchmarks/paper_study.py without a study run: the half-window check against a known
-growing-window series, clogged cases without profile numbers, unfinished cases listed, and the
+"""benchmarks/paper_study.py without a study run: the half-window check against known
+halves, clogged cases without profile numbers, unfinished cases listed, and the
 trend lines carrying the rows' numbers."""
 import numpy as np
 import xarray as xr
@@ -16,26 +16,25 @@ def _row(D, alpha, profile="grid", stopped=np.nan, **values):
     return row
 
 
-def _series(blocks=10):
-    """Growing-window values that are b (the block index) for every quantity, on D x alpha,
-    with windows ending at 1, 2, ..., blocks s."""
-    b = np.arange(blocks, dtype=float)
-    data = {f"{q}_growing": (("D", "alpha", "block"), np.broadcast_to(b, (2, 1, blocks)))
-            for q, _, _ in paper_study.HALF_QUANTITIES}
-    return xr.Dataset(data, coords={"D": [8.0, 24.0], "alpha": [60.0],
-                                    "t_end": ("block", b + 1.0)})
+def _halves():
+    """Every quantity 4 over the first half and 9 over the second, on D x alpha."""
+    def const(v):
+        return xr.Dataset({q: (("D", "alpha"), np.full((2, 1), v))
+                           for q, _, _ in paper_study.HALF_QUANTITIES},
+                          coords={"D": [8.0, 24.0], "alpha": [60.0]})
+    return const(4.0), const(9.0), (1.0, 5.5, 10.0)
 
 
-def test_half_window_compares_the_first_half_with_the_whole_window_in_sigma():
+def test_half_window_compares_the_two_halves_in_sigma():
     rows = [_row(8, 60), _row(24, 60, I_MF_err=0.0)]
-    lines = paper_study.half_window_lines(_series(), rows)
-    assert "5 s → 10 s" in lines[0]                 # blocks 0..4 against 0..9
+    lines = paper_study.half_window_lines(*_halves(), rows)
+    assert "1–5.5 s → 5.5–10 s" in lines[0]
     d8 = next(line for line in lines if line.startswith("| 8 |"))
-    # I_MF: 4 → 9 with an error of 0.02 is -250 sigma; the exponents' errors are 0.05: -100
-    assert "4.000 → 9.000 (-250.0)" in d8 and d8.count("(-100.0)") == 2
+    # I_MF: 4 → 9 with an error of 0.02: -5 / 0.04 = -125 sigma; the exponents' 0.05: -50
+    assert "4.000 → 9.000 (-125.0)" in d8 and d8.count("(-50.0)") == 2
     d24 = next(line for line in lines if line.startswith("| 24 |"))
     assert d24.endswith("4.000 → 9.000 |")           # no error, no sigma
-    assert paper_study.half_window_lines(_series(), [_row(8, 60, stopped=1.5)]) == []
+    assert paper_study.half_window_lines(*_halves(), [_row(8, 60, stopped=1.5)]) == []
 
 
 def test_markdown_blanks_a_clogged_case_and_lists_the_unfinished_ones():

@@ -76,6 +76,33 @@ def block_series(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
                                     "end of the growing window after opening"}))
 
 
+def halves(ds: xr.Dataset, rho_min=None, rho_max=None) -> tuple[xr.Dataset, xr.Dataset,
+                                                                 tuple[float, float, float]]:
+    """The quantities of :data:`QUANTITIES` over the first and the second half of the time
+    blocks, each half pooled, over the same rho window (the whole run's default).
+
+    With B blocks the first half is blocks 0..B//2-1, the second the rest. The halves do not
+    overlap, so their difference in units of twice the whole window's batch-means error is
+    the z-score of one against the other (for equal halves each half's error is sqrt(2)
+    times the whole window's).
+
+    Returns
+    -------
+    first, second : xarray.Dataset
+        One variable per quantity, dims (grid..., [profile]).
+    times : tuple of float
+        Start, split and end of the averaging (s after the opening).
+    """
+    if analysis.BLOCK not in ds.dims or ds.sizes[analysis.BLOCK] < 2:
+        raise ValueError("halves: the dataset needs at least two time blocks")
+    lo, hi = analysis.resolve_window(ds, rho_min, rho_max)
+    t0, t1 = block_times(ds)
+    h = ds.sizes[analysis.BLOCK] // 2
+    first = _quantities(ds.isel({analysis.BLOCK: slice(0, h)}), lo, hi)
+    second = _quantities(ds.isel({analysis.BLOCK: slice(h, None)}), lo, hi)
+    return first, second, (float(t0[0]), float(t1[h - 1]), float(t1[-1]))
+
+
 def stationary_from(series: xr.DataArray, err: float) -> float:
     """The earliest block centre (s) from which every later block of a 1-D per-block series
     lies within ``err`` of the mean of those later blocks; NaN when none does."""
