@@ -129,10 +129,20 @@ def trends(rows: list[dict]) -> list[str]:
         out.append("- I_MF against D at α = 60° (the paper: 0.71-0.77, the gap v_c - v_w "
                    "growing with D): " + "; ".join(
                        f"D = {d:g}R: {_fmt(r['I_MF'], r['I_MF_err'])}" for d, r in a60))
+    large = [(d, r) for d, r in a60 if d >= 16]
+    if large:
+        out.append("- n centre against n wall at α = 60°, D ≥ 16R (the paper: v_c shifted up "
+                   "from v_w, the slopes roughly the same): " + "; ".join(
+                       f"D = {d:g}R: {_fmt(r['n_center'], r['n_center_err'])} against "
+                       f"{_fmt(r['n_wall'], r['n_wall_err'])}" for d, r in large))
     d8 = sorted((a, r) for (d, a), r in grid.items() if d == 8)
     if d8:
         out.append("- I_MF against α at D = 8R (the paper: 0.68-0.84): " + "; ".join(
             f"α = {a:g}°: {_fmt(r['I_MF'], r['I_MF_err'])}" for a, r in d8))
+        out.append("- I_LMF low → top against α at D = 8R (the paper: the three curves the "
+                   "same within their fluctuations, low near the outlet, rising to ~1): "
+                   + "; ".join(f"α = {a:g}°: {_fmt(r['I_LMF_low'])} → {_fmt(r['I_LMF_top'])}"
+                               for a, r in d8))
     walls = [r["n_wall"] for r in grid.values() if np.isfinite(r["n_wall"])]
     if walls:
         inside = sum(PAPER_WALL_EXPONENTS[0] - 0.05 <= n <= PAPER_WALL_EXPONENTS[1] + 0.05

@@ -49,3 +49,14 @@ def test_markdown_blanks_a_clogged_case_and_lists_the_unfinished_ones():
     assert "Not finished yet: D = 12R α = 60°." in md
     trend = [line for line in md.splitlines() if line.startswith("- I_MF against D")]
     assert trend and "D = 8R: 0.612(11)" in trend[0] and "D = 6R" not in trend[0]
+
+
+def test_trends_name_the_large_orifice_slopes_and_the_angles_at_d8():
+    rows = [_row(8, 45, I_LMF_low=0.5, I_LMF_top=0.2), _row(8, 60), _row(16, 60, n_center=1.9,
+                                                                        n_wall=2.3),
+            _row(24, 60, stopped=2.0)]
+    lines = paper_study.trends(rows)
+    slopes = next(line for line in lines if line.startswith("- n centre against n wall"))
+    assert "D = 16R: 1.90(5) against 2.30(5)" in slopes and "24R" not in slopes
+    angles = next(line for line in lines if line.startswith("- I_LMF low → top against α"))
+    assert "α = 45°: 0.500 → 0.200" in angles and "α = 60°: 0.800 → 0.950" in angles
