@@ -363,6 +363,30 @@ def test_clogged_tasks_are_marked_in_the_tables_and_left_out_of_beverloo(tmp_pat
     assert float(fit["beverloo_k"]) == pytest.approx(1.4, rel=1e-2)
 
 
+def test_a_partial_studys_tables_say_which_tasks_have_not_run(tmp_path):
+    """A cube merged while the study runs has NaN where a task is missing (task_done 0):
+    the tables call those rows 'not run yet', not 'flowing', and the rest keep their label."""
+    ds = small(D=[6.0, 8.0], alpha=[60.0], duration=4.0,
+               flow=lambda D, a: analysis.beverloo_rate(D * R, 0.6, 1.4) + 0 * a)
+    done = xr.DataArray([[1], [0]], dims=("D", "alpha"),
+                        coords={"D": ds["D"], "alpha": ds["alpha"]})
+    keep = [v for v in ds.data_vars if {"D", "alpha"} <= set(ds[v].dims)]
+    for v in keep:
+        if ds[v].dtype.kind == "f":
+            ds[v] = ds[v].where(done == 1)
+    ds["task_done"] = done
+    texts = write_tables(ds, tmp_path)
+    for name in ("imf", "exponents", "flow_rate"):
+        line8 = next(x for x in texts[name].splitlines() if x.startswith("| grid | 8 |")
+                     or x.startswith("| 8 |"))
+        line6 = next(x for x in texts[name].splitlines() if x.startswith("| grid | 6 |")
+                     or x.startswith("| 6 |"))
+        assert line8.rstrip().endswith("| not run yet |"), name
+        assert line6.rstrip().endswith("| flowing |"), name
+        assert "not run yet' where the task has no output" in texts[name]
+    assert texts["imf"].count("not run yet") >= 2     # the regime and the flow column
+
+
 # --------------------------------------------------------------------------- Beverloo
 def _rates(D, W, err):
     return xr.Dataset({"flow_rate": ("D", W), "flow_rate_err": ("D", err)}, coords={"D": D},

@@ -166,17 +166,37 @@ def _clogged(ds: xr.Dataset) -> bool:
     return "flow_stopped_at" in ds and bool(np.isfinite(ds["flow_stopped_at"].values).any())
 
 
+def _missing(ds: xr.Dataset) -> bool:
+    """Whether the cube of ``ds`` is partial (``task_done`` 0 somewhere)."""
+    return "task_done" in ds and bool((ds["task_done"].values == 0).any())
+
+
+def _flow_label(r: dict) -> str:
+    if r.get("task_done", 1) == 0:
+        return "not run yet"
+    if np.isfinite(r.get("flow_stopped_at", np.nan)):
+        return f"clogged at {r['flow_stopped_at']:.2f} s"
+    return "flowing"
+
+
 def _clog_parts(ds: xr.Dataset) -> tuple[list[str], list[tuple], str]:
-    """For a table of ``ds``: the extra variable, column and note that mark clogged tasks
-    (nothing when none clogged, so that a flowing study's tables keep their columns)."""
-    if not _clogged(ds):
+    """For a table of ``ds``: the extra variables, column and note that mark clogged tasks
+    and, in a partial study, the tasks not run yet (nothing when every task ran and none
+    clogged, so that a flowing study's tables keep their columns)."""
+    clogged, missing = _clogged(ds), _missing(ds)
+    if not (clogged or missing):
         return [], [], ""
-    note = (f" flow: 'clogged at t' where no grain left the orifice during the last "
-            f"{analysis.CLOG_TIME:g} s of the run (t: the last discharge, s after the "
-            "opening); those rows describe a bed at rest above an arch, not a discharge.")
-    column = ("flow", lambda r: ("flowing" if not np.isfinite(r["flow_stopped_at"])
-                                 else f"clogged at {r['flow_stopped_at']:.2f} s"))
-    return ["flow_stopped_at"], [column], note
+    note = ""
+    if clogged:
+        note += (f" flow: 'clogged at t' where no grain left the orifice during the last "
+                 f"{analysis.CLOG_TIME:g} s of the run (t: the last discharge, s after the "
+                 "opening); those rows describe a bed at rest above an arch, not a discharge.")
+    if missing:
+        note += (" flow: 'not run yet' where the task has no output yet (a partial study: "
+                 "its numbers are NaN).")
+    names = (["flow_stopped_at"] if "flow_stopped_at" in ds else []) + (
+        ["task_done"] if missing else [])
+    return names, [("flow", _flow_label)], note
 
 
 def exponents_table(ds: xr.Dataset) -> tuple[list[dict], str]:
@@ -206,6 +226,8 @@ def imf_table(ds: xr.Dataset) -> tuple[list[dict], str]:
         r["regime"] = _REGIME.get(int(r.pop("mass_flow", -1)), "undetermined")
         if np.isfinite(r.get("flow_stopped_at", np.nan)):
             r["regime"] = "none (clogged)"
+        if r.get("task_done", 1) == 0:
+            r["regime"] = "not run yet"
     cols = _label_columns(dims) + _window_columns() + values + [
         ("regime", lambda r: r["regime"])] + clog_cols
     note = ("I_MF = <v_wall>/<v_center>, means over the rho bins of the window; mass flow if "
@@ -291,6 +313,8 @@ def silo_table(ds: xr.Dataset) -> tuple[list[dict], str]:
             for name in ("stagnant_fraction", "stagnant_angle", "transition_height", "I_MF",
                          "flow_rate"):
                 r[name] = np.nan
+        if r.get("task_done", 1) == 0:
+            r["regime"] = "not run yet"
 
     cols = _label_columns(grid) + [
         ("stagnant fraction", _num("stagnant_fraction", "{:.3f}")),
