@@ -156,6 +156,24 @@ def test_a_clogged_case_is_named_and_kept_out_of_the_flow_rate_figure():
     assert any("clogged: D = 6R, α = 60°" in t for t in notes), notes
 
 
+def test_a_clogged_case_is_left_out_of_the_convergence_figure_with_a_note():
+    """A bed at rest above an arch has per-block exponents that are noise (the paper study's
+    D = 6R, alpha = 45 deg gave -2 against +2.5): the stationarity figure names it instead."""
+    from workflow.figures.convergence import figure_convergence
+    ds = cube(D=[6.0, 8.0, 12.0], alpha=[60.0], n_blocks=4)
+    ds.attrs.update({"protocol.average_start": 0.0, "protocol.duration": 2.0})
+    flowing = figure_convergence(ds)
+    m = ds["discharged_mass"]
+    stuck = m.where(ds["time"] <= 0.8, m.sel(time=0.8, method="nearest"))
+    ds["discharged_mass"] = m.where(ds["D"] != 6.0, stuck).transpose(*m.dims)
+    fig = figure_convergence(ds)
+    labels = [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
+    assert labels == ["D = 8, alpha = 60", "D = 12, alpha = 60"], labels
+    assert len(fig.axes[1].get_lines()) == len(flowing.axes[1].get_lines()) * 2 // 3
+    notes = [t.get_text() for t in fig.texts] + [fig._suptitle.get_text()]
+    assert any("clogged, left out: D = 6, alpha = 60" in t for t in notes), notes
+
+
 def test_extra_dims_are_reduced_and_said(tmp_path):
     ds = cube(D=[8.0, 16.0], alpha=[60.0], extra={"replica": [0, 1], "contact.mu_s": [0.4, 0.8]})
     data, _, notes = figdata.figure_data(ds)

@@ -30,6 +30,13 @@ def _points(ds: xr.Dataset, var: str) -> list[tuple[str, dict]]:
     return out
 
 
+def _stopped(cube: xr.Dataset, sel: dict) -> bool:
+    """Whether the grid point ``sel`` of ``cube`` clogged (``flow_stopped_at`` finite)."""
+    fs = cube["flow_stopped_at"] if "flow_stopped_at" in cube else \
+        analysis.flow_stop(cube)["flow_stopped_at"]
+    return bool(np.isfinite(fs.sel({k: v for k, v in sel.items() if k in fs.dims})).all())
+
+
 def figure_convergence(cube: xr.Dataset, profile: str = analysis.PROFILES[0],
                        notes: list[str] = ()) -> Figure:
     """Exponents, I_MF and I_LMF (near the orifice, at the top of the window) per time block
@@ -45,8 +52,12 @@ def figure_convergence(cube: xr.Dataset, profile: str = analysis.PROFILES[0],
     if analysis.PROFILE in series.dims:
         series = series.sel({analysis.PROFILE: profile})
     points = _points(series, "I_MF_block")
+    clogged = [label for label, sel in points if _stopped(cube, sel)]
+    points = [(label, sel) for label, sel in points if label not in clogged]
+    if clogged:     # a bed at rest above an arch: its per-block numbers are noise
+        notes = [*notes, "clogged, left out: " + "; ".join(clogged)]
     if not points:
-        raise NotDrawn("no grid point has an I_MF per block")
+        raise NotDrawn("no grid point that flowed has an I_MF per block")
     fig = _new_figure(2 * COLUMN_WIDTH, 2.6)
     axes = fig.subplots(1, 3)
     coord = "h" if is_silo(cube) else "ρ"
