@@ -167,8 +167,8 @@ def test_a_clogged_case_is_left_out_of_the_convergence_figure_with_a_note():
     stuck = m.where(ds["time"] <= 0.8, m.sel(time=0.8, method="nearest"))
     ds["discharged_mass"] = m.where(ds["D"] != 6.0, stuck).transpose(*m.dims)
     fig = figure_convergence(ds)
-    labels = [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
-    assert labels == ["D = 8, alpha = 60", "D = 12, alpha = 60"], labels
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels[3:] == ["D = 8, alpha = 60", "D = 12, alpha = 60"], labels
     assert len(fig.axes[1].get_lines()) == len(flowing.axes[1].get_lines()) * 2 // 3
     notes = [t.get_text() for t in fig.texts] + [fig._suptitle.get_text()]
     assert any("clogged, left out: D = 6, alpha = 60" in t for t in notes), notes

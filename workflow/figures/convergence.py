@@ -30,6 +30,26 @@ def _points(ds: xr.Dataset, var: str) -> list[tuple[str, dict]]:
     return out
 
 
+#: columns of the legend of the cases, below the panels
+LEGEND_COLUMNS = 4
+
+
+def _legend_height(n: int) -> float:
+    """Height (in) that a legend of ``n`` cases in :data:`LEGEND_COLUMNS` columns adds."""
+    return 0.18 * -(-n // LEGEND_COLUMNS)
+
+
+def _cases_legend(fig: Figure, ax, keys: list = ()) -> None:
+    """One legend of the cases (the labelled lines of ``ax``), after the line-style
+    ``keys``, below all panels, where it covers no data however many cases there are."""
+    handles, labels = ax.get_legend_handles_labels()
+    keep = [(h, h.get_label()) for h in keys] + [
+        (h, lab) for h, lab in zip(handles, labels) if not lab.startswith("wall μ")]
+    if keep:
+        fig.legend(*zip(*keep), loc="outside lower center", frameon=False,
+                   ncol=min(LEGEND_COLUMNS, len(keep)))
+
+
 def _stopped(cube: xr.Dataset, sel: dict) -> bool:
     """Whether the grid point ``sel`` of ``cube`` clogged (``flow_stopped_at`` finite)."""
     fs = cube["flow_stopped_at"] if "flow_stopped_at" in cube else \
@@ -58,7 +78,7 @@ def figure_convergence(cube: xr.Dataset, profile: str = analysis.PROFILES[0],
         notes = [*notes, "clogged, left out: " + "; ".join(clogged)]
     if not points:
         raise NotDrawn("no grid point that flowed has an I_MF per block")
-    fig = _new_figure(2 * COLUMN_WIDTH, 2.6)
+    fig = _new_figure(2 * COLUMN_WIDTH, 2.6 + _legend_height(len(points) + 3))
     axes = fig.subplots(1, 3)
     coord = "h" if is_silo(cube) else "ρ"
     panels = ((axes[0], ("exponent_center", "exponent_wall"),
@@ -77,11 +97,10 @@ def figure_convergence(cube: xr.Dataset, profile: str = analysis.PROFILES[0],
         ax.set_xlabel("time since opening (s)")
         ax.set_ylabel(ylabel)
         _panel_label(ax, f"({tag})")
-    axes[1].legend(fontsize=6, frameon=False)
     keys = [Line2D([], [], color="k", ls="-", label="centre / near the orifice"),
             Line2D([], [], color="k", ls="--", label="wall / top of the window"),
             Line2D([], [], color="k", ls="", marker="o", mfc="none", ms=3, label="one block")]
-    axes[2].legend(handles=keys, fontsize=6, frameon=False)
+    _cases_legend(fig, axes[1], keys)
     _title(fig, "Stationarity: per block (markers) and growing windows (lines); profiles: "
                 + profile, list(notes))
     return fig
@@ -97,7 +116,7 @@ def figure_wall_friction(cube: xr.Dataset, notes: list[str] = ()) -> Figure:
     points = _points(wf, "wall_mobilised_friction")
     if not points:
         raise NotDrawn("no grid point has grain–wall contacts")
-    fig = _new_figure(2 * COLUMN_WIDTH, 2.6)
+    fig = _new_figure(2 * COLUMN_WIDTH, 2.6 + _legend_height(len(points)))
     ax_a, ax_b = fig.subplots(1, 2)
     for color, (label, sel) in zip(_colors(len(points)), points):
         w = wf.sel(sel)
@@ -113,7 +132,9 @@ def figure_wall_friction(cube: xr.Dataset, notes: list[str] = ()) -> Figure:
     for ax, tag in ((ax_a, "(a)"), (ax_b, "(b)")):
         ax.set_xlabel(profile_label(is_silo(cube)))
         _panel_label(ax, tag)
-    ax_a.legend(fontsize=6, frameon=False)
+    if mu_d.ndim == 0 and np.isfinite(float(mu_d)):
+        ax_a.legend(handles=ax_a.get_lines()[-1:], frameon=False, loc="upper left")
+    _cases_legend(fig, ax_a)
     _title(fig, "Friction exerted by the " + ("silo's walls" if is_silo(cube) else "cone wall"),
            list(notes))
     return fig
