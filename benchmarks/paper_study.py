@@ -50,6 +50,17 @@ PAPER = {
     (12, 45): "n wall 1.868(3) (the smallest); v_c and v_w close and parallel at large rho, "
               "apart near the orifice",
 }
+#: The same, in the few words a summary table's cell holds.
+PAPER_SHORT = {
+    (6, 60): "I_LMF ≈ 0.8 → 1; I_MF 0.71–0.77",
+    (8, 60): "I_LMF ≈ 0.8 → 1; I_MF 0.71–0.77",
+    (12, 60): "I_LMF ≈ 0.8 → 1; I_MF 0.71–0.77",
+    (16, 60): "v_c above v_w, same slopes; I_MF 0.71–0.77",
+    (24, 60): "I_LMF flat ≈ 0.65; n wall 2.176(5); I_MF 0.71–0.77",
+    (8, 45): "I_LMF low → ≈ 1; I_MF 0.68–0.84",
+    (8, 75): "I_LMF low → ≈ 1; I_MF 0.68–0.84",
+    (12, 45): "n wall 1.868(3)",
+}
 #: The paper's range of the wall exponents over its 15 cases, and its centre exponent.
 PAPER_WALL_EXPONENTS = (1.868, 2.176)
 
@@ -71,14 +82,15 @@ def comparison_rows(study_path: str, output: str) -> tuple[list[dict], list[tupl
     return rows, missing
 
 
-def half_window(study_path: str, output: str, rows: list[dict]) -> list[str]:
-    """Would half the flow time have done? :func:`half_window_lines` on the study's task
-    files (empty without a finished, flowing case)."""
+def half_window(study_path: str, output: str, rows: list[dict]):
+    """Would half the flow time have done? The two halves of the window
+    (:func:`workflow.analysis.convergence.halves`, grid profiles) and their
+    :func:`half_window_lines`; ``(None, None, None), []`` without a finished, flowing case."""
     if not _flowing_grid(rows):
-        return []
+        return (None, None, None), []
     first, second, times = halves(merge_tasks(load_study(study_path), output))
-    return half_window_lines(first.sel(profile="grid"), second.sel(profile="grid"), times,
-                             rows)
+    first, second = first.sel(profile="grid"), second.sel(profile="grid")
+    return (first, second, times), half_window_lines(first, second, times, rows)
 
 
 def _flowing_grid(rows: list[dict]) -> dict:
@@ -112,6 +124,44 @@ def half_window_lines(first, second, times: tuple[float, float, float],
             else:
                 cells.append(f"{v1:.3f} → {v2:.3f}")
         out.append("| " + " | ".join([f"{d:g}", f"{a:g}", *cells]) + " |")
+    return out
+
+
+def summary_lines(rows: list[dict], second=None, times=None,
+                  missing: list[tuple] = ()) -> list[str]:
+    """The README's table: one line per case (grid profiles), n centre, n wall (also over the
+    second half of the window when ``second`` is given), I_MF, I_LMF near the orifice and
+    at the top of the window, W, and the paper's statement in brief; the (D, alpha) of
+    ``missing`` as "not run yet"."""
+    grid = sorted([r for r in rows if r["profile"] == "grid"]
+                  + [{"D": d, "alpha": a, "profile": "grid", "missing": True}
+                     for d, a in missing], key=lambda r: (r["D"], r["alpha"]))
+    late = f"n wall, {times[1]:g}–{times[2]:g} s" if second is not None else None
+    head = ["D, α", "flow", "n centre", "n wall", *([late] if late else []), "I_MF",
+            "I_LMF near the orifice → top", "W (kg/s)", "the paper"]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in grid:
+        key = (int(r["D"]), int(r["alpha"]))
+        stopped = r.get("flow_stopped_at", np.nan)
+        if r.get("missing"):
+            out.append("| " + " | ".join([f"{r['D']:g}R, {r['alpha']:g}°", "not run yet",
+                                          *["–"] * (5 + bool(late)), PAPER_SHORT.get(key, "")])
+                       + " |")
+            continue
+        if np.isfinite(stopped):
+            cells = [f"clogged {stopped:.2f} s after the opening"] + ["–"] * (
+                4 + bool(late))
+        else:
+            cells = ["flowing", _fmt(r["n_center"], r["n_center_err"]),
+                     _fmt(r["n_wall"], r["n_wall_err"])]
+            if late:
+                n_late = second["exponent_wall"].sel(D=r["D"], alpha=r["alpha"])
+                cells.append(f"{float(n_late):.2f}")
+            cells += [_fmt(r["I_MF"], r["I_MF_err"]),
+                      f"{r['I_LMF_low']:.2f} → {r['I_LMF_top']:.2f}"]
+        out.append("| " + " | ".join([f"{r['D']:g}R, {r['alpha']:g}°", *cells,
+                                      _fmt(r["W"], r["W_err"]), PAPER_SHORT.get(key, "")])
+                   + " |")
     return out
 
 
@@ -155,7 +205,7 @@ def trends(rows: list[dict]) -> list[str]:
 
 
 def markdown(name: str, rows: list[dict], missing: list[tuple],
-             half: list[str] = ()) -> str:
+             half: list[str] = (), summary: list[str] = ()) -> str:
     head = ["D (R)", "α (°)", "profile", "flow", "n centre", "n wall", "I_MF", "I_LMF low",
             "I_LMF top", "W (kg/s)", "the paper"]
     out = [f"### {name} beside the paper", "",
@@ -163,7 +213,11 @@ def markdown(name: str, rows: list[dict], missing: list[tuple],
            "of the first / last three bins of the window. Errors: batch means over the time "
            "blocks. A clogged case has no profile numbers: its averages describe a bed at rest "
            "above an arch (docs/analysis.md, \"Clogged tasks\"); W is its mean over the whole "
-           "averaging window.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+           "averaging window.", ""]
+    if summary:
+        out += ["In brief (grid profiles; the README's table):", "", *summary, "",
+                "Both profile definitions:", ""]
+    out += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in sorted(rows, key=lambda r: (r["alpha"], r["D"], r["profile"] != "grid")):
         paper = PAPER.get((int(r["D"]), int(r["alpha"])), "") if r["profile"] == "grid" else ""
         flow = ([_fmt(r["n_center"], r["n_center_err"]), _fmt(r["n_wall"], r["n_wall_err"]),
@@ -196,7 +250,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     study = load_study(args.study)
     rows, missing = comparison_rows(args.study, args.output)
-    md = markdown(study.name, rows, missing, half_window(args.study, args.output, rows))
+    (_, second, times), half = half_window(args.study, args.output, rows)
+    md = markdown(study.name, rows, missing, half, summary_lines(rows, second, times, missing))
     print(md)
     if args.write is not None:
         args.write.parent.mkdir(parents=True, exist_ok=True)

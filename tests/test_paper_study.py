@@ -60,3 +60,21 @@ def test_trends_name_the_large_orifice_slopes_and_the_angles_at_d8():
     assert "D = 16R: 1.90(5) against 2.30(5)" in slopes and "24R" not in slopes
     angles = next(line for line in lines if line.startswith("- I_LMF low → top against α"))
     assert "α = 45°: 0.500 → 0.200" in angles and "α = 60°: 0.800 → 0.950" in angles
+
+
+def test_summary_has_a_line_per_case_with_the_second_half_and_the_paper():
+    first, second, times = _halves()
+    rows = [_row(6, 45, stopped=1.56, W=0.0, W_err=0.03), _row(8, 60), _row(8, 60, "band"),
+            _row(24, 60)]
+    lines = paper_study.summary_lines(rows, second, times)
+    assert "n wall, 5.5–10 s" in lines[0] and len(lines) == 2 + 3      # the band row left out
+    clogged, d8, d24 = lines[2:]
+    assert clogged.startswith("| 6R, 45° | clogged 1.56 s after the opening | – | – | – | – |")
+    assert "| 0.00(3) |" in clogged
+    assert d8 == ("| 8R, 60° | flowing | 2.00(5) | 2.10(5) | 9.00 | 0.70(2) | 0.80 → 0.95 "
+                  "| 3.00(10) | I_LMF ≈ 0.8 → 1; I_MF 0.71–0.77 |")
+    assert "I_LMF flat ≈ 0.65" in d24
+    assert "n wall, " not in paper_study.summary_lines(rows)[0]          # without the halves
+    later = paper_study.summary_lines(rows, second, times, missing=[(16.0, 60.0)])
+    assert later[4] == ("| 16R, 60° | not run yet | – | – | – | – | – | – | "
+                        "v_c above v_w, same slopes; I_MF 0.71–0.77 |")
