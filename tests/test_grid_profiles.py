@@ -101,11 +101,9 @@ def test_mean_speed_view_uses_the_speed_sums():
         analysis.mean_speed_view(ds.drop_vars("grid_sum_speed"))
 
 
-def test_block_series_follows_a_drift_per_block_and_for_growing_windows():
-    """The wall speed drifts block by block, w_b = 0.4 + 0.1 b, the axis stays at 1: the
-    per-block I_MF is w_b, the growing-window I_MF is the mean of w_0..w_b (equal counts)."""
-    from workflow.analysis.convergence import block_series, stationary_from
-    B, nrho, nphi = 5, 12, 5
+def _drifting_wall(B=5, nrho=12, nphi=5):
+    """A grid dataset of B blocks over 0.5-3 s whose wall columns move at w_b = 0.4 + 0.1 b
+    and whose axis columns at 1 (m/s); returns it and w."""
     w = 0.4 + 0.1 * np.arange(B)
     n = np.ones((B, nrho, nphi))
     sv = np.zeros((B, nrho, nphi, 3))
@@ -113,6 +111,15 @@ def test_block_series_follows_a_drift_per_block_and_for_growing_windows():
     sv[:, :, 3:, 0] = w[:, None, None]
     ds = _grid_dataset(n, sv)
     ds.attrs.update({"protocol.average_start": 0.5, "protocol.duration": 3.0})
+    return ds, w
+
+
+def test_block_series_follows_a_drift_per_block_and_for_growing_windows():
+    """The wall speed drifts block by block, w_b = 0.4 + 0.1 b, the axis stays at 1: the
+    per-block I_MF is w_b, the growing-window I_MF is the mean of w_0..w_b (equal counts)."""
+    from workflow.analysis.convergence import block_series, stationary_from
+    ds, w = _drifting_wall()
+    B = len(w)
     out = block_series(ds, 0.02, 0.1).sel(profile="grid")
     assert np.allclose(out["I_MF_block"], w)
     assert np.allclose(out["I_MF_growing"], np.cumsum(w) / np.arange(1, B + 1))
@@ -130,14 +137,8 @@ def test_halves_pool_each_half_of_the_blocks_over_the_whole_runs_window():
     2..4 (I_MF 0.7); the split falls at the end of block 1; fewer than two blocks is an
     error."""
     from workflow.analysis.convergence import halves
-    B, nrho, nphi = 5, 12, 5
-    w = 0.4 + 0.1 * np.arange(B)
-    n = np.ones((B, nrho, nphi))
-    sv = np.zeros((B, nrho, nphi, 3))
-    sv[:, :, :2, 0] = 1.0
-    sv[:, :, 3:, 0] = w[:, None, None]
-    ds = _grid_dataset(n, sv)
-    ds.attrs.update({"protocol.average_start": 0.5, "protocol.duration": 3.0})
+    ds, w = _drifting_wall()
+    B = len(w)
     first, second, times = halves(ds, 0.02, 0.1)
     assert np.allclose(first["I_MF"].sel(profile="grid"), 0.45)
     assert np.allclose(second["I_MF"].sel(profile="grid"), 0.7)
