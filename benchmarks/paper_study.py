@@ -140,17 +140,14 @@ def summary_lines(rows: list[dict], second=None, times=None,
     head = ["D, α", "flow", "n centre", "n wall", *([late] if late else []), "I_MF",
             "I_LMF near the orifice → top", "W (kg/s)", "the paper"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    blank = ["–"] * (4 + bool(late))          # n centre ... I_LMF of a case without a flow
     for r in grid:
-        key = (int(r["D"]), int(r["alpha"]))
         stopped = r.get("flow_stopped_at", np.nan)
         if r.get("missing"):
-            out.append("| " + " | ".join([f"{r['D']:g}R, {r['alpha']:g}°", "not run yet",
-                                          *["–"] * (5 + bool(late)), PAPER_SHORT.get(key, "")])
-                       + " |")
-            continue
-        if np.isfinite(stopped):
-            cells = [f"clogged {stopped:.2f} s after the opening"] + ["–"] * (
-                4 + bool(late))
+            cells = ["not run yet", *blank, "–"]
+        elif np.isfinite(stopped):
+            cells = [f"clogged {stopped:.2f} s after the opening", *blank,
+                     _fmt(r["W"], r["W_err"])]
         else:
             cells = ["flowing", _fmt(r["n_center"], r["n_center_err"]),
                      _fmt(r["n_wall"], r["n_wall_err"])]
@@ -158,10 +155,9 @@ def summary_lines(rows: list[dict], second=None, times=None,
                 n_late = second["exponent_wall"].sel(D=r["D"], alpha=r["alpha"])
                 cells.append(f"{float(n_late):.2f}")
             cells += [_fmt(r["I_MF"], r["I_MF_err"]),
-                      f"{r['I_LMF_low']:.2f} → {r['I_LMF_top']:.2f}"]
-        out.append("| " + " | ".join([f"{r['D']:g}R, {r['alpha']:g}°", *cells,
-                                      _fmt(r["W"], r["W_err"]), PAPER_SHORT.get(key, "")])
-                   + " |")
+                      f"{r['I_LMF_low']:.2f} → {r['I_LMF_top']:.2f}", _fmt(r["W"], r["W_err"])]
+        paper = PAPER_SHORT.get((int(r["D"]), int(r["alpha"])), "")
+        out.append("| " + " | ".join([f"{r['D']:g}R, {r['alpha']:g}°", *cells, paper]) + " |")
     return out
 
 

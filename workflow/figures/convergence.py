@@ -39,22 +39,23 @@ def _legend_height(n: int) -> float:
     return 0.18 * -(-n // LEGEND_COLUMNS)
 
 
-def _cases_legend(fig: Figure, ax, keys: list = ()) -> None:
-    """One legend of the cases (the labelled lines of ``ax``), after the line-style
-    ``keys``, below all panels, where it covers no data however many cases there are."""
+def _cases_legend(fig: Figure, ax, keys: list = (), exclude: list = ()) -> None:
+    """One legend of the cases (the labelled lines of ``ax`` other than ``exclude``), after
+    the line-style ``keys``, below all panels, where it covers no data however many cases
+    there are."""
     handles, labels = ax.get_legend_handles_labels()
     keep = [(h, h.get_label()) for h in keys] + [
-        (h, lab) for h, lab in zip(handles, labels) if not lab.startswith("wall μ")]
+        (h, lab) for h, lab in zip(handles, labels) if h not in exclude]
     if keep:
         fig.legend(*zip(*keep), loc="outside lower center", frameon=False,
                    ncol=min(LEGEND_COLUMNS, len(keep)))
 
 
-def _stopped(cube: xr.Dataset, sel: dict) -> bool:
-    """Whether the grid point ``sel`` of ``cube`` clogged (``flow_stopped_at`` finite)."""
-    fs = cube["flow_stopped_at"] if "flow_stopped_at" in cube else \
-        analysis.flow_stop(cube)["flow_stopped_at"]
-    return bool(np.isfinite(fs.sel({k: v for k, v in sel.items() if k in fs.dims})).all())
+def _stopped(stopped_at: xr.DataArray, sel: dict) -> bool:
+    """Whether the grid point ``sel`` clogged (``stopped_at``, the cube's
+    ``flow_stopped_at``, finite there)."""
+    return bool(np.isfinite(stopped_at.sel({k: v for k, v in sel.items()
+                                            if k in stopped_at.dims})).all())
 
 
 def figure_convergence(cube: xr.Dataset, profile: str = analysis.PROFILES[0],
@@ -72,7 +73,9 @@ def figure_convergence(cube: xr.Dataset, profile: str = analysis.PROFILES[0],
     if analysis.PROFILE in series.dims:
         series = series.sel({analysis.PROFILE: profile})
     points = _points(series, "I_MF_block")
-    clogged = [label for label, sel in points if _stopped(cube, sel)]
+    stopped_at = cube["flow_stopped_at"] if "flow_stopped_at" in cube else \
+        analysis.flow_stop(cube)["flow_stopped_at"]
+    clogged = [label for label, sel in points if _stopped(stopped_at, sel)]
     points = [(label, sel) for label, sel in points if label not in clogged]
     if clogged:     # a bed at rest above an arch: its per-block numbers are noise
         notes = [*notes, "clogged, left out: " + "; ".join(clogged)]
@@ -125,16 +128,17 @@ def figure_wall_friction(cube: xr.Dataset, notes: list[str] = ()) -> Figure:
                   label=label)
         ax_b.plot(w["rho"], w["wall_sliding_fraction"].where(enough), color=color)
     mu_d = analysis.parameter(cube, "wall.mu_d", np.nan)
+    mu_line = []
     if mu_d.ndim == 0 and np.isfinite(float(mu_d)):
-        ax_a.axhline(float(mu_d), color="0.5", lw=0.8, ls=":", label="wall μ$_d$")
+        mu_line = [ax_a.axhline(float(mu_d), color="0.5", lw=0.8, ls=":", label="wall μ$_d$")]
     ax_a.set_ylabel("|F$_t$| / f$_n$ of the wall contacts")
     ax_b.set_ylabel("fraction of wall contacts sliding")
     for ax, tag in ((ax_a, "(a)"), (ax_b, "(b)")):
         ax.set_xlabel(profile_label(is_silo(cube)))
         _panel_label(ax, tag)
-    if mu_d.ndim == 0 and np.isfinite(float(mu_d)):
-        ax_a.legend(handles=ax_a.get_lines()[-1:], frameon=False, loc="upper left")
-    _cases_legend(fig, ax_a)
+    if mu_line:
+        ax_a.legend(handles=mu_line, frameon=False, loc="upper left")
+    _cases_legend(fig, ax_a, exclude=mu_line)
     _title(fig, "Friction exerted by the " + ("silo's walls" if is_silo(cube) else "cone wall"),
            list(notes))
     return fig
