@@ -519,6 +519,24 @@ def test_import_workflow_registers_accessor():
 
 
 # --------------------------------------------------------------------------- tables
+def test_imf_table_reads_the_ilmf_regime_from_the_profile(tmp_path):
+    """A wall at 0.1, 0.6 and 0.9 of the centre speed at every rho (I_LMF flat at that
+    value) is funnel flow, a funnel-flow precursor and mass flow by the I_LMF rule, while
+    I_MF's threshold (0.3) calls the last two mass flow; the table shows both."""
+    ratio = {45.0: 0.1, 60.0: 0.6, 75.0: 0.9}
+    ds = small(v_center=power_law(0.05, 2.0),
+               v_wall=lambda rho, D, a: power_law(0.05, 2.0)(rho, D, a)
+               * xr.apply_ufunc(np.vectorize(ratio.get), a),
+               alpha=list(ratio))
+    texts = write_tables(ds, tmp_path / "tables")
+    with open(tmp_path / "tables" / "imf.csv") as fh:
+        rows = [r for r in csv.DictReader(fh) if r.get("profile", "band") == "band"]
+    want = {45.0: ("funnel flow", "funnel flow"), 60.0: ("mass flow", "funnel-flow precursor"),
+            75.0: ("mass flow", "mass flow")}
+    assert {float(r["alpha"]): (r["regime"], r["ilmf_regime"]) for r in rows} == want
+    assert "| I_MF regime | I_LMF regime |" in texts["imf"]
+
+
 def test_write_tables(tmp_path):
     ds = small(D=[6.0, 8.0, 12.0], alpha=[45.0, 60.0], noise=0.05, mass_noise=0.05,
                flow=lambda D, a: analysis.beverloo_rate(D * R, 0.6, 1.4) + 0 * a)
@@ -534,6 +552,7 @@ def test_write_tables(tmp_path):
         want = derived["I_MF"].sel(D=float(row["D"]), alpha=float(row["alpha"]))
         assert float(row["I_MF"]) == pytest.approx(float(want), rel=1e-10)
         assert row["regime"] == "mass flow"
+        assert row["ilmf_regime"] in ("mass flow", "funnel-flow precursor")
     e = derived.sel(D=8.0, alpha=45.0)
     cell = format_value_err(float(e["exponent_center"]), float(e["exponent_center_err"]))
     assert "| 8 | 45 |" in texts["exponents"] and cell in texts["exponents"]

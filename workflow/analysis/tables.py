@@ -179,6 +179,29 @@ def _flow_label(r: dict) -> str:
     return "flowing"
 
 
+def _regime_of(r: dict, measured: str) -> str:
+    """The regime label of a table row: ``measured`` (the label its numbers give) unless
+    its task has not run yet or clogged, where there is no flow to label."""
+    if r.get("task_done", 1) == 0:
+        return "not run yet"
+    if np.isfinite(r.get("flow_stopped_at", np.nan)):
+        return "none (clogged)"
+    return measured
+
+
+def _ilmf_parts(ds: xr.Dataset) -> tuple[list[str], list[tuple], str]:
+    """For the I_MF table of ``ds``: the variable, column and note of the regime read from
+    the I_LMF(rho) profile (design_chart.ilmf_regime); nothing when ``ds`` has no raw
+    sums to build the profile from."""
+    if not analysis.has_raw(ds, "center"):
+        return [], [], ""
+    note = (" I_LMF regime: from I_LMF(rho) over the same window, funnel flow where its 3-bin "
+            f"running mean drops below {design_chart.FUNNEL_ILMF}, mass flow where it ends at "
+            f"or above {design_chart.MASS_ILMF} without falling, else a funnel-flow precursor "
+            "(docs/analysis.md).")
+    return ["ilmf_regime"], [("I_LMF regime", lambda r: r["ilmf_regime"])], note
+
+
 def _clog_parts(ds: xr.Dataset) -> tuple[list[str], list[tuple], str]:
     """For a table of ``ds``: the extra variables, column and note that mark clogged tasks
     and, in a partial study, the tasks not run yet (nothing when every task ran and none
@@ -220,18 +243,19 @@ def imf_table(ds: xr.Dataset) -> tuple[list[dict], str]:
     dims = _table_dims(ds, "I_MF")
     clog_vars, clog_cols, clog_note = _clog_parts(ds)
     note_vars, values, window_note = _note_parts(ds, [_pair("I_MF")])
+    ilmf_vars, ilmf_cols, ilmf_note = _ilmf_parts(ds)
+    if ilmf_vars:
+        ds = ds.assign(ilmf_regime=design_chart.ilmf_regime(ds))
     rows = table_rows(ds, ["fit_rho_min", "fit_rho_max", "I_MF", "I_MF_err", "mass_flow"]
-                      + note_vars + clog_vars, dims)
+                      + ilmf_vars + note_vars + clog_vars, dims)
     for r in rows:
-        r["regime"] = _REGIME.get(int(r.pop("mass_flow", -1)), "undetermined")
-        if np.isfinite(r.get("flow_stopped_at", np.nan)):
-            r["regime"] = "none (clogged)"
-        if r.get("task_done", 1) == 0:
-            r["regime"] = "not run yet"
+        r["regime"] = _regime_of(r, _REGIME.get(int(r.pop("mass_flow", -1)), "undetermined"))
+        if ilmf_vars:
+            r["ilmf_regime"] = _regime_of(r, design_chart.REGIMES[int(r.pop("ilmf_regime"))])
     cols = _label_columns(dims) + _window_columns() + values + [
-        ("regime", lambda r: r["regime"])] + clog_cols
+        ("I_MF regime", lambda r: r["regime"])] + ilmf_cols + clog_cols
     note = ("I_MF = <v_wall>/<v_center>, means over the rho bins of the window; mass flow if "
-            f"I_MF >= {analysis.MASS_FLOW_THRESHOLD}, funnel flow otherwise."
+            f"I_MF >= {analysis.MASS_FLOW_THRESHOLD}, funnel flow otherwise." + ilmf_note
             + (_PROFILE_NOTE if analysis.PROFILE in dims else "") + window_note + clog_note)
     return rows, _markdown("Mass flow index", note, rows, cols)
 
@@ -306,15 +330,12 @@ def silo_table(ds: xr.Dataset) -> tuple[list[dict], str]:
                              "transition_height", "I_MF", "I_MF_err", "mass_flow",
                              "flow_rate", "flow_rate_err"] + clog_vars, grid)
     for r in rows:
-        r["regime"] = _REGIME.get(int(r.pop("mass_flow", -1)), "undetermined")
+        r["regime"] = _regime_of(r, _REGIME.get(int(r.pop("mass_flow", -1)), "undetermined"))
         if np.isfinite(r.get("flow_stopped_at", np.nan)):
             # a bed at rest above an arch: no flow to measure, whatever its numbers say
-            r["regime"] = "none (clogged)"
             for name in ("stagnant_fraction", "stagnant_angle", "transition_height", "I_MF",
                          "flow_rate"):
                 r[name] = np.nan
-        if r.get("task_done", 1) == 0:
-            r["regime"] = "not run yet"
 
     cols = _label_columns(grid) + [
         ("stagnant fraction", _num("stagnant_fraction", "{:.3f}")),
