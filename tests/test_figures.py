@@ -174,6 +174,25 @@ def test_a_clogged_case_is_left_out_of_the_convergence_figure_with_a_note():
     assert any("clogged, left out: D = 6, alpha = 60" in t for t in notes), notes
 
 
+def test_many_cases_get_a_row_of_panels_per_alpha_with_one_colour_per_D():
+    """Eight cases (4 D x 2 alpha) are more than one row of panels can tell apart: the
+    stationarity and wall-friction figures draw a row per alpha, a D in the same colour in
+    both rows, and one legend of the D values."""
+    from workflow.figures.convergence import ROWS_FROM, figure_convergence
+    ds = cube(D=[6.0, 8.0, 12.0, 16.0], alpha=[60.0, 45.0], n_blocks=3)   # rows sorted
+    ds.attrs.update({"protocol.average_start": 0.0, "protocol.duration": 2.0})
+    assert 8 > ROWS_FROM
+    fig = figure_convergence(ds)
+    assert len(fig.axes) == 6
+    assert [fig.axes[i].get_title() for i in (1, 4)] == ["α = 45°", "α = 60°"]
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels[3:] == ["D = 6", "D = 8", "D = 12", "D = 16"], labels
+    for row in (0, 3):      # I_MF panel: a growing-window line per D, in the legend's colour
+        lines = [ln for ln in fig.axes[row + 1].get_lines() if ln.get_linestyle() == "-"]
+        assert [ln.get_color() for ln in lines] == [
+            h.get_color() for h in fig.legends[0].legend_handles[3:]]
+
+
 def test_extra_dims_are_reduced_and_said(tmp_path):
     ds = cube(D=[8.0, 16.0], alpha=[60.0], extra={"replica": [0, 1], "contact.mu_s": [0.4, 0.8]})
     data, _, notes = figdata.figure_data(ds)

@@ -16,6 +16,13 @@ from .style import (COLUMN_WIDTH, NotDrawn, _colors, _new_figure, _panel_label, 
                     profile_label)
 
 
+def _case_label(sel: dict, skip: str | None = None) -> str:
+    """"D = 8, alpha = 60": the grid labels of the selection ``sel`` (``replica`` and
+    ``skip`` left out)."""
+    return ", ".join(f"{d.split('.')[-1]} = {v:g}" if isinstance(v, (float, np.floating))
+                     else f"{d} = {v}" for d, v in sel.items() if d not in ("replica", skip))
+
+
 def _points(ds: xr.Dataset, var: str) -> list[tuple[str, dict]]:
     """(label, selection) of every grid point of `var` that has data (replica 0)."""
     dims = [d for d in analysis.grid_dims(ds[[var]]) if d != "replica"]
@@ -25,9 +32,32 @@ def _points(ds: xr.Dataset, var: str) -> list[tuple[str, dict]]:
         if "replica" in ds[var].dims:
             sel["replica"] = ds["replica"].values[0]
         if bool(ds[var].sel(sel).notnull().any()):
-            out.append((", ".join(f"{d.split('.')[-1]} = {v:g}" if isinstance(v, float)
-                                  else f"{d} = {v}" for d, v in zip(dims, combo)), sel))
+            out.append((_case_label(sel), sel))
     return out
+
+
+#: the grid dimension whose values get a row of panels each, when there are many cases
+ROW_DIM = "alpha"
+#: cases beyond which a grid with ROW_DIM and another dimension is drawn one row per value
+ROWS_FROM = 6
+
+
+def _case_rows(points: list[tuple[str, dict]]) -> list[tuple[str | None, list]]:
+    """The cases ``points`` grouped into rows of panels: one row per value of
+    :data:`ROW_DIM` (its title, then the cases labelled without it) when there are more than
+    :data:`ROWS_FROM` cases and the grid has another dimension, else one untitled row."""
+    dims = {d for _, sel in points for d in sel if d != "replica"}
+    if len(points) <= ROWS_FROM or ROW_DIM not in dims or len(dims) < 2:
+        return [(None, points)]
+    values = sorted({sel[ROW_DIM] for _, sel in points})
+    return [(f"α = {v:g}°", [(_case_label(sel, ROW_DIM), sel) for _, sel in points
+                             if sel[ROW_DIM] == v]) for v in values]
+
+
+def _case_colors(rows: list[tuple[str | None, list]]) -> dict[str, tuple]:
+    """One colour per case label, the same in every row (a D keeps its colour across α)."""
+    labels = list(dict.fromkeys(label for _, cases in rows for label, _ in cases))
+    return dict(zip(labels, _colors(len(labels))))
 
 
 #: columns of the legend of the cases, below the panels
@@ -39,16 +69,19 @@ def _legend_height(n: int) -> float:
     return 0.18 * -(-n // LEGEND_COLUMNS)
 
 
-def _cases_legend(fig: Figure, ax, keys: list = (), exclude: list = ()) -> None:
-    """One legend of the cases (the labelled lines of ``ax`` other than ``exclude``), after
-    the line-style ``keys``, below all panels, where it covers no data however many cases
-    there are."""
-    handles, labels = ax.get_legend_handles_labels()
-    keep = [(h, h.get_label()) for h in keys] + [
-        (h, lab) for h, lab in zip(handles, labels) if h not in exclude]
+def _cases_legend(fig: Figure, colors: dict[str, tuple], keys: list = ()) -> None:
+    """One legend of the cases (a line per label of ``colors``), after the line-style
+    ``keys``, below all panels, where it covers no data however many cases there are."""
+    keep = list(keys) + [Line2D([], [], color=c, label=label) for label, c in colors.items()]
     if keep:
-        fig.legend(*zip(*keep), loc="outside lower center", frameon=False,
+        fig.legend(handles=keep, loc="outside lower center", frameon=False,
                    ncol=min(LEGEND_COLUMNS, len(keep)))
+
+
+def _row_title(ax, title: str | None) -> None:
+    """Name a row of panels (``α = 60°``) above its middle panel."""
+    if title:
+        ax.set_title(title)
 
 
 def _stopped(stopped_at: xr.DataArray, sel: dict) -> bool:
@@ -81,29 +114,35 @@ def figure_convergence(cube: xr.Dataset, profile: str = analysis.PROFILES[0],
         notes = [*notes, "clogged, left out: " + "; ".join(clogged)]
     if not points:
         raise NotDrawn("no grid point that flowed has an I_MF per block")
-    fig = _new_figure(2 * COLUMN_WIDTH, 2.6 + _legend_height(len(points) + 3))
-    axes = fig.subplots(1, 3)
+    rows = _case_rows(points)
+    colors = _case_colors(rows)
+    fig = _new_figure(2 * COLUMN_WIDTH, 2.6 + 2.0 * (len(rows) - 1)
+                      + _legend_height(len(colors) + 3))
+    grid = fig.subplots(len(rows), 3, squeeze=False, sharex=True)
     coord = "h" if is_silo(cube) else "ρ"
-    panels = ((axes[0], ("exponent_center", "exponent_wall"),
-               f"exponent n (v ~ {coord}$^{{-n}}$)"),
-              (axes[1], ("I_MF",), "I$_{MF}$"),
-              (axes[2], ("I_LMF_low", "I_LMF_top"), "I$_{LMF}$"))
+    quantities = ((("exponent_center", "exponent_wall"), f"exponent n (v ~ {coord}$^{{-n}}$)"),
+                  (("I_MF",), "I$_{MF}$"),
+                  (("I_LMF_low", "I_LMF_top"), "I$_{LMF}$"))
     styles = ("-", "--")
-    for color, (label, sel) in zip(_colors(len(points)), points):
-        s = series.sel(sel)
-        for ax, names, _ in panels:
-            for style, q in zip(styles, names):
-                ax.plot(s["t_mid"], s[f"{q}_block"], "o", ms=3, color=color, mfc="none")
-                ax.plot(s["t_end"], s[f"{q}_growing"], style, color=color,
-                        label=label if (ax is axes[1]) else None)
-    for (ax, names, ylabel), tag in zip(panels, "abc"):
+    tags = iter("abcdefghijklmnopqrstuvwxyz")
+    for axes, (title, cases) in zip(grid, rows):
+        for label, sel in cases:
+            s = series.sel(sel)
+            for ax, (names, _) in zip(axes, quantities):
+                for style, q in zip(styles, names):
+                    ax.plot(s["t_mid"], s[f"{q}_block"], "o", ms=3, color=colors[label],
+                            mfc="none")
+                    ax.plot(s["t_end"], s[f"{q}_growing"], style, color=colors[label])
+        for ax, (_, ylabel) in zip(axes, quantities):
+            ax.set_ylabel(ylabel)
+            _panel_label(ax, f"({next(tags)})")
+        _row_title(axes[1], title)
+    for ax in grid[-1]:
         ax.set_xlabel("time since opening (s)")
-        ax.set_ylabel(ylabel)
-        _panel_label(ax, f"({tag})")
     keys = [Line2D([], [], color="k", ls="-", label="centre / near the orifice"),
             Line2D([], [], color="k", ls="--", label="wall / top of the window"),
             Line2D([], [], color="k", ls="", marker="o", mfc="none", ms=3, label="one block")]
-    _cases_legend(fig, axes[1], keys)
+    _cases_legend(fig, colors, keys)
     _title(fig, "Stationarity: per block (markers) and growing windows (lines); profiles: "
                 + profile, list(notes))
     return fig
@@ -119,26 +158,32 @@ def figure_wall_friction(cube: xr.Dataset, notes: list[str] = ()) -> Figure:
     points = _points(wf, "wall_mobilised_friction")
     if not points:
         raise NotDrawn("no grid point has grain–wall contacts")
-    fig = _new_figure(2 * COLUMN_WIDTH, 2.6 + _legend_height(len(points)))
-    ax_a, ax_b = fig.subplots(1, 2)
-    for color, (label, sel) in zip(_colors(len(points)), points):
-        w = wf.sel(sel)
-        enough = w["wall_contacts"] >= 20
-        ax_a.plot(w["rho"], w["wall_mobilised_friction"].where(enough), color=color,
-                  label=label)
-        ax_b.plot(w["rho"], w["wall_sliding_fraction"].where(enough), color=color)
+    rows = _case_rows(points)
+    colors = _case_colors(rows)
+    fig = _new_figure(2 * COLUMN_WIDTH, 2.6 + 2.0 * (len(rows) - 1)
+                      + _legend_height(len(colors) + 1))
+    grid = fig.subplots(len(rows), 2, squeeze=False, sharex=True)
     mu_d = analysis.parameter(cube, "wall.mu_d", np.nan)
-    mu_line = []
+    mu_key = []
     if mu_d.ndim == 0 and np.isfinite(float(mu_d)):
-        mu_line = [ax_a.axhline(float(mu_d), color="0.5", lw=0.8, ls=":", label="wall μ$_d$")]
-    ax_a.set_ylabel("|F$_t$| / f$_n$ of the wall contacts")
-    ax_b.set_ylabel("fraction of wall contacts sliding")
-    for ax, tag in ((ax_a, "(a)"), (ax_b, "(b)")):
+        mu_key = [Line2D([], [], color="0.5", lw=0.8, ls=":", label="wall μ$_d$")]
+    tags = iter("abcdefghijklmnopqrstuvwxyz")
+    for (ax_a, ax_b), (title, cases) in zip(grid, rows):
+        for label, sel in cases:
+            w = wf.sel(sel)
+            enough = w["wall_contacts"] >= 20
+            ax_a.plot(w["rho"], w["wall_mobilised_friction"].where(enough), color=colors[label])
+            ax_b.plot(w["rho"], w["wall_sliding_fraction"].where(enough), color=colors[label])
+        if mu_key:
+            ax_a.axhline(float(mu_d), color="0.5", lw=0.8, ls=":")
+        ax_a.set_ylabel("|F$_t$| / f$_n$ of the wall contacts")
+        ax_b.set_ylabel("fraction of wall contacts sliding")
+        for ax in (ax_a, ax_b):
+            _panel_label(ax, f"({next(tags)})")
+        _row_title(ax_b, title)
+    for ax in grid[-1]:
         ax.set_xlabel(profile_label(is_silo(cube)))
-        _panel_label(ax, tag)
-    if mu_line:
-        ax_a.legend(handles=mu_line, frameon=False, loc="upper left")
-    _cases_legend(fig, ax_a, exclude=mu_line)
+    _cases_legend(fig, colors, mu_key)
     _title(fig, "Friction exerted by the " + ("silo's walls" if is_silo(cube) else "cone wall"),
            list(notes))
     return fig
