@@ -86,6 +86,19 @@ def test_figure2_panels_and_cone_wall():
     assert colorbar, "shared colour bar with units"
 
 
+def test_figure2_frames_the_bed_not_the_whole_grid():
+    """The (r, z) grid spans the widest cone of a study (α = 75° is three times as wide as
+    60° at the top): a 60° panel ends just past its cone wall, not at the grid's edge."""
+    ds = cube(D=[8.0, 16.0], alpha=[60.0], n_r=40)
+    data, edges, notes = figdata.figure_data(ds)
+    assert edges["r"].max() > 0.35
+    fig = figures.figure_field(data, edges, 60.0, [8.0, 16.0], notes)
+    for ax in (ax for ax in fig.axes if ax.get_title().startswith("D = ")):
+        wall = max(np.max(line.get_xdata()) for line in ax.get_lines())
+        assert wall == pytest.approx(0.2 / np.tan(np.deg2rad(60.0)), rel=0.1)
+        assert ax.get_xlim() == pytest.approx((-1.04 * wall, 1.04 * wall), rel=0.02)
+
+
 def test_field_diameters_fall_back_to_the_grid():
     assert figdata._field_diameters(np.array([6.0, 8.0, 16.0, 24.0]), None) == [8.0, 16.0, 24.0]
     assert figdata._field_diameters(np.array([6.0, 12.0]), None) == [6.0, 12.0]

@@ -34,7 +34,9 @@ def _field_panel(ax, field: xr.DataArray, edges: dict, alpha: float, norm):
     rw = zz / np.tan(np.deg2rad(alpha))
     for sign in (1, -1):
         ax.plot(sign * rw, zz, color="k", lw=1.0)
-    ax.set_xlim(-max(r.max(), rw.max()), max(r.max(), rw.max()))
+    cols = np.where(np.any(~np.ma.getmaskarray(logf), axis=0))[0]
+    half = 1.04 * max(r[cols.max() + 1] if cols.size else r[-1], rw.max())
+    ax.set_xlim(-half, half)        # the bed and its cone, not the grid's whole width
     ax.set_ylim(0.0, ztop)
     ax.set_aspect("equal")
     ax.set_xlabel("r (m)")
