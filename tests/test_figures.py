@@ -195,15 +195,17 @@ def test_many_cases_get_a_row_of_panels_per_alpha_with_one_colour_per_D():
     ds = cube(D=[6.0, 8.0, 12.0, 16.0], alpha=[60.0, 45.0], n_blocks=3)   # rows sorted
     ds.attrs.update({"protocol.average_start": 0.0, "protocol.duration": 2.0})
     assert 8 > ROWS_FROM
+    # D = 6R at 45 deg without data (as a clogged case left out): D = 6 keeps its place
+    ds["center_n"] = ds["center_n"].where((ds["D"] != 6.0) | (ds["alpha"] != 45.0), 0)
     fig = figure_convergence(ds)
     assert len(fig.axes) == 6
     assert [fig.axes[i].get_title() for i in (1, 4)] == ["α = 45°", "α = 60°"]
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert labels[3:] == ["D = 6", "D = 8", "D = 12", "D = 16"], labels
-    for row in (0, 3):      # I_MF panel: a growing-window line per D, in the legend's colour
+    handles = fig.legends[0].legend_handles[3:]
+    for row, first in ((0, 1), (3, 0)):   # I_MF panels: a line per D, in the legend's colour
         lines = [ln for ln in fig.axes[row + 1].get_lines() if ln.get_linestyle() == "-"]
-        assert [ln.get_color() for ln in lines] == [
-            h.get_color() for h in fig.legends[0].legend_handles[3:]]
+        assert [ln.get_color() for ln in lines] == [h.get_color() for h in handles[first:]]
 
 
 def test_extra_dims_are_reduced_and_said(tmp_path):

@@ -55,8 +55,12 @@ def _case_rows(points: list[tuple[str, dict]]) -> list[tuple[str | None, list]]:
 
 
 def _case_colors(rows: list[tuple[str | None, list]]) -> dict[str, tuple]:
-    """One colour per case label, the same in every row (a D keeps its colour across α)."""
-    labels = list(dict.fromkeys(label for _, cases in rows for label, _ in cases))
+    """One colour per case label, the same in every row (a D keeps its colour across α), in
+    the order of the grid's values (a D missing from the first row keeps its place)."""
+    skip = ("replica", ROW_DIM) if len(rows) > 1 else ("replica",)
+    cases = {label: tuple(v for d, v in sel.items() if d not in skip)
+             for _, members in rows for label, sel in members}
+    labels = sorted(cases, key=cases.get)
     return dict(zip(labels, _colors(len(labels))))
 
 
