@@ -198,6 +198,7 @@ def test_many_cases_get_a_row_of_panels_per_alpha_with_one_colour_per_D():
     # D = 6R at 45 deg without data (as a clogged case left out): D = 6 keeps its place
     ds["center_n"] = ds["center_n"].where((ds["D"] != 6.0) | (ds["alpha"] != 45.0), 0)
     fig = figure_convergence(ds)
+    assert "no I_MF per block, left out: D = 6, alpha = 45" in fig._suptitle.get_text()
     assert len(fig.axes) == 6
     assert [fig.axes[i].get_title() for i in (1, 4)] == ["α = 45°", "α = 60°"]
     labels = [t.get_text() for t in fig.legends[0].get_texts()]

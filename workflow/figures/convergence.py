@@ -23,8 +23,9 @@ def _case_label(sel: dict, skip: str | None = None) -> str:
                      else f"{d} = {v}" for d, v in sel.items() if d not in ("replica", skip))
 
 
-def _points(ds: xr.Dataset, var: str) -> list[tuple[str, dict]]:
-    """(label, selection) of every grid point of `var` that has data (replica 0)."""
+def _points(ds: xr.Dataset, var: str, empty: list | None = None) -> list[tuple[str, dict]]:
+    """(label, selection) of every grid point of `var` that has data (replica 0); the labels
+    of those without are appended to ``empty`` when given."""
     dims = [d for d in analysis.grid_dims(ds[[var]]) if d != "replica"]
     out = []
     for combo in itertools.product(*[ds[d].values for d in dims]):
@@ -33,6 +34,8 @@ def _points(ds: xr.Dataset, var: str) -> list[tuple[str, dict]]:
             sel["replica"] = ds["replica"].values[0]
         if bool(ds[var].sel(sel).notnull().any()):
             out.append((_case_label(sel), sel))
+        elif empty is not None:
+            empty.append(_case_label(sel))
     return out
 
 
@@ -109,7 +112,10 @@ def figure_convergence(cube: xr.Dataset, profile: str = analysis.PROFILES[0],
         raise NotDrawn(f"no single averaging window in time ({e})") from None
     if analysis.PROFILE in series.dims:
         series = series.sel({analysis.PROFILE: profile})
-    points = _points(series, "I_MF_block")
+    without = []
+    points = _points(series, "I_MF_block", without)
+    if without:     # no dense window (window_note) or no task output yet
+        notes = [*notes, "no I_MF per block, left out: " + "; ".join(without)]
     stopped_at = cube["flow_stopped_at"] if "flow_stopped_at" in cube else \
         analysis.flow_stop(cube)["flow_stopped_at"]
     clogged = [label for label, sel in points if _stopped(stopped_at, sel)]
