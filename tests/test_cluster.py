@@ -74,6 +74,40 @@ def test_neighbour_search_finds_exactly_the_brute_force_contacts_every_step():
     assert n_checked > 300 * len(pos)
 
 
+def _half_list_reference(pos, rad, skin):
+    """Slow NumPy reference of the neighbour list: row p holds, in ascending slot order, every
+    q > p with |x_p - x_q| < R_p + R_q + skin."""
+    d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
+    near = d < rad[:, None] + rad[None, :] + skin
+    return [np.flatnonzero(near[p, p + 1:]) + p + 1 for p in range(len(pos))]
+
+
+@pytest.mark.parametrize("max_cells", [None, 27])
+def test_neighbour_list_rows_equal_a_numpy_reference_entry_for_entry(max_cells):
+    """The list the rebuild writes, row by row in slot order, against the O(N^2) reference;
+    with the default grid (cells of the cutoff, 2.4R) and with 3 x 3 x 3 cells of 4.8R
+    (max_cells = 27: every grain in an edge cell of the grid on some side)."""
+    pos, rad, vel, omg = dense_cluster(speed=2.0, seed=4)
+    skin = 0.3 * R
+    s = sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
+                       angular_velocity=omg, gravity=(0, 0, 0), dt=2e-6, integrator="verlet",
+                       skin=skin)
+    st = s.state
+    if max_cells is not None:
+        st.max_cells = max_cells
+        st.work = st.work._replace(cell_start=np.zeros(max_cells + 2, dtype=np.int64))
+    for _ in range(3):
+        s.run(40)
+        s._rebuild_now()
+        assert max_cells is None or st.work.grid[3] > s.cutoff
+        slot_pos, slot_rad = st.grains.tq[0], st.grains.gp[:, 0]
+        nbs, nb = st.contacts.nbs, st.contacts.nb
+        ref = _half_list_reference(slot_pos, slot_rad, skin)
+        for p, want in enumerate(ref):
+            assert np.array_equal(nb[nbs[p]:nbs[p + 1]], want), p
+        assert nbs[len(pos)] == sum(len(r) for r in ref) > 2 * len(pos)
+
+
 def test_gear_contacts_match_brute_force_on_predicted_positions():
     pos, rad, vel, omg = dense_cluster(speed=2.0, seed=3)
     s = sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,

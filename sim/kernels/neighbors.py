@@ -280,29 +280,30 @@ def _build_rows(lo, hi, pos, gp, nbs, nb, first, allowed, grid, cell_start, skin
         cy = int((yp - grid[1]) / cell)
         cz = int((zp - grid[2]) / cell)
         cnt = 0
-        for dz in range(-1, 2):
+        # The slots run cell by cell, x fastest: the three cells cx-1..cx+1 of a (dy, dz) row
+        # are one slot range, and the rows before the grain's own ((dz, dy) < (0, 0)) hold
+        # only q < p. So five ranges cover the half stencil, in the same order as the 27
+        # cells one by one (the same list, entry for entry).
+        x_lo = max(cx - 1, 0)
+        x_hi = min(cx + 1, gx - 1)
+        for r in range(5):
+            dz = 0 if r < 2 else 1
+            dy = r if r < 2 else r - 3
             z2 = cz + dz
-            if z2 < 0 or z2 >= gz:
+            y2 = cy + dy
+            if z2 >= gz or y2 < 0 or y2 >= gy:
                 continue
-            for dy in range(-1, 2):
-                y2 = cy + dy
-                if y2 < 0 or y2 >= gy:
-                    continue
-                for dx in range(-1, 2):
-                    x2 = cx + dx
-                    if x2 < 0 or x2 >= gx:
-                        continue
-                    c = (z2 * gy + y2) * gx + x2
-                    for q in range(max(cell_start[c + 1], p + 1), cell_start[c + 2]):
-                        ddx = xp - pos[q, 0]
-                        ddy = yp - pos[q, 1]
-                        ddz = zp - pos[q, 2]
-                        rc = rp + gp[q, 0] + skin
-                        if ddx * ddx + ddy * ddy + ddz * ddz < rc * rc:
-                            if w < end:
-                                nb[w] = q
-                            w += 1
-                            cnt += 1
+            row = (z2 * gy + y2) * gx
+            for q in range(max(cell_start[row + x_lo + 1], p + 1), cell_start[row + x_hi + 2]):
+                ddx = xp - pos[q, 0]
+                ddy = yp - pos[q, 1]
+                ddz = zp - pos[q, 2]
+                rc = rp + gp[q, 0] + skin
+                if ddx * ddx + ddy * ddy + ddz * ddz < rc * rc:
+                    if w < end:
+                        nb[w] = q
+                    w += 1
+                    cnt += 1
         counts[p] = cnt
 
 
