@@ -67,6 +67,18 @@ def _case_colors(rows: list[tuple[str | None, list]]) -> dict[str, tuple]:
     return dict(zip(labels, _colors(len(labels))))
 
 
+def _case_figure(points: list[tuple[str, dict]], ncols: int, keys: int):
+    """The cases ``points`` in rows (:func:`_case_rows`), their colours
+    (:func:`_case_colors`) and a figure of ``ncols`` panels per row, tall enough for the
+    legend of the cases after ``keys`` line-style entries: (rows, colours, figure, axes of
+    shape (rows, ncols), sharing x)."""
+    rows = _case_rows(points)
+    colors = _case_colors(rows)
+    fig = _new_figure(2 * COLUMN_WIDTH, 2.6 + 2.0 * (len(rows) - 1)
+                      + _legend_height(len(colors) + keys))
+    return rows, colors, fig, fig.subplots(len(rows), ncols, squeeze=False, sharex=True)
+
+
 #: columns of the legend of the cases, below the panels
 LEGEND_COLUMNS = 4
 
@@ -124,11 +136,7 @@ def figure_convergence(cube: xr.Dataset, profile: str = analysis.PROFILES[0],
         notes = [*notes, "clogged, left out: " + "; ".join(clogged)]
     if not points:
         raise NotDrawn("no grid point that flowed has an I_MF per block")
-    rows = _case_rows(points)
-    colors = _case_colors(rows)
-    fig = _new_figure(2 * COLUMN_WIDTH, 2.6 + 2.0 * (len(rows) - 1)
-                      + _legend_height(len(colors) + 3))
-    grid = fig.subplots(len(rows), 3, squeeze=False, sharex=True)
+    rows, colors, fig, grid = _case_figure(points, 3, keys=3)
     coord = "h" if is_silo(cube) else "ρ"
     quantities = ((("exponent_center", "exponent_wall"), f"exponent n (v ~ {coord}$^{{-n}}$)"),
                   (("I_MF",), "I$_{MF}$"),
@@ -168,11 +176,7 @@ def figure_wall_friction(cube: xr.Dataset, notes: list[str] = ()) -> Figure:
     points = _points(wf, "wall_mobilised_friction")
     if not points:
         raise NotDrawn("no grid point has grain–wall contacts")
-    rows = _case_rows(points)
-    colors = _case_colors(rows)
-    fig = _new_figure(2 * COLUMN_WIDTH, 2.6 + 2.0 * (len(rows) - 1)
-                      + _legend_height(len(colors) + 1))
-    grid = fig.subplots(len(rows), 2, squeeze=False, sharex=True)
+    rows, colors, fig, grid = _case_figure(points, 2, keys=1)
     mu_d = analysis.parameter(cube, "wall.mu_d", np.nan)
     mu_key = []
     if mu_d.ndim == 0 and np.isfinite(float(mu_d)):
