@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from .kernels.contact import REGIMES, SPRING_RULES
+
 #: the parameters a wall may override, in the order of the kernels' parameter array
 WALL_LAW = ("E", "A", "kt", "gamma_t", "mu_s", "mu_d")
 
@@ -46,6 +48,16 @@ class WallContact:
         constant): ``zeta <- zeta e^(-dt/T) + v_t T (1 - e^(-dt/T))``. A diagnostic option of the
         fidelity investigation (a wall whose spring history is lost now and then), never a
         default.
+    spring : str or None
+        The spring rule of grain–wall contacts, one of ``"plane"``, ``"slip_line"``,
+        ``"slip_aligned"`` (:func:`sim.kernels.contact.tangential_force`); ``None``: the
+        grains' rule (:attr:`ContactModel.spring`).
+    spring_length : float
+        Slip length l after which a grain–wall spring is forgotten, m: the spring is reset to
+        zero each time its contact point has slid l along the wall since the spring began
+        (the path integral of |v_t| dt; :func:`sim.kernels.contact.wall_spring_path`). What a
+        faceted wall that keeps spring history per facet gives, with l the facet size.
+        ``inf`` (default) is the paper's law. An option, never a default.
     """
 
     E: float | None = None
@@ -55,6 +67,8 @@ class WallContact:
     mu_s: float | None = None
     mu_d: float | None = None
     spring_memory: float = math.inf
+    spring: str | None = None
+    spring_length: float = math.inf
 
     def __post_init__(self):
         for name in WALL_LAW:
@@ -66,6 +80,14 @@ class WallContact:
                                        and not math.isnan(T)):
             raise ValueError(f"WallContact.spring_memory = {T!r}: expected a number > 0 s "
                              f"(inf: no leak, the paper's law)")
+        if self.spring is not None and self.spring not in SPRING_RULES:
+            raise ValueError(f"WallContact.spring = {self.spring!r}: expected one of "
+                             f"{', '.join(SPRING_RULES)} (or None: the grains' rule)")
+        ell = self.spring_length
+        if isinstance(ell, bool) or not (isinstance(ell, (int, float)) and ell > 0
+                                         and not math.isnan(ell)):
+            raise ValueError(f"WallContact.spring_length = {ell!r}: expected a number > 0 m "
+                             f"(inf: never forgotten, the paper's law)")
 
 
 @dataclass(frozen=True)
@@ -90,6 +112,17 @@ class ContactModel:
     max_overlap : float
         Guard: a contact whose overlap exceeds ``max_overlap * R_eff`` stops the run with a
         :class:`~sim.errors.SimulationError` (dimensionless). Default 0.25.
+    spring : str
+        The tangential spring rule (:func:`sim.kernels.contact.tangential_force`):
+        ``"plane"`` (default; the spring is turned into the tangent plane and integrated with
+        v_t for the contact's whole life), ``"slip_line"`` (it keeps only its component along
+        the current slip, then integrates) or ``"slip_aligned"`` (it keeps its length and takes
+        the slip's direction): readings of the paper's "zeta and v_t are parallel to each
+        other". Sets the walls' rule too unless :attr:`WallContact.spring` is given.
+    regime : str
+        The static/dynamic logic: ``"hysteretic"`` (default; a sliding contact slides on while
+        ``|f0| > mu_d f_n``) or ``"eq6"`` (the paper's eq. 6 as printed: static whenever
+        ``|f0| <= mu_s f_n``), for grain–grain and grain–wall contacts.
     wall : WallContact
         The grain–wall parameters; every one left ``None`` takes the grains' value.
     """
@@ -102,6 +135,8 @@ class ContactModel:
     mu_d: float = 0.6
     max_overlap: float = 0.25
     wall: WallContact = field(default_factory=WallContact)
+    spring: str = "plane"
+    regime: str = "hysteretic"
 
     def __post_init__(self):
         for name in WALL_LAW:
@@ -113,6 +148,12 @@ class ContactModel:
                       lambda v: 0 < v < 1)
         if not isinstance(self.wall, WallContact):
             raise TypeError("ContactModel.wall: expected a sim.WallContact")
+        if self.spring not in SPRING_RULES:
+            raise ValueError(f"ContactModel.spring = {self.spring!r}: expected one of "
+                             f"{', '.join(SPRING_RULES)}")
+        if self.regime not in REGIMES:
+            raise ValueError(f"ContactModel.regime = {self.regime!r}: expected one of "
+                             f"{', '.join(REGIMES)}")
         w_s, w_d = self.wall_value("mu_s"), self.wall_value("mu_d")
         if w_d > w_s:
             raise ValueError(f"wall mu_d = {w_d!r}: expected a number between 0 and the wall's "
@@ -122,6 +163,11 @@ class ContactModel:
         """The grain–wall value of parameter ``name`` (one of :data:`WALL_LAW`)."""
         v = getattr(self.wall, name)
         return getattr(self, name) if v is None else v
+
+    @property
+    def wall_spring(self) -> str:
+        """The spring rule of grain–wall contacts (the wall's, else the grains')."""
+        return self.spring if self.wall.spring is None else self.wall.spring
 
     @property
     def E_eff(self) -> float:
@@ -147,7 +193,7 @@ class ContactModel:
 
     def as_array(self, dt: float = 0.0, split: bool = False) -> np.ndarray:
         """Pack the parameters for the kernels (layout in :mod:`sim.kernels.contact`), shape
-        (16,); ``dt`` (s) sets the per-step constants of the wall spring's memory; ``split``
+        (20,); ``dt`` (s) sets the per-step constants of the wall spring's memory; ``split``
         marks the "implicit" integrator (elastic normal force in the force kernels, the dashpot
         solved implicitly by :mod:`sim.kernels.dissipation`)."""
         decay, dt_w = self.wall_spring_step(dt)
@@ -155,7 +201,9 @@ class ContactModel:
                          self.mu_s, self.mu_d, self.max_overlap,
                          self.wall_value("A"), self.wall_value("kt"),
                          self.wall_value("gamma_t"), self.wall_value("mu_s"),
-                         self.wall_value("mu_d"), decay, dt_w, 1.0 if split else 0.0],
+                         self.wall_value("mu_d"), decay, dt_w, 1.0 if split else 0.0,
+                         SPRING_RULES.index(self.spring), SPRING_RULES.index(self.wall_spring),
+                         REGIMES.index(self.regime), self.wall.spring_length],
                         dtype=np.float64)
 
     def to_dict(self) -> dict:

@@ -162,7 +162,8 @@ class Simulation:
         wkind, wpar = pack_walls(self.walls)
         #: the engine's arrays (:class:`sim.state.EngineState`; the fields are described there)
         self.state = EngineState(tq, rq, gp, pos, wkind, wpar, self.threads,
-                                 dashpots=self._method == IMPLICIT)
+                                 dashpots=self._method == IMPLICIT,
+                                 wall_path=math.isfinite(self.model.wall.spring_length))
         self._needs_rebuild = True
         self._start()
 

@@ -114,8 +114,11 @@ class Walls(NamedTuple):
     wnear : (N, W) int8
         1 where the grain was within ``R + skin`` of the wall at the last rebuild (or in
         contact with it): only these pairs are evaluated.
-    whist : (N, W, 3) float64
-        Tangential spring of each grain–wall contact, m.
+    whist : (N, W, 3) or (N, W, 4) float64
+        Tangential spring of each grain–wall contact, m; with ``[wall] spring_length`` (the
+        model's finite ``WallContact.spring_length``) a fourth column holds the path its
+        contact point has slid since the spring began, m
+        (:func:`sim.kernels.contact.wall_spring_path`).
     wst : (N, W) int8
         State of each grain–wall contact: 0 none, 1 sticking, 2 sliding.
     wlam : (N, W) float64, or (N, 0) for the explicit integrators
@@ -305,6 +308,9 @@ class EngineState:
     dashpots : bool
         Allocate the implicit integrator's impulse work space (``contacts.lam``,
         ``walls.wlam``); without it they have no columns.
+    wall_path : bool
+        Give ``walls.whist`` its fourth column, the slip path of a wall spring that is
+        forgotten after a slip length.
 
     Attributes
     ----------
@@ -319,7 +325,8 @@ class EngineState:
         Most cells of the rebuild grid, C.
     """
 
-    def __init__(self, tq, rq, gp, pos, wkind, wpar, threads, entries=None, dashpots=False):
+    def __init__(self, tq, rq, gp, pos, wkind, wpar, threads, entries=None, dashpots=False,
+                 wall_path=False):
         n = gp.shape[0]
         nw = wkind.shape[0]
         self.n = n
@@ -331,7 +338,8 @@ class EngineState:
         e = 4 * n + 64 if entries is None else int(entries)     # list entries (grows)
         self.contacts = self._new_contacts(e)
         self.walls = Walls(wkind=wkind, wpar=wpar, wact=np.ones(nw, dtype=np.int8),
-                           wnear=np.zeros((n, nw), dtype=np.int8), whist=np.zeros((n, nw, 3)),
+                           wnear=np.zeros((n, nw), dtype=np.int8),
+                           whist=np.zeros((n, nw, 4 if wall_path else 3)),
                            wst=np.zeros((n, nw), dtype=np.int8),
                            wlam=np.zeros((n, nw if self.dashpots else 0)))
         chunk = np.zeros((threads, 3), dtype=np.int64)

@@ -438,7 +438,51 @@ def test_wall_follows_a_swept_contact_value_and_can_be_swept(tmp_path):
     ("[wall]\nE = -1.0\n", "wall.E", "> 0"),
     ("[wall]\nmu = 0.3\n", "wall.mu", "did you mean 'mu_s'?"),
     ('[protocol]\nreinsertion = "top"\n', "protocol.reinsertion", '"uniform", "lowest"'),
+    ('[contact]\nspring = "parallel"\n', "contact.spring", '"plane", "slip_line", "slip_aligned"'),
+    ('[wall]\nspring = "slip"\n', "wall.spring", '"plane", "slip_line", "slip_aligned"'),
+    ('[contact]\nregime = "luding"\n', "contact.regime", '"hysteretic", "eq6"'),
+    ("[wall]\nspring_length = 0.0\n", "wall.spring_length", "> 0"),
+    ("[wall]\nspring_length = -0.1\n", "wall.spring_length", "> 0"),
 ])
 def test_bad_wall_and_protocol_values_are_rejected(tmp_path, text, where, part):
     _, msg = _reject(tmp_path, text)
     assert where in msg and part in msg, msg
+
+
+def test_the_tangential_readings_are_task_parameters_that_reach_the_engine(tmp_path):
+    """[contact] spring/regime, [wall] spring/spring_length: at their defaults a task is the one
+    of before (the frozen name); set, they enter the task (name, hash, seed) and its SI
+    configuration (the slip length in m), and an unset [wall] spring follows [contact]."""
+    base = "seed = 1\n[grid]\nD = [8]\nalpha = [60]\n"
+    _, s = _load_text(tmp_path, base + '[contact]\nspring = "plane"\nregime = "hysteretic"\n'
+                                       '[wall]\nspring = "plane"\nspring_length = inf\n')
+    (t,) = s.tasks()
+    assert t.name == "D8_alpha60-bf665c2d", t.name
+    assert not {"contact.spring", "contact.regime", "wall.spring",
+                "wall.spring_length"} & set(t.params)
+    cfg = config_from_params(t.params)
+    assert (cfg.model.spring, cfg.model.wall_spring, cfg.model.regime) == \
+        ("plane", "plane", "hysteretic")
+    assert math.isinf(cfg.model.wall.spring_length)
+
+    _, s = _load_text(tmp_path, base + '[contact]\nspring = "slip_line"\nregime = "eq6"\n'
+                                       '[wall]\nspring_length = 0.2\n', "b.toml")
+    (u,) = s.tasks()
+    assert (u.params["contact.spring"], u.params["wall.spring"], u.params["contact.regime"],
+            u.params["wall.spring_length"]) == ("slip_line", "slip_line", "eq6", 0.2)
+    cfg = config_from_params(u.params)
+    assert cfg.model.wall_spring == "slip_line" and cfg.model.regime == "eq6"
+    assert cfg.model.wall.spring_length == pytest.approx(0.2 * u.params["grains.radius"])
+    assert u.name != t.name
+
+    # the wall alone: plane between grains, slip_aligned at the wall
+    _, s = _load_text(tmp_path, base + '[wall]\nspring = "slip_aligned"\n', "c.toml")
+    (w,) = s.tasks()
+    assert "contact.spring" not in w.params and w.params["wall.spring"] == "slip_aligned"
+    cfg = config_from_params(w.params)
+    assert (cfg.model.spring, cfg.model.wall_spring) == ("plane", "slip_aligned")
+    # the wall set back to plane under slip_line grains is kept: it is not the inherited value
+    _, s = _load_text(tmp_path, base + '[contact]\nspring = "slip_line"\n'
+                                       '[wall]\nspring = "plane"\n', "d.toml")
+    (x,) = s.tasks()
+    assert config_from_params(x.params).model.wall_spring == "plane"

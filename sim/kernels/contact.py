@@ -16,9 +16,13 @@ Model index of the parameter array ``mp`` (see :meth:`sim.ContactModel.as_array`
 ``[E_eff_pair, E_eff_wall, A, kt, gamma_t, mu_s, mu_d, max_overlap,`` (grain–grain, shared)
 ``A_w, kt_w, gamma_t_w, mu_s_w, mu_d_w, decay_w, dt_w,`` (grain–wall: the law's parameters, then
 the wall spring's memory per step: ``zeta <- decay_w zeta + v_t dt_w``; 1 and dt for the paper's
-law) ``split]`` (1 with the "implicit" integrator: the force kernels apply only the elastic
+law) ``split,`` (1 with the "implicit" integrator: the force kernels apply only the elastic
 part of the normal force and :mod:`sim.kernels.dissipation` solves the dashpot implicitly; 0 for
-the explicit schemes).
+the explicit schemes) ``rule, rule_w, regime, slip_length_w]`` (the readings of the paper's
+tangential law, all 0, 0, 0, inf for the default: the spring rule of grain–grain and
+grain–wall contacts, ``SPRING_PLANE``, ``SPRING_SLIP_LINE`` or ``SPRING_SLIP_ALIGNED``; the
+regime logic, ``REGIME_HYSTERETIC`` or ``REGIME_EQ6``; the slip length in m after which a
+grain–wall spring is forgotten, see :func:`wall_spring_path`).
 """
 from __future__ import annotations
 
@@ -27,8 +31,23 @@ import math
 from numba import njit
 
 (MP_E_PAIR, MP_E_WALL, MP_A, MP_KT, MP_GT, MP_MUS, MP_MUD, MP_MAXOV,
- MP_W_A, MP_W_KT, MP_W_GT, MP_W_MUS, MP_W_MUD, MP_W_DECAY, MP_W_DT, MP_SPLIT) = range(16)
-MP_SIZE = 16
+ MP_W_A, MP_W_KT, MP_W_GT, MP_W_MUS, MP_W_MUD, MP_W_DECAY, MP_W_DT, MP_SPLIT,
+ MP_RULE, MP_W_RULE, MP_REGIME, MP_W_SLIP) = range(20)
+MP_SIZE = 20
+
+#: spring rules (``mp[MP_RULE]``, ``mp[MP_W_RULE]``; :func:`tangential_force`): the spring
+#: turned into the tangent plane (the default), kept along the slip line, or aligned with
+#: the slip
+SPRING_PLANE = 0
+SPRING_SLIP_LINE = 1
+SPRING_SLIP_ALIGNED = 2
+#: their names in a study file (``[contact] spring``, ``[wall] spring``), by code
+SPRING_RULES = ("plane", "slip_line", "slip_aligned")
+#: regime logic (``mp[MP_REGIME]``): hysteretic (a sliding contact is tested against mu_d,
+#: the default) or the paper's eq. 6 as printed (every contact tested against mu_s)
+REGIME_HYSTERETIC = 0
+REGIME_EQ6 = 1
+REGIMES = ("hysteretic", "eq6")
 
 #: fast-math flags of the kernels that evaluate these laws (:mod:`sim.kernels.forces`,
 #: :mod:`sim.kernels.dissipation`): no 'nnan'/'ninf', so the NaN guards stay exact
@@ -105,6 +124,29 @@ def split_normal_force(E_eff, R_eff, xi, xi_dot, A):
 
 
 @njit(cache=True, inline="always")
+def wall_spring_path(path, vtx, vty, vtz, dt, slip_length):
+    """The slip path of a grain–wall spring after one step, and whether the spring is forgotten.
+
+    The option ``[wall] spring_length`` = l (m): the path ``s = integral |v_t| dt`` that the
+    contact point has slid along the wall since its spring began grows by ``|v_t| dt`` each
+    step; when it reaches l, the old spring is forgotten (set to zero before this step's
+    increment, :func:`tangential_force`) and the path starts again, ``s <- s - l floor(s/l)``.
+    A faceted wall whose spring history is kept per facet forgets it so, with l the facet's
+    size. ``slip_length = inf`` never resets (the paper's law).
+
+    Parameters: path in m, the tangential velocity v_t in m s-1, dt in s, slip_length in m.
+
+    Returns
+    -------
+    (path, forget) : (float, bool)
+    """
+    path += math.sqrt(vtx * vtx + vty * vty + vtz * vtz) * dt
+    if path >= slip_length:
+        return path - slip_length * math.floor(path / slip_length), True
+    return path, False
+
+
+@njit(cache=True, inline="always")
 def tangential_force(nx, ny, nz, vtx, vty, vtz, zx, zy, zz, state, fn, dt,
                      kt, gamma_t, mu_s, mu_d):
     """Cundall–Strack spring with history, following Luding (paper eqs. 4–6).
@@ -172,4 +214,96 @@ def tangential_force(nx, ny, nz, vtx, vty, vtz, zx, zy, zz, state, fn, dt,
         px = 0.0
         py = 0.0
         pz = 0.0
+    return f0x, f0y, f0z, px, py, pz, STICKING
+
+
+@njit(cache=True, inline="always")
+def _turned_into_plane(nx, ny, nz, zx, zy, zz):
+    """The stored spring ``z`` (m) turned into the tangent plane of ``n``, its length kept (the
+    first step of :func:`tangential_force`, written out as there)."""
+    z2 = zx * zx + zy * zy + zz * zz
+    inv_z2 = 1.0 / z2 if z2 > 0.0 else 0.0
+    zn = zx * nx + zy * ny + zz * nz
+    px = zx - zn * nx
+    py = zy - zn * ny
+    pz = zz - zn * nz
+    e = zn * zn * inv_z2
+    if e < ROTATION_SERIES_MAX:
+        s = 1.0 + e * (0.5 + 0.375 * e)
+    else:
+        p2 = px * px + py * py + pz * pz
+        s = math.sqrt(z2 / p2) if p2 > 0.0 else 1.0
+    return px * s, py * s, pz * s
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def tangential_force_rule(nx, ny, nz, vtx, vty, vtz, zx, zy, zz, state, fn, dt,
+                          kt, gamma_t, mu_s, mu_d, rule, regime):
+    """:func:`tangential_force` under a reading of the paper's tangential law: the spring
+    ``rule`` and the ``regime`` logic (arguments as there; ``t = v_t/|v_t|``, and where
+    ``v_t = 0`` every rule is the plane rule).
+
+    Spring rules, after the spring is turned into the tangent plane (length kept):
+
+    * ``SPRING_PLANE``: ``zeta <- zeta + v_t dt`` (the default law of :func:`tangential_force`);
+    * ``SPRING_SLIP_LINE``: ``zeta <- (zeta . t) t + v_t dt``: the spring keeps only its
+      component along the current slip (the paper under eq. 4: "zeta and v_t are parallel to
+      each other");
+    * ``SPRING_SLIP_ALIGNED``: ``zeta <- |zeta + v_t dt| t``: it keeps its length and takes the
+      slip's direction.
+
+    Regimes, with the trial force ``f0 = -kt zeta - gamma_t v_t``:
+
+    * ``REGIME_HYSTERETIC`` (the default's): a sticking contact slips when
+      ``|f0| > mu_s f_n``, a sliding one slides on while ``|f0| > mu_d f_n``;
+    * ``REGIME_EQ6`` (paper eq. 6 as printed): static whenever ``|f0| <= mu_s f_n``, sliding
+      otherwise, each step.
+
+    Sliding, ``F_t = mu_d f_n f0/|f0|`` and the spring is rescaled to match it (Luding),
+    ``zeta = -(F_t + gamma_t v_t)/kt``.
+
+    A separate, not inlined kernel: the default law keeps its own compiled arithmetic (under
+    fast-math flags a shared body would change it in the last bits), and only the options pay
+    for a call.
+    """
+    px, py, pz = _turned_into_plane(nx, ny, nz, zx, zy, zz)
+    v2 = vtx * vtx + vty * vty + vtz * vtz
+    if rule == SPRING_PLANE or v2 == 0.0:
+        px += vtx * dt
+        py += vty * dt
+        pz += vtz * dt
+    else:
+        inv = 1.0 / math.sqrt(v2)
+        tx = vtx * inv
+        ty = vty * inv
+        tz = vtz * inv
+        if rule == SPRING_SLIP_LINE:
+            a = px * tx + py * ty + pz * tz
+            px = a * tx + vtx * dt
+            py = a * ty + vty * dt
+            pz = a * tz + vtz * dt
+        else:
+            qx = px + vtx * dt
+            qy = py + vty * dt
+            qz = pz + vtz * dt
+            q = math.sqrt(qx * qx + qy * qy + qz * qz)
+            px = q * tx
+            py = q * ty
+            pz = q * tz
+    f0x = -kt * px - gamma_t * vtx
+    f0y = -kt * py - gamma_t * vty
+    f0z = -kt * pz - gamma_t * vtz
+    f02 = f0x * f0x + f0y * f0y + f0z * f0z
+    mu = mu_d if (state == SLIDING and regime == REGIME_HYSTERETIC) else mu_s
+    if f02 > (mu * fn) * (mu * fn):
+        s = mu_d * fn / math.sqrt(f02)
+        ftx = f0x * s
+        fty = f0y * s
+        ftz = f0z * s
+        if kt > 0.0:
+            return (ftx, fty, ftz, -(ftx + gamma_t * vtx) / kt, -(fty + gamma_t * vty) / kt,
+                    -(ftz + gamma_t * vtz) / kt, SLIDING)
+        return ftx, fty, ftz, 0.0, 0.0, 0.0, SLIDING
+    if kt == 0.0:
+        return f0x, f0y, f0z, 0.0, 0.0, 0.0, STICKING
     return f0x, f0y, f0z, px, py, pz, STICKING

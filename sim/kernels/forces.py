@@ -29,9 +29,11 @@ import numpy as np
 from numba import njit, prange
 
 from .blocks import block_rows
-from .contact import (FASTMATH, normal_force, split_normal_force, tangential_force, MP_E_PAIR,
-                      MP_E_WALL, MP_A, MP_KT, MP_GT, MP_MUS, MP_MUD, MP_MAXOV, MP_W_A, MP_W_KT,
-                      MP_W_GT, MP_W_MUS, MP_W_MUD, MP_W_DECAY, MP_W_DT, MP_SPLIT, NO_CONTACT)
+from .contact import (FASTMATH, normal_force, split_normal_force, tangential_force,
+                      tangential_force_rule, wall_spring_path, MP_E_PAIR, MP_E_WALL, MP_A, MP_KT, MP_GT, MP_MUS,
+                      MP_MUD, MP_MAXOV, MP_W_A, MP_W_KT, MP_W_GT, MP_W_MUS, MP_W_MUD,
+                      MP_W_DECAY, MP_W_DT, MP_SPLIT, MP_RULE, MP_W_RULE, MP_REGIME, MP_W_SLIP,
+                      NO_CONTACT)
 from .dashlist import place, put_entry, section_end, section_start
 from .status import (ST_CODE, ST_I, ST_J, ST_WALL, ST_PAIR_CONTACTS, ST_WALL_CONTACTS,
                      ERR_OVERLAP, ERR_WALL_OVERLAP, OK)
@@ -74,6 +76,15 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nbs, nb, hist, hst, wkind, wpar,
     decay_w = mp[MP_W_DECAY]
     dt_w = mp[MP_W_DT]
     split = mp[MP_SPLIT] > 0.5      # "implicit": elastic normal force here, dashpot later
+    # the readings of the tangential law (contact.tangential_force_rule); the paper's stated
+    # law (rules 0, regime 0, no slip length) takes the inlined default kernel
+    rule = int(mp[MP_RULE])
+    rule_w = int(mp[MP_W_RULE])
+    regime = int(mp[MP_REGIME])
+    slip_w = mp[MP_W_SLIP]
+    wall_path = whist.shape[2] > 3  # [wall] spring_length: column 3 holds the slip path
+    stated_pair = rule == 0 and regime == 0
+    stated_wall = rule_w == 0 and regime == 0 and not wall_path
     lo = chunk[c, 0]
     hi = chunk[c, 1]
     nw = wkind.shape[0]
@@ -162,9 +173,14 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nbs, nb, hist, hst, wkind, wpar,
             else:
                 fn = normal_force(E_pair, reff, ov, xi_dot, A)
                 fn_push = fn
-            ftx, fty, ftz, zx, zy, zz, st = tangential_force(
-                nx, ny, nz, vtx, vty, vtz, hist[k, 0], hist[k, 1], hist[k, 2], hst[k], fn, dt,
-                kt, gt, mus, mud)
+            if stated_pair:
+                ftx, fty, ftz, zx, zy, zz, st = tangential_force(
+                    nx, ny, nz, vtx, vty, vtz, hist[k, 0], hist[k, 1], hist[k, 2], hst[k], fn,
+                    dt, kt, gt, mus, mud)
+            else:
+                ftx, fty, ftz, zx, zy, zz, st = tangential_force_rule(
+                    nx, ny, nz, vtx, vty, vtz, hist[k, 0], hist[k, 1], hist[k, 2], hst[k], fn,
+                    dt, kt, gt, mus, mud, rule, regime)
             hist[k, 0] = zx
             hist[k, 1] = zy
             hist[k, 2] = zz
@@ -209,6 +225,8 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nbs, nb, hist, hst, wkind, wpar,
                     whist[i, w, 0] = 0.0
                     whist[i, w, 1] = 0.0
                     whist[i, w, 2] = 0.0
+                    if wall_path:
+                        whist[i, w, 3] = 0.0
                     if keep_lam:
                         wlam[i, w] = 0.0
                 continue
@@ -234,9 +252,22 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nbs, nb, hist, hst, wkind, wpar,
                 fn = normal_force(E_wall, ri, ov, xi_dot, A_w)
                 fn_push = fn
             # the wall spring's memory: zeta <- decay_w zeta + v_t dt_w (1 and dt: the paper)
-            ftx, fty, ftz, zx, zy, zz, st = tangential_force(
-                nx, ny, nz, vtx, vty, vtz, whist[i, w, 0] * decay_w, whist[i, w, 1] * decay_w,
-                whist[i, w, 2] * decay_w, wst[i, w], fn, dt_w, kt_w, gt_w, mus_w, mud_w)
+            if stated_wall:
+                ftx, fty, ftz, zx, zy, zz, st = tangential_force(
+                    nx, ny, nz, vtx, vty, vtz, whist[i, w, 0] * decay_w,
+                    whist[i, w, 1] * decay_w, whist[i, w, 2] * decay_w, wst[i, w], fn, dt_w,
+                    kt_w, gt_w, mus_w, mud_w)
+            else:
+                decay = decay_w     # forgotten after a slip length: decay 0 this step
+                if wall_path:
+                    path, forget = wall_spring_path(whist[i, w, 3], vtx, vty, vtz, dt, slip_w)
+                    whist[i, w, 3] = path
+                    if forget:
+                        decay = 0.0
+                ftx, fty, ftz, zx, zy, zz, st = tangential_force_rule(
+                    nx, ny, nz, vtx, vty, vtz, whist[i, w, 0] * decay, whist[i, w, 1] * decay,
+                    whist[i, w, 2] * decay, wst[i, w], fn, dt_w, kt_w, gt_w, mus_w, mud_w,
+                    rule_w, regime)
             whist[i, w, 0] = zx
             whist[i, w, 1] = zy
             whist[i, w, 2] = zz

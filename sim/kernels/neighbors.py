@@ -153,7 +153,9 @@ def _permute_grains(grains, walls, work, parallel):
         _permute(rq[v], order, scratch, nblock)
     _permute(grains.gp, order, scratch, nblock)
     for w in range(whist.shape[1]):
-        _permute(whist[:, w, :], order, scratch, nblock)
+        _permute(whist[:, w, :3], order, scratch, nblock)
+        if whist.shape[2] > 3:          # the slip path of [wall] spring_length
+            _permute(whist[:, w, 3:], order, scratch, nblock)
     for w in range(wlam.shape[1]):
         _permute(wlam[:, w:w + 1], order, scratch, nblock)
     _permute_int_rows(walls.wst, order, iscratch)

@@ -48,6 +48,17 @@ def step_warnings(cfg: HopperConfig) -> list[str]:
     return out
 
 
+def _added_later(params: dict, name: str):
+    """A task parameter that older (and default) tasks leave out: its value, or its default
+    (an inherited wall field's default: the ``[contact]`` value)."""
+    if name in params:
+        return params[name]
+    f = schema.field(name)
+    if f.default is None and name in schema.WALL_INHERITED:
+        return _added_later(params, "contact." + f.key)
+    return f.default
+
+
 def config_from_params(params: dict) -> HopperConfig:
     """The engine's SI configuration from a task's parameters (R-multiples → m)."""
     R = float(params["grains.radius"])
@@ -62,7 +73,12 @@ def config_from_params(params: dict) -> HopperConfig:
                                  gamma_t=float(params["wall.gamma_t"]),
                                  mu_s=float(params["wall.mu_s"]),
                                  mu_d=float(params["wall.mu_d"]),
-                                 spring_memory=float(params["wall.spring_memory"])))
+                                 spring_memory=float(params["wall.spring_memory"]),
+                                 spring=str(_added_later(params, "wall.spring")),
+                                 spring_length=float(_added_later(params, "wall.spring_length"))
+                                 * R),
+                             spring=str(_added_later(params, "contact.spring")),
+                             regime=str(_added_later(params, "contact.regime")))
     return HopperConfig(
         n_grains=int(params["grains.count"]), radius=R,
         polydispersity=float(params["grains.polydispersity"]),

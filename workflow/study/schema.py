@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from sim import DASHPOT_TOLERANCE_RANGE as TOL_V_RANGE, DEFAULT_DASHPOT_TOLERANCE as TOL_V
+from sim.kernels.contact import REGIMES, SPRING_RULES
 from sim.hopper import MIN_LATTICE_SPACING
 from sim.hopper_config import min_silo_diameter
 
@@ -169,6 +170,15 @@ FIELDS: tuple[Field, ...] = (
     F("contact.mu_s", float, 0.8, "1", NON_NEGATIVE, "static friction coefficient μ_s"),
     F("contact.mu_d", float, 0.6, "1", NON_NEGATIVE,
       "dynamic friction coefficient μ_d; must not exceed μ_s"),
+    F("contact.spring", str, "plane", "—", one_of(*SPRING_RULES),
+      "the tangential spring's rule (docs/physics.md, \"Readings of the tangential law\"): "
+      "\"plane\" (the spring turned into the tangent plane for the contact's whole life), "
+      "\"slip_line\" (it keeps only its component along the slip) or \"slip_aligned\" (it "
+      "keeps its length along the slip); grains and walls", added_later=True),
+    F("contact.regime", str, "hysteretic", "—", one_of(*REGIMES),
+      "static/dynamic logic: \"hysteretic\" (a sliding contact slides on while |f0| > μ_d f_n) "
+      "or \"eq6\" (the paper's eq. 6 as printed: static whenever |f0| ≤ μ_s f_n); grains and "
+      "walls", added_later=True),
     # wall (grain–wall contacts; each law parameter defaults to the [contact] value)
     F("wall.E", float, None, "Pa", POSITIVE, "Young's modulus of the walls",
       default_text="the `[contact]` value"),
@@ -187,6 +197,14 @@ FIELDS: tuple[Field, ...] = (
       "memory time T of the wall's tangential spring, dζ/dt = v_t − ζ/T (a diagnostic option; "
       "`inf` is the paper's law: the spring lasts as long as the contact)",
       default_text="`inf`", allow_inf=True),
+    F("wall.spring", str, None, "—", one_of(*SPRING_RULES),
+      "the spring rule of grain–wall contacts (as `[contact] spring`)",
+      default_text="the `[contact]` value", added_later=True),
+    F("wall.spring_length", float, math.inf, "R",
+      _num("> 0 (inf: never forgotten)", lambda v: v > 0),
+      "slip length ℓ after which a grain–wall spring is reset to zero (the path ∫|v_t| dt of "
+      "its contact point along the wall; a faceted wall's facet size; an option, `inf` is the "
+      "paper's law)", default_text="`inf`", allow_inf=True, added_later=True),
     # protocol
     F("protocol.dt", float, 1e-6, "s", POSITIVE, "integration time step"),
     F("protocol.integrator", str, "gear4", "—", one_of("gear4", "verlet", "implicit"),
@@ -295,7 +313,8 @@ def check_value(f: Field, value: Any) -> tuple[Any, str | None]:
 
 
 #: [wall] fields whose value, when not given, is the [contact] field of the same key
-WALL_INHERITED = ("wall.E", "wall.A", "wall.kt", "wall.gamma_t", "wall.mu_s", "wall.mu_d")
+WALL_INHERITED = ("wall.E", "wall.A", "wall.kt", "wall.gamma_t", "wall.mu_s", "wall.mu_d",
+                  "wall.spring")
 
 
 def wall_value(p: dict, name: str) -> Any:

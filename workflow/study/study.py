@@ -214,6 +214,17 @@ def task_name(coords: dict[str, Any], params: dict,
     return f"{stem}-{param_hash(params)[:8]}"
 
 
+def _at_default(params: dict, name: str) -> bool:
+    """Whether task parameter ``name`` (one of :data:`ADDED_LATER`) holds its default in the
+    resolved ``params``; an inherited wall field (default None) does when it and its
+    ``[contact]`` field both hold the ``[contact]`` default."""
+    f = FIELD_BY_NAME[name]
+    if f.default is None and name in schema.WALL_INHERITED:
+        contact = FIELD_BY_NAME["contact." + f.key].default
+        return params[name] == contact and params["contact." + f.key] == contact
+    return params[name] == f.default
+
+
 # ----------------------------------------------------------------------------- data classes
 @dataclasses.dataclass(frozen=True)
 class Task:
@@ -300,9 +311,8 @@ class Study:
                 params = {k: point.get(k, self.base.get(k)) for k in TASK_PARAMETERS}
                 for k in schema.WALL_INHERITED:      # unset wall values follow [contact]
                     params[k] = schema.wall_value(params, k)
-                for k in ADDED_LATER:                # at their default: as before they existed
-                    if params[k] == FIELD_BY_NAME[k].default:
-                        del params[k]
+                for k in [k for k in ADDED_LATER if _at_default(params, k)]:
+                    del params[k]                    # at their default: as before they existed
                 params["seed"] = derive_seed(self.seed, params, rep)
                 coords = {dim_name(k): v for k, v in point.items() if k not in tied_keys}
                 tied = {dim_name(k): (self.zip_dim, point[k]) for k in tied_keys}
