@@ -8,24 +8,48 @@ fsynced where the platform allows. A reader, or a run resumed after a crash of t
 finds the previous file or the complete new one, never a part; a failed write (a full disk,
 an interrupt) removes the temporary file, leaves the target as it was and propagates.
 
-The temporary file is ``.<name>.<pid>-<random>.tmp`` in the target's folder (created if
-missing), made with the permissions ``open(path, "w")`` would give (``0o666`` less the umask).
+The temporary file is ``.<name>.<pid>@<host>-<random>.tmp`` in the target's folder (created if
+missing; earlier versions wrote ``.<name>.<pid>-<random>.tmp``), made with the permissions
+``open(path, "w")`` would give (``0o666`` less the umask). A writer killed before its
+``os.replace`` leaves that file behind; :func:`temporary_writer` reads its host and pid back
+so that the next run can remove the files whose writer is gone.
 """
 from __future__ import annotations
 
 import os
+import re
+import socket
 import uuid
 from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO, Iterator
 
-__all__ = ["atomic_path", "atomic_write", "write_text_atomic", "create_exclusive"]
+__all__ = ["atomic_path", "atomic_write", "write_text_atomic", "create_exclusive",
+           "temporary_writer", "host_name"]
+
+#: a temporary file's name: ``.<name>.<pid>@<host>-<8 hex>.tmp`` (earlier: no ``@<host>``)
+_TEMPORARY = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)(?:@(?P<host>[A-Za-z0-9_-]+))?"
+                        r"-[0-9a-f]{8}\.tmp$")
+
+
+def host_name() -> str:
+    """This machine's name, made safe for a file name (letters, digits, ``_`` and ``-``)."""
+    return re.sub(r"[^A-Za-z0-9_-]", "_", socket.gethostname()) or "host"
+
+
+def temporary_writer(path: str | os.PathLike) -> tuple[str | None, int] | None:
+    """``(host, pid)`` of the writer of a temporary file of this module, from its name (host
+    None for the earlier names without one); None for any other file."""
+    m = _TEMPORARY.match(Path(path).name)
+    if m is None:
+        return None
+    return m.group("host"), int(m.group("pid"))
 
 
 def _temporary(path: Path) -> Path:
     """Create a new empty temporary file beside ``path`` (and the folder); its path."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}@{host_name()}-{uuid.uuid4().hex[:8]}.tmp")
     os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
     return tmp
 

@@ -65,3 +65,44 @@ def test_exclusive_creation_links_instead_of_renaming(tmp_path, calls):
     with pytest.raises(FileExistsError):
         create_exclusive(path, "theirs")
     assert path.read_text() == "mine" and [p.name for p in tmp_path.iterdir()] == ["lock"]
+
+
+# ------------------------------------------------------------------ interrupted writes
+def _dead_pid() -> int:
+    """The pid of a process that has ended (a child, waited for)."""
+    import subprocess
+    import sys
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def test_temporary_names_carry_their_writer(tmp_path):
+    with atomic_path(tmp_path / "a.nc") as tmp:
+        host, pid = sim.atomic.temporary_writer(tmp)
+        assert (host, pid) == (sim.atomic.host_name(), os.getpid())
+    assert sim.atomic.temporary_writer(tmp_path / ".a.nc.1234-0123abcd.tmp") == (None, 1234)
+    assert sim.atomic.temporary_writer(tmp_path / ".x.tmp") is None
+    assert sim.atomic.temporary_writer(tmp_path / "a.nc") is None
+
+
+def test_stale_temporaries_of_gone_writers_are_removed(tmp_path):
+    """Of the leftovers of interrupted writes, those of a process of this machine that has
+    ended (either name format, at any depth) go; a live writer's, another machine's and
+    files of other names stay."""
+    from workflow.run.outdir import remove_stale_temporaries
+    here, dead = sim.atomic.host_name(), _dead_pid()
+    (tmp_path / "tasks").mkdir()
+    (tmp_path / "figures").mkdir()
+    gone = [tmp_path / "tasks" / f".D8_alpha60-3f2a91c0.nc.{dead}@{here}-0123abcd.tmp",
+            tmp_path / "figures" / f".figure3.png.{dead}-89abcdef.tmp",
+            tmp_path / f".cube.nc.{dead}@{here}-00000000.tmp"]
+    kept = [tmp_path / "tasks" / f".D8_alpha75-1.nc.{os.getpid()}@{here}-0123abcd.tmp",
+            tmp_path / "tasks" / f".D8_alpha75-1.nc.{dead}@otherhost-0123abcd.tmp",
+            tmp_path / "tasks" / "D8_alpha60-3f2a91c0.nc", tmp_path / ".notes.tmp"]
+    for p in gone + kept:
+        p.write_text("x")
+    removed = remove_stale_temporaries(tmp_path)
+    assert sorted(removed) == sorted(gone)
+    assert not any(p.exists() for p in gone) and all(p.exists() for p in kept)
+    assert remove_stale_temporaries(tmp_path) == []

@@ -372,3 +372,22 @@ def test_local_cluster_runs_with_little_bookkeeping():
         cluster.close()
     assert dask.config.get("distributed.worker.profile.enabled") == before
     assert LOCAL_CLUSTER_CONFIG["distributed.worker.profile.enabled"] is False
+
+
+@pytest.mark.slow
+def test_a_run_removes_the_temporaries_of_an_interrupted_one(tmp_path, make_study, dask_client):
+    """A SIGKILLed run leaves `.<file>.<pid>@<host>-….tmp` files behind; the next run removes
+    those whose writer is gone, says so, and its results are complete."""
+    import io
+    import sim.atomic
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    out = tmp_path / "out"
+    study = load_study(make_study())
+    left = out / "t" / "tasks" / f".D8_alpha60-x.nc.{p.pid}@{sim.atomic.host_name()}-0123abcd.tmp"
+    left.parent.mkdir(parents=True)
+    left.write_text("half a file")
+    stream = io.StringIO()
+    r = run_study(study, out, client=dask_client, task_fn=fake_task.run_task, stream=stream)
+    assert r.ok and not left.exists()
+    assert "removed 1 temporary file(s) of interrupted writes" in stream.getvalue()

@@ -42,7 +42,7 @@ from sim.atomic import write_text_atomic
 from .idle import IdleCores
 from .layout import study_dir, study_hint, task_paths
 from .lock import study_lock
-from .outdir import OutputError, prepare_study_dir
+from .outdir import OutputError, prepare_study_dir, remove_stale_temporaries
 from .progress import ProgressBoard
 from ..study.study import RunError, Study, Task, write_resolved
 # The real task function, imported at module level: it brings numba, xarray and sim, which
@@ -367,7 +367,9 @@ def run_study(study: Study, output: str | os.PathLike = "outputs", *,
     Before any task starts, the output folder is checked (:func:`prepare_study_dir`, raises
     :class:`workflow.run.outdir.OutputError`) and, with ``lock`` (the default), the study lock
     is taken for the run (:mod:`workflow.run.lock`; :class:`workflow.run.lock.LockError` when
-    another run holds it; ``command`` is recorded in it, default ``sys.argv``).  Pass
+    another run holds it; ``command`` is recorded in it, default ``sys.argv``); with the lock
+    held, the temporary files of interrupted writes whose writer is gone are removed
+    (:func:`workflow.run.outdir.remove_stale_temporaries`).  Pass
     ``lock=False`` when the caller holds the lock already.  A task file that fails :func:`check_task_file` is
     moved aside and its task rerun.
     """
@@ -379,6 +381,10 @@ def run_study(study: Study, output: str | os.PathLike = "outputs", *,
         return _run_tasks(study, sdir, **kwargs)
     with study_lock(sdir, command, study_hint=study_hint(study, output),
                     warn=lambda text: _note(stream, text)):
+        stale = remove_stale_temporaries(sdir)
+        if stale:
+            _note(stream, f"removed {len(stale)} temporary file(s) of interrupted writes "
+                          f"whose writer is gone (e.g. {stale[0].relative_to(sdir)})")
         return _run_tasks(study, sdir, **kwargs)
 
 

@@ -64,7 +64,8 @@ def _pid_start(pid: int) -> str:
     return stat.rsplit(")", 1)[-1].split()[19]      # field 22 of proc(5), after "(comm)"
 
 
-def _pid_alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """Whether a process ``pid`` runs on this machine."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -101,7 +102,7 @@ class LockInfo:
             return None
         if self.boot_id and _boot_id() and self.boot_id != _boot_id():
             return False             # the machine rebooted since
-        if self.pid <= 0 or not _pid_alive(self.pid):
+        if self.pid <= 0 or not pid_alive(self.pid):
             return False
         if self.pid_start and _pid_start(self.pid) and _pid_start(self.pid) != self.pid_start:
             return False             # the pid now belongs to another process

@@ -16,9 +16,12 @@ import os
 import tempfile
 from pathlib import Path
 
-from ..study.study import HopperError
+from sim.atomic import host_name, temporary_writer
 
-__all__ = ["OutputError", "prepare_study_dir", "probe_writable"]
+from ..study.study import HopperError
+from .lock import pid_alive
+
+__all__ = ["OutputError", "prepare_study_dir", "probe_writable", "remove_stale_temporaries"]
 
 
 class OutputError(HopperError):
@@ -86,3 +89,26 @@ def prepare_study_dir(sdir: str | os.PathLike) -> Path:
     probe_writable(sdir)
     probe_writable(tdir)
     return sdir
+
+
+def remove_stale_temporaries(sdir: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files that interrupted atomic writes left in the study folder
+    ``sdir`` and its subfolders (``.<name>.<pid>@<host>-<random>.tmp``,
+    :func:`sim.atomic.temporary_writer`) whose writer is gone: written on this machine by a
+    process that no longer runs. Files of a writer on another machine (a cluster's worker) or
+    of a live process are left alone. Call it with the study lock held, before any task
+    starts. Returns the files removed."""
+    here = host_name()
+    removed = []
+    for tmp in sorted(Path(sdir).rglob(".*.tmp")):
+        writer = temporary_writer(tmp)
+        if writer is None or not tmp.is_file():
+            continue
+        host, pid = writer
+        if (host is None or host == here) and not pid_alive(pid):
+            try:
+                tmp.unlink()
+            except FileNotFoundError:
+                continue
+            removed.append(tmp)
+    return removed
