@@ -1,0 +1,40 @@
+"""benchmarks/screening.py: a task's reading of the tangential law in words, and the paper's
+statements judged on the D = 8R and 24R rows of a reading."""
+import math
+
+import screening
+
+
+def test_a_task_reading_is_named_from_the_fields_it_sets():
+    assert screening.reading_of({}) == "paper's stated law"
+    assert screening.reading_of({"contact.spring": "slip_line", "wall.spring": "slip_line"}) \
+        == "spring = slip_line"
+    assert screening.reading_of({"wall.spring": "slip_line"}) == "wall spring = slip_line"
+    assert screening.reading_of({"contact.spring": "slip_aligned", "wall.spring": "plane"}) \
+        == "spring = slip_aligned, wall plane"
+    assert screening.reading_of({"contact.regime": "eq6"}) == "regime = eq6"
+    assert screening.reading_of({"wall.spring_length": 0.15}) == "spring_length = 0.15 R"
+    assert screening.reading_of({"wall.spring_length": math.inf}) == "paper's stated law"
+
+
+def _row(D, **kw):
+    base = dict(reading="r", D=D, alpha=60.0, I_LMF_low=0.8, I_LMF_top=0.95, n_wall=2.0,
+                n_center=2.0, I_MF=0.75)
+    return {**base, **kw}
+
+
+def test_the_statements_are_judged_on_both_orifices():
+    """A reading with the paper's every statement meets all six; each statement fails alone
+    when its one number leaves the paper's range."""
+    paper = [_row(8.0), _row(24.0, I_LMF_low=0.66, I_LMF_top=0.64, n_wall=2.18)]
+    (v,) = screening.verdicts(paper)
+    assert v["met"] == 6
+    cases = {1: (0, dict(I_LMF_top=0.85)), 2: (1, dict(I_LMF_top=0.5)),
+             3: (1, dict(n_wall=2.3)), 4: (1, dict(n_wall=1.9)), 5: (1, dict(n_center=1.6)),
+             6: (0, dict(I_MF=0.56))}
+    for n, (which, change) in cases.items():
+        rows = [dict(r) for r in paper]
+        rows[which].update(change)
+        (v,) = screening.verdicts(rows)
+        assert not v[f"S{n}"] and v["met"] == 5, (n, v)
+    assert screening.verdicts(paper[:1]) == []          # one orifice only: no verdict
