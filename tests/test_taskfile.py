@@ -122,3 +122,20 @@ def test_move_aside_never_overwrites(tmp_path):
     second = move_aside(a)
     assert first != second and first.read_text() == "1" and second.read_text() == "2"
     assert not a.exists()
+
+
+def test_a_string_grid_coordinate_checks_out(tmp_path, make_study):
+    """A study swept over a string field (the tangential-spring rule) writes task files that
+    the check accepts, so a rerun skips them instead of moving them aside as corrupt."""
+    study = load_study(make_study(grid='"contact.spring" = ["slip_line", "plane"]'))
+    tdir = tmp_path / "tasks"
+    tdir.mkdir()
+    tasks = study.tasks()
+    assert {t.coords["contact.spring"] for t in tasks} == {"slip_line", "plane"}
+    for t in tasks:
+        fake_task.run_task(t.params, tdir, t.name, coords=t.coords)
+        assert check_task_file(tdir / f"{t.name}.nc", t) is None
+    other = [t for t in tasks if t.coords["contact.spring"] == "plane"][0]
+    bad = [t for t in tasks if t.coords["contact.spring"] == "slip_line"][0]
+    problem = check_task_file(tdir / f"{bad.name}.nc", other)
+    assert problem is not None                       # the check can still fail

@@ -87,8 +87,11 @@ def _check_open(nc, task: Task) -> str | None:
     for d in grid:
         if sizes[d] != 1:
             return f"has {sizes[d]} values along the grid dimension {d!r}, expected 1"
-        if d in nc.variables and not _same(nc.variables[d][0].item(), task.coords[d]):
-            return f"has {d} = {nc.variables[d][0].item()!r}, expected {task.coords[d]!r}"
+        if d in nc.variables:
+            have = nc.variables[d][0]
+            have = have.item() if hasattr(have, "item") else have     # a string: itself
+            if not _same(have, task.coords[d]):
+                return f"has {d} = {have!r}, expected {task.coords[d]!r}"
     want_sizes = dict(_FIXED_SIZES, block=int(task.params["bins.blocks"]))
     for d, n in want_sizes.items():
         if d in sizes and sizes[d] != n:
