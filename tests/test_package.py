@@ -48,7 +48,8 @@ def test_every_folder_of_modules_is_a_package():
 
 #: what each subpackage of workflow may import of the others (docs/design.md, "Layout")
 ALLOWED = {"study": set(), "run": {"study"}, "analysis": set(), "data": {"study", "analysis"},
-           "figures": {"analysis"}, "export": {"study", "data", "analysis"}}
+           "figures": {"analysis"}, "export": {"study", "data", "analysis"},
+           "report": {"study", "run"}}
 
 
 def _workflow_imports(path: Path) -> set[str]:

@@ -86,6 +86,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = study_cmd("plot", "draw the figures from the cube")
     p.set_defaults(func=_cmd_plot)
 
+    p = study_cmd("report", "write DIR/<name>/report.html: one self-contained page with the "
+                            "study as run, the plan and provenance of every task, the tables "
+                            "and the figures (embedded); opens in any browser")
+    p.set_defaults(func=_cmd_report)
+
     p = study_cmd("export", "write VTK files for ParaView of the done tasks: the grains at the "
                             "end of the run (.grains.vtu) and the (r, z) speed map "
                             "(.field.vtr), in DIR/<name>/export/; needs the optional extra "
@@ -207,7 +212,8 @@ def _run_locked(study, args) -> int:
     done = int(cube["task_done"].sum())
     print(f"[hopper] cube {sdir / 'cube.nc'} ({done} of {int(cube['task_done'].size)} "
           "tasks)")
-    for step in (_tables, _figures):
+    steps = (_tables, _figures, lambda cube, sdir: _report(study, args.output))
+    for step in steps:
         try:
             step(cube, sdir)
         except HopperError:
@@ -215,7 +221,8 @@ def _run_locked(study, args) -> int:
         except Exception as e:   # a post-processing bug must not hide the run's summary
             if os.environ.get("HOPPER_DEBUG"):
                 raise
-            print(f"hopper: error: {step.__name__.strip('_')}: {type(e).__name__}: {e}",
+            what = "report" if step is steps[-1] else step.__name__.strip("_")
+            print(f"hopper: error: {what}: {type(e).__name__}: {e}",
                   file=sys.stderr)
             status = status or 1
     return status
@@ -230,6 +237,17 @@ def _cmd_analyze(args) -> int:
 def _cmd_plot(args) -> int:
     study = load_study(args.study)
     _figures(_cube(study, args.output), Path(args.output) / study.name)
+    return 0
+
+
+def _report(study, output: str) -> None:
+    from .report import write_report
+
+    print(f"[hopper] report {write_report(study, output)}")
+
+
+def _cmd_report(args) -> int:
+    _report(load_study(args.study), args.output)
     return 0
 
 
