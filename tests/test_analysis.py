@@ -279,6 +279,19 @@ def test_imf_error_and_regime_flag():
     assert list(f["mass_flow"].attrs["flag_values"]) == [-1, 0, 1]
 
 
+def test_parameter_raises_on_an_unknown_key():
+    """A misspelled key is an error naming the nearest schema field, not a silent default;
+    a known key absent from the dataset still gives the default."""
+    ds = small()
+    with pytest.raises(analysis.UnknownParameter, match="did you mean 'grains.radius'"):
+        analysis.parameter(ds, "grains.radus", 0.005)
+    with pytest.raises(KeyError, match="unknown task parameter 'nothing.like.it'"):
+        analysis.parameter(ds, "nothing.like.it")
+    assert float(analysis.parameter(xr.Dataset(), "grains.radius", 0.004)) == 0.004
+    assert float(analysis.parameter(xr.Dataset(attrs={"grains.radius": 0.003}),
+                                    "grains.radius", 0.004)) == 0.003
+
+
 # --------------------------------------------------------------------------- flow rate
 def test_flow_rate_exact_slope_after_average_start():
     t = np.arange(0, 4.0001, 0.01)

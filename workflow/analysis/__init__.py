@@ -40,7 +40,8 @@ from __future__ import annotations
 
 from .coordinate import is_silo, profile_dim, to_external, to_internal
 from .params import (BANDS, BLOCK, COMPONENT, DEFAULT_RADIUS, INTERNAL_DIMS, PHI, PROFILE,
-                     PROFILES, bin_width, grid_dims, neighbour_sum, orifice_distance, parameter)
+                     PROFILES, UnknownParameter, bin_width, grid_dims, neighbour_sum,
+                     orifice_distance, parameter)
 from .speeds import (band_profile, block_speed, grid_column_sums, has_raw, local_mass_flow_index,
                      mean_speed_view, profile_definitions, profiles)
 from .field import speed_field
@@ -65,7 +66,7 @@ __all__ = [
     "WINDOW_TOP_FRACTION", "COVERAGE_FRACTION", "DENSE_FRACTION", "DENSE_REFERENCE_PART",
     "DILUTE_SOLID_FRACTION", "MIN_WINDOW_BINS", "DEFAULT_FLOW_BLOCKS", "CLOG_TIME",
     "MASS_FLOW_FLAGS", "DERIVED_VARIABLES", "is_silo", "profile_dim", "to_internal",
-    "to_external", "grid_dims", "parameter", "orifice_distance",
+    "to_external", "grid_dims", "parameter", "UnknownParameter", "orifice_distance",
     "bin_width", "has_raw", "grid_column_sums", "profile_definitions", "mean_speed_view",
     "block_speed", "band_profile", "profiles", "local_mass_flow_index", "neighbour_sum",
     "speed_field", "grain_volume", "region_volumes", "snapshots", "solid_fraction",

@@ -3,8 +3,12 @@
 neighbourhood sums of the (r, z) and (rho, phi) grids."""
 from __future__ import annotations
 
+import difflib
+
 import numpy as np
 import xarray as xr
+
+from ..study.schema import FIELD_BY_NAME
 
 BLOCK = "block"
 COMPONENT = "component"
@@ -26,6 +30,23 @@ def grid_dims(ds: xr.Dataset | xr.DataArray) -> list[str]:
     return [d for d in ds.dims if d not in INTERNAL_DIMS]
 
 
+class UnknownParameter(KeyError):
+    """A parameter name that is no field of the study schema (a misspelled key)."""
+
+    def __str__(self) -> str:           # the message, not KeyError's repr of it
+        return str(self.args[0]) if self.args else ""
+
+
+def _known(key: str) -> str:
+    """``key`` when it is a field of the study schema, else :class:`UnknownParameter`."""
+    if key in FIELD_BY_NAME:
+        return key
+    close = difflib.get_close_matches(key, FIELD_BY_NAME, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    raise UnknownParameter(f"unknown task parameter {key!r}: expected the dotted name of a "
+                           f"field of the study schema (workflow/study/schema.py){hint}")
+
+
 def parameter(ds: xr.Dataset, key: str, default: float = np.nan,
               coord: str | None = None) -> xr.DataArray:
     """A task parameter as a DataArray that broadcasts against the grid.
@@ -37,7 +58,9 @@ def parameter(ds: xr.Dataset, key: str, default: float = np.nan,
     ----------
     ds : xarray.Dataset
     key : str
-        Dotted parameter name, e.g. ``"grains.radius"`` or ``"hopper.D"``.
+        Dotted parameter name, a field of the study schema
+        (:data:`workflow.study.schema.FIELD_BY_NAME`), e.g. ``"grains.radius"`` or
+        ``"hopper.D"``.
     default : float
         Value when the parameter is nowhere to be found.
     coord : str, optional
@@ -47,7 +70,13 @@ def parameter(ds: xr.Dataset, key: str, default: float = np.nan,
     -------
     xarray.DataArray
         Scalar, or 1-D along the swept dimension, dtype float.
+
+    Raises
+    ------
+    UnknownParameter
+        (a KeyError) when `key` is no field of the study schema, with the nearest one.
     """
+    _known(key)
     for name in (coord, key):
         if name and name in ds.coords:
             return ds.coords[name].astype(float)
