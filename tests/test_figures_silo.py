@@ -10,7 +10,7 @@ from synthetic import _direction, make_raw
 from test_figures import check_png, cube as cone_cube
 from workflow import analysis, figures
 from workflow.analysis import literature
-from workflow.analysis.coordinate import to_external
+from workflow.analysis.coordinate import SILO_DIMS
 from workflow.analysis.janssen import janssen_stress
 from workflow.analysis.params import silo_geometry
 from workflow.analysis.silo import stagnant_zone
@@ -57,13 +57,13 @@ def silo_cube(D=(6.0, 8.0, 10.0, 12.0, 14.0), alpha=(0.0,), noise=0.0):
     raw["field_n"] = n
     raw["field_sum_v"] = (n * speed * _direction(20.0)).transpose(*raw["field_sum_v"].dims)
     # the settled bed: wall normal force per height bin, sigma_w 2 pi R_s dh
-    height = xr.DataArray(raw["rho"].values, dims="rho")
+    height = xr.DataArray(raw["rho"].values, dims="rho")     # (renamed below)
     depth = TOP - (geo["z_o"] + height)
     sigma = xr.where(depth > 0, janssen_stress(depth.clip(0), SIGMA_INF, LAMBDA), 0.0)
     raw["settled_wall_fn"] = sigma * 2 * np.pi * RS * 0.01
     raw["settled_wall_contacts"] = xr.where(depth > 0, 50.0, 0.0) + 0 * raw["settled_wall_fn"]
     raw["settled_top"] = TOP + 0.0 * geo["z_o"]
-    return to_external(raw, silo=True)
+    return raw.rename({k: v for k, v in SILO_DIMS.items() if k in raw.variables})
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +77,9 @@ def sweep():
 def test_the_synthetic_cube_is_a_silos(sweep):
     raw, ds, _, _ = sweep
     assert "height" in raw.dims and "rho" not in raw.dims
-    assert analysis.coordinate.is_silo(ds) and "rho" in ds.dims       # the figures' names
+    # the figures' data keeps the silo's names: its height and its window along it
+    assert analysis.coordinate.is_silo(ds) and "height" in ds.dims and "rho" not in ds.dims
+    assert "fit_height_min" in ds and "dense_height_max" in ds and "fit_rho_min" not in ds
     derived = analysis.derive(raw)
     assert np.allclose(derived["stagnant_angle"], THETA, atol=1.5)
     assert np.allclose(derived["janssen_sigma_inf"], SIGMA_INF, rtol=1e-3)
@@ -125,7 +127,7 @@ def test_profiles_are_along_the_height(sweep):
     expected = ds["I_LMF"].sel(D=6.0, alpha=0.0).values
     ok = np.isfinite(y)
     assert ok.sum() > 5
-    assert np.allclose(y[ok], np.interp(h[ok], ds["rho"].values, expected))
+    assert np.allclose(y[ok], np.interp(h[ok], ds["height"].values, expected))
 
 
 def test_silo_field_draws_the_walls_and_the_stagnant_zone(sweep):
@@ -216,7 +218,7 @@ def test_janssen_draws_the_points_the_fit_and_the_hydrostatic_line(sweep):
     points = [ln for ln in ax.get_lines() if ln.get_marker() == "o" and ln.get_xdata().size]
     x, y = points[0].get_data()
     stress = ds["wall_stress_settled"].sel(D=6.0, alpha=0.0)
-    assert np.allclose(y, stress.sel(rho=TOP - x, method="nearest").values)
+    assert np.allclose(y, stress.sel(height=TOP - x, method="nearest").values)
     hydro = next(ln for ln in ax.get_lines() if ln.get_gid() == "hydrostatic")
     x, y = hydro.get_data()
     rho_b = float(ds["settled_bulk_density"].mean())

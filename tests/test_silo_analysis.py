@@ -1,7 +1,7 @@
 """A silo's task file, its analysis along the height, and its tables.
 
-The silo's profile coordinate is the height above the orifice plane; the analysis works on it
-through :mod:`workflow.analysis.coordinate` (renamed into the cone's names and back). Checked
+The silo's profile coordinate is the height above the orifice plane; the analysis works along
+it (:func:`workflow.analysis.coordinate.profile_dim`), with no renaming. Checked
 here against geometry and hand computations: the density regions' volumes, the window's start
 at the orifice plane, the silo's variables from a short run, and the study's tables.
 """
@@ -96,9 +96,9 @@ def test_the_density_regions_of_a_flat_silo_are_annuli():
     h = (np.arange(5) + 0.5) * dh
     frac = np.linspace(0, 1, ncol + 1)
     ds = xr.Dataset(
-        {"rho_bnds": (("rho", "nv"), np.stack([h - dh / 2, h + dh / 2], axis=1)),
-         "phi_frac_bnds": (("phi_frac", "nv"), np.stack([frac[:-1], frac[1:]], axis=1))},
-        coords={"rho": h, "phi_frac": 0.5 * (frac[:-1] + frac[1:])},
+        {"height_bnds": (("height", "nv"), np.stack([h - dh / 2, h + dh / 2], axis=1)),
+         "r_frac_bnds": (("r_frac", "nv"), np.stack([frac[:-1], frac[1:]], axis=1))},
+        coords={"height": h, "r_frac": 0.5 * (frac[:-1] + frac[1:])},
         attrs={"hopper.shape": "silo", "hopper.D": 8.0, "hopper.alpha": 0.0,
                "hopper.silo_diameter": 2 * rs / R, "grains.radius": R})
     vol = density.region_volumes(ds)
@@ -120,8 +120,9 @@ def test_the_conical_bottom_regions_follow_the_cone_then_the_cylinder():
     z_o = d / 2
     edges = np.arange(0, 0.2 + dh, dh)
     h = 0.5 * (edges[:-1] + edges[1:])
-    ds = xr.Dataset({"rho_bnds": (("rho", "nv"), np.stack([edges[:-1], edges[1:]], axis=1))},
-                    coords={"rho": h},
+    ds = xr.Dataset({"height_bnds": (("height", "nv"),
+                                     np.stack([edges[:-1], edges[1:]], axis=1))},
+                    coords={"height": h},
                     attrs={"hopper.shape": "silo", "hopper.D": 8.0, "hopper.alpha": 45.0,
                            "hopper.silo_diameter": 2 * rs / R, "grains.radius": R,
                            "bins.band_width": 1e6})     # bands wider than the silo: all of it
@@ -151,17 +152,18 @@ def test_the_silo_analysis_starts_at_the_orifice_plane(silo_run):
     # the settled wall stress is the forces over the cylinder's area, bin by bin
     stress = out["wall_stress_settled"].values
     np.testing.assert_allclose(stress, res.settled_wall_fn / (2 * math.pi * 8 * R * width))
-    # the round trip of the names is exact
-    back = coordinate.to_external(coordinate.to_internal(out), silo=True)
-    assert set(back.variables) == set(out.variables)
+    # nothing of the cone's names: every variable along the height, the window named after it
+    assert not {"rho", "phi_frac", "fit_rho_max", "dense_rho_max"} & set(out.variables)
+    assert all("rho" not in v.dims for v in out.variables.values())
+    assert "fit_height_max" in out and "dense_height_max" in out
+    assert out["height"].attrs["bounds"] == "height_bnds"
 
 
 def test_the_silo_variables_on_a_synthetic_funnel(silo_run):
     """A synthetic speed field: flowing for r < r_c, at rest outside (a vertical channel):
     the stagnant fraction is the annulus' share of the filled volume."""
     _, _, ds = silo_run
-    out = analysis.derive(ds)
-    internal = coordinate.to_internal(out)
+    internal = analysis.derive(ds)
     r = internal["r"].values
     cells = internal["speed_field"].copy()
     r_edges = analysis.params._edges(internal, "r")

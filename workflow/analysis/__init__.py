@@ -20,6 +20,11 @@ Conventions (see the README, section Analysis):
   velocity"); :func:`mean_speed_view` gives the mean speed <|v|> instead.
 * Errors of time averages: batch means over the ``block`` dimension (the modulus per block,
   SE = std(ddof=1) / sqrt(number of blocks with data); NaN with fewer than 2 such blocks).
+* The profile coordinate is data (:mod:`.coordinate`): ``rho`` (m, from the cone's vertex)
+  for a cone, ``height`` (m, above the orifice plane) for a silo, with the grid's columns
+  ``phi_frac`` or ``r_frac``; every function works along :func:`profile_dim` of its dataset,
+  and the variables that carry the coordinate are named after it (``fit_rho_min``,
+  ``fit_height_min``, ...). Below, "rho" stands for either.
 * Default rho window (for I_MF and the exponents), see :func:`default_window`:
   ``rho_min = rho_o + 3 * bin width`` with ``rho_o = (D R / 2) / cos(alpha)`` the distance from
   the vertex to the orifice rim, ``rho_max`` = the lower of ``0.8 * (largest rho where both
@@ -29,7 +34,8 @@ Conventions (see the README, section Analysis):
   ``rho_max`` (m) to override.
 """
 
-# The modules, one job each (what the sections of one module were): params (the grid, the
+# The modules, one job each (what the sections of one module were): coordinate (the shape and
+# the profile coordinate of a dataset), params (the grid, the
 # task parameters, bins), speeds (band and grid speed profiles, I_LMF), field (the (r, z)
 # speed map), density (the solid fraction along rho), window (the rho window), indices (I_MF,
 # I_LMF at the window's ends), powerlaw (the exponents), wall (the wall-contact diagnostic),
@@ -38,10 +44,10 @@ Conventions (see the README, section Analysis):
 # them convergence, design_chart, tables.
 from __future__ import annotations
 
-from .coordinate import is_silo, profile_dim, to_external, to_internal
-from .params import (BANDS, BLOCK, COMPONENT, DEFAULT_RADIUS, INTERNAL_DIMS, PHI, PROFILE,
-                     PROFILES, UnknownParameter, bin_width, grid_dims, neighbour_sum,
-                     orifice_distance, parameter)
+from .coordinate import column_dim, is_silo, profile_dim, shape
+from .params import (BANDS, BLOCK, COMPONENT, DEFAULT_RADIUS, INTERNAL_DIMS, PROFILE, PROFILES,
+                     UnknownParameter, bin_width, grid_dims, neighbour_sum, orifice_distance,
+                     parameter)
 from .speeds import (band_profile, block_speed, grid_column_sums, has_raw, local_mass_flow_index,
                      mean_speed_view, profile_definitions, profiles)
 from .field import speed_field
@@ -49,7 +55,7 @@ from .density import grain_volume, region_volumes, snapshots, solid_fraction
 from .window import (COVERAGE_FRACTION, DENSE_FRACTION, DENSE_REFERENCE_PART,
                      DILUTE_SOLID_FRACTION, MIN_WINDOW_BINS, WINDOW_SKIP_BINS, WINDOW_TOP_FRACTION,
                      default_window, dense_window, in_window, resolve_window, window_dataset,
-                     window_variables)
+                     window_names, window_variables)
 from .indices import (MASS_FLOW_FLAGS, MASS_FLOW_THRESHOLD, ilmf_window_ends, imf_window_scan,
                       mass_flow_flag, mass_flow_index, window_ends)
 from .powerlaw import exponents, fit_power_law
@@ -61,17 +67,18 @@ from .derived import DERIVED_VARIABLES, derive
 from .notation import format_value_err
 
 __all__ = [
-    "BLOCK", "COMPONENT", "BANDS", "PHI", "PROFILE", "PROFILES", "INTERNAL_DIMS", "DEFAULT_RADIUS",
+    "BLOCK", "COMPONENT", "BANDS", "PROFILE", "PROFILES", "INTERNAL_DIMS", "DEFAULT_RADIUS",
     "DEFAULT_DENSITY", "BULK_FRACTION", "GRAVITY", "MASS_FLOW_THRESHOLD", "WINDOW_SKIP_BINS",
     "WINDOW_TOP_FRACTION", "COVERAGE_FRACTION", "DENSE_FRACTION", "DENSE_REFERENCE_PART",
     "DILUTE_SOLID_FRACTION", "MIN_WINDOW_BINS", "DEFAULT_FLOW_BLOCKS", "CLOG_TIME",
-    "MASS_FLOW_FLAGS", "DERIVED_VARIABLES", "is_silo", "profile_dim", "to_internal",
-    "to_external", "grid_dims", "parameter", "UnknownParameter", "orifice_distance",
+    "MASS_FLOW_FLAGS", "DERIVED_VARIABLES", "shape", "is_silo",
+    "profile_dim", "column_dim", "grid_dims", "parameter", "UnknownParameter",
+    "orifice_distance",
     "bin_width", "has_raw", "grid_column_sums", "profile_definitions", "mean_speed_view",
     "block_speed", "band_profile", "profiles", "local_mass_flow_index", "neighbour_sum",
     "speed_field", "grain_volume", "region_volumes", "snapshots", "solid_fraction",
-    "default_window", "dense_window", "window_variables", "resolve_window", "window_dataset",
-    "in_window",
+    "default_window", "dense_window", "window_variables", "window_names", "resolve_window",
+    "window_dataset", "in_window",
     "mass_flow_flag", "mass_flow_index", "imf_window_scan", "fit_power_law", "exponents",
     "window_ends", "ilmf_window_ends", "wall_friction", "fit_flow_rate", "flow_rate", "clog_time",
     "flow_stop", "beverloo_rate", "beverloo_fit", "pool", "derive", "format_value_err"

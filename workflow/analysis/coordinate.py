@@ -2,57 +2,66 @@
 
 A cone's task files and cube have their profiles along ``rho`` (m, the distance from the
 cone's vertex) and the paper's grid in columns ``phi_frac`` (fractions of the wall's polar
-angle); a silo's (``hopper.shape = "silo"``) along ``height`` (m, above the orifice plane)
-with columns ``r_frac`` (fractions of the side wall's radius at that height). The analysis
-works in the cone's names: :func:`to_internal` renames a silo's dataset into them and
-:func:`to_external` renames the results back, so that every profile, index, window and fit is
-one piece of code for both shapes, and only the geometry (the orifice's position on the
-coordinate, the volumes of the density regions) asks :func:`is_silo`.
+angle); a silo's (``hopper.shape = "silo"``) along ``height`` (m, above the orifice plane) with
+columns ``r_frac`` (fractions of the side wall's radius at that height). The coordinate is data:
+every analysis function asks :func:`profile_dim` (and :func:`column_dim`) which one a dataset
+has and works along it, and the derived variables that carry it are named after it
+(``fit_rho_min`` for a cone, ``fit_height_min`` for a silo: :func:`coordinate_name`). Only the
+geometry (the orifice's position on the coordinate, the volumes of the density regions) and
+the words of tables and figures ask :func:`is_silo`.
+
+One rule says which shape a dataset is (:func:`shape`): its attribute ``hopper.shape`` (every
+task file and cube carries it), or, for a dataset without it (an analysis result, a
+DataArray), whether it has a ``height`` dimension.
 """
 from __future__ import annotations
 
 import xarray as xr
 
-__all__ = ["SILO_DIMS", "SILO_DERIVED", "profile_dim", "is_silo", "to_internal", "to_external"]
+__all__ = ["CONE", "SILO", "SHAPE_KEY", "PROFILE_DIMS", "COLUMN_DIMS", "SILO_DIMS", "shape",
+           "is_silo", "profile_dim", "column_dim", "coordinate_name"]
 
-#: a silo's names -> the analysis' (the cone's) names
-SILO_DIMS = {"height": "rho", "height_bnds": "rho_bnds", "r_frac": "phi_frac",
-             "r_frac_bnds": "phi_frac_bnds"}
-#: derived variables whose names carry the coordinate: the cone's -> a silo's
-SILO_DERIVED = {"fit_rho_min": "fit_height_min", "fit_rho_max": "fit_height_max",
-                "dense_rho_max": "dense_height_max"}
+CONE, SILO = "cone", "silo"
+#: the attribute (the study's field) that holds the shape
+SHAPE_KEY = "hopper.shape"
+#: shape -> the profile coordinate (m): the distance from the cone's vertex, the height above
+#: a silo's orifice plane
+PROFILE_DIMS = {CONE: "rho", SILO: "height"}
+#: shape -> the grid's columns (1): fractions of the wall's polar angle, of the side wall's
+#: radius
+COLUMN_DIMS = {CONE: "phi_frac", SILO: "r_frac"}
+#: the engine's names of a task's bins (the cone's) -> a silo's task file's
+#: (:mod:`workflow.run.task` renames them)
+SILO_DIMS = {"rho": "height", "rho_bnds": "height_bnds", "phi_frac": "r_frac",
+             "phi_frac_bnds": "r_frac_bnds"}
 
 
-def profile_dim(ds: xr.Dataset | xr.DataArray) -> str:
-    """``"height"`` for a silo's dataset, else ``"rho"``."""
-    return "height" if "height" in ds.dims else "rho"
+def shape(ds: xr.Dataset | xr.DataArray) -> str:
+    """The hopper shape of ``ds``, :data:`CONE` or :data:`SILO`: its attribute ``hopper.shape``
+    where it has one, else ``"silo"`` when it has a ``height`` dimension."""
+    attr = ds.attrs.get(SHAPE_KEY)
+    if attr is not None:
+        return str(attr)
+    return SILO if PROFILE_DIMS[SILO] in ds.dims else CONE
 
 
 def is_silo(ds: xr.Dataset | xr.DataArray) -> bool:
-    """Whether ``ds`` (in either names) is a silo's: its ``hopper.shape`` attribute."""
-    return str(ds.attrs.get("hopper.shape", "cone")) == "silo"
+    """Whether ``ds`` is a silo's (:func:`shape`)."""
+    return shape(ds) == SILO
 
 
-def _rename(ds, mapping):
-    names = set(ds.variables) | set(ds.dims)
-    return ds.rename({k: v for k, v in mapping.items() if k in names})
+def profile_dim(ds: xr.Dataset | xr.DataArray) -> str:
+    """The profile coordinate of ``ds``: ``"height"`` for a silo's, else ``"rho"``."""
+    return PROFILE_DIMS[SILO if is_silo(ds) else CONE]
 
 
-def to_internal(ds: xr.Dataset) -> xr.Dataset:
-    """A silo's dataset in the analysis' names (``height`` -> ``rho``, ``r_frac`` ->
-    ``phi_frac``, ``fit_height_min`` -> ``fit_rho_min``, ...); a cone's unchanged."""
-    if profile_dim(ds) != "height":
-        return ds
-    inverse = {v: k for k, v in SILO_DERIVED.items()}
-    return _rename(_rename(ds, SILO_DIMS), inverse)
+def column_dim(ds: xr.Dataset | xr.DataArray) -> str:
+    """The grid's column dimension of ``ds``: ``"r_frac"`` for a silo's, else
+    ``"phi_frac"``."""
+    return COLUMN_DIMS[SILO if is_silo(ds) else CONE]
 
 
-def to_external(ds: xr.Dataset, silo: bool) -> xr.Dataset:
-    """The inverse of :func:`to_internal` for a silo's dataset (``silo``), else ``ds``."""
-    if not silo:
-        return ds
-    out = _rename(_rename(ds, {v: k for k, v in SILO_DIMS.items()}), SILO_DERIVED)
-    for name in ("height", "r_frac"):
-        if name in out.variables and "bounds" in out[name].attrs:
-            out[name].attrs["bounds"] = f"{name}_bnds"
-    return out
+def coordinate_name(template: str, dim: str) -> str:
+    """The name of a derived variable that carries the profile coordinate ``dim``:
+    ``coordinate_name("fit_{}_min", "height")`` is ``"fit_height_min"``."""
+    return template.format(dim)

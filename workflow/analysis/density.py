@@ -18,7 +18,8 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from .params import (BANDS, BLOCK, DEFAULT_RADIUS, PHI, _edges, orifice_distance, parameter,
+from .coordinate import column_dim, is_silo, profile_dim
+from .params import (BANDS, BLOCK, DEFAULT_RADIUS, _edges, orifice_distance, parameter,
                      silo_geometry)
 
 DENSITY_COLUMNS = 2  #: polar-angle columns of the grid in the axis and in the wall region
@@ -27,15 +28,17 @@ DEFAULT_BAND_WIDTH = 2.0  #: R, ``bins.band_width`` when the dataset does not ca
 
 
 def _sub_rho(ds: xr.Dataset) -> tuple[xr.DataArray, xr.DataArray]:
-    """Midpoints (m) of :data:`VOLUME_STEPS` equal steps across each rho bin, dims (rho, step),
-    and the step length (m), dims (rho,)."""
-    edges = _edges(ds, "rho")
+    """Midpoints (m) of :data:`VOLUME_STEPS` equal steps across each bin of the profile
+    coordinate (:func:`~.coordinate.profile_dim`, ``rho`` or ``height``), dims (<profile dim>,
+    step), and the step length (m), dims (<profile dim>,)."""
+    dim = profile_dim(ds)
+    edges = _edges(ds, dim)
     step = np.diff(edges) / VOLUME_STEPS
     frac = (np.arange(VOLUME_STEPS) + 0.5)
     mid = edges[:-1, None] + step[:, None] * frac[None, :]
-    coords = {"rho": ds["rho"].values}
-    return (xr.DataArray(mid, dims=("rho", "step"), coords=coords),
-            xr.DataArray(step, dims="rho", coords=coords))
+    coords = {dim: ds[dim].values}
+    return (xr.DataArray(mid, dims=(dim, "step"), coords=coords),
+            xr.DataArray(step, dims=dim, coords=coords))
 
 
 def smallest_radius(ds: xr.Dataset) -> xr.DataArray:
@@ -76,11 +79,11 @@ def region_volumes(ds: xr.Dataset) -> dict[str, xr.DataArray]:
     centre (module docstring).
     """
     rho, step = _sub_rho(ds)
-    if str(ds.attrs.get("hopper.shape", "cone")) == "silo":
+    if is_silo(ds):
         return _silo_region_volumes(ds, rho, step)
     phi_wall, top = _accessible(ds, rho)
-    if PHI in ds.dims:
-        frac = _edges(ds, PHI)
+    if column_dim(ds) in ds.dims:
+        frac = _edges(ds, column_dim(ds))
         lo = {"center": 0.0, "wall": frac[-1 - DENSITY_COLUMNS] * phi_wall}
         hi = {"center": np.minimum(frac[DENSITY_COLUMNS] * phi_wall, top), "wall": top}
     else:
@@ -94,8 +97,8 @@ def region_volumes(ds: xr.Dataset) -> dict[str, xr.DataArray]:
 
 def _silo_region_volumes(ds: xr.Dataset, h: xr.DataArray,
                          step: xr.DataArray) -> dict[str, xr.DataArray]:
-    """:func:`region_volumes` of a silo, whose profile coordinate (here ``rho``) is the height
-    h above the orifice plane: the grid's columns are fractions f of the side wall's radius
+    """:func:`region_volumes` of a silo, whose profile coordinate ``height`` is the height h
+    (m) above the orifice plane: the grid's columns are fractions f of the side wall's radius
     r_w(z) = min(z / tan(alpha), R_s) at z = z_o + h, so a region f_lo <= f < f_hi of a bin
     holds the integral of pi r_w(z)^2 (f_hi^2 - f_lo^2) dh (without the grid: the centre band
     r < width and the wall band r_w - width <= r < r_w)."""
@@ -110,8 +113,8 @@ def _silo_region_volumes(ds: xr.Dataset, h: xr.DataArray,
     r_cone = xr.where(tan_a > 0, z / tan_a.where(tan_a > 0) - r_min / sin_a.where(tan_a > 0),
                       np.inf)
     reach = np.maximum(np.minimum(rs - r_min, r_cone), 0.0)
-    if PHI in ds.dims:
-        frac = _edges(ds, PHI)
+    if column_dim(ds) in ds.dims:
+        frac = _edges(ds, column_dim(ds))
         lo = {"center": 0.0, "wall": frac[-1 - DENSITY_COLUMNS] * r_w}
         hi = {"center": frac[DENSITY_COLUMNS] * r_w, "wall": r_w}
     else:
@@ -126,10 +129,11 @@ def _silo_region_volumes(ds: xr.Dataset, h: xr.DataArray,
 def region_counts(ds: xr.Dataset) -> dict[str, xr.DataArray] | None:
     """Grain-samples (1) of the axis and the wall region per rho bin, summed over the blocks,
     dims (grid..., rho); the regions of :func:`region_volumes`. None without the counts."""
-    if PHI in ds.dims and "grid_n" in ds:
+    column = column_dim(ds)
+    if column in ds.dims and "grid_n" in ds:
         n = ds["grid_n"].fillna(0)
         columns = {"center": slice(0, DENSITY_COLUMNS), "wall": slice(-DENSITY_COLUMNS, None)}
-        counts = {r: n.isel({PHI: columns[r]}).sum(PHI) for r in BANDS}
+        counts = {r: n.isel({column: columns[r]}).sum(column) for r in BANDS}
     elif all(f"{r}_n" in ds for r in BANDS):
         counts = {r: ds[f"{r}_n"].fillna(0) for r in BANDS}
     else:

@@ -66,14 +66,15 @@ def _regime_1d(ilmf: np.ndarray, low: float, top: float) -> int:
 
 def ilmf_regime(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.DataArray:
     """The flow regime of every grid point from its I_LMF(rho) over the window (module
-    docstring): 1 mass flow, 0 funnel-flow precursor, -1 funnel flow, -2 undetermined;
-    dims (grid..., [profile])."""
+    docstring), along the dataset's profile coordinate (a silo's height): 1 mass flow, 0
+    funnel-flow precursor, -1 funnel flow, -2 undetermined; dims (grid..., [profile])."""
     prof = analysis.profiles(ds)
+    dim = analysis.profile_dim(ds)
     lo, hi = analysis.resolve_window(ds, rho_min, rho_max)
-    ilmf = prof["I_LMF"].where(analysis.in_window(prof["rho"], lo, hi))
-    low, top = analysis.window_ends(ilmf)
+    ilmf = prof["I_LMF"].where(analysis.in_window(prof[dim], lo, hi))
+    low, top = analysis.window_ends(ilmf, dim=dim)
     reg = xr.apply_ufunc(_regime_1d, ilmf, low, top,
-                         input_core_dims=[["rho"], [], []], vectorize=True,
+                         input_core_dims=[[dim], [], []], vectorize=True,
                          output_dtypes=[np.int8])
     return reg.astype(np.int8).rename("ilmf_regime").assign_attrs(
         long_name="flow regime from the I_LMF(rho) profile", units="1",
@@ -153,8 +154,9 @@ def chart_data(cube: xr.Dataset, windows: dict | None = None,
     -------
     xarray.Dataset
         ``I_MF``, ``I_MF_err`` (dims ..., window), ``ilmf_regime``, ``flow_rate``,
-        ``fit_rho_min``/``fit_rho_max`` per window, other grid dims at their first value;
-        a wall friction tied to the key stays a coordinate along it.
+        ``fit_rho_min``/``fit_rho_max`` per window (a silo's ``fit_height_min``, ...), other
+        grid dims at their first value; a wall friction tied to the key stays a coordinate
+        along it; the cube's attribute ``hopper.shape``.
     """
     key = wall_friction_key(cube)
     if "alpha" not in cube.dims or key is None:
@@ -166,7 +168,8 @@ def chart_data(cube: xr.Dataset, windows: dict | None = None,
     parts = []
     for name, (a, b) in windows.items():
         imf = analysis.mass_flow_index(cube, a, b)
-        win = analysis.window_dataset(*analysis.resolve_window(cube, a, b))
+        win = analysis.window_dataset(*analysis.resolve_window(cube, a, b),
+                                      dim=analysis.profile_dim(cube))
         parts.append(xr.merge([imf[["I_MF", "I_MF_err"]], win]).expand_dims(window=[name]))
     out = xr.concat(parts, dim="window")
     out["ilmf_regime"] = ilmf_regime(cube)
@@ -175,4 +178,4 @@ def chart_data(cube: xr.Dataset, windows: dict | None = None,
         out = out.sel({analysis.PROFILE: profile})
     for dim in [d for d in analysis.grid_dims(out) if d not in ("alpha", key, "window")]:
         out = out.isel({dim: 0})
-    return out
+    return out.assign_attrs({analysis.coordinate.SHAPE_KEY: analysis.coordinate.shape(cube)})

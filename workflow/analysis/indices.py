@@ -1,10 +1,14 @@
 """The classic mass flow index I_MF over a rho window (with its regime flag and its
-sensitivity to the window), and I_LMF near the orifice and at the top of the window."""
+sensitivity to the window), and I_LMF near the orifice and at the top of the window.
+
+All along the profile coordinate of the dataset (:func:`~.coordinate.profile_dim`: ``rho``
+for a cone, ``height`` for a silo); ``rho_min``, ``rho_max`` are bounds on it (m)."""
 from __future__ import annotations
 
 import numpy as np
 import xarray as xr
 
+from .coordinate import profile_dim
 from .params import BANDS, BLOCK
 from .speeds import _batch_se, block_speed, has_raw, profiles
 from .window import in_window, resolve_window
@@ -14,25 +18,27 @@ MASS_FLOW_FLAGS = {"flag_values": np.array([-1, 0, 1], dtype=np.int8),
                    "flag_meanings": "undetermined funnel_flow mass_flow"}
 
 
-def _imf_blocks(ds: xr.Dataset, mask: xr.DataArray) -> xr.DataArray | None:
-    """Classic index per block (None without raw sums or blocks)."""
+def _imf_blocks(ds: xr.Dataset, mask: xr.DataArray, dim: str) -> xr.DataArray | None:
+    """Classic index per block (None without raw sums or blocks); ``dim``: the profile
+    coordinate."""
     if not (has_raw(ds, "center") and has_raw(ds, "wall")) or BLOCK not in ds.dims:
         return None
     vc, vw = block_speed(ds, "center"), block_speed(ds, "wall")
     both = mask & vc.notnull() & vw.notnull()
-    return vw.where(both).mean("rho") / vc.where(both).mean("rho")
+    return vw.where(both).mean(dim) / vc.where(both).mean(dim)
 
 
-def _imf_propagated(prof: xr.Dataset, both: xr.DataArray, index: xr.DataArray) -> xr.DataArray:
+def _imf_propagated(prof: xr.Dataset, both: xr.DataArray, index: xr.DataArray,
+                    dim: str) -> xr.DataArray:
     """I_MF error from per-bin errors, bins and bands taken as independent."""
     parts = []
     for band in BANDS:
         v, e = prof[f"v_{band}"].where(both), prof.get(f"v_{band}_err")
         if e is None:
             return xr.full_like(index, np.nan)
-        count = both.sum("rho")
-        mean = v.mean("rho")
-        se = np.sqrt((e.where(both) ** 2).sum("rho", skipna=False)) / count
+        count = both.sum(dim)
+        mean = v.mean(dim)
+        se = np.sqrt((e.where(both) ** 2).sum(dim, skipna=False)) / count
         parts.append((se / mean) ** 2)
     return np.abs(index) * np.sqrt(parts[0] + parts[1])
 
@@ -66,15 +72,17 @@ def mass_flow_index(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
         correlation between the bands), else propagated from ``v_*_err``.
     """
     prof = profiles(ds)
+    dim = profile_dim(ds)
     lo, hi = resolve_window(ds, rho_min, rho_max)
-    mask = in_window(prof["rho"], lo, hi)
+    mask = in_window(prof[dim], lo, hi)
     both = mask & prof["v_center"].notnull() & prof["v_wall"].notnull()
-    index = prof["v_wall"].where(both).mean("rho") / prof["v_center"].where(both).mean("rho")
-    per_block = _imf_blocks(ds, mask)
+    index = prof["v_wall"].where(both).mean(dim) / prof["v_center"].where(both).mean(dim)
+    per_block = _imf_blocks(ds, mask, dim)
     if per_block is not None:
         err, how = _batch_se(per_block), "batch means of the per-block index"
     else:
-        err, how = _imf_propagated(prof, both, index), "propagated from v_center/v_wall errors"
+        err, how = (_imf_propagated(prof, both, index, dim),
+                    "propagated from v_center/v_wall errors")
     return xr.Dataset({
         "I_MF": index.assign_attrs(units="1", long_name="mass flow index <v_wall>/<v_center> "
                                    "over the rho window", cell_methods="time: mean rho: mean"),
@@ -112,10 +120,11 @@ def imf_window_scan(ds: xr.Dataset, widths=None, positions=None) -> xr.DataArray
         positions = np.linspace(float(lo.mean()), float(hi.mean()) - widths.min(), 6)
     positions = np.atleast_1d(np.asarray(positions, dtype=float))
     prof = profiles(ds)
+    dim = profile_dim(ds)
     w = xr.DataArray(widths, dims="width", coords={"width": widths})
     p = xr.DataArray(positions, dims="position", coords={"position": positions})
-    both = in_window(prof["rho"], p, p + w) & prof["v_center"].notnull() & prof["v_wall"].notnull()
-    index = prof["v_wall"].where(both).mean("rho") / prof["v_center"].where(both).mean("rho")
+    both = in_window(prof[dim], p, p + w) & prof["v_center"].notnull() & prof["v_wall"].notnull()
+    index = prof["v_wall"].where(both).mean(dim) / prof["v_center"].where(both).mean(dim)
     index = index.transpose(*[d for d in index.dims if d not in ("width", "position")],
                             "width", "position")
     index["width"].attrs.update(units="m", long_name="length of the rho window")
@@ -124,13 +133,16 @@ def imf_window_scan(ds: xr.Dataset, widths=None, positions=None) -> xr.DataArray
                                              "window [position, position + width]")
 
 
-def window_ends(ilmf: xr.DataArray, bins: int = 3) -> tuple[xr.DataArray, xr.DataArray]:
+def window_ends(ilmf: xr.DataArray, bins: int = 3, dim: str | None = None
+                ) -> tuple[xr.DataArray, xr.DataArray]:
     """Means of an I_LMF profile already cut to the window (NaN outside) over its first and
-    its last ``bins`` defined rho bins."""
-    rank = ilmf.notnull().cumsum("rho").where(ilmf.notnull())
-    count = ilmf.notnull().sum("rho")
-    return (ilmf.where(rank <= bins).mean("rho"),
-            ilmf.where(rank > count - bins).mean("rho"))
+    its last ``bins`` defined bins along ``dim`` (default its profile coordinate,
+    :func:`~.coordinate.profile_dim`)."""
+    dim = dim or profile_dim(ilmf)
+    rank = ilmf.notnull().cumsum(dim).where(ilmf.notnull())
+    count = ilmf.notnull().sum(dim)
+    return (ilmf.where(rank <= bins).mean(dim),
+            ilmf.where(rank > count - bins).mean(dim))
 
 
 def ilmf_window_ends(ds: xr.Dataset, rho_min=None, rho_max=None, bins: int = 3
@@ -144,8 +156,9 @@ def ilmf_window_ends(ds: xr.Dataset, rho_min=None, rho_max=None, bins: int = 3
         ``I_LMF_low`` and ``I_LMF_top`` (1), dims (grid..., [profile]).
     """
     prof = profiles(ds)
+    dim = profile_dim(ds)
     lo, hi = resolve_window(ds, rho_min, rho_max)
-    low, top = window_ends(prof["I_LMF"].where(in_window(prof["rho"], lo, hi)), bins)
+    low, top = window_ends(prof["I_LMF"].where(in_window(prof[dim], lo, hi)), bins, dim)
     where = f"mean over the first {bins} rho bins of the window"
     return xr.Dataset({
         "I_LMF_low": low.assign_attrs(units="1", long_name=f"I_LMF near the orifice ({where})"),

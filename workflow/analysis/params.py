@@ -9,18 +9,17 @@ import numpy as np
 import xarray as xr
 
 from ..study.schema import FIELD_BY_NAME
+from .coordinate import COLUMN_DIMS, PROFILE_DIMS, is_silo, profile_dim
 
 BLOCK = "block"
 COMPONENT = "component"
 BANDS = ("center", "wall")
-PHI = "phi_frac"
 PROFILE = "profile"
 #: profile definitions, the paper's first (the default in tables and figures)
 PROFILES = ("grid", "band")
 #: dimensions that are bins, frames or series, not grid parameters
-INTERNAL_DIMS = frozenset({"block", "rho", "r", "z", "component", "time", "nv", "phi_frac",
-                           "height", "r_frac",
-                           "grain", "xyz", "profile"})
+INTERNAL_DIMS = frozenset({"block", "r", "z", "component", "time", "nv", "grain", "xyz",
+                           "profile", *PROFILE_DIMS.values(), *COLUMN_DIMS.values()})
 DEFAULT_RADIUS = 0.005  #: m, mean grain radius when the attribute is missing
 
 
@@ -87,7 +86,9 @@ def parameter(ds: xr.Dataset, key: str, default: float = np.nan,
 
 
 def orifice_distance(ds: xr.Dataset) -> xr.DataArray:
-    """Distance rho_o from the cone vertex to the orifice rim, ``(D R / 2) / cos(alpha)`` (m).
+    """Distance rho_o from the cone vertex to the orifice rim, ``(D R / 2) / cos(alpha)`` (m):
+    where the profile coordinate (:func:`~.coordinate.profile_dim`) starts; 0 for a silo,
+    whose height is measured from the orifice plane.
 
     D comes from the coordinate ``D`` (units of R) or the attribute ``hopper.D``; alpha
     (degrees) from ``alpha`` / ``hopper.alpha``; R from ``grains.radius`` (default 5 mm).
@@ -96,7 +97,7 @@ def orifice_distance(ds: xr.Dataset) -> xr.DataArray:
     radius = parameter(ds, "grains.radius", DEFAULT_RADIUS)
     diameter = parameter(ds, "hopper.D", coord="D")
     alpha = parameter(ds, "hopper.alpha", coord="alpha")
-    if str(ds.attrs.get("hopper.shape", "cone")) == "silo":
+    if is_silo(ds):
         return 0.0 * diameter * alpha    # a silo's profiles start at the orifice plane
     return diameter * radius / 2.0 / np.cos(np.deg2rad(alpha))
 
@@ -113,9 +114,11 @@ def silo_geometry(ds: xr.Dataset) -> dict[str, xr.DataArray]:
             "tan_alpha": tan_a}
 
 
-def bin_width(ds: xr.Dataset, dim: str = "rho") -> float:
-    """Width of the bins along `dim` (m): from ``<dim>_bnds`` when present, else the median
+def bin_width(ds: xr.Dataset, dim: str | None = None) -> float:
+    """Width of the bins along `dim` (m; default the profile coordinate,
+    :func:`~.coordinate.profile_dim`): from ``<dim>_bnds`` when present, else the median
     spacing of the centres."""
+    dim = dim or profile_dim(ds)
     bounds = f"{dim}_bnds"
     if bounds in ds.variables:
         edges = np.asarray(ds[bounds].values, dtype=float)

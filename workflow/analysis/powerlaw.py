@@ -1,9 +1,11 @@
-"""Power-law exponents of the centre and wall profiles, v ~ rho^-n, over a rho window."""
+"""Power-law exponents of the centre and wall profiles, v ~ rho^-n, over a rho window (along
+the dataset's profile coordinate, :func:`~.coordinate.profile_dim`: a silo's height)."""
 from __future__ import annotations
 
 import numpy as np
 import xarray as xr
 
+from .coordinate import profile_dim
 from .params import BANDS, BLOCK
 from .speeds import _batch_se, block_speed, has_raw, profiles
 from .window import in_window, resolve_window
@@ -51,10 +53,11 @@ def fit_power_law(x: np.ndarray, y: np.ndarray, ey: np.ndarray | None = None
     return float(-coef[1]), float(np.sqrt(cov[1, 1]))
 
 
-def _fit_profile(rho: xr.DataArray, v: xr.DataArray, err: xr.DataArray
+def _fit_profile(rho: xr.DataArray, v: xr.DataArray, err: xr.DataArray, dim: str
                  ) -> tuple[xr.DataArray, xr.DataArray]:
-    """Vectorised :func:`fit_power_law` along ``rho`` over the grid."""
-    return xr.apply_ufunc(fit_power_law, rho, v, err, input_core_dims=[["rho"]] * 3,
+    """Vectorised :func:`fit_power_law` along the profile coordinate ``dim`` over the
+    grid."""
+    return xr.apply_ufunc(fit_power_law, rho, v, err, input_core_dims=[[dim]] * 3,
                           output_core_dims=[[], []], vectorize=True)
 
 
@@ -80,20 +83,21 @@ def exponents(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
         block's whole profile moves together, and that error comes out 2-10 times smaller).
     """
     prof = profiles(ds)
+    dim = profile_dim(ds)
     lo, hi = resolve_window(ds, rho_min, rho_max)
-    mask = in_window(prof["rho"], lo, hi)
-    rho = prof["rho"].astype(float)
+    mask = in_window(prof[dim], lo, hi)
+    rho = prof[dim].astype(float)
     out = {}
     for band in BANDS:
         v = prof[f"v_{band}"].where(mask)
         err = prof.get(f"v_{band}_err", xr.full_like(v, np.nan))
-        n, n_err = _fit_profile(rho, v, err)
+        n, n_err = _fit_profile(rho, v, err, dim)
         # (with one block the batch means are undefined: skip the fits that would say so)
         if has_raw(ds, band) and ds[f"{band}_n"].sizes.get(BLOCK, 0) >= 2:
             # batch means: the exponent fitted in each time block alone (the same bins and
             # weights); the fit's own error treats the rho bins as independent, but a block's
             # whole profile moves together, and on hopper runs it is 2-10 times too small
-            per_block, _ = _fit_profile(rho, block_speed(ds, band).where(mask), err)
+            per_block, _ = _fit_profile(rho, block_speed(ds, band).where(mask), err, dim)
             se = _batch_se(per_block)
             n_err = xr.where(se.notnull(), se, n_err)
         where = "centre" if band == "center" else "wall"

@@ -1,8 +1,8 @@
 """The variables only a silo has (:func:`silo_variables`): its stagnant zone, the transition
 height of I_LMF and Janssen's law on the settled bed.
 
-Works on a dataset in the analysis' names (:mod:`workflow.analysis.coordinate`: the height
-above the orifice plane as ``rho``) once :func:`workflow.analysis.derive` has added the
+Works on a silo's dataset, along its profile coordinate ``height`` (m above the orifice
+plane, :mod:`workflow.analysis.coordinate`), once :func:`workflow.analysis.derive` has added the
 profiles and the speed field; every case of the grid is analysed on its own with the numpy
 functions of :mod:`workflow.analysis.funnel` and :mod:`workflow.analysis.janssen`
 (docs/silos.md has the definitions).
@@ -24,7 +24,8 @@ import xarray as xr
 from .funnel import (DEFAULT_MIN_COUNT, DEFAULT_STAGNANT_FRACTION, DEFAULT_TRANSITION_LEVEL,
                      stagnant_boundary, stagnant_fraction, stagnant_mask, transition_height)
 from .janssen import janssen_K_from_length, janssen_K_from_saturation, janssen_fit
-from .params import PROFILE, _edges, grid_dims, parameter, silo_geometry
+from .coordinate import profile_dim
+from .params import _edges, grid_dims, parameter, silo_geometry
 from .density import grain_volume
 
 __all__ = ["SILO_VARIABLES", "silo_variables", "settled_wall_stress", "janssen_bins",
@@ -48,11 +49,12 @@ EDGE_CLEARANCE = 2.0
 def settled_wall_stress(ds: xr.Dataset) -> xr.DataArray | None:
     """The settled bed's wall normal stress (Pa) per height bin: the grain–cylinder normal
     forces just before the opening over the bin's cylinder area, ``sum f_n / (2 pi R_s dh)``;
-    dims (grid..., rho). None without ``settled_wall_fn``."""
+    dims (grid..., height). None without ``settled_wall_fn``."""
     if "settled_wall_fn" not in ds or "settled_top" not in ds:
         return None
-    edges = _edges(ds, "rho")
-    dh = xr.DataArray(np.diff(edges), dims="rho", coords={"rho": ds["rho"].values})
+    dim = profile_dim(ds)
+    edges = _edges(ds, dim)
+    dh = xr.DataArray(np.diff(edges), dims=dim, coords={dim: ds[dim].values})
     rs = silo_geometry(ds)["Rs"]
     stress = ds["settled_wall_fn"] / (2.0 * math.pi * rs * dh)
     return stress.assign_attrs(units="Pa", long_name="wall normal stress of the settled bed "
@@ -126,8 +128,7 @@ def stagnant_zone(speed, count, r_edges, z_edges, z_o: float, rs: float,
 
 def silo_variables(ds: xr.Dataset, fraction: float = DEFAULT_STAGNANT_FRACTION,
                    level: float = DEFAULT_TRANSITION_LEVEL) -> xr.Dataset:
-    """The silo's own variables (module docstring) of a derived dataset in the analysis'
-    names (needs ``speed_field``, ``n_field`` and ``I_LMF``; parts that are missing give NaN).
+    """The silo's own variables (module docstring) of a silo's derived dataset (needs ``speed_field``, ``n_field`` and ``I_LMF``; parts that are missing give NaN).
 
     Parameters
     ----------
@@ -167,9 +168,10 @@ def silo_variables(ds: xr.Dataset, fraction: float = DEFAULT_STAGNANT_FRACTION,
         "units": "degree", "long_name": "standard error of stagnant_angle"})
     if "I_LMF" in ds:
         ilmf = ds["I_LMF"]
-        height = ds["rho"].values.astype(float)
+        dim = profile_dim(ds)
+        height = ds[dim].values.astype(float)
         th = xr.apply_ufunc(lambda v: transition_height(height, v, level), ilmf,
-                            input_core_dims=[["rho"]], vectorize=True)
+                            input_core_dims=[[dim]], vectorize=True)
         out["transition_height"] = th.assign_attrs(
             units="m", long_name=f"height above the orifice where I_LMF first reaches {level:g}")
     out.update(_janssen(ds, geo))
@@ -216,7 +218,7 @@ def _janssen(ds: xr.Dataset, geo: dict) -> dict[str, xr.DataArray]:
              "settled_bulk_density", "janssen_K_linear", "janssen_K_linear_err")
     vals = {k: np.full(shape, np.nan) for k in names}
     notes = np.full(shape, "", dtype=object)
-    h = ds["rho"].values.astype(float)
+    h = ds[profile_dim(ds)].values.astype(float)
     try:
         mu_wall = parameter(ds, "wall.mu_s")
     except (TypeError, ValueError):             # unset: the [contact] value

@@ -1,12 +1,14 @@
 """The centre and wall speed profiles from the stored sums and counts: the band and the
-(rho, phi) grid definitions, per block and time-averaged with batch-means errors, the mean-speed
-view, and the local mass flow index I_LMF = v_w / v_c."""
+(rho, phi) grid definitions (a silo's (height, r_frac) grid, :mod:`.coordinate`), per block and
+time-averaged with batch-means errors, the mean-speed view, and the local mass flow index
+I_LMF = v_w / v_c."""
 from __future__ import annotations
 
 import numpy as np
 import xarray as xr
 
-from .params import BANDS, BLOCK, COMPONENT, PHI, PROFILE, PROFILES, neighbour_sum
+from .coordinate import column_dim, profile_dim
+from .params import BANDS, BLOCK, COMPONENT, PROFILE, PROFILES, neighbour_sum
 
 
 def has_raw(ds: xr.Dataset, band: str) -> bool:
@@ -21,19 +23,21 @@ def _modulus(sum_v: xr.DataArray, n: xr.DataArray) -> xr.DataArray:
 
 
 def grid_column_sums(ds: xr.Dataset, band: str) -> tuple[xr.DataArray, xr.DataArray]:
-    """The paper's profile sums from the (rho, phi) grid: counts (grid..., block, rho) and
-    velocity sums (..., component) of the axis column (``band = "center"``) or the wall column
-    (``"wall"``), each cell pooled with its neighbouring cells (3 x 3 in rho and phi)."""
+    """The paper's profile sums from the (rho, phi) grid (a silo's (height, r_frac) grid):
+    counts (grid..., block, <profile dim>) and velocity sums (..., component) of the axis
+    column (``band = "center"``) or the wall column (``"wall"``), each cell pooled with its
+    neighbouring cells (3 x 3 along the profile coordinate and the columns)."""
     n, s = ds["grid_n"].fillna(0), ds["grid_sum_v"].fillna(0)
     column = 0 if band == "center" else -1
-    pick = {PHI: column}
-    return (neighbour_sum(n, ("rho", PHI)).isel(pick, drop=True),
-            neighbour_sum(s, ("rho", PHI)).isel(pick, drop=True))
+    dims = (profile_dim(ds), column_dim(ds))
+    pick = {dims[1]: column}
+    return (neighbour_sum(n, dims).isel(pick, drop=True),
+            neighbour_sum(s, dims).isel(pick, drop=True))
 
 
 def profile_definitions(ds: xr.Dataset) -> list[str]:
     """The profile definitions ``ds`` can give, in :data:`PROFILES` order."""
-    have = {"grid": "grid_n" in ds and "grid_sum_v" in ds and PHI in ds.dims,
+    have = {"grid": "grid_n" in ds and "grid_sum_v" in ds and column_dim(ds) in ds.dims,
             "band": has_raw(ds, "center") and has_raw(ds, "wall")}
     return [p for p in PROFILES if have[p]]
 

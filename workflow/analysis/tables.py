@@ -2,6 +2,11 @@
 
 :func:`write_tables` writes each table as CSV (plain ``value`` and ``value_err`` columns,
 full precision) and Markdown (values in the paper's notation ``1.868(3)``), atomically.
+
+The tables are along the cube's profile coordinate (:mod:`.coordinate`): a cone's window
+columns are ``fit_rho_min``, ``fit_rho_max``, a silo's ``fit_height_min``, ``fit_height_max``,
+as in its cube, and the notes name the coordinate. A silo has no exponents table (no power
+law of the height) and two of its own (``silo``, ``janssen``).
 """
 
 from __future__ import annotations
@@ -17,13 +22,14 @@ import xarray as xr
 from sim.atomic import write_text_atomic
 from .. import analysis
 from . import design_chart
-from .coordinate import SILO_DERIVED      # the cone's column names -> a silo's
+from .coordinate import PROFILE_DIMS
+from .window import window_names
 
 __all__ = ["write_tables", "table_rows"]
 
 _REGIME = {1: "mass flow", 0: "funnel flow", -1: "undetermined"}
-_UNITS = {"D": "R", "alpha": "deg", "fit_rho_min": "m", "fit_rho_max": "m",
-          "flow_rate": "kg/s"}
+_UNITS = {"D": "R", "alpha": "deg", "flow_rate": "kg/s",
+          **{n: "m" for dim in PROFILE_DIMS.values() for n in window_names(dim)[:2]}}
 
 
 def _prepared(cube: xr.Dataset) -> xr.Dataset:
@@ -139,9 +145,15 @@ _PROFILE_NOTE = (" Profiles: grid = the paper's (rho, phi) grid (axis and wall c
                  "cell averaged with its neighbours); band = fixed-width centre and wall bands.")
 
 
-def _window_columns() -> list[tuple]:
+def _window(ds: xr.Dataset) -> list[str]:
+    """The names of the window's bounds of ``ds`` (``fit_rho_min``, ``fit_rho_max`` or a
+    silo's ``fit_height_min``, ``fit_height_max``)."""
+    return list(window_names(analysis.profile_dim(ds))[:2])
+
+
+def _window_columns(ds: xr.Dataset) -> list[tuple]:
     return [(_header(n), lambda r, n=n: f"{r[n]:.3f}" if np.isfinite(r[n]) else "—")
-            for n in ("fit_rho_min", "fit_rho_max")]
+            for n in _window(ds)]
 
 
 def _noted(ds: xr.Dataset) -> bool:
@@ -224,16 +236,17 @@ def _clog_parts(ds: xr.Dataset) -> tuple[list[str], list[tuple], str]:
 
 def exponents_table(ds: xr.Dataset) -> tuple[list[dict], str]:
     """Rows and Markdown of the power-law exponents (v ~ rho^-n)."""
-    names = ["fit_rho_min", "fit_rho_max", "exponent_center", "exponent_center_err",
-             "exponent_wall", "exponent_wall_err"]
+    dim, window = analysis.profile_dim(ds), _window(ds)
+    names = window + ["exponent_center", "exponent_center_err", "exponent_wall",
+                      "exponent_wall_err"]
     dims = _table_dims(ds, "exponent_center")
     clog_vars, clog_cols, clog_note = _clog_parts(ds)
     note_vars, values, window_note = _note_parts(
         ds, [_pair("exponent_center", "n centre"), _pair("exponent_wall", "n wall")])
     rows = table_rows(ds, names + note_vars + clog_vars, dims)
-    cols = _label_columns(dims) + _window_columns() + values + clog_cols
-    note = ("Exponents n of v ~ rho^-n from weighted least squares on log v over the window "
-            "[fit_rho_min, fit_rho_max]; incompressible flow gives n = 2."
+    cols = _label_columns(dims) + _window_columns(ds) + values + clog_cols
+    note = (f"Exponents n of v ~ {dim}^-n from weighted least squares on log v over the window "
+            f"[{window[0]}, {window[1]}]; incompressible flow gives n = 2."
             + (_PROFILE_NOTE if analysis.PROFILE in dims else "") + window_note + clog_note)
     return rows, _markdown("Power-law exponents of the velocity profiles", note, rows, cols)
 
@@ -246,15 +259,16 @@ def imf_table(ds: xr.Dataset) -> tuple[list[dict], str]:
     ilmf_vars, ilmf_cols, ilmf_note = _ilmf_parts(ds)
     if ilmf_vars:
         ds = ds.assign(ilmf_regime=design_chart.ilmf_regime(ds))
-    rows = table_rows(ds, ["fit_rho_min", "fit_rho_max", "I_MF", "I_MF_err", "mass_flow"]
+    rows = table_rows(ds, _window(ds) + ["I_MF", "I_MF_err", "mass_flow"]
                       + ilmf_vars + note_vars + clog_vars, dims)
     for r in rows:
         r["regime"] = _regime_of(r, _REGIME.get(int(r.pop("mass_flow", -1)), "undetermined"))
         if ilmf_vars:
             r["ilmf_regime"] = _regime_of(r, design_chart.REGIMES[int(r.pop("ilmf_regime"))])
-    cols = _label_columns(dims) + _window_columns() + values + [
+    cols = _label_columns(dims) + _window_columns(ds) + values + [
         ("I_MF regime", lambda r: r["regime"])] + ilmf_cols + clog_cols
-    note = ("I_MF = <v_wall>/<v_center>, means over the rho bins of the window; mass flow if "
+    note = (f"I_MF = <v_wall>/<v_center>, means over the {analysis.profile_dim(ds)} bins of the "
+            "window; mass flow if "
             f"I_MF >= {analysis.MASS_FLOW_THRESHOLD}, funnel flow otherwise." + ilmf_note
             + (_PROFILE_NOTE if analysis.PROFILE in dims else "") + window_note + clog_note)
     return rows, _markdown("Mass flow index", note, rows, cols)
@@ -301,16 +315,17 @@ def design_chart_table(cube: xr.Dataset) -> tuple[list[dict], str] | None:
     chart = design_chart.chart_data(cube).sel(window="default")
     dims = ["alpha", design_chart.wall_friction_key(cube)]
     tied = design_chart.tied_friction(chart, dims[1])       # [grid.zip]: a column after it
-    rows = table_rows(chart, ["fit_rho_min", "fit_rho_max", "I_MF", "I_MF_err", "ilmf_regime",
-                              "flow_rate"], dims)
+    rows = table_rows(chart, _window(cube) + ["I_MF", "I_MF_err", "ilmf_regime", "flow_rate"],
+                      dims)
     for r in rows:
         r["regime"] = design_chart.REGIMES[int(r.pop("ilmf_regime"))]
         if tied:
             r[tied] = _plain(chart[tied].sel({dims[1]: r[dims[1]]}).values[()])
-    cols = _label_columns(dims + ([tied] if tied else [])) + _window_columns() + [
+    cols = _label_columns(dims + ([tied] if tied else [])) + _window_columns(cube) + [
         _pair("I_MF"), ("I_LMF regime", lambda r: r["regime"]),
         (_header("flow_rate"), lambda r: f"{r['flow_rate']:.3g}")]
-    note = ("I_MF over the default rho window (paper's grid profiles); the regime is read from "
+    note = (f"I_MF over the default {analysis.profile_dim(cube)} window (paper's grid profiles); "
+            "the regime is read from "
             "I_LMF(rho) over the same window: funnel flow where its 3-bin running mean drops "
             f"below {design_chart.FUNNEL_ILMF}, mass flow where it ends at or above "
             f"{design_chart.MASS_ILMF} without falling, else a funnel-flow precursor.")
@@ -318,8 +333,7 @@ def design_chart_table(cube: xr.Dataset) -> tuple[list[dict], str] | None:
 
 
 def silo_table(ds: xr.Dataset) -> tuple[list[dict], str]:
-    """Rows and Markdown of a silo's funnel-flow measures (the analysis' names): the stagnant
-    zone's fraction and boundary angle, the transition height of I_LMF (the paper's grid
+    """Rows and Markdown of a silo's funnel-flow measures: the stagnant zone's fraction and boundary angle, the transition height of I_LMF (the paper's grid
     profiles), I_MF with its regime and the flow rate."""
     from . import funnel
     grid = analysis.grid_dims(ds[["stagnant_fraction"]])
@@ -383,19 +397,6 @@ def janssen_table(ds: xr.Dataset) -> tuple[list[dict], str]:
     return rows, _markdown("Silo: Janssen's law", note, rows, cols)
 
 
-def _silo_text(md: str) -> str:
-    """A cone table's Markdown for a silo: the window on the height, not on rho, with the
-    column names of its CSV and cube."""
-    for cone, silo in SILO_DERIVED.items():
-        md = md.replace(cone, silo)
-    return md.replace("rho bins", "height bins").replace("default rho window",
-                                                         "default height window")
-
-
-def _silo_rows(rows: list[dict]) -> list[dict]:
-    return [{SILO_DERIVED.get(k, k): v for k, v in r.items()} for r in rows]
-
-
 def write_tables(cube: xr.Dataset, tables_dir) -> dict[str, str]:
     """Write exponents, imf, flow_rate and beverloo tables as ``.csv`` and ``.md``.
 
@@ -414,27 +415,21 @@ def write_tables(cube: xr.Dataset, tables_dir) -> dict[str, str]:
     out = Path(tables_dir)
     out.mkdir(parents=True, exist_ok=True)
     ds = _prepared(cube)
-    silo = analysis.profile_dim(ds) == "height"
     texts = {}
     builds = (("exponents", exponents_table), ("imf", imf_table),
               ("flow_rate", flow_rate_table), ("beverloo", beverloo_table))
-    if silo:
-        # a silo's profiles along the height: no power law of rho (the cone's exponents);
-        # its own tables instead (analysis.silo)
-        ds = analysis.to_internal(ds)
+    if analysis.is_silo(ds):
+        # a silo's profiles along the height: no power law of the height (the cone's
+        # exponents); its own tables instead (analysis.silo)
         builds = builds[1:] + (("silo", silo_table), ("janssen", janssen_table))
     for name, build in builds:
         rows, md = build(ds)
-        if silo:
-            rows, md = _silo_rows(rows), _silo_text(md)
         _atomic_write(out / f"{name}.csv", _csv(rows))
         _atomic_write(out / f"{name}.md", md)
         texts[name] = md
-    chart = design_chart_table(analysis.to_internal(cube) if silo else cube)
+    chart = design_chart_table(cube)
     if chart is not None:
         rows, md = chart
-        if silo:
-            rows, md = _silo_rows(rows), _silo_text(md)
         _atomic_write(out / "design_chart.csv", _csv(rows))
         _atomic_write(out / "design_chart.md", md)
         texts["design_chart"] = md

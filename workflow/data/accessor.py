@@ -3,6 +3,10 @@
 Importing :mod:`workflow` registers it.  Each method computes from the raw sums and counts
 when the dataset has them (so a new window or a subset recombines exactly), else it returns
 the derived variables already stored in the dataset.
+
+It works on both shapes: along ``rho`` for a cone, along ``height`` for a silo (the profile
+coordinate, :func:`workflow.analysis.profile_dim`); "rho" below stands for either, and the
+window bounds ``rho_min``, ``rho_max`` (m) are on that coordinate.
 """
 
 from __future__ import annotations
@@ -54,7 +58,8 @@ class HopperAccessor:
     def window(self) -> xr.Dataset:
         """The default rho window (m): ``fit_rho_min``, ``fit_rho_max``, and where known the
         top of the dense bed ``dense_rho_max`` (m) and ``window_note`` (str: why a case has
-        no window), dims (grid..., [profile]) (:func:`analysis.window_variables`)."""
+        no window), dims (grid..., [profile]) (:func:`analysis.window_variables`); a silo's
+        ``fit_height_min``, ``fit_height_max``, ``dense_height_max``."""
         return analysis.window_variables(self._ds)
 
     def imf(self, rho_min=None, rho_max=None) -> xr.Dataset:

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from ..analysis.coordinate import COLUMN_DIMS
 from ..atomic import write_netcdf
 from ..study.study import HopperError, Study, Task
 
@@ -48,7 +49,7 @@ def _bounds_names(ds: xr.Dataset) -> list[str]:
 #: the grid's column coordinates, fractions of the wall's polar angle (cone) or radius (silo):
 #: their values come out of a division by that angle or radius, so tasks of another geometry
 #: may carry them a last digit apart; rounded to this many decimals before merging
-FRACTION_COORDS = ("phi_frac", "r_frac")
+FRACTION_COORDS = tuple(COLUMN_DIMS.values())
 FRACTION_DECIMALS = 12
 
 

@@ -11,7 +11,7 @@ from matplotlib.lines import Line2D
 
 from .. import analysis
 from ..analysis.convergence import block_series
-from ..analysis.coordinate import is_silo
+from ..analysis.coordinate import is_silo, profile_dim
 from .style import (COLUMN_WIDTH, NotDrawn, _colors, _new_figure, _panel_label, _title,
                     profile_label)
 
@@ -186,8 +186,9 @@ def figure_wall_friction(cube: xr.Dataset, notes: list[str] = ()) -> Figure:
         for label, sel in cases:
             w = wf.sel(sel)
             enough = w["wall_contacts"] >= 20
-            ax_a.plot(w["rho"], w["wall_mobilised_friction"].where(enough), color=colors[label])
-            ax_b.plot(w["rho"], w["wall_sliding_fraction"].where(enough), color=colors[label])
+            h = w[profile_dim(cube)]
+            ax_a.plot(h, w["wall_mobilised_friction"].where(enough), color=colors[label])
+            ax_b.plot(h, w["wall_sliding_fraction"].where(enough), color=colors[label])
         if mu_key:
             ax_a.axhline(float(mu_d), color="0.5", lw=0.8, ls=":")
         ax_a.set_ylabel("|F$_t$| / f$_n$ of the wall contacts")

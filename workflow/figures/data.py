@@ -7,15 +7,16 @@ import numpy as np
 import xarray as xr
 
 from .. import analysis
-from ..analysis.coordinate import is_silo, profile_dim, to_external, to_internal
+from ..analysis.coordinate import SHAPE_KEY, SILO, coordinate_name, is_silo, profile_dim
 from ..analysis.params import _edges
 
 PAPER_FIELD_D = (8.0, 16.0, 24.0)
 PAPER_ALPHA = 60.0
 PAPER_D = 8.0
+#: what the figures draw; ``{}``: the profile coordinate (:func:`figure_variables`)
 FIGURE_VARIABLES = ("v_center", "v_wall", "v_center_err", "v_wall_err", "I_LMF", "I_LMF_err",
                     "speed_field", "I_MF", "I_MF_err", "flow_rate", "flow_rate_err",
-                    "fit_rho_min", "fit_rho_max", "flow_stopped_at", "dense_rho_max",
+                    "fit_{}_min", "fit_{}_max", "flow_stopped_at", "dense_{}_max",
                     "window_note")
 #: what a silo's figures draw besides (the silo's own variables, analysis.silo)
 SILO_FIGURE_VARIABLES = ("n_field", "stagnant_fraction", "stagnant_angle", "stagnant_angle_err",
@@ -46,10 +47,20 @@ def _reduce_extra(cube: xr.Dataset) -> tuple[xr.Dataset, list[str]]:
     return cube, notes
 
 
-def _ensure_grid(ds: xr.Dataset, source: xr.Dataset, silo: bool = False) -> xr.Dataset:
-    """Give every figure variable the dims D and alpha (length 1 when not swept)."""
+def figure_variables(ds: xr.Dataset) -> tuple[str, ...]:
+    """The variables the figures of ``ds`` draw: :data:`FIGURE_VARIABLES` named along its
+    profile coordinate (``fit_rho_min``, a silo's ``fit_height_min``, ...) and a silo's
+    :data:`SILO_FIGURE_VARIABLES`."""
+    dim = profile_dim(ds)
+    return tuple(coordinate_name(name, dim) for name in FIGURE_VARIABLES) + (
+        SILO_FIGURE_VARIABLES if is_silo(ds) else ())
+
+
+def _ensure_grid(ds: xr.Dataset, source: xr.Dataset) -> xr.Dataset:
+    """Give every figure variable (:func:`figure_variables` of ``source``) the dims D and
+    alpha (length 1 when not swept)."""
     out = {}
-    for name in FIGURE_VARIABLES + (SILO_FIGURE_VARIABLES if silo else ()):
+    for name in figure_variables(source):
         if name not in ds:
             continue
         da = ds[name]
@@ -66,14 +77,14 @@ def figure_data(cube: xr.Dataset, profile: str = analysis.PROFILES[0]
     """Derived variables on (D, alpha, bins), the (r, z) cell edges, and title notes; the
     profiles of definition `profile` ("grid", the paper's, or "band") where the cube has both.
 
-    A silo's cube comes back in the cone's names (:func:`analysis.coordinate.to_internal`:
-    its ``height`` as ``rho``, ``fit_height_min`` as ``fit_rho_min``, ...) with the silo's own
-    variables (:data:`SILO_FIGURE_VARIABLES`) and the attribute ``hopper.shape = "silo"``
-    (:func:`is_silo`), which the figures ask for their labels and walls."""
-    silo = is_silo(cube) or profile_dim(cube) == "height"
-    reduced, notes = _reduce_extra(to_internal(cube))
+    A silo's cube comes back along its ``height`` (:func:`analysis.profile_dim`), with its
+    window ``fit_height_min``, ... and its own variables (:data:`SILO_FIGURE_VARIABLES`), and
+    the attribute ``hopper.shape = "silo"`` (:func:`is_silo`), which the figures ask for
+    their labels and walls."""
+    silo = is_silo(cube)
+    reduced, notes = _reduce_extra(cube)
     if analysis.has_raw(reduced, "center"):
-        derived = to_internal(analysis.derive(to_external(reduced, silo)))
+        derived = analysis.derive(reduced)
     else:
         derived = reduced
     if analysis.PROFILE in derived.dims:
@@ -84,10 +95,10 @@ def figure_data(cube: xr.Dataset, profile: str = analysis.PROFILES[0]
         grid = "the (h, r/R_s) grid" if silo else "the paper's (ρ, φ) grid"
         notes.append("profiles: " + (grid if profile == "grid" else "fixed-width bands"))
     edges = {d: _edges(reduced, d) for d in ("r", "z") if d in reduced.dims}
-    ds = _ensure_grid(derived, reduced, silo)
+    ds = _ensure_grid(derived, reduced)
     ds.attrs.update(reduced.attrs)
     if silo:
-        ds.attrs["hopper.shape"] = "silo"
+        ds.attrs[SHAPE_KEY] = SILO
     return ds, edges, notes
 
 

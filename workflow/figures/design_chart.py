@@ -11,6 +11,7 @@ from matplotlib.lines import Line2D
 
 from .. import analysis
 from ..analysis import design_chart as dc
+from ..analysis.window import window_names
 from .style import COLUMN_WIDTH, NotDrawn, _new_figure, _title
 
 MARKERS = {1: ("o", "mass flow"), 0: ("s", "funnel-flow precursor"),
@@ -53,11 +54,12 @@ def _map(ax, chart: xr.Dataset, key: str, window: str, norm, delta: float, marks
 def _window_text(chart: xr.Dataset, key: str, window: str, alpha: np.ndarray) -> str:
     """The window's rho range at the smallest and the largest alpha (it is set per point, and
     grows with the bed height, so one range would misstate it), m."""
-    lo = chart["fit_rho_min"].sel(window=window).mean(key)
-    hi = chart["fit_rho_max"].sel(window=window).mean(key)
+    names = window_names(analysis.profile_dim(chart))
+    lo = chart[names.lo].sel(window=window).mean(key)
+    hi = chart[names.hi].sel(window=window).mean(key)
     ends = [f"{float(lo.sel(alpha=x)):.2f}–{float(hi.sel(alpha=x)):.2f} m at {x:g}°"
             for x in dict.fromkeys((alpha.min(), alpha.max()))]
-    coordinate = "h" if str(chart.attrs.get("hopper.shape", "cone")) == "silo" else "ρ"
+    coordinate = "h" if analysis.is_silo(chart) else "ρ"
     return f"{window} window, {coordinate} = " + "\n… ".join(ends)
 
 
@@ -80,8 +82,7 @@ def figure_design_chart(cube: xr.Dataset, delta: float = dc.EFFECTIVE_FRICTION_D
                        + ", ".join(dc.WALL_FRICTION_KEYS) + ")")
     if not analysis.has_raw(cube, "center"):
         raise NotDrawn("the cube has no raw sums (center_n, center_sum_v)")
-    chart = dc.chart_data(cube)
-    chart.attrs["hopper.shape"] = str(cube.attrs.get("hopper.shape", "cone"))   # labels: h or ρ
+    chart = dc.chart_data(cube)           # with the cube's hopper.shape: labels h or ρ
     norm = Normalize(vmin=0.0, vmax=max(1.0, float(chart["I_MF"].max())))   # NaN: 1
     fig = _new_figure(2 * COLUMN_WIDTH, 3.2)
     grid = fig.add_gridspec(1, 4, width_ratios=[2, 1, 1, 0.08])

@@ -8,7 +8,7 @@ import xarray as xr
 from matplotlib.figure import Figure
 
 from .. import analysis
-from ..analysis.coordinate import is_silo, profile_dim, to_internal
+from ..analysis.coordinate import is_silo
 from .convergence import figure_convergence, figure_wall_friction
 from .data import (PAPER_ALPHA, PAPER_D, _field_diameters, _nearest, _with_data, figure_data,
                    profile_cases, silo_field_cases)
@@ -60,9 +60,6 @@ def make_figures(cube: xr.Dataset, figures_dir, figure3_alpha=None, figure4_D=No
     out.mkdir(parents=True, exist_ok=True)
     ds, edges, notes = figure_data(cube, profile)
     silo = is_silo(ds)
-    if silo:        # the figures work in the cone's names (analysis.coordinate)
-        cube = to_internal(cube).assign_attrs({"hopper.shape": "silo"}) \
-            if profile_dim(cube) == "height" else cube
     with _style():
         figs, cases = _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D,
                                 figure2_alpha)

@@ -9,7 +9,8 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import NullFormatter
 
 from .. import analysis
-from ..analysis.coordinate import is_silo
+from ..analysis.coordinate import is_silo, profile_dim
+from ..analysis.window import window_names
 from .style import (COLUMN_WIDTH, NotDrawn, _colors, _new_figure, _panel_label, _title,
                     profile_label)
 
@@ -18,19 +19,22 @@ FADED = 0.35
 
 
 def _profile_series(ds: xr.Dataset, sel: dict):
-    """rho, v_c, v_w, I_LMF, I_LMF_err at one grid point, NaN/<=0 masked and cut above the
-    dense bed (``dense_rho_max``, where known), and ``inside``: the bins of the fit window
-    (``fit_rho_min`` <= rho <= ``fit_rho_max``; all when the dataset has no window)."""
+    """rho (the profile coordinate, a silo's height), v_c, v_w, I_LMF, I_LMF_err at one grid
+    point, NaN/<=0 masked and cut above the dense bed (``dense_rho_max``, where known), and
+    ``inside``: the bins of the fit window (``fit_rho_min`` <= rho <= ``fit_rho_max``; all
+    when the dataset has no window; a silo's ``fit_height_min``, ...)."""
     p = ds.sel(sel)
-    rho = p["rho"].values
+    dim = profile_dim(ds)
+    names = window_names(dim)
+    rho = p[dim].values
     vc, vw = p["v_center"].values, p["v_wall"].values
     ilmf = p["I_LMF"].values
     err = p["I_LMF_err"].values if "I_LMF_err" in p else np.full_like(ilmf, np.nan)
     ok = np.isfinite(vc) & np.isfinite(vw) & (vc > 0) & (vw > 0)
-    if "dense_rho_max" in p:                      # (a NaN top cuts nothing)
-        ok &= ~(rho > float(p["dense_rho_max"]))
-    lo = float(p["fit_rho_min"]) if "fit_rho_min" in p else -np.inf
-    hi = float(p["fit_rho_max"]) if "fit_rho_max" in p else np.inf
+    if names.dense in p:                          # (a NaN top cuts nothing)
+        ok &= ~(rho > float(p[names.dense]))
+    lo = float(p[names.lo]) if names.lo in p else -np.inf
+    hi = float(p[names.hi]) if names.hi in p else np.inf
     inside = ~((rho < lo) | (rho > hi))           # a NaN bound excludes nothing
     return rho[ok], vc[ok], vw[ok], ilmf[ok], err[ok], inside[ok]
 
@@ -66,8 +70,7 @@ def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
     """Figures 3 and 4: (a) v_c solid, v_w dashed vs rho (log-log), (b) I_LMF vs rho.
     Raises :class:`NotDrawn` when no curve has a positive centre and wall speed.
 
-    A silo's (:func:`analysis.coordinate.is_silo`, in the cone's names) along the height
-    above the orifice, on a linear axis: its speeds do not fall as a power of the height
+    A silo's (:func:`analysis.coordinate.is_silo`) along its height above the orifice, on a linear axis: its speeds do not fall as a power of the height
     (they level off in the cylinder), so (a) is semi-log and (b) linear.
 
     Parameters

@@ -3,8 +3,8 @@ orifice, one line per case, with the transition height) and ``janssen.png`` (the
 wall stress against depth with Janssen's fit); and the silo's outline and stagnant zone that
 figures 1 and 2 draw.
 
-The datasets are those of :func:`workflow.figures.data.figure_data`: in the cone's names (the
-height above the orifice as ``rho``) on (D, alpha, ...).
+The datasets are those of :func:`workflow.figures.data.figure_data`: along the silo's profile
+coordinate ``height`` (m above the orifice plane) on (D, alpha, ...).
 """
 from __future__ import annotations
 
@@ -18,6 +18,8 @@ from .. import analysis
 from ..analysis.funnel import (DEFAULT_STAGNANT_FRACTION, DEFAULT_TRANSITION_LEVEL,
                                stagnant_fraction)
 from ..analysis.janssen import janssen_stress
+from ..analysis.window import window_names
+from ..analysis.coordinate import profile_dim
 from ..analysis.params import silo_geometry
 from ..analysis.silo import (EDGE_CLEARANCE, GRAVITY_DEFAULT, MIN_JANSSEN_CONTACTS, janssen_bins,
                              stagnant_zone)
@@ -111,12 +113,14 @@ def _cases(ds: xr.Dataset, var: str) -> list[tuple[str, dict]]:
 
 def _ilmf_series(ds: xr.Dataset, sel: dict) -> tuple[np.ndarray, np.ndarray]:
     """(height, I_LMF) of one case: the finite bins up to the top of the dense bed
-    (``dense_rho_max``, where known; the free surface above it shoots I_LMF up)."""
+    (``dense_height_max``, where known; the free surface above it shoots I_LMF up)."""
     p = ds.sel(sel)
-    h, ilmf = p["rho"].values.astype(float), p["I_LMF"].values.astype(float)
+    dim = profile_dim(ds)
+    dense = window_names(dim).dense
+    h, ilmf = p[dim].values.astype(float), p["I_LMF"].values.astype(float)
     ok = np.isfinite(ilmf)
-    if "dense_rho_max" in p:                      # (a NaN top cuts nothing)
-        ok &= ~(h > float(p["dense_rho_max"]))
+    if dense in p:                                # (a NaN top cuts nothing)
+        ok &= ~(h > float(p[dense]))
     return h[ok], ilmf[ok]
 
 
@@ -165,7 +169,7 @@ def _janssen_points(ds: xr.Dataset, sel: dict):
     by :data:`analysis.silo.EDGE_CLEARANCE` radii (as Janssen's fit takes them)."""
     p = ds.sel(sel)
     sizes = silo_sizes(ds, sel)
-    z = sizes["z_o"] + p["rho"].values.astype(float)
+    z = sizes["z_o"] + p[profile_dim(ds)].values.astype(float)
     depth = float(p["settled_top"]) - z
     radius = _at(silo_geometry(ds)["R"], sel)
     stress = p["wall_stress_settled"].values.astype(float)

@@ -20,6 +20,7 @@ import sim
 from sim.hopper import HopperConfig, HopperRun, HopperResult
 from sim.validity import step_warning
 
+from ..analysis.coordinate import SILO_DIMS
 from ..study import schema
 from ..atomic import write_netcdf
 from .layout import task_files
@@ -284,16 +285,14 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
     return ds
 
 
-#: a silo's task file: the names of the profile coordinate and of the grid's columns
-SILO_DIMS = {"rho": "height", "rho_bnds": "height_bnds", "phi_frac": "r_frac",
-             "phi_frac_bnds": "r_frac_bnds"}
 SILO_COMPONENTS = ["z", "r", "theta"]
 
 
 def _as_silo(ds: xr.Dataset, res: HopperResult) -> xr.Dataset:
     """A silo's task file: profiles along the height above the orifice plane (``height``),
-    the grid's columns as fractions of the side wall's radius (``r_frac``), components in the
-    cylindrical frame, the settled bed's wall forces (Janssen) and the silo's geometry."""
+    the grid's columns as fractions of the side wall's radius (``r_frac``): the names of
+    :data:`workflow.analysis.coordinate.SILO_DIMS`; components in the cylindrical frame, the
+    settled bed's wall forces (Janssen) and the silo's geometry."""
     cfg = res.config
     ds = ds.rename(SILO_DIMS)
     ds["height"].attrs.update(bounds="height_bnds", long_name="height above the orifice plane")

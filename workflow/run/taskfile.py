@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.coordinate import CONE, PROFILE_DIMS, SHAPE_KEY
 from ..study.study import Task
 
 __all__ = ["REQUIRED_VARIABLES", "check_task_file", "move_aside", "corrupt_copies"]
@@ -93,7 +94,7 @@ def _check_open(nc, task: Task) -> str | None:
     for d, n in want_sizes.items():
         if d in sizes and sizes[d] != n:
             return f"has {sizes[d]} values along {d!r}, expected {n}"
-    profile = "height" if task.params.get("hopper.shape", "cone") == "silo" else "rho"
+    profile = PROFILE_DIMS[task.params.get(SHAPE_KEY, CONE)]
     for name, dims in REQUIRED_VARIABLES.items():
         dims = tuple(profile if d == "rho" else d for d in dims)   # a silo's: the height
         if name not in nc.variables:
