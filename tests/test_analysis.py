@@ -279,6 +279,21 @@ def test_imf_error_and_regime_flag():
     assert list(f["mass_flow"].attrs["flag_values"]) == [-1, 0, 1]
 
 
+def test_one_regime_enumeration_codes_the_flag_and_the_tables_words():
+    """The mass_flow flag's codes are those of analysis.Regime, its flag_meanings the words
+    of the tables; the I_LMF rule's precursor has a code of its own."""
+    R_ = analysis.Regime
+    assert (R_.UNDETERMINED, R_.FUNNEL_FLOW, R_.MASS_FLOW) == (-1, 0, 1)
+    flag = analysis.mass_flow_flag(xr.DataArray([np.nan, 0.1, 0.3, 0.9]))
+    assert flag.values.tolist() == [R_.UNDETERMINED, R_.FUNNEL_FLOW, R_.MASS_FLOW, R_.MASS_FLOW]
+    meanings = flag.attrs["flag_meanings"].split()
+    assert [analysis.regime_label(v) for v in flag.attrs["flag_values"]] == [
+        m.replace("_", " ") for m in meanings] == ["undetermined", "funnel flow", "mass flow"]
+    assert analysis.regime_label(R_.FUNNEL_FLOW_PRECURSOR) == "funnel-flow precursor"
+    assert len({int(r) for r in R_}) == len(R_) == 4
+    assert analysis.regime_label(7) == "undetermined"
+
+
 def test_parameter_raises_on_an_unknown_key():
     """A misspelled key is an error naming the nearest schema field, not a silent default;
     a known key absent from the dataset still gives the default."""

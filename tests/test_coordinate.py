@@ -79,7 +79,7 @@ def test_the_accessor_gives_a_silos_imf_along_the_height(cube):
         inside).mean("height")
     np.testing.assert_allclose(got["I_MF"].values, want.transpose(*got["I_MF"].dims).values,
                                rtol=1e-12)
-    assert (got["mass_flow"] == 1).all()                # I_LMF -> 1 up the silo
+    assert (got["mass_flow"] == int(analysis.Regime.MASS_FLOW)).all()   # I_LMF -> 1 above
 
 
 def test_the_accessor_default_window_starts_at_the_orifice_plane(cube):

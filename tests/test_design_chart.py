@@ -7,18 +7,20 @@ import pytest
 import xarray as xr
 
 from workflow.analysis import design_chart as dc
+from workflow.analysis.regime import Regime
 from workflow.cli import main
 
 RHO = np.linspace(0.05, 0.3, 14)
 
 
 @pytest.mark.parametrize("profile,want", [
-    (0.8 + 0.2 * (RHO - RHO[0]) / (RHO[-1] - RHO[0]), 1),     # the paper's D <= 12R: rising to 1
-    (np.full(RHO.size, 0.95), 1),                               # flat and high
-    (np.full(RHO.size, 0.65), 0),                               # the paper's D = 24R: flat, low
-    (0.8 - 0.5 * (RHO - RHO[0]) / (RHO[-1] - RHO[0]), 0),      # falling 0.8 -> 0.3
-    (np.where(RHO > 0.2, 0.15, 0.7), -1),                       # stagnant wall up the hopper
-    (np.r_[np.full(12, np.nan), 0.9, 0.9], -2),                 # too few bins
+    # the paper's D <= 12R: rising to 1
+    (0.8 + 0.2 * (RHO - RHO[0]) / (RHO[-1] - RHO[0]), Regime.MASS_FLOW),
+    (np.full(RHO.size, 0.95), Regime.MASS_FLOW),                        # flat and high
+    (np.full(RHO.size, 0.65), Regime.FUNNEL_FLOW_PRECURSOR),    # the paper's D = 24R: flat, low
+    (0.8 - 0.5 * (RHO - RHO[0]) / (RHO[-1] - RHO[0]), Regime.FUNNEL_FLOW_PRECURSOR),  # falling
+    (np.where(RHO > 0.2, 0.15, 0.7), Regime.FUNNEL_FLOW),       # stagnant wall up the hopper
+    (np.r_[np.full(12, np.nan), 0.9, 0.9], Regime.UNDETERMINED),        # too few bins
 ])
 def test_regime_rule_on_synthetic_profiles(profile, want):
     v = np.asarray(profile, float)
@@ -30,7 +32,7 @@ def test_regime_rule_on_synthetic_profiles(profile, want):
 def test_regime_rule_is_robust_to_one_noisy_bin():
     v = np.full(RHO.size, 0.9)
     v[6] = 0.2                         # one bin below 0.3: its 3-bin running mean is not
-    assert dc._regime_1d(v, 0.9, 0.9) == 1
+    assert dc._regime_1d(v, 0.9, 0.9) == Regime.MASS_FLOW
 
 
 def test_jenike_boundary():
@@ -64,4 +66,6 @@ def test_chart_from_a_tiny_real_cube(tmp_path):
     # the default window's I_MF is the cube's (grid profiles)
     assert np.allclose(chart["I_MF"].sel(window="default").squeeze(),
                        cube["I_MF"].sel(profile="grid").squeeze(), equal_nan=True)
-    assert set(np.unique(chart["ilmf_regime"].values)) <= set(dc.REGIMES)
+    assert set(np.unique(chart["ilmf_regime"].values)) <= set(Regime)
+    assert chart["ilmf_regime"].attrs["flag_meanings"] == (
+        "undetermined funnel_flow mass_flow funnel-flow_precursor")

@@ -25,6 +25,8 @@ Conventions (see the README, section Analysis):
   ``phi_frac`` or ``r_frac``; every function works along :func:`profile_dim` of its dataset,
   and the variables that carry the coordinate are named after it (``fit_rho_min``,
   ``fit_height_min``, ...). Below, "rho" stands for either.
+* Flow regimes: one enumeration, :class:`Regime` (:mod:`.regime`), for the ``mass_flow``
+  flag, the I_LMF regime, the tables and the figures.
 * Default rho window (for I_MF and the exponents), see :func:`default_window`:
   ``rho_min = rho_o + 3 * bin width`` with ``rho_o = (D R / 2) / cos(alpha)`` the distance from
   the vertex to the orifice rim, ``rho_max`` = the lower of ``0.8 * (largest rho where both
@@ -35,7 +37,7 @@ Conventions (see the README, section Analysis):
 """
 
 # The modules, one job each (what the sections of one module were): coordinate (the shape and
-# the profile coordinate of a dataset), params (the grid, the
+# the profile coordinate of a dataset), regime (the flow regimes), params (the grid, the
 # task parameters, bins), speeds (band and grid speed profiles, I_LMF), field (the (r, z)
 # speed map), density (the solid fraction along rho), window (the rho window), indices (I_MF,
 # I_LMF at the window's ends), powerlaw (the exponents), wall (the wall-contact diagnostic),
@@ -45,6 +47,7 @@ Conventions (see the README, section Analysis):
 from __future__ import annotations
 
 from .coordinate import column_dim, is_silo, profile_dim, shape
+from .regime import Regime, regime_label
 from .params import (BANDS, BLOCK, COMPONENT, DEFAULT_RADIUS, INTERNAL_DIMS, PROFILE, PROFILES,
                      UnknownParameter, bin_width, grid_dims, neighbour_sum, orifice_distance,
                      parameter)
@@ -71,7 +74,7 @@ __all__ = [
     "DEFAULT_DENSITY", "BULK_FRACTION", "GRAVITY", "MASS_FLOW_THRESHOLD", "WINDOW_SKIP_BINS",
     "WINDOW_TOP_FRACTION", "COVERAGE_FRACTION", "DENSE_FRACTION", "DENSE_REFERENCE_PART",
     "DILUTE_SOLID_FRACTION", "MIN_WINDOW_BINS", "DEFAULT_FLOW_BLOCKS", "CLOG_TIME",
-    "MASS_FLOW_FLAGS", "DERIVED_VARIABLES", "shape", "is_silo",
+    "MASS_FLOW_FLAGS", "DERIVED_VARIABLES", "Regime", "regime_label", "shape", "is_silo",
     "profile_dim", "column_dim", "grid_dims", "parameter", "UnknownParameter",
     "orifice_distance",
     "bin_width", "has_raw", "grid_column_sums", "profile_definitions", "mean_speed_view",

@@ -2,18 +2,18 @@
 read from the I_LMF(rho) profile, and Jenike's theoretical mass-flow boundary for cones.
 
 Regime rule (:func:`ilmf_regime`, on the I_LMF profile over the rho window; thresholds are the
-module constants):
+module constants; the codes are those of :class:`~.regime.Regime`):
 
-* **funnel flow** (``-1``): somewhere in the window the wall is nearly stagnant: the running
+* **funnel flow** (``Regime.FUNNEL_FLOW``): somewhere in the window the wall is nearly stagnant: the running
   mean of I_LMF over 3 consecutive bins drops below ``FUNNEL_ILMF`` = 0.3 (the threshold of the
   classic criterion, applied locally);
-* **mass flow** (``1``): the wall keeps up with the axis at the top of the window,
+* **mass flow** (``Regime.MASS_FLOW``): the wall keeps up with the axis at the top of the window,
   ``I_LMF_top >= MASS_ILMF`` = 0.8, and I_LMF does not fall up the hopper
   (``I_LMF_top >= I_LMF_low - RISE_TOLERANCE``): the paper's "increasing with rho ... close to
   unity";
-* **funnel-flow precursor** (``0``): neither: no stagnant wall, but a wall velocity that stays
+* **funnel-flow precursor** (``Regime.FUNNEL_FLOW_PRECURSOR``): neither: no stagnant wall, but a wall velocity that stays
   well below the axis velocity (the paper's D = 24R: flat near 0.65) or falls up the hopper;
-* undetermined (``-2``): fewer than 3 bins with both profiles in the window.
+* undetermined (``Regime.UNDETERMINED``): fewer than 3 bins with both profiles in the window.
 
 Jenike's boundary (:func:`jenike_half_angle`) is the closed-form approximation of his radial
 stress field result for conical hoppers (as reviewed by A. Drescher, Powder Technol. 73 (1992)
@@ -40,6 +40,7 @@ import numpy as np
 import xarray as xr
 
 from .. import analysis
+from .regime import ILMF_REGIMES, Regime, flag_attributes
 
 FUNNEL_ILMF = 0.3
 MASS_ILMF = 0.8
@@ -49,25 +50,26 @@ RISE_TOLERANCE = 0.05
 EFFECTIVE_FRICTION_DEG = 35.0
 #: grid keys that hold the wall friction, in order of preference
 WALL_FRICTION_KEYS = ("wall.mu_d", "wall.mu_s")
-REGIMES = {1: "mass flow", 0: "funnel-flow precursor", -1: "funnel flow", -2: "undetermined"}
 
 
 def _regime_1d(ilmf: np.ndarray, low: float, top: float) -> int:
+    """The :class:`~.regime.Regime` code of one I_LMF profile (1-D, NaN outside the window)
+    with its means ``low`` and ``top`` at the window's ends (module docstring)."""
     v = ilmf[np.isfinite(ilmf)]
     if v.size < 3 or not (np.isfinite(low) and np.isfinite(top)):
-        return -2
+        return int(Regime.UNDETERMINED)
     running = np.convolve(v, np.ones(3) / 3, mode="valid")
     if running.min() < FUNNEL_ILMF:
-        return -1
+        return int(Regime.FUNNEL_FLOW)
     if top >= MASS_ILMF and top >= low - RISE_TOLERANCE:
-        return 1
-    return 0
+        return int(Regime.MASS_FLOW)
+    return int(Regime.FUNNEL_FLOW_PRECURSOR)
 
 
 def ilmf_regime(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.DataArray:
     """The flow regime of every grid point from its I_LMF(rho) over the window (module
-    docstring), along the dataset's profile coordinate (a silo's height): 1 mass flow, 0
-    funnel-flow precursor, -1 funnel flow, -2 undetermined; dims (grid..., [profile])."""
+    docstring), along the dataset's profile coordinate (a silo's height): the codes of
+    :class:`~.regime.Regime` (int8), dims (grid..., [profile])."""
     prof = analysis.profiles(ds)
     dim = analysis.profile_dim(ds)
     lo, hi = analysis.resolve_window(ds, rho_min, rho_max)
@@ -78,8 +80,7 @@ def ilmf_regime(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.DataArray:
                          output_dtypes=[np.int8])
     return reg.astype(np.int8).rename("ilmf_regime").assign_attrs(
         long_name="flow regime from the I_LMF(rho) profile", units="1",
-        flag_values=np.array(sorted(REGIMES), dtype=np.int8),
-        flag_meanings=" ".join(REGIMES[k].replace(" ", "_") for k in sorted(REGIMES)))
+        **flag_attributes(ILMF_REGIMES))
 
 
 def jenike_half_angle(mu_wall, delta_deg: float = EFFECTIVE_FRICTION_DEG):

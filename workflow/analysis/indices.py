@@ -10,12 +10,13 @@ import xarray as xr
 
 from .coordinate import profile_dim
 from .params import BANDS, BLOCK
+from .regime import Regime, flag_attributes
 from .speeds import _batch_se, block_speed, has_raw, profiles
 from .window import in_window, resolve_window
 
 MASS_FLOW_THRESHOLD = 0.3  #: I_MF >= threshold -> mass flow (Ketterhagen et al.)
-MASS_FLOW_FLAGS = {"flag_values": np.array([-1, 0, 1], dtype=np.int8),
-                   "flag_meanings": "undetermined funnel_flow mass_flow"}
+#: CF flag attributes of ``mass_flow`` (the codes of :class:`~.regime.Regime`)
+MASS_FLOW_FLAGS = flag_attributes()
 
 
 def _imf_blocks(ds: xr.Dataset, mask: xr.DataArray, dim: str) -> xr.DataArray | None:
@@ -44,8 +45,10 @@ def _imf_propagated(prof: xr.Dataset, both: xr.DataArray, index: xr.DataArray,
 
 
 def mass_flow_flag(index: xr.DataArray) -> xr.DataArray:
-    """Regime flag: 1 mass flow (I_MF >= 0.3), 0 funnel flow, -1 undetermined (NaN)."""
-    flag = xr.where(index >= MASS_FLOW_THRESHOLD, 1, 0).where(index.notnull(), -1)
+    """Regime flag (:class:`~.regime.Regime`): mass flow (1, I_MF >= 0.3), funnel flow (0),
+    undetermined (-1, NaN)."""
+    flag = xr.where(index >= MASS_FLOW_THRESHOLD, int(Regime.MASS_FLOW),
+                    int(Regime.FUNNEL_FLOW)).where(index.notnull(), int(Regime.UNDETERMINED))
     return flag.astype(np.int8).assign_attrs(
         long_name="flow regime from the classic mass flow index (I_MF >= 0.3: mass flow)",
         units="1", **MASS_FLOW_FLAGS)

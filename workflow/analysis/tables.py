@@ -23,11 +23,11 @@ from sim.atomic import write_text_atomic
 from .. import analysis
 from . import design_chart
 from .coordinate import PROFILE_DIMS
+from .regime import Regime, regime_label
 from .window import window_names
 
 __all__ = ["write_tables", "table_rows"]
 
-_REGIME = {1: "mass flow", 0: "funnel flow", -1: "undetermined"}
 _UNITS = {"D": "R", "alpha": "deg", "flow_rate": "kg/s",
           **{n: "m" for dim in PROFILE_DIMS.values() for n in window_names(dim)[:2]}}
 
@@ -262,9 +262,9 @@ def imf_table(ds: xr.Dataset) -> tuple[list[dict], str]:
     rows = table_rows(ds, _window(ds) + ["I_MF", "I_MF_err", "mass_flow"]
                       + ilmf_vars + note_vars + clog_vars, dims)
     for r in rows:
-        r["regime"] = _regime_of(r, _REGIME.get(int(r.pop("mass_flow", -1)), "undetermined"))
+        r["regime"] = _regime_of(r, regime_label(r.pop("mass_flow", Regime.UNDETERMINED)))
         if ilmf_vars:
-            r["ilmf_regime"] = _regime_of(r, design_chart.REGIMES[int(r.pop("ilmf_regime"))])
+            r["ilmf_regime"] = _regime_of(r, regime_label(r.pop("ilmf_regime")))
     cols = _label_columns(dims) + _window_columns(ds) + values + [
         ("I_MF regime", lambda r: r["regime"])] + ilmf_cols + clog_cols
     note = (f"I_MF = <v_wall>/<v_center>, means over the {analysis.profile_dim(ds)} bins of the "
@@ -318,7 +318,7 @@ def design_chart_table(cube: xr.Dataset) -> tuple[list[dict], str] | None:
     rows = table_rows(chart, _window(cube) + ["I_MF", "I_MF_err", "ilmf_regime", "flow_rate"],
                       dims)
     for r in rows:
-        r["regime"] = design_chart.REGIMES[int(r.pop("ilmf_regime"))]
+        r["regime"] = regime_label(r.pop("ilmf_regime"))
         if tied:
             r[tied] = _plain(chart[tied].sel({dims[1]: r[dims[1]]}).values[()])
     cols = _label_columns(dims + ([tied] if tied else [])) + _window_columns(cube) + [
@@ -344,7 +344,7 @@ def silo_table(ds: xr.Dataset) -> tuple[list[dict], str]:
                              "transition_height", "I_MF", "I_MF_err", "mass_flow",
                              "flow_rate", "flow_rate_err"] + clog_vars, grid)
     for r in rows:
-        r["regime"] = _regime_of(r, _REGIME.get(int(r.pop("mass_flow", -1)), "undetermined"))
+        r["regime"] = _regime_of(r, regime_label(r.pop("mass_flow", Regime.UNDETERMINED)))
         if np.isfinite(r.get("flow_stopped_at", np.nan)):
             # a bed at rest above an arch: no flow to measure, whatever its numbers say
             for name in ("stagnant_fraction", "stagnant_angle", "transition_height", "I_MF",

@@ -11,11 +11,13 @@ from matplotlib.lines import Line2D
 
 from .. import analysis
 from ..analysis import design_chart as dc
+from ..analysis.regime import Regime
 from ..analysis.window import window_names
 from .style import COLUMN_WIDTH, NotDrawn, _new_figure, _title
 
-MARKERS = {1: ("o", "mass flow"), 0: ("s", "funnel-flow precursor"),
-           -1: ("x", "funnel flow"), -2: ("", "undetermined")}
+#: the marker of each I_LMF regime ("": none), in the legend's order
+MARKERS = {Regime.MASS_FLOW: "o", Regime.FUNNEL_FLOW_PRECURSOR: "s", Regime.FUNNEL_FLOW: "x",
+           Regime.UNDETERMINED: ""}
 
 
 def _edges(values: np.ndarray) -> np.ndarray:
@@ -42,7 +44,7 @@ def _map(ax, chart: xr.Dataset, key: str, window: str, norm, delta: float, marks
     ax.set_xlabel("α (deg from horizontal)")
     if marks:
         reg = chart["ilmf_regime"].transpose(key, "alpha").values
-        for code, (marker, _) in MARKERS.items():
+        for code, marker in MARKERS.items():
             if not marker:
                 continue
             jj, ii = np.nonzero(reg == code)
@@ -101,8 +103,8 @@ def figure_design_chart(cube: xr.Dataset, delta: float = dc.EFFECTIVE_FRICTION_D
     handles = [Line2D([], [], color="darkorange", lw=1.2, label="I$_{MF}$ = 0.3"),
                Line2D([], [], color="r", ls="--",
                       label=f"Jenike, δ = {delta:g}° (mass flow to its right)")]
-    handles += [Line2D([], [], ls="", marker=mk, color="k", mfc="none", label=lab)
-                for mk, lab in (v for v in MARKERS.values() if v[0])]
+    handles += [Line2D([], [], ls="", marker=mk, color="k", mfc="none", label=code.label)
+                for code, mk in MARKERS.items() if mk]
     fig.legend(handles=handles, fontsize=6, loc="outside lower center", ncol=len(handles),
                frameon=False)
     _title(fig, "Design chart: I_MF (colour) and the I_LMF regime (markers)", list(notes))
