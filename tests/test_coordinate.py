@@ -12,6 +12,7 @@ from workflow.analysis import coordinate
 from workflow.analysis.powerlaw import fit_power_law
 from workflow.analysis.window import WINDOW_SKIP_BINS, in_window, window_names
 from workflow.run import task
+from workflow.study import shapes
 
 
 def _bins(dim: str, attrs: dict | None = None) -> xr.Dataset:
@@ -43,7 +44,7 @@ def test_the_attribute_wins_over_the_dimensions():
 
 def test_silo_dims_exist_once():
     """The task files' renaming of a silo's bins is the coordinate module's map."""
-    assert task.SILO_DIMS is coordinate.SILO_DIMS
+    assert task.SILO_DIMS is coordinate.SILO_DIMS is shapes.SILO_DIMS
     assert coordinate.SILO_DIMS["rho"] == coordinate.PROFILE_DIMS["silo"]
     assert coordinate.SILO_DIMS["phi_frac"] == coordinate.COLUMN_DIMS["silo"]
 

@@ -47,7 +47,11 @@ def test_every_folder_of_modules_is_a_package():
 
 
 #: what each subpackage of workflow may import of the others (docs/design.md, "Layout")
-ALLOWED = {"study": set(), "run": {"study"}, "analysis": set(), "data": {"study", "analysis"},
+# analysis reads the shapes (study.shapes) and the study schema's field names
+# (analysis.parameter rejects an unknown key; the schema imported inside the function, so
+# that ``import workflow`` loads no engine)
+ALLOWED = {"study": set(), "run": {"study"}, "analysis": {"study"},
+           "data": {"study", "analysis"},
            "figures": {"analysis"}, "export": {"study", "data", "analysis"}}
 
 

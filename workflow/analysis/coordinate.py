@@ -18,22 +18,10 @@ from __future__ import annotations
 
 import xarray as xr
 
+from ..study.shapes import COLUMN_DIMS, CONE, PROFILE_DIMS, SHAPE_KEY, SILO, SILO_DIMS
+
 __all__ = ["CONE", "SILO", "SHAPE_KEY", "PROFILE_DIMS", "COLUMN_DIMS", "SILO_DIMS", "shape",
            "is_silo", "profile_dim", "column_dim", "coordinate_name"]
-
-CONE, SILO = "cone", "silo"
-#: the attribute (the study's field) that holds the shape
-SHAPE_KEY = "hopper.shape"
-#: shape -> the profile coordinate (m): the distance from the cone's vertex, the height above
-#: a silo's orifice plane
-PROFILE_DIMS = {CONE: "rho", SILO: "height"}
-#: shape -> the grid's columns (1): fractions of the wall's polar angle, of the side wall's
-#: radius
-COLUMN_DIMS = {CONE: "phi_frac", SILO: "r_frac"}
-#: the engine's names of a task's bins (the cone's) -> a silo's task file's
-#: (:mod:`workflow.run.task` renames them)
-SILO_DIMS = {"rho": "height", "rho_bnds": "height_bnds", "phi_frac": "r_frac",
-             "phi_frac_bnds": "r_frac_bnds"}
 
 
 def shape(ds: xr.Dataset | xr.DataArray) -> str:

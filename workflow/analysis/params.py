@@ -8,7 +8,6 @@ import difflib
 import numpy as np
 import xarray as xr
 
-from ..study.schema import FIELD_BY_NAME
 from .coordinate import COLUMN_DIMS, PROFILE_DIMS, is_silo, profile_dim
 
 BLOCK = "block"
@@ -37,7 +36,11 @@ class UnknownParameter(KeyError):
 
 
 def _known(key: str) -> str:
-    """``key`` when it is a field of the study schema, else :class:`UnknownParameter`."""
+    """``key`` when it is a field of the study schema, else :class:`UnknownParameter`.
+
+    The schema is imported here, on the first call, not with :mod:`workflow.analysis`: it
+    imports the engine's constants (``import workflow`` loads no engine)."""
+    from ..study.schema import FIELD_BY_NAME
     if key in FIELD_BY_NAME:
         return key
     close = difflib.get_close_matches(key, FIELD_BY_NAME, n=1)

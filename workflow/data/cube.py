@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ..analysis.coordinate import COLUMN_DIMS
+from ..study.shapes import COLUMN_DIMS
 from ..atomic import write_netcdf
 from ..study.study import HopperError, Study, Task
 

@@ -20,8 +20,8 @@ import sim
 from sim.hopper import HopperConfig, HopperRun, HopperResult
 from sim.validity import step_warning
 
-from ..analysis.coordinate import SILO_DIMS
 from ..study import schema
+from ..study.shapes import SILO_DIMS
 from ..atomic import write_netcdf
 from .layout import task_files
 
@@ -291,7 +291,7 @@ SILO_COMPONENTS = ["z", "r", "theta"]
 def _as_silo(ds: xr.Dataset, res: HopperResult) -> xr.Dataset:
     """A silo's task file: profiles along the height above the orifice plane (``height``),
     the grid's columns as fractions of the side wall's radius (``r_frac``): the names of
-    :data:`workflow.analysis.coordinate.SILO_DIMS`; components in the cylindrical frame, the
+    :data:`workflow.study.shapes.SILO_DIMS`; components in the cylindrical frame, the
     settled bed's wall forces (Janssen) and the silo's geometry."""
     cfg = res.config
     ds = ds.rename(SILO_DIMS)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.coordinate import CONE, PROFILE_DIMS, SHAPE_KEY
+from ..study.shapes import CONE, PROFILE_DIMS, SHAPE_KEY
 from ..study.study import Task
 
 __all__ = ["REQUIRED_VARIABLES", "check_task_file", "move_aside", "corrupt_copies"]
