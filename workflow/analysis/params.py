@@ -3,20 +3,22 @@
 neighbourhood sums of the (r, z) and (rho, phi) grids."""
 from __future__ import annotations
 
+import difflib
+
 import numpy as np
 import xarray as xr
+
+from .coordinate import COLUMN_DIMS, PROFILE_DIMS, is_silo, profile_dim
 
 BLOCK = "block"
 COMPONENT = "component"
 BANDS = ("center", "wall")
-PHI = "phi_frac"
 PROFILE = "profile"
 #: profile definitions, the paper's first (the default in tables and figures)
 PROFILES = ("grid", "band")
 #: dimensions that are bins, frames or series, not grid parameters
-INTERNAL_DIMS = frozenset({"block", "rho", "r", "z", "component", "time", "nv", "phi_frac",
-                           "height", "r_frac",
-                           "grain", "xyz", "profile"})
+INTERNAL_DIMS = frozenset({"block", "r", "z", "component", "time", "nv", "grain", "xyz",
+                           "profile", *PROFILE_DIMS.values(), *COLUMN_DIMS.values()})
 DEFAULT_RADIUS = 0.005  #: m, mean grain radius when the attribute is missing
 
 
@@ -24,6 +26,27 @@ def grid_dims(ds: xr.Dataset | xr.DataArray) -> list[str]:
     """Names of the grid (parameter) dimensions of `ds`, in order: every dimension that is
     not a bin, frame, block or time dimension (``D``, ``alpha``, ``replica``, ...)."""
     return [d for d in ds.dims if d not in INTERNAL_DIMS]
+
+
+class UnknownParameter(KeyError):
+    """A parameter name that is no field of the study schema (a misspelled key)."""
+
+    def __str__(self) -> str:           # the message, not KeyError's repr of it
+        return str(self.args[0]) if self.args else ""
+
+
+def _known(key: str) -> str:
+    """``key`` when it is a field of the study schema, else :class:`UnknownParameter`.
+
+    The schema is imported here, on the first call, not with :mod:`workflow.analysis`: it
+    imports the engine's constants (``import workflow`` loads no engine)."""
+    from ..study.schema import FIELD_BY_NAME
+    if key in FIELD_BY_NAME:
+        return key
+    close = difflib.get_close_matches(key, FIELD_BY_NAME, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    raise UnknownParameter(f"unknown task parameter {key!r}: expected the dotted name of a "
+                           f"field of the study schema (workflow/study/schema.py){hint}")
 
 
 def parameter(ds: xr.Dataset, key: str, default: float = np.nan,
@@ -37,7 +60,9 @@ def parameter(ds: xr.Dataset, key: str, default: float = np.nan,
     ----------
     ds : xarray.Dataset
     key : str
-        Dotted parameter name, e.g. ``"grains.radius"`` or ``"hopper.D"``.
+        Dotted parameter name, a field of the study schema
+        (:data:`workflow.study.schema.FIELD_BY_NAME`), e.g. ``"grains.radius"`` or
+        ``"hopper.D"``.
     default : float
         Value when the parameter is nowhere to be found.
     coord : str, optional
@@ -47,7 +72,13 @@ def parameter(ds: xr.Dataset, key: str, default: float = np.nan,
     -------
     xarray.DataArray
         Scalar, or 1-D along the swept dimension, dtype float.
+
+    Raises
+    ------
+    UnknownParameter
+        (a KeyError) when `key` is no field of the study schema, with the nearest one.
     """
+    _known(key)
     for name in (coord, key):
         if name and name in ds.coords:
             return ds.coords[name].astype(float)
@@ -58,7 +89,9 @@ def parameter(ds: xr.Dataset, key: str, default: float = np.nan,
 
 
 def orifice_distance(ds: xr.Dataset) -> xr.DataArray:
-    """Distance rho_o from the cone vertex to the orifice rim, ``(D R / 2) / cos(alpha)`` (m).
+    """Distance rho_o from the cone vertex to the orifice rim, ``(D R / 2) / cos(alpha)`` (m):
+    where the profile coordinate (:func:`~.coordinate.profile_dim`) starts; 0 for a silo,
+    whose height is measured from the orifice plane.
 
     D comes from the coordinate ``D`` (units of R) or the attribute ``hopper.D``; alpha
     (degrees) from ``alpha`` / ``hopper.alpha``; R from ``grains.radius`` (default 5 mm).
@@ -67,7 +100,7 @@ def orifice_distance(ds: xr.Dataset) -> xr.DataArray:
     radius = parameter(ds, "grains.radius", DEFAULT_RADIUS)
     diameter = parameter(ds, "hopper.D", coord="D")
     alpha = parameter(ds, "hopper.alpha", coord="alpha")
-    if str(ds.attrs.get("hopper.shape", "cone")) == "silo":
+    if is_silo(ds):
         return 0.0 * diameter * alpha    # a silo's profiles start at the orifice plane
     return diameter * radius / 2.0 / np.cos(np.deg2rad(alpha))
 
@@ -84,9 +117,11 @@ def silo_geometry(ds: xr.Dataset) -> dict[str, xr.DataArray]:
             "tan_alpha": tan_a}
 
 
-def bin_width(ds: xr.Dataset, dim: str = "rho") -> float:
-    """Width of the bins along `dim` (m): from ``<dim>_bnds`` when present, else the median
+def bin_width(ds: xr.Dataset, dim: str | None = None) -> float:
+    """Width of the bins along `dim` (m; default the profile coordinate,
+    :func:`~.coordinate.profile_dim`): from ``<dim>_bnds`` when present, else the median
     spacing of the centres."""
+    dim = dim or profile_dim(ds)
     bounds = f"{dim}_bnds"
     if bounds in ds.variables:
         edges = np.asarray(ds[bounds].values, dtype=float)
