@@ -23,8 +23,8 @@ firmly it states them:
    the top end at least 0.9 and above the low end by more than 0.1;
 2. I_LMF is flat near 0.65 at D = 24R: |top - low| < 0.1, both ends within 0.55-0.75;
 3. the wall exponents lie within 1.82-2.23 (the paper's 1.87-2.18 with its errors);
-4. the wall exponent is larger at D = 24R than at D = 8R (the paper's largest, 2.176(5), is
-   D = 24R at 60 deg);
+4. the wall exponent is larger at D = 24R than at D = 8R, by more than twice the error of the
+   difference (the paper's largest, 2.176(5), is D = 24R at 60 deg);
 5. the centre exponent is about 2 (within 1.8-2.2) at both;
 6. I_MF is about 0.75: within 0.71-0.77 at both (default window).
 """
@@ -43,7 +43,7 @@ import numpy as np
 from sim.atomic import write_text_atomic
 from workflow import analysis
 from workflow.analysis.convergence import block_series, halves
-from workflow.data.cube import merge_tasks
+from workflow.data.cube import CubeError, merge_tasks
 from workflow.study.study import load_study
 
 PROFILE = "grid"                    # the paper's (rho, phi) grid profiles
@@ -88,7 +88,10 @@ def _block_err(series) -> float:
 def rows_for(study_path: str, output: str) -> list[dict]:
     """One row per finished task of a screening study."""
     study = load_study(study_path)
-    raw = merge_tasks(study, output)
+    try:
+        raw = merge_tasks(study, output)
+    except CubeError:                  # no task of this study has finished yet
+        return []
     if "task_done" not in raw:
         return []
     tasks = {t.name: t for t in study.tasks()}
@@ -133,6 +136,12 @@ def rows_for(study_path: str, output: str) -> list[dict]:
     return rows
 
 
+def _err(row, name):
+    """The error of ``row[name]`` (0 where it has none)."""
+    e = row.get(f"{name}_err", 0.0)
+    return float(e) if np.isfinite(e) else 0.0
+
+
 def _within(v, lo, hi):
     return bool(np.isfinite(v) and lo <= v <= hi)
 
@@ -147,7 +156,9 @@ STATEMENTS = (
      and _within(b["I_LMF_low"], 0.55, 0.75) and _within(b["I_LMF_top"], 0.55, 0.75)),
     (3, "wall exponents within 1.82–2.23",
      lambda a, b: _within(a["n_wall"], 1.82, 2.23) and _within(b["n_wall"], 1.82, 2.23)),
-    (4, "wall exponent larger at 24R than at 8R", lambda a, b: b["n_wall"] > a["n_wall"]),
+    (4, "wall exponent larger at 24R than at 8R (by 2σ)",
+     lambda a, b: b["n_wall"] - a["n_wall"]
+     > 2 * math.hypot(_err(a, "n_wall"), _err(b, "n_wall"))),
     (5, "centre exponents ≈ 2 (1.8–2.2)",
      lambda a, b: _within(a["n_center"], 1.8, 2.2) and _within(b["n_center"], 1.8, 2.2)),
     (6, "I_MF within 0.71–0.77 (default window)",

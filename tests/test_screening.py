@@ -38,3 +38,14 @@ def test_the_statements_are_judged_on_both_orifices():
         (v,) = screening.verdicts(rows)
         assert not v[f"S{n}"] and v["met"] == 5, (n, v)
     assert screening.verdicts(paper[:1]) == []          # one orifice only: no verdict
+
+
+def test_a_wall_exponent_larger_only_within_its_errors_is_not_larger():
+    """Statement 4 needs the difference to exceed twice its error."""
+    a = _row(8.0, n_wall=2.000, n_wall_err=0.010)
+    b = _row(24.0, I_LMF_low=0.66, I_LMF_top=0.64, n_wall=2.0001, n_wall_err=0.004)
+    (v,) = screening.verdicts([a, b])
+    assert not v["S4"]
+    b["n_wall"] = 2.05
+    (v,) = screening.verdicts([a, b])
+    assert v["S4"]
