@@ -156,7 +156,7 @@ def tangential_force(nx, ny, nz, vtx, vty, vtz, zx, zy, zz, state, fn, dt,
     caller's: see the module's conventions): ``zeta <- zeta + v_t dt``. The trial force is
     ``f0 = -kt zeta - gamma_t v_t``.
 
-    Regime logic (hysteretic, documented in the README): a sticking contact slips when
+    Regime logic (hysteretic, docs/physics.md): a sticking contact slips when
     ``|f0| > mu_s f_n``; a sliding contact keeps sliding while ``|f0| > mu_d f_n`` and sticks
     again otherwise. While sliding the force is ``mu_d f_n f0/|f0|`` and the spring is rescaled
     to match it, ``zeta = -(F_t + gamma_t v_t)/kt``. Re-testing a sliding contact against

@@ -7,7 +7,7 @@ which :func:`derive` already ran, with any number of extra grid dimensions (``D`
 ``replica``, ``contact.mu_s`` ...).  Raw variables are used when present, so that windows and
 errors are recomputed exactly from the sums.
 
-Conventions (see the README, section Analysis):
+Conventions (docs/analysis.md):
 
 * Two definitions of the profiles, side by side along a dimension ``profile``:
   ``"grid"`` (the paper's, the default in tables and figures): the (rho, phi) grid of

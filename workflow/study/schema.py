@@ -2,7 +2,7 @@
 
 One table drives everything: validation of study files (:mod:`workflow.study.study`), the resolved
 manifest written next to the outputs, and the field reference in the documentation
-(:func:`render_markdown`, kept in the README between ``<!-- schema:begin -->`` and
+(:func:`render_markdown`, kept in docs/study-fields.md between ``<!-- schema:begin -->`` and
 ``<!-- schema:end -->``).
 
 Field names are dotted: ``"grains.count"`` lives in the ``[grains]`` table of the study file;
