@@ -47,9 +47,6 @@ from workflow.data.cube import CubeError, merge_tasks
 from workflow.study.study import load_study
 
 PROFILE = "grid"                    # the paper's (rho, phi) grid profiles
-#: the reading's fields and their defaults: a task's reading is the fields it sets
-READING_FIELDS = {"contact.spring": "plane", "wall.spring": None, "contact.regime": "hysteretic",
-                  "wall.spring_length": math.inf}
 
 
 def reading_of(params: dict) -> str:

@@ -27,6 +27,13 @@ def _check_number(owner, name, value, expected, ok):
         raise ValueError(f"{owner}.{name} = {value!r}: expected a number {expected}")
 
 
+def _check_positive_or_inf(name, value, expected):
+    """A WallContact field that is a number > 0, ``inf`` included (not NaN, not a bool)."""
+    if isinstance(value, bool) or not (isinstance(value, (int, float)) and value > 0
+                                       and not math.isnan(value)):
+        raise ValueError(f"WallContact.{name} = {value!r}: expected a number {expected}")
+
+
 @dataclass(frozen=True)
 class WallContact:
     """Grain–wall contact parameters; ``None`` means "the grains' value" (the paper's choice).
@@ -75,19 +82,13 @@ class WallContact:
             value = getattr(self, name)
             if value is not None:
                 _check_number("WallContact", name, value, *_EXPECTED[name])
-        T = self.spring_memory
-        if isinstance(T, bool) or not (isinstance(T, (int, float)) and T > 0
-                                       and not math.isnan(T)):
-            raise ValueError(f"WallContact.spring_memory = {T!r}: expected a number > 0 s "
-                             f"(inf: no leak, the paper's law)")
+        _check_positive_or_inf("spring_memory", self.spring_memory,
+                                "> 0 s (inf: no leak, the paper's law)")
         if self.spring is not None and self.spring not in SPRING_RULES:
             raise ValueError(f"WallContact.spring = {self.spring!r}: expected one of "
                              f"{', '.join(SPRING_RULES)} (or None: the grains' rule)")
-        ell = self.spring_length
-        if isinstance(ell, bool) or not (isinstance(ell, (int, float)) and ell > 0
-                                         and not math.isnan(ell)):
-            raise ValueError(f"WallContact.spring_length = {ell!r}: expected a number > 0 m "
-                             f"(inf: never forgotten, the paper's law)")
+        _check_positive_or_inf("spring_length", self.spring_length,
+                                "> 0 m (inf: never forgotten, the paper's law)")
 
 
 @dataclass(frozen=True)
