@@ -6,12 +6,12 @@ import random
 import re
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from workflow.study import schema
+import workflow.study.study as study_module
 from workflow.cli import main
 from workflow.run.task import config_from_params
 from workflow.study.study import (StudyError, derive_seed, load_study, param_hash, parse_study,
@@ -168,11 +168,27 @@ REJECTIONS = [
 ]
 
 
+@pytest.fixture
+def points_expanded(monkeypatch):
+    """The number of grid points the study code has expanded so far (work counted, not
+    timed): a list whose length grows by one per point that ``grid_points`` yields."""
+    seen = []
+    real = study_module.grid_points
+
+    def counting(*args, **kwargs):
+        for point in real(*args, **kwargs):
+            seen.append(1)
+            yield point
+
+    monkeypatch.setattr(study_module, "grid_points", counting)
+    return seen
+
+
 @pytest.mark.parametrize("text,field,message", REJECTIONS)
-def test_rejections_name_file_field_and_expectation(tmp_path, text, field, message):
-    t0 = time.perf_counter()
+def test_rejections_name_file_field_and_expectation(tmp_path, text, field, message,
+                                                    points_expanded):
     p, err = _reject(tmp_path, text)
-    assert time.perf_counter() - t0 < 1.0
+    assert len(points_expanded) <= 4          # a refused study is never expanded in full
     line = next((ln for ln in err.splitlines() if ln.startswith(f"{p}: {field}: ")), None)
     assert line is not None, err
     assert message in line, err
@@ -250,13 +266,13 @@ def test_replicas_add_a_dimension_with_independent_seeds(tmp_path):
     assert strip[0] == strip[1] == strip[2]
 
 
-def test_more_tasks_than_max_tasks_is_refused_before_any_is_made(tmp_path, capsys):
+def test_more_tasks_than_max_tasks_is_refused_before_any_is_made(tmp_path, capsys,
+                                                                 points_expanded):
     p = tmp_path / "typo.toml"
     p.write_text("replicas = 1000000000\n[grid]\nD = [6, 8]\n")
     for verb in ("plan", "run"):
-        t0 = time.perf_counter()
         assert main([verb, str(p), "--output", str(tmp_path / "out")]) == 2
-        assert time.perf_counter() - t0 < 2.0
+        assert points_expanded == []          # counted, not expanded
         err = capsys.readouterr().err
         assert err.startswith(f"hopper: error: {p}: replicas: the study expands to 2 grid "
                               "points × 1000000000 replicas = 2000000000 tasks"), err
@@ -365,25 +381,30 @@ def _fuzzed_studies(n: int = 150, seed: int = 5):
         yield i, "\n".join(lines)
 
 
-def test_fuzzed_study_files_are_answered_within_a_second_each(tmp_path):
-    """Whatever the file, load_study answers (a Study, or a StudyError) in well under 1 s,
-    and an accepted study expands to at most [execution] max_tasks tasks."""
+def test_fuzzed_study_files_are_answered_without_expanding_a_huge_grid(tmp_path,
+                                                                        points_expanded):
+    """Whatever the file, load_study answers (a Study, or a StudyError) after expanding at
+    most [execution] max_tasks grid points (work counted, not timed: a typo such as a
+    billion replicas is refused from the counts), and an accepted study expands to at most
+    max_tasks tasks."""
     outcomes = set()
     for i, text in _fuzzed_studies():
         p = tmp_path / f"fuzz{i}.toml"
         p.write_text(text)
-        t0 = time.perf_counter()
+        points_expanded.clear()
         try:
             s = load_study(p)
         except StudyError:
             outcomes.add("refused")
+            # the grid was checked point by point only if its size was within bounds
+            assert len(points_expanded) <= schema.field("execution.max_tasks").default, text
         else:
             outcomes.add("accepted")
             assert s.n_tasks <= s.execution["max_tasks"], text
+            grid_size = s.n_tasks // s.replicas
+            assert len(points_expanded) == grid_size, text      # each point checked once
             if s.n_tasks <= 100:
                 assert len(s.tasks()) == s.n_tasks
-        elapsed = time.perf_counter() - t0
-        assert elapsed < 1.0, f"{p}: {elapsed:.2f} s\n{text}"
     assert outcomes == {"refused", "accepted"}
 
 

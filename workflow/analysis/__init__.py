@@ -48,9 +48,9 @@ from __future__ import annotations
 
 from .coordinate import column_dim, is_silo, profile_dim, shape
 from .regime import Regime, regime_label
-from .params import (BANDS, BLOCK, COMPONENT, DEFAULT_RADIUS, INTERNAL_DIMS, PROFILE, PROFILES,
+from .params import (BANDS, BLOCK, COMPONENT, INTERNAL_DIMS, PROFILE, PROFILES, SCHEMA,
                      UnknownParameter, bin_width, grid_dims, neighbour_sum, orifice_distance,
-                     parameter)
+                     parameter, schema_default)
 from .speeds import (band_profile, block_speed, grid_column_sums, has_raw, local_mass_flow_index,
                      mean_speed_view, profile_definitions, profiles)
 from .field import speed_field
@@ -63,19 +63,19 @@ from .indices import (MASS_FLOW_FLAGS, MASS_FLOW_THRESHOLD, ilmf_window_ends, im
                       mass_flow_flag, mass_flow_index, window_ends)
 from .powerlaw import exponents, fit_power_law
 from .wall import wall_friction
-from .flowrate import (BULK_FRACTION, CLOG_TIME, DEFAULT_DENSITY, DEFAULT_FLOW_BLOCKS, GRAVITY,
+from .flowrate import (BULK_FRACTION, CLOG_TIME, DEFAULT_FLOW_BLOCKS, GRAVITY,
                        beverloo_fit, beverloo_rate, clog_time, fit_flow_rate, flow_rate, flow_stop)
 from .pooling import pool
 from .derived import DERIVED_VARIABLES, derive
 from .notation import format_value_err
 
 __all__ = [
-    "BLOCK", "COMPONENT", "BANDS", "PROFILE", "PROFILES", "INTERNAL_DIMS", "DEFAULT_RADIUS",
-    "DEFAULT_DENSITY", "BULK_FRACTION", "GRAVITY", "MASS_FLOW_THRESHOLD", "WINDOW_SKIP_BINS",
+    "BLOCK", "COMPONENT", "BANDS", "PROFILE", "PROFILES", "INTERNAL_DIMS",
+    "BULK_FRACTION", "GRAVITY", "MASS_FLOW_THRESHOLD", "WINDOW_SKIP_BINS",
     "WINDOW_TOP_FRACTION", "COVERAGE_FRACTION", "DENSE_FRACTION", "DENSE_REFERENCE_PART",
     "DILUTE_SOLID_FRACTION", "MIN_WINDOW_BINS", "DEFAULT_FLOW_BLOCKS", "CLOG_TIME",
     "MASS_FLOW_FLAGS", "DERIVED_VARIABLES", "Regime", "regime_label", "shape", "is_silo",
-    "profile_dim", "column_dim", "grid_dims", "parameter", "UnknownParameter",
+    "profile_dim", "column_dim", "grid_dims", "parameter", "schema_default", "SCHEMA", "UnknownParameter",
     "orifice_distance",
     "bin_width", "has_raw", "grid_column_sums", "profile_definitions", "mean_speed_view",
     "block_speed", "band_profile", "profiles", "local_mass_flow_index", "neighbour_sum",

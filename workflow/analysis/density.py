@@ -19,12 +19,11 @@ import numpy as np
 import xarray as xr
 
 from .coordinate import column_dim, is_silo, profile_dim
-from .params import (BANDS, BLOCK, DEFAULT_RADIUS, _edges, orifice_distance, parameter,
+from .params import (BANDS, BLOCK, SCHEMA, _edges, orifice_distance, parameter,
                      silo_geometry)
 
 DENSITY_COLUMNS = 2  #: polar-angle columns of the grid in the axis and in the wall region
 VOLUME_STEPS = 32    #: midpoint-rule steps per rho bin of the region volumes
-DEFAULT_BAND_WIDTH = 2.0  #: R, ``bins.band_width`` when the dataset does not carry it
 
 
 def _sub_rho(ds: xr.Dataset) -> tuple[xr.DataArray, xr.DataArray]:
@@ -44,8 +43,8 @@ def _sub_rho(ds: xr.Dataset) -> tuple[xr.DataArray, xr.DataArray]:
 def smallest_radius(ds: xr.Dataset) -> xr.DataArray:
     """The smallest grain radius (m), ``R (1 - p)`` (``grains.radius``,
     ``grains.polydispersity``): no grain centre comes closer to a wall."""
-    return (parameter(ds, "grains.radius", DEFAULT_RADIUS)
-            * (1.0 - parameter(ds, "grains.polydispersity", 0.0)))
+    return (parameter(ds, "grains.radius", SCHEMA)
+            * (1.0 - parameter(ds, "grains.polydispersity", SCHEMA)))
 
 
 def _accessible(ds: xr.Dataset, rho: xr.DataArray) -> tuple[xr.DataArray, xr.DataArray]:
@@ -87,8 +86,8 @@ def region_volumes(ds: xr.Dataset) -> dict[str, xr.DataArray]:
         lo = {"center": 0.0, "wall": frac[-1 - DENSITY_COLUMNS] * phi_wall}
         hi = {"center": np.minimum(frac[DENSITY_COLUMNS] * phi_wall, top), "wall": top}
     else:
-        radius = parameter(ds, "grains.radius", DEFAULT_RADIUS)
-        width = parameter(ds, "bins.band_width", DEFAULT_BAND_WIDTH) * radius
+        radius = parameter(ds, "grains.radius", SCHEMA)
+        width = parameter(ds, "bins.band_width", SCHEMA) * radius
         reach = np.arcsin(np.clip(width / rho, 0.0, 1.0))
         lo = {"center": 0.0, "wall": np.maximum(phi_wall - reach, 0.0)}
         hi = {"center": np.minimum(reach, top), "wall": top}
@@ -118,7 +117,7 @@ def _silo_region_volumes(ds: xr.Dataset, h: xr.DataArray,
         lo = {"center": 0.0, "wall": frac[-1 - DENSITY_COLUMNS] * r_w}
         hi = {"center": frac[DENSITY_COLUMNS] * r_w, "wall": r_w}
     else:
-        width = parameter(ds, "bins.band_width", DEFAULT_BAND_WIDTH) * geo["R"]
+        width = parameter(ds, "bins.band_width", SCHEMA) * geo["R"]
         lo = {"center": 0.0, "wall": np.maximum(r_w - width, 0.0)}
         hi = {"center": np.minimum(width, r_w), "wall": r_w}
     return {region: (np.pi * (np.maximum(np.minimum(hi[region], reach), lo[region]) ** 2
@@ -169,8 +168,8 @@ def snapshots(ds: xr.Dataset) -> xr.DataArray:
 def grain_volume(ds: xr.Dataset) -> xr.DataArray:
     """Mean grain volume (m3): 4/3 pi R^3 (1 + p^2) for radii uniform in R [1 - p, 1 + p]
     (``grains.radius``, ``grains.polydispersity``)."""
-    radius = parameter(ds, "grains.radius", DEFAULT_RADIUS)
-    p = parameter(ds, "grains.polydispersity", 0.0)
+    radius = parameter(ds, "grains.radius", SCHEMA)
+    p = parameter(ds, "grains.polydispersity", SCHEMA)
     return 4.0 / 3.0 * np.pi * radius ** 3 * (1.0 + p ** 2)
 
 

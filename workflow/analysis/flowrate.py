@@ -8,9 +8,8 @@ import numpy as np
 import xarray as xr
 from scipy import optimize
 
-from .params import BLOCK, DEFAULT_RADIUS, grid_dims, parameter
+from .params import BLOCK, SCHEMA, grid_dims, parameter, schema_default
 
-DEFAULT_DENSITY = 8000.0  #: kg m-3, grain density when the attribute is missing
 BULK_FRACTION = 0.6  #: bulk density = BULK_FRACTION * grain density (Beverloo)
 GRAVITY = 10.0  #: m s-2
 DEFAULT_FLOW_BLOCKS = 10  #: batches for the flow-rate error when there is no block dimension
@@ -158,8 +157,7 @@ def flow_stop(ds: xr.Dataset) -> xr.Dataset:
                              f"NaN while flowing (no discharge in the last {CLOG_TIME:g} s)")})
 
 
-def beverloo_rate(diameter_m, C, k, radius=DEFAULT_RADIUS, density=DEFAULT_DENSITY,
-                  g=GRAVITY):
+def beverloo_rate(diameter_m, C, k, radius=None, density=None, g=GRAVITY):
     """Beverloo's law W = C rho_b sqrt(g) (D - k d)^(5/2) (kg s-1).
 
     Parameters
@@ -168,13 +166,16 @@ def beverloo_rate(diameter_m, C, k, radius=DEFAULT_RADIUS, density=DEFAULT_DENSI
         Orifice diameter D (m).
     C, k : float
         Discharge coefficient (1) and empty-annulus coefficient (1).
-    radius : float
-        Grain radius R (m), d = 2 R.
-    density : float
-        Grain density (kg m-3); bulk density rho_b = 0.6 * density.
+    radius : float, optional
+        Grain radius R (m), d = 2 R; the schema's ``grains.radius`` when not given.
+    density : float, optional
+        Grain density (kg m-3); bulk density rho_b = 0.6 * density; the schema's
+        ``grains.density`` when not given.
     g : float
         Gravity (m s-2).
     """
+    radius = schema_default("grains.radius") if radius is None else radius
+    density = schema_default("grains.density") if density is None else density
     if not hasattr(diameter_m, "dims"):  # keep DataArrays labelled
         diameter_m = np.asarray(diameter_m, float)
     gap = np.maximum(diameter_m - 2.0 * k * radius, 0.0)
@@ -233,8 +234,8 @@ def beverloo_fit(ds: xr.Dataset) -> xr.Dataset:
         W = W.expand_dims(D=np.atleast_1d(parameter(ds, "hopper.D", coord="D").values))
     W_err = rates["flow_rate_err"].broadcast_like(W) if "flow_rate_err" in rates \
         else xr.full_like(W, np.nan)
-    radius = float(parameter(ds, "grains.radius", DEFAULT_RADIUS).mean())
-    density = float(parameter(ds, "grains.density", DEFAULT_DENSITY).mean())
+    radius = float(parameter(ds, "grains.radius", SCHEMA).mean())
+    density = float(parameter(ds, "grains.density", SCHEMA).mean())
     other = [d for d in W.dims if d != "D"]
     W, W_err = W.transpose(*other, "D"), W_err.transpose(*other, "D")
     D_R = W["D"].values.astype(float)

@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .flowrate import DEFAULT_DENSITY, beverloo_rate
-from .params import DEFAULT_RADIUS
+from .flowrate import beverloo_rate
 
 # --- Beverloo -------------------------------------------------------------------------------
 #: Discharge coefficient C (1). Beverloo, W. A., Leniger, H. A. & van de Velde, J. J. (1961),
@@ -63,7 +62,7 @@ def jaky_K0(friction_angle_deg):
     return float(k0) if k0.ndim == 0 else k0
 
 
-def beverloo_band(diameter_m, radius=DEFAULT_RADIUS, density=DEFAULT_DENSITY):
+def beverloo_band(diameter_m, radius=None, density=None):
     """The discharge rates (kg s-1) Beverloo's law gives over the published coefficients:
     (low, high) = W(C_min, k_max), W(C_max, k_min) from :data:`BEVERLOO_C_RANGE` and
     :data:`BEVERLOO_K_RANGE`, with :func:`.flowrate.beverloo_rate` (the project's bulk density
@@ -73,10 +72,10 @@ def beverloo_band(diameter_m, radius=DEFAULT_RADIUS, density=DEFAULT_DENSITY):
     ----------
     diameter_m : array_like
         Orifice diameter D (m).
-    radius : float
-        Grain radius (m), d = 2 radius.
-    density : float
-        Grain density (kg m-3).
+    radius : float, optional
+        Grain radius (m), d = 2 radius; the schema's ``grains.radius`` when not given.
+    density : float, optional
+        Grain density (kg m-3); the schema's ``grains.density`` when not given.
     """
     low = beverloo_rate(diameter_m, BEVERLOO_C_RANGE[0], BEVERLOO_K_RANGE[1], radius, density)
     high = beverloo_rate(diameter_m, BEVERLOO_C_RANGE[1], BEVERLOO_K_RANGE[0], radius, density)

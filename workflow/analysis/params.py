@@ -19,7 +19,6 @@ PROFILES = ("grid", "band")
 #: dimensions that are bins, frames or series, not grid parameters
 INTERNAL_DIMS = frozenset({"block", "r", "z", "component", "time", "nv", "grain", "xyz",
                            "profile", *PROFILE_DIMS.values(), *COLUMN_DIMS.values()})
-DEFAULT_RADIUS = 0.005  #: m, mean grain radius when the attribute is missing
 
 
 def grid_dims(ds: xr.Dataset | xr.DataArray) -> list[str]:
@@ -35,26 +34,52 @@ class UnknownParameter(KeyError):
         return str(self.args[0]) if self.args else ""
 
 
-def _known(key: str) -> str:
-    """``key`` when it is a field of the study schema, else :class:`UnknownParameter`.
+def _field(key: str):
+    """The schema's field ``key`` (:class:`workflow.study.schema.Field`), else
+    :class:`UnknownParameter` with the nearest name.
 
     The schema is imported here, on the first call, not with :mod:`workflow.analysis`: it
     imports the engine's constants (``import workflow`` loads no engine)."""
     from ..study.schema import FIELD_BY_NAME
     if key in FIELD_BY_NAME:
-        return key
+        return FIELD_BY_NAME[key]
     close = difflib.get_close_matches(key, FIELD_BY_NAME, n=1)
     hint = f"; did you mean {close[0]!r}?" if close else ""
     raise UnknownParameter(f"unknown task parameter {key!r}: expected the dotted name of a "
                            f"field of the study schema (workflow/study/schema.py){hint}")
 
 
-def parameter(ds: xr.Dataset, key: str, default: float = np.nan,
+def schema_default(key: str) -> float:
+    """The default of the numeric task parameter ``key`` in the study schema (its unit there:
+    m for ``grains.radius``, R for lengths in radii, ...); NaN for a default that is derived
+    (an inherited ``[wall]`` field, ``seed``).
+
+    Raises
+    ------
+    UnknownParameter
+        when `key` is no field of the schema; TypeError when the field is text."""
+    f = _field(key)
+    if f.type is str:
+        raise TypeError(f"task parameter {key!r} is text ({f.default!r} by default), "
+                        "not a number")
+    return np.nan if f.default is None else float(f.default)
+
+
+#: ``parameter(ds, key, SCHEMA)``: fall back to the schema's default
+SCHEMA = "schema"
+
+
+def parameter(ds: xr.Dataset, key: str, default: float | str = np.nan,
               coord: str | None = None) -> xr.DataArray:
     """A task parameter as a DataArray that broadcasts against the grid.
 
     Looks for a coordinate named `coord` or `key` (a swept parameter), then for a global
-    attribute `key` or `coord` (a fixed parameter), then falls back to `default`.
+    attribute `key` or `coord` (a fixed parameter), then falls back to `default`: NaN (the
+    parameter is unknown: a case's D or alpha is never guessed), a number, or :data:`SCHEMA`,
+    the schema's default (:func:`schema_default`; for an inherited ``[wall]`` field such as
+    ``wall.mu_s``, whose default is "the ``[contact]`` value", the dataset's ``contact.``
+    value). A task's dataset leaves out only the parameters added later while they hold
+    their defaults, so the schema's default is the right fallback for those.
 
     Parameters
     ----------
@@ -63,8 +88,9 @@ def parameter(ds: xr.Dataset, key: str, default: float = np.nan,
         Dotted parameter name, a field of the study schema
         (:data:`workflow.study.schema.FIELD_BY_NAME`), e.g. ``"grains.radius"`` or
         ``"hopper.D"``.
-    default : float
-        Value when the parameter is nowhere to be found.
+    default : float or "schema", optional
+        Value when the parameter is nowhere to be found (NaN when not given); ``"schema"``
+        (:data:`SCHEMA`): the schema's default.
     coord : str, optional
         Short coordinate name, e.g. ``"D"`` for ``"hopper.D"``.
 
@@ -78,14 +104,20 @@ def parameter(ds: xr.Dataset, key: str, default: float = np.nan,
     UnknownParameter
         (a KeyError) when `key` is no field of the study schema, with the nearest one.
     """
-    _known(key)
+    f = _field(key)
     for name in (coord, key):
         if name and name in ds.coords:
             return ds.coords[name].astype(float)
     for name in (key, coord):
         if name and name in ds.attrs:
             return xr.DataArray(float(np.asarray(ds.attrs[name]).ravel()[0]))
-    return xr.DataArray(float(default))
+    if not (isinstance(default, str) and default == SCHEMA):
+        return xr.DataArray(float(default))
+    if f.default is None and f.section == "wall":
+        from ..study.schema import WALL_INHERITED
+        if key in WALL_INHERITED:
+            return parameter(ds, "contact." + f.key, SCHEMA)
+    return xr.DataArray(schema_default(key))
 
 
 def orifice_distance(ds: xr.Dataset) -> xr.DataArray:
@@ -94,10 +126,11 @@ def orifice_distance(ds: xr.Dataset) -> xr.DataArray:
     whose height is measured from the orifice plane.
 
     D comes from the coordinate ``D`` (units of R) or the attribute ``hopper.D``; alpha
-    (degrees) from ``alpha`` / ``hopper.alpha``; R from ``grains.radius`` (default 5 mm).
+    (degrees) from ``alpha`` / ``hopper.alpha``; R from ``grains.radius`` (the schema's
+    default where the dataset does not carry it, as for every parameter).
     NaN where D or alpha is unknown.
     """
-    radius = parameter(ds, "grains.radius", DEFAULT_RADIUS)
+    radius = parameter(ds, "grains.radius", SCHEMA)
     diameter = parameter(ds, "hopper.D", coord="D")
     alpha = parameter(ds, "hopper.alpha", coord="alpha")
     if is_silo(ds):
@@ -109,7 +142,7 @@ def silo_geometry(ds: xr.Dataset) -> dict[str, xr.DataArray]:
     """The silo's sizes (m) as DataArrays over the grid: ``R`` (mean grain radius),
     ``D`` (orifice), ``Rs`` (cylinder radius), ``z_o`` (orifice plane above the bottom cone's
     vertex), ``z_c`` (the bottom's edge), ``tan_alpha``."""
-    radius = parameter(ds, "grains.radius", DEFAULT_RADIUS)
+    radius = parameter(ds, "grains.radius", SCHEMA)
     d = parameter(ds, "hopper.D", coord="D") * radius
     rs = 0.5 * parameter(ds, "hopper.silo_diameter") * radius
     tan_a = np.tan(np.deg2rad(parameter(ds, "hopper.alpha", coord="alpha")))

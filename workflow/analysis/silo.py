@@ -25,7 +25,7 @@ from .funnel import (DEFAULT_MIN_COUNT, DEFAULT_STAGNANT_FRACTION, DEFAULT_TRANS
                      stagnant_boundary, stagnant_fraction, stagnant_mask, transition_height)
 from .janssen import janssen_K_from_length, janssen_K_from_saturation, janssen_fit
 from .coordinate import profile_dim
-from .params import _edges, grid_dims, parameter, silo_geometry
+from .params import SCHEMA, _edges, grid_dims, parameter, silo_geometry
 from .density import grain_volume
 
 __all__ = ["SILO_VARIABLES", "silo_variables", "settled_wall_stress", "janssen_bins",
@@ -83,7 +83,7 @@ def _bulk_density(ds, geo, sel, top):
         volume += math.pi * (min(top, z_c) ** 3 - z_o ** 3) / (3.0 * tan_a ** 2)
     mass = (_scalar(ds, parameter(ds, "grains.count"), sel)
             * _scalar(ds, grain_volume(ds), sel)
-            * _scalar(ds, parameter(ds, "grains.density", 8000.0), sel))
+            * _scalar(ds, parameter(ds, "grains.density", SCHEMA), sel))
     return mass / volume if volume > 0 else np.nan
 
 
@@ -223,7 +223,7 @@ def _janssen(ds: xr.Dataset, geo: dict) -> dict[str, xr.DataArray]:
         mu_wall = parameter(ds, "wall.mu_s")
     except (TypeError, ValueError):             # unset: the [contact] value
         mu_wall = xr.DataArray(np.nan)
-    mu_wall = xr.where(mu_wall.notnull(), mu_wall, parameter(ds, "contact.mu_s", 0.8))
+    mu_wall = xr.where(mu_wall.notnull(), mu_wall, parameter(ds, "contact.mu_s", SCHEMA))
     gravity = GRAVITY_DEFAULT
     for sel in _cases(stress, grid):
         idx = tuple(sel[d] for d in grid)

@@ -177,7 +177,7 @@ def figure_wall_friction(cube: xr.Dataset, notes: list[str] = ()) -> Figure:
     if not points:
         raise NotDrawn("no grid point has grain–wall contacts")
     rows, colors, fig, grid = _case_figure(points, 2, keys=1)
-    mu_d = analysis.parameter(cube, "wall.mu_d", np.nan)
+    mu_d = analysis.parameter(cube, "wall.mu_d")
     mu_key = []
     if mu_d.ndim == 0 and np.isfinite(float(mu_d)):
         mu_key = [Line2D([], [], color="0.5", lw=0.8, ls=":", label="wall μ$_d$")]

@@ -52,7 +52,7 @@ def figure_snapshot(cube: xr.Dataset, notes: list[str] = ()) -> Figure:
     D = float(pos["D"]) if "D" in pos.coords else float(analysis.parameter(cube, "hopper.D"))
     alpha = float(pos["alpha"]) if "alpha" in pos.coords else \
         float(analysis.parameter(cube, "hopper.alpha"))
-    R = float(analysis.parameter(cube, "grains.radius", analysis.DEFAULT_RADIUS))
+    R = float(analysis.parameter(cube, "grains.radius", analysis.SCHEMA))
     tan_a = np.tan(np.radians(alpha))
     z_o = 0.5 * D * R * tan_a
     inside = (np.abs(x[:, 1]) < SLAB * R) & (x[:, 2] > z_o - 4 * R)

@@ -49,60 +49,31 @@ def step_warnings(cfg: HopperConfig) -> list[str]:
     return out
 
 
-def _added_later(params: dict, name: str):
-    """A task parameter that older (and default) tasks leave out: its value, or its default
-    (an inherited wall field's default: the ``[contact]`` value)."""
-    if name in params:
-        return params[name]
-    f = schema.field(name)
-    if f.default is None and name in schema.WALL_INHERITED:
-        return _added_later(params, "contact." + f.key)
-    return f.default
-
-
 def config_from_params(params: dict) -> HopperConfig:
-    """The engine's SI configuration from a task's parameters (R-multiples → m)."""
-    R = float(params["grains.radius"])
-    model = sim.ContactModel(E=float(params["contact.E"]), A=float(params["contact.A"]),
-                             kt=float(params["contact.kt"]),
-                             gamma_t=float(params["contact.gamma_t"]),
-                             mu_s=float(params["contact.mu_s"]),
-                             mu_d=float(params["contact.mu_d"]),
-                             wall=sim.WallContact(
-                                 E=float(params["wall.E"]), A=float(params["wall.A"]),
-                                 kt=float(params["wall.kt"]),
-                                 gamma_t=float(params["wall.gamma_t"]),
-                                 mu_s=float(params["wall.mu_s"]),
-                                 mu_d=float(params["wall.mu_d"]),
-                                 spring_memory=float(params["wall.spring_memory"]),
-                                 spring=str(_added_later(params, "wall.spring")),
-                                 spring_length=float(_added_later(params, "wall.spring_length"))
-                                 * R),
-                             spring=str(_added_later(params, "contact.spring")),
-                             regime=str(_added_later(params, "contact.regime")))
-    return HopperConfig(
-        n_grains=int(params["grains.count"]), radius=R,
-        polydispersity=float(params["grains.polydispersity"]),
-        density=float(params["grains.density"]),
-        orifice_diameter=float(params["hopper.D"]) * R,
-        alpha_deg=float(params["hopper.alpha"]), model=model,
-        shape=str(params.get("hopper.shape", "cone")),
-        silo_diameter=float(params.get("hopper.silo_diameter", 0.0)) * R,
-        dt=float(params["protocol.dt"]), integrator=str(params["protocol.integrator"]),
-        dashpot_tolerance=float(params.get("protocol.dashpot_tolerance",
-                                           schema.field("protocol.dashpot_tolerance").default)),
-        lattice_spacing=float(params["protocol.lattice_spacing"]) * R,
-        settle_time=float(params["protocol.settle_time"]),
-        duration=float(params["protocol.duration"]),
-        reinsert_interval=float(params["protocol.reinsert_interval"]),
-        sample_interval=float(params["protocol.sample_interval"]),
-        reinsertion=str(params["protocol.reinsertion"]),
-        average_start=float(params["protocol.average_start"]),
-        cell_size=float(params["bins.cell_size"]) * R,
-        radial_bin=float(params["bins.radial_bin"]) * R,
-        band_width=float(params["bins.band_width"]) * R,
-        phi_cells=int(params["bins.phi_cells"]),
-        n_blocks=int(params["bins.blocks"]), seed=int(params["seed"]))
+    """The engine's SI configuration from a task's parameters.
+
+    Every task-parameter field of the schema names its place in the configuration
+    (:attr:`workflow.study.schema.Field.engine`); its value (:func:`~workflow.study.schema.
+    task_value`: a field the task leaves out takes its default, an unset wall field the
+    ``[contact]`` value) is converted to the field's type, and a length in units of the mean
+    radius R (``unit == "R"``) is multiplied by ``grains.radius`` (m)."""
+    radius = float(schema.task_value(params, "grains.radius"))
+    top: dict = {}
+    model: dict = {}
+    wall: dict = {}
+    for f in schema.FIELDS:
+        if f.engine is None:
+            continue
+        value = f.type(schema.task_value(params, f.name))
+        if f.unit == "R":
+            value = value * radius
+        if f.engine.startswith("model.wall."):
+            wall[f.engine.removeprefix("model.wall.")] = value
+        elif f.engine.startswith("model."):
+            model[f.engine.removeprefix("model.")] = value
+        else:
+            top[f.engine] = value
+    return HopperConfig(model=sim.ContactModel(wall=sim.WallContact(**wall), **model), **top)
 
 
 def _git_commit() -> str:

@@ -26,12 +26,16 @@ from sim.hopper_config import min_silo_diameter
 __all__ = [
     "Check", "Field", "FIELDS", "FIELD_BY_NAME", "SECTIONS", "TASK_SECTIONS", "TOP_LEVEL",
     "GRID_SHORTHANDS", "CROSS_CHECKS", "WALL_INHERITED", "field", "check_value", "cross_check",
-    "wall_value",
-    "render_markdown", "BEGIN_MARKER", "END_MARKER", "replace_between_markers",
+    "wall_value", "task_value",
+    "render_markdown", "render_task_parameters", "BEGIN_MARKER", "END_MARKER",
+    "TASK_BEGIN_MARKER", "TASK_END_MARKER", "replace_between_markers", "between_markers",
 ]
 
 BEGIN_MARKER = "<!-- schema:begin -->"
 END_MARKER = "<!-- schema:end -->"
+#: the markers of the task-parameter table (docs/dataset.md, :func:`render_task_parameters`)
+TASK_BEGIN_MARKER = "<!-- task-parameters:begin -->"
+TASK_END_MARKER = "<!-- task-parameters:end -->"
 
 
 # --------------------------------------------------------------------------------- checks
@@ -95,6 +99,11 @@ class Field:
     added_later  a task parameter added after studies had been run: left out of a task's
              parameters (its name, hash and seed) while it holds its default, so that those
              tasks keep their identity and their results are found again
+    engine   where a task parameter goes in the engine's configuration
+             (:class:`sim.hopper_config.HopperConfig`): an attribute name, ``model.<name>`` of
+             its :class:`sim.ContactModel` or ``model.wall.<name>`` of the wall's
+             :class:`sim.WallContact`; a value in ``R`` becomes metres on the way
+             (:func:`workflow.run.task.config_from_params`). None: no engine setting.
     """
 
     name: str
@@ -106,6 +115,7 @@ class Field:
     default_text: str | None = None   # how the default reads in the docs, when not the value
     allow_inf: bool = False           # a float field that accepts inf (TOML ``inf``)
     added_later: bool = False
+    engine: str | None = None
 
     @property
     def section(self) -> str:
@@ -138,110 +148,125 @@ FIELDS: tuple[Field, ...] = (
       "study name; outputs go to <output>/<name>/", default_text="the file name without .toml"),
     F("description", str, "", "—", ANY_TEXT, "free text, copied into the cube's attributes"),
     F("seed", int, 1, "1", NON_NEGATIVE,
-      "master seed; every task derives its own seed from it and the task's parameters"),
+      "master seed; every task derives its own seed from it and the task's parameters",
+      engine="seed"),
     F("replicas", int, 1, "1", _num("≥ 1", lambda v: v >= 1),
       "independent seeds per grid point; > 1 adds a cube dimension `replica`"),
     # grains
     F("grains.count", int, 20000, "1", _num("≥ 10", lambda v: v >= 10),
-      "number of grains in the hopper"),
-    F("grains.radius", float, 0.005, "m", POSITIVE, "mean grain radius R"),
+      "number of grains in the hopper", engine="n_grains"),
+    F("grains.radius", float, 0.005, "m", POSITIVE, "mean grain radius R", engine="radius"),
     F("grains.polydispersity", float, 0.05, "1", _num("0 ≤ p < 0.5", lambda v: 0 <= v < 0.5),
-      "p: radii uniform in R·[1−p, 1+p]"),
-    F("grains.density", float, 8000.0, "kg m-3", POSITIVE, "grain material density"),
+      "p: radii uniform in R·[1−p, 1+p]", engine="polydispersity"),
+    F("grains.density", float, 8000.0, "kg m-3", POSITIVE, "grain material density",
+      engine="density"),
     # hopper
     F("hopper.D", float, 8.0, "R", POSITIVE,
       "orifice diameter in mean radii; must exceed 2·(1+p) (wider than the largest grain); "
-      "`D` in [grid]"),
+      "`D` in [grid]", engine="orifice_diameter"),
     F("hopper.alpha", float, 60.0, "degree", _num("0 ≤ α < 90", lambda v: 0 <= v < 90),
       "wall angle from the horizontal (a silo's bottom; 0: the flat bottom, silo only); "
-      "`alpha` in [grid]"),
+      "`alpha` in [grid]", engine="alpha_deg"),
     F("hopper.shape", str, "cone", "—", one_of("cone", "silo"),
       "the vessel: \"cone\" (the paper's conical hopper) or \"silo\" (a vertical cylinder "
       "of diameter silo_diameter over a bottom of angle alpha ending at the orifice); "
-      "not sweepable", added_later=True),
+      "not sweepable", added_later=True, engine="shape"),
     F("hopper.silo_diameter", float, 0.0, "R", NON_NEGATIVE,
       "diameter of the silo's cylinder in mean radii (shape = \"silo\" only; 0 for the "
-      "cone); at least D + 4·(1+p)", added_later=True),
+      "cone); at least D + 4·(1+p)", added_later=True, engine="silo_diameter"),
     # contact
-    F("contact.E", float, 1e8, "Pa", POSITIVE, "Young's modulus of grains and walls"),
-    F("contact.A", float, 0.01, "s", NON_NEGATIVE, "dissipative constant of the normal force"),
-    F("contact.kt", float, 100.0, "N m-1", NON_NEGATIVE, "tangential spring stiffness k_t"),
-    F("contact.gamma_t", float, 0.1, "kg s-1", NON_NEGATIVE, "tangential damping γ_t"),
-    F("contact.mu_s", float, 0.8, "1", NON_NEGATIVE, "static friction coefficient μ_s"),
+    F("contact.E", float, 1e8, "Pa", POSITIVE, "Young's modulus of grains and walls",
+      engine="model.E"),
+    F("contact.A", float, 0.01, "s", NON_NEGATIVE, "dissipative constant of the normal force",
+      engine="model.A"),
+    F("contact.kt", float, 100.0, "N m-1", NON_NEGATIVE, "tangential spring stiffness k_t",
+      engine="model.kt"),
+    F("contact.gamma_t", float, 0.1, "kg s-1", NON_NEGATIVE, "tangential damping γ_t",
+      engine="model.gamma_t"),
+    F("contact.mu_s", float, 0.8, "1", NON_NEGATIVE, "static friction coefficient μ_s",
+      engine="model.mu_s"),
     F("contact.mu_d", float, 0.6, "1", NON_NEGATIVE,
-      "dynamic friction coefficient μ_d; must not exceed μ_s"),
+      "dynamic friction coefficient μ_d; must not exceed μ_s", engine="model.mu_d"),
     F("contact.spring", str, "plane", "—", one_of(*SPRING_RULES),
       "the tangential spring's rule (docs/physics.md, \"Readings of the tangential law\"): "
       "\"plane\" (the spring turned into the tangent plane for the contact's whole life), "
       "\"slip_line\" (it keeps only its component along the slip) or \"slip_aligned\" (it "
-      "keeps its length along the slip); grains and walls", added_later=True),
+      "keeps its length along the slip); grains and walls", added_later=True,
+      engine="model.spring"),
     F("contact.regime", str, "hysteretic", "—", one_of(*REGIMES),
       "static/dynamic logic: \"hysteretic\" (a sliding contact slides on while |f0| > μ_d f_n) "
       "or \"eq6\" (the paper's eq. 6 as printed: static whenever |f0| ≤ μ_s f_n); grains and "
-      "walls", added_later=True),
+      "walls", added_later=True, engine="model.regime"),
     # wall (grain–wall contacts; each law parameter defaults to the [contact] value)
     F("wall.E", float, None, "Pa", POSITIVE, "Young's modulus of the walls",
-      default_text="the `[contact]` value"),
+      default_text="the `[contact]` value", engine="model.wall.E"),
     F("wall.A", float, None, "s", NON_NEGATIVE, "dissipative constant of grain–wall contacts",
-      default_text="the `[contact]` value"),
+      default_text="the `[contact]` value", engine="model.wall.A"),
     F("wall.kt", float, None, "N m-1", NON_NEGATIVE, "tangential stiffness of grain–wall contacts",
-      default_text="the `[contact]` value"),
+      default_text="the `[contact]` value", engine="model.wall.kt"),
     F("wall.gamma_t", float, None, "kg s-1", NON_NEGATIVE,
-      "tangential damping of grain–wall contacts", default_text="the `[contact]` value"),
+      "tangential damping of grain–wall contacts", default_text="the `[contact]` value",
+      engine="model.wall.gamma_t"),
     F("wall.mu_s", float, None, "1", NON_NEGATIVE, "static grain–wall friction coefficient",
-      default_text="the `[contact]` value"),
+      default_text="the `[contact]` value", engine="model.wall.mu_s"),
     F("wall.mu_d", float, None, "1", NON_NEGATIVE,
       "dynamic grain–wall friction coefficient; must not exceed the wall's μ_s",
-      default_text="the `[contact]` value"),
+      default_text="the `[contact]` value", engine="model.wall.mu_d"),
     F("wall.spring_memory", float, math.inf, "s", _num("> 0 (inf: no leak)", lambda v: v > 0),
       "memory time T of the wall's tangential spring, dζ/dt = v_t − ζ/T (a diagnostic option; "
       "`inf` is the paper's law: the spring lasts as long as the contact)",
-      default_text="`inf`", allow_inf=True),
+      default_text="`inf`", allow_inf=True, engine="model.wall.spring_memory"),
     F("wall.spring", str, None, "—", one_of(*SPRING_RULES),
       "the spring rule of grain–wall contacts (as `[contact] spring`)",
-      default_text="the `[contact]` value", added_later=True),
+      default_text="the `[contact]` value", added_later=True, engine="model.wall.spring"),
     F("wall.spring_length", float, math.inf, "R",
       _num("> 0 (inf: never forgotten)", lambda v: v > 0),
       "slip length ℓ after which a grain–wall spring is reset to zero (the path ∫|v_t| dt of "
       "its contact point along the wall; a faceted wall's facet size; an option, `inf` is the "
-      "paper's law)", default_text="`inf`", allow_inf=True, added_later=True),
+      "paper's law)", default_text="`inf`", allow_inf=True, added_later=True,
+      engine="model.wall.spring_length"),
     # protocol
-    F("protocol.dt", float, 1e-6, "s", POSITIVE, "integration time step"),
+    F("protocol.dt", float, 1e-6, "s", POSITIVE, "integration time step", engine="dt"),
     F("protocol.integrator", str, "gear4", "—", one_of("gear4", "verlet", "implicit"),
       "time integrator (gear4: the paper's fourth-order Gear predictor–corrector; verlet: "
       "velocity Verlet; implicit: leapfrog with every contact's normal dashpot solved "
       "implicitly, the same physics as gear4 up to dt = 5e-5 s in the convergence test, see the "
-      "README)"),
+      "README)", engine="integrator"),
     F("protocol.dashpot_tolerance", float, TOL_V, "m s-1",
       _num("from {:g} to {:g}".format(*TOL_V_RANGE),
            lambda v: TOL_V_RANGE[0] <= v <= TOL_V_RANGE[1]),
       "implicit integrator only: the dashpot solve (projected Gauss–Seidel) stops when a sweep "
       "moves no velocity by more than this; the error of a velocity is then about a tenth of "
-      "it (a numerical option, see the README)", added_later=True),
+      "it (a numerical option, see the README)", added_later=True, engine="dashpot_tolerance"),
     F("protocol.lattice_spacing", float, 3.5, "R", POSITIVE,
-      "spacing of the initial cubic lattice; at least 2·(1+p)·1.05"),
+      "spacing of the initial cubic lattice; at least 2·(1+p)·1.05", engine="lattice_spacing"),
     F("protocol.settle_time", float, 0.5, "s", NON_NEGATIVE,
-      "settling time with the orifice closed"),
-    F("protocol.duration", float, 10.0, "s", POSITIVE, "flow time after the orifice opens"),
+      "settling time with the orifice closed", engine="settle_time"),
+    F("protocol.duration", float, 10.0, "s", POSITIVE, "flow time after the orifice opens",
+      engine="duration"),
     F("protocol.reinsert_interval", float, 0.1, "s", POSITIVE,
-      "period of reinserting discharged grains on top of the material"),
+      "period of reinserting discharged grains on top of the material", engine="reinsert_interval"),
     F("protocol.reinsertion", str, "uniform", "—", one_of("uniform", "lowest"),
       "where reinserted grains go: uniform (the paper's: random positions uniformly over the "
-      "top surface) or lowest (the lowest of 8 random positions: fills hollows first)"),
+      "top surface) or lowest (the lowest of 8 random positions: fills hollows first)",
+      engine="reinsertion"),
     F("protocol.sample_interval", float, 0.005, "s", POSITIVE,
-      "period of the snapshots that feed the averages; at most `duration`"),
+      "period of the snapshots that feed the averages; at most `duration`",
+      engine="sample_interval"),
     F("protocol.average_start", float, 1.0, "s", NON_NEGATIVE,
-      "start of the averaging window, after opening; less than `duration`"),
+      "start of the averaging window, after opening; less than `duration`", engine="average_start"),
     # bins
-    F("bins.cell_size", float, 2.0, "R", POSITIVE, "cell size of the meridional (r, z) field grid"),
-    F("bins.radial_bin", float, 2.0, "R", POSITIVE, "bin width along ρ (distance from the vertex)"),
+    F("bins.cell_size", float, 2.0, "R", POSITIVE, "cell size of the meridional (r, z) field grid",
+      engine="cell_size"),
+    F("bins.radial_bin", float, 2.0, "R", POSITIVE, "bin width along ρ (distance from the vertex)",
+      engine="radial_bin"),
     F("bins.band_width", float, 2.0, "R", POSITIVE,
-      "width of the centre and wall bands of the profiles"),
+      "width of the centre and wall bands of the profiles", engine="band_width"),
     F("bins.phi_cells", int, 10, "1", _num("≥ 2", lambda v: v >= 2),
       "polar-angle columns of the paper's (ρ, φ) grid from the axis to the wall (column 0: the "
-      "axis profile, the last: the wall profile)"),
+      "axis profile, the last: the wall profile)", engine="phi_cells"),
     F("bins.blocks", int, 10, "1", _num("≥ 2", lambda v: v >= 2),
-      "time blocks of the averaging window (batch-means errors)"),
+      "time blocks of the averaging window (batch-means errors)", engine="n_blocks"),
     # execution (not task parameters; never hashed)
     F("execution.workers", int, 2, "1", _num("≥ 1", lambda v: v >= 1),
       "worker processes of the local cluster (1 thread each); `--workers` overrides"),
@@ -315,6 +340,25 @@ def check_value(f: Field, value: Any) -> tuple[Any, str | None]:
 #: [wall] fields whose value, when not given, is the [contact] field of the same key
 WALL_INHERITED = ("wall.E", "wall.A", "wall.kt", "wall.gamma_t", "wall.mu_s", "wall.mu_d",
                   "wall.spring")
+
+
+def task_value(params: dict, name: str) -> Any:
+    """The value of field ``name`` for a task whose flat parameters are ``params``: its own;
+    else, for a field the task leaves out while it holds its default (``added_later``), the
+    field's default; an inherited ``[wall]`` field unset or absent takes the ``[contact]``
+    value (:data:`WALL_INHERITED`).
+
+    Raises KeyError when a field that every task carries is missing from ``params``."""
+    f = FIELD_BY_NAME[name]
+    if name in params:
+        value = params[name]
+    elif f.added_later:
+        value = f.default
+    else:
+        raise KeyError(f"task parameter {name!r} is missing from the task's parameters")
+    if value is None and name in WALL_INHERITED:
+        return task_value(params, "contact." + f.key)
+    return value
 
 
 def wall_value(p: dict, name: str) -> Any:
@@ -476,18 +520,48 @@ def render_markdown() -> str:
     return "\n".join(lines) + "\n"
 
 
-def replace_between_markers(text: str, rendering: str | None = None) -> str:
-    """Return ``text`` with the part between the schema markers replaced by the rendering."""
-    rendering = render_markdown() if rendering is None else rendering
-    b = text.index(BEGIN_MARKER) + len(BEGIN_MARKER)
-    e = text.index(END_MARKER, b)
+def render_task_parameters() -> str:
+    """The task parameters as a Markdown table (docs/dataset.md): the dotted key, default and
+    unit of the task's dict, the check, and the engine setting each one becomes
+    (:attr:`Field.engine`; lengths in R become metres)."""
+    lines = ["| key | default | unit | check | engine setting (SI) |", "|---|---|---|---|---|"]
+    for f in FIELDS:
+        if f.engine is None:
+            continue
+        check = f.check.text.replace("|", "\\|")
+        if f.added_later:
+            check += " (added later: absent while at its default)"
+        default = ("(derived)" if f.name == "seed"
+                   else f"`contact.{f.key}`" if f.name in WALL_INHERITED
+                   else _fmt_default(f))
+        metres = " × R → m" if f.unit == "R" else ""
+        lines.append(f"| `{f.name}` | {default} | {f.unit} | {check} | "
+                     f"`{f.engine}`{metres} |")
+    return "\n".join(lines) + "\n"
+
+
+def _markers(task: bool) -> tuple[str, str]:
+    return (TASK_BEGIN_MARKER, TASK_END_MARKER) if task else (BEGIN_MARKER, END_MARKER)
+
+
+def replace_between_markers(text: str, rendering: str | None = None, *,
+                            task: bool = False) -> str:
+    """Return ``text`` with the part between the schema markers (``task``: the
+    task-parameter markers) replaced by the rendering."""
+    if rendering is None:
+        rendering = render_task_parameters() if task else render_markdown()
+    begin, end = _markers(task)
+    b = text.index(begin) + len(begin)
+    e = text.index(end, b)
     return text[:b] + "\n" + rendering + text[e:]
 
 
-def between_markers(text: str) -> str:
-    """The text between the schema markers, without the newline after the begin marker."""
-    b = text.index(BEGIN_MARKER) + len(BEGIN_MARKER)
-    e = text.index(END_MARKER, b)
+def between_markers(text: str, *, task: bool = False) -> str:
+    """The text between the schema markers (``task``: the task-parameter markers), without
+    the newline after the begin marker."""
+    begin, end = _markers(task)
+    b = text.index(begin) + len(begin)
+    e = text.index(end, b)
     inner = text[b:e]
     return inner[1:] if inner.startswith("\n") else inner
 
@@ -499,14 +573,19 @@ def _main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m workflow.study.schema",
         description="print the study-field table, or rewrite it between the schema markers "
-                    "of the given Markdown files")
+                    "(and the task-parameter table between its markers) of the given Markdown "
+                    "files")
     ap.add_argument("files", nargs="*", type=pathlib.Path)
     args = ap.parse_args(argv)
     if not args.files:
         print(render_markdown(), end="")
         return 0
     for p in args.files:
-        p.write_text(replace_between_markers(p.read_text(encoding="utf-8")), encoding="utf-8")
+        text = p.read_text(encoding="utf-8")
+        for task in (False, True):
+            if _markers(task)[0] in text:
+                text = replace_between_markers(text, task=task)
+        p.write_text(text, encoding="utf-8")
         print(f"updated {p}")
     return 0
 
