@@ -1,48 +1,37 @@
-"""Checkpoints of a :class:`sim.hopper.HopperRun`: its whole state in one ``.npz`` file,
-written atomically (:func:`sim.atomic.atomic_write`), read back bit for bit.
+"""Checkpoint files: a run's state dict of named arrays in one ``.npz`` file, written
+atomically (:func:`sim.atomic.atomic_write`) and read back bit for bit.
 
-The file holds the named arrays of :meth:`sim.hopper.HopperRun.state_dict` (which says what
-they are), one ``.npz`` entry each; this module knows none of them.
+The state dict is :meth:`sim.hopper.HopperRun.state_dict` (which says what the arrays are);
+this module knows none of them, and nothing of the run: it works on the dict alone.
 """
 from __future__ import annotations
 
 import os
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .atomic import atomic_write
 
-if TYPE_CHECKING:                       # sim.hopper imports this module
-    from .hopper import HopperRun
-
-__all__ = ["save_checkpoint", "load_checkpoint"]
+__all__ = ["write_state", "read_state"]
 
 
-def save_checkpoint(run: "HopperRun", path: str | os.PathLike, wall_s: float = 0.0) -> None:
-    """Write the whole state of ``run`` to ``path`` atomically.
+def write_state(state: dict[str, np.ndarray], path: str | os.PathLike) -> None:
+    """Write the named arrays ``state`` to ``path`` atomically, one ``.npz`` entry each.
 
     Parameters
     ----------
-    run : HopperRun
+    state : dict of str to numpy.ndarray
+        The arrays (any shapes and dtypes that ``.npz`` stores without pickling).
     path : path-like
-        The checkpoint file.  On a failed write it keeps its previous
-        content and no temporary file is left; the error propagates.
-    wall_s : float
-        Wall seconds of this session of the run, added to those before it, s.
+        The checkpoint file. On a failed write it keeps its previous content and no
+        temporary file is left; the error propagates.
     """
-    state = run.state_dict(wall_s)
     with atomic_write(path) as fh:
         np.savez(fh, **state)
 
 
-def load_checkpoint(run: "HopperRun", path: str | os.PathLike) -> None:
-    """Restore the state of ``run`` (built from the same configuration) from ``path``.
-
-    Raises
-    ------
-    ValueError
-        The checkpoint belongs to other parameters (its fingerprint differs).
-    """
+def read_state(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """The named arrays of the checkpoint file ``path``, as :func:`write_state` wrote them
+    (no pickled objects are read)."""
     with np.load(path, allow_pickle=False) as z:
-        run.load_state_dict({k: z[k] for k in z.files}, source=f"checkpoint {path}")
+        return {k: z[k] for k in z.files}

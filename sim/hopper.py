@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .checkpoint import load_checkpoint, save_checkpoint
+from .checkpoint import read_state, write_state
 from .hopper_config import MIN_LATTICE_SPACING, HopperConfig  # noqa: F401 (public here too)
 from .errors import SimulationError
 from .hopper_setup import bin_edges, hopper_geometry, hopper_walls, lattice_fill
@@ -131,7 +131,7 @@ class HopperRun:
         self._build(skin, threads)
         self.resumed = False
         if self.checkpoint_path and os.path.exists(self.checkpoint_path):
-            load_checkpoint(self, self.checkpoint_path)
+            self.load_checkpoint(self.checkpoint_path)
             self.resumed = True
 
     # ---------------------------------------------------------------- set-up
@@ -490,5 +490,12 @@ class HopperRun:
         self.wall_time_before = meta["wall_time"]
 
     def save_checkpoint(self, path, wall_s=0.0):
-        """Write the whole state to ``path`` atomically (:func:`sim.checkpoint.save_checkpoint`)."""
-        save_checkpoint(self, path, wall_s)
+        """Write the whole state (:meth:`state_dict`) to ``path`` atomically
+        (:func:`sim.checkpoint.write_state`); ``wall_s``: wall seconds of this session of the
+        run, added to those before it."""
+        write_state(self.state_dict(wall_s), path)
+
+    def load_checkpoint(self, path):
+        """Restore the state from the checkpoint ``path`` (:func:`sim.checkpoint.read_state`)
+        of a run of the same configuration; ValueError when its fingerprint differs."""
+        self.load_state_dict(read_state(path), source=f"checkpoint {path}")

@@ -8,15 +8,11 @@ Pure functions of the configuration (and of the cone's height, which the lattice
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
-
 import numpy as np
 
+from .hopper_config import HopperConfig
 from .reinsertion import HopperGeometry, clear_radius
 from .walls import Cone, Cylinder, Disk, SiloBottom
-
-if TYPE_CHECKING:                       # sim.hopper imports this module
-    from .hopper import HopperConfig
 
 __all__ = ["HEADROOM", "lattice_fill", "hopper_walls", "hopper_geometry",
            "bin_edges"]

@@ -8,7 +8,7 @@ import pytest
 
 import sim.atomic
 from sim.atomic import atomic_write
-from sim.checkpoint import load_checkpoint, save_checkpoint
+from sim.checkpoint import read_state, write_state
 from sim.hopper import HopperConfig, HopperRun
 
 R = 0.005
@@ -86,16 +86,16 @@ def test_failed_checkpoint_write_leaves_no_file(tmp_path, monkeypatch):
 def test_checkpoint_full_disk_at_fsync_keeps_the_previous_one(tmp_path, monkeypatch):
     run = tiny_run()
     ckpt = tmp_path / "x.ckpt"
-    save_checkpoint(run, ckpt)
+    run.save_checkpoint(ckpt)
     before = ckpt.read_bytes()
     run.sim.run(50)
     monkeypatch.setattr(sim.atomic.os, "fsync", _full)
     with pytest.raises(OSError, match="No space left"):
-        save_checkpoint(run, ckpt, wall_s=1.0)
+        run.save_checkpoint(ckpt, wall_s=1.0)
     assert ckpt.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["x.ckpt"]
     fresh = tiny_run()
-    load_checkpoint(fresh, ckpt)                      # still a valid checkpoint: of step 0
+    fresh.load_checkpoint(ckpt)                      # still a valid checkpoint: of step 0
     assert fresh.sim.step == 0
 
 
@@ -105,16 +105,33 @@ def test_checkpoint_round_trip(tmp_path):
     run.discharged, run.crossed, run.n_reinserted = 0.25, 3, 2
     run.series["time"].append(0.001)
     ckpt = tmp_path / "x.ckpt"
-    save_checkpoint(run, ckpt, wall_s=2.5)
+    run.save_checkpoint(ckpt, wall_s=2.5)
     with np.load(ckpt) as z:                          # the file format
         assert {"meta", "above"} <= set(z.files)
         assert any(k.startswith("sim__") for k in z.files)
         assert any(k.startswith("acc__") for k in z.files)
     other = tiny_run()
-    load_checkpoint(other, ckpt)
+    other.load_checkpoint(ckpt)
     assert other.sim.step == run.sim.step
     assert np.array_equal(other.sim.position, run.sim.position)
     assert np.array_equal(other.sim.velocity, run.sim.velocity)
     assert (other.discharged, other.crossed, other.n_reinserted) == (0.25, 3, 2)
     assert other.series["time"] == [0.001] and other.wall_time_before == 2.5
     assert other.rng.bit_generator.state == run.rng.bit_generator.state
+
+
+def test_state_round_trip_keeps_every_array_and_dtype(tmp_path):
+    """sim.checkpoint works on the dict alone: names, shapes, dtypes and bits come back."""
+    state = {"a": np.arange(6, dtype=np.int32).reshape(2, 3),
+             "b": np.array([np.pi, -0.0, np.inf]), "c": np.array("text"), "e": np.zeros(0)}
+    path = tmp_path / "s.ckpt"
+    write_state(state, path)
+    back = read_state(path)
+    assert set(back) == set(state)
+    for k, v in state.items():
+        assert back[k].dtype == v.dtype and back[k].shape == v.shape
+        assert back[k].tobytes() == v.tobytes()
+    with open(path, "wb") as fh:                          # a file with a pickled object
+        np.savez(fh, x=np.array([{"a": 1}], dtype=object))
+    with pytest.raises(ValueError, match="pickle"):       # is refused
+        read_state(path)
