@@ -90,7 +90,7 @@ def replay(problems, lists, tol=dk.TOL_V):
     in the stepper the force pass writes it) and then times the stepper's solve on it
     (:func:`sim.kernels.dissipation.solve_list`: the warm start, the sweeps, the store)."""
     t, sweeps, err = 0.0, [], 0.0
-    for (args, v_end, n), (dp_ij, dp_f, dp_sec, chg, rows) in zip(problems, lists):
+    for (args, v_end, _n), (dp_ij, dp_f, dp_sec, chg, rows) in zip(problems, lists):
         pos, vel, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam0, wlam0 = args
         for timed in (False, True):   # untimed first: the caches as warm as in the stepper
             v, lam, wlam = vel.copy(), lam0.copy(), wlam0.copy()

@@ -15,7 +15,8 @@ from scipy.spatial import cKDTree
 
 from .errors import SimulationError
 
-__all__ = ["REINSERTION_CANDIDATES", "HopperGeometry", "clear_radius", "ReinsertionError", "reinsert_positions"]
+__all__ = ["REINSERTION_CANDIDATES", "HopperGeometry", "clear_radius", "ReinsertionError",
+           "reinsert_positions"]
 
 #: reinsertion rules → random candidate positions per reinserted grain (the lowest local
 #: surface among them wins): "uniform" is the paper's (one random position on the top
@@ -148,7 +149,7 @@ def reinsert_positions(position: np.ndarray, radius: np.ndarray, geometry: Hoppe
     rmax = g.r_max
     placed = np.empty((0, 3))
     for i in gone:
-        for attempt in range(MAX_ATTEMPTS):
+        for _attempt in range(MAX_ATTEMPTS):
             z_ref = min(top, g.height - 3 * rmax)
             r_allowed = max(float(g.inner_radius(z_ref)), 0.0)
             rr = r_allowed * np.sqrt(rng.uniform(size=ncand))

@@ -404,8 +404,8 @@ class Simulation:
         return self.state.nbytes()
 
     def stats(self, reset=False):
-        """The engine's bookkeeping: rebuilds, list entries and capacity, buffer sizes, contacts, memory
-        and (implicit integrator) dashpot sweeps, as a :class:`sim.state.EngineStats`;
+        """The engine's bookkeeping: rebuilds, list entries and capacity, buffer sizes, contacts,
+        memory and (implicit integrator) dashpot sweeps, as a :class:`sim.state.EngineStats`;
         ``reset`` restarts the sweep count."""
         return self.state.stats(reset)
 

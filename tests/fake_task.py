@@ -54,7 +54,8 @@ def make_dataset(params: dict, coords: dict | None, extra_attrs: dict | None = N
     }
     ds = xr.Dataset(
         {k: xr.Variable(d, a, attrs) for k, (d, a, attrs) in data.items()},
-        coords={"block": np.arange(n_block), "rho": ("rho", rho, {"units": "m", "bounds": "rho_bnds"}),
+        coords={"block": np.arange(n_block),
+                "rho": ("rho", rho, {"units": "m", "bounds": "rho_bnds"}),
                 "r": ("r", r, {"units": "m", "bounds": "r_bnds"}),
                 "z": ("z", z, {"units": "m", "bounds": "z_bnds"}),
                 "component": COMPONENTS, "time": ("time", t, {"units": "s"})})

@@ -42,7 +42,8 @@ def test_partial_study_merges_into_a_cube_with_missing_marked(tmp_path, make_stu
     for t in tasks:
         v = cube["center_sum_v"].sel(D=t.coords["D"], alpha=t.coords["alpha"])
         if t is tasks[2]:
-            assert np.isnan(v).all() and np.isnan(cube["discharged_mass"].sel(D=8.0, alpha=60.0)).all()
+            assert np.isnan(v).all() and np.isnan(
+                cube["discharged_mass"].sel(D=8.0, alpha=60.0)).all()
         else:
             assert float(v.isel(block=0, rho=0, component=0)) == fake_task.expected_value(t.params)
     assert cube["rho_bnds"].dims == ("rho", "nv")          # bounds are not spread over the grid

@@ -146,7 +146,8 @@ def test_progress_messages_reach_the_client_while_tasks_run(tmp_path, make_study
         msgs = [m for m in seen if m["task"] == t.name]
         assert msgs[0]["phase"] == "started" and msgs[-1]["phase"] == "finished"
         flow = [m for m in msgs if m["phase"] == "flow"]
-        assert flow and {"task", "sim_time", "total_time", "phase", "wall_s", "worker"} <= set(flow[0])
+        assert flow and ({"task", "sim_time", "total_time", "phase", "wall_s", "worker"}
+                         <= set(flow[0]))
         assert flow[0]["total_time"] == pytest.approx(0.07)
     assert r.events >= len(seen) > 8
 

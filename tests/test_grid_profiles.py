@@ -138,7 +138,6 @@ def test_halves_pool_each_half_of_the_blocks_over_the_whole_runs_window():
     error."""
     from workflow.analysis.convergence import halves
     ds, w = _drifting_wall()
-    B = len(w)
     first, second, times = halves(ds, 0.02, 0.1)
     assert np.allclose(first["I_MF"].sel(profile="grid"), 0.45)
     assert np.allclose(second["I_MF"].sel(profile="grid"), 0.7)

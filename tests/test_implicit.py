@@ -185,7 +185,7 @@ def test_solve_is_the_linear_solve_without_clamps():
     n = len(v_free)
     mvec = np.repeat(1.0 / c["gp"][:, 1], 3)
     Cmat = np.zeros((3 * n, 3 * n))
-    for i, j, nn, ck, fel, _ in _contacts(c):
+    for i, j, nn, ck, _fel, _ in _contacts(c):
         u_row = np.zeros(3 * n)
         u_row[3 * i:3 * i + 3] = nn
         u_row[3 * j:3 * j + 3] = -nn

@@ -6,7 +6,6 @@ here against geometry and hand computations: the density regions' volumes, the w
 at the orifice plane, the silo's variables from a short run, and the study's tables.
 """
 import math
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -17,7 +16,7 @@ import xarray as xr
 
 from sim.hopper import HopperConfig, HopperRun
 from workflow import analysis
-from workflow.analysis import coordinate, density
+from workflow.analysis import density
 from workflow.analysis.window import WINDOW_SKIP_BINS
 from workflow.run.task import result_to_dataset
 from workflow.run.taskfile import check_task_file
@@ -167,7 +166,6 @@ def test_the_silo_variables_on_a_synthetic_funnel(silo_run):
     r = internal["r"].values
     cells = internal["speed_field"].copy()
     r_edges = analysis.params._edges(internal, "r")
-    z_edges = analysis.params._edges(internal, "z")
     rc = 0.02
     speed = np.where(r[:, None] < rc, 0.5, 0.0) * np.ones(cells.shape)
     internal["speed_field"] = cells.copy(data=speed)

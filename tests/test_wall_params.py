@@ -110,7 +110,7 @@ def test_wall_spring_memory_against_solve_ivp():
         kt, gt = model.kt, model.gamma_t
         leak = 0.0 if math.isinf(T) else 1.0 / T
 
-        def rhs(t, y):
+        def rhs(t, y, kt=kt, gt=gt, leak=leak):
             x, v, z = y
             return [v, (-kt * z - gt * v) / MASS, v - leak * z]
 

@@ -4,15 +4,16 @@ read from the I_LMF(rho) profile, and Jenike's theoretical mass-flow boundary fo
 Regime rule (:func:`ilmf_regime`, on the I_LMF profile over the rho window; thresholds are the
 module constants; the codes are those of :class:`~.regime.Regime`):
 
-* **funnel flow** (``Regime.FUNNEL_FLOW``): somewhere in the window the wall is nearly stagnant: the running
-  mean of I_LMF over 3 consecutive bins drops below ``FUNNEL_ILMF`` = 0.3 (the threshold of the
-  classic criterion, applied locally);
+* **funnel flow** (``Regime.FUNNEL_FLOW``): somewhere in the window the wall is nearly stagnant:
+  the running mean of I_LMF over 3 consecutive bins drops below ``FUNNEL_ILMF`` = 0.3 (the
+  threshold of the classic criterion, applied locally);
 * **mass flow** (``Regime.MASS_FLOW``): the wall keeps up with the axis at the top of the window,
   ``I_LMF_top >= MASS_ILMF`` = 0.8, and I_LMF does not fall up the hopper
   (``I_LMF_top >= I_LMF_low - RISE_TOLERANCE``): the paper's "increasing with rho ... close to
   unity";
-* **funnel-flow precursor** (``Regime.FUNNEL_FLOW_PRECURSOR``): neither: no stagnant wall, but a wall velocity that stays
-  well below the axis velocity (the paper's D = 24R: flat near 0.65) or falls up the hopper;
+* **funnel-flow precursor** (``Regime.FUNNEL_FLOW_PRECURSOR``): neither: no stagnant wall, but a
+  wall velocity that stays well below the axis velocity (the paper's D = 24R: flat near 0.65) or
+  falls up the hopper;
 * undetermined (``Regime.UNDETERMINED``): fewer than 3 bins with both profiles in the window.
 
 Jenike's boundary (:func:`jenike_half_angle`) is the closed-form approximation of his radial

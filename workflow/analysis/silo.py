@@ -128,7 +128,8 @@ def stagnant_zone(speed, count, r_edges, z_edges, z_o: float, rs: float,
 
 def silo_variables(ds: xr.Dataset, fraction: float = DEFAULT_STAGNANT_FRACTION,
                    level: float = DEFAULT_TRANSITION_LEVEL) -> xr.Dataset:
-    """The silo's own variables (module docstring) of a silo's derived dataset (needs ``speed_field``, ``n_field`` and ``I_LMF``; parts that are missing give NaN).
+    """The silo's own variables (module docstring) of a silo's derived dataset (needs
+    ``speed_field``, ``n_field`` and ``I_LMF``; parts that are missing give NaN).
 
     Parameters
     ----------

@@ -333,8 +333,9 @@ def design_chart_table(cube: xr.Dataset) -> tuple[list[dict], str] | None:
 
 
 def silo_table(ds: xr.Dataset) -> tuple[list[dict], str]:
-    """Rows and Markdown of a silo's funnel-flow measures: the stagnant zone's fraction and boundary angle, the transition height of I_LMF (the paper's grid
-    profiles), I_MF with its regime and the flow rate."""
+    """Rows and Markdown of a silo's funnel-flow measures: the stagnant zone's fraction and
+    boundary angle, the transition height of I_LMF (the paper's grid profiles), I_MF with its
+    regime and the flow rate."""
     from . import funnel
     grid = analysis.grid_dims(ds[["stagnant_fraction"]])
     sel = {analysis.PROFILE: "grid"} if analysis.PROFILE in ds.dims else {}

@@ -3,8 +3,9 @@
 Each task file carries its swept parameters as length-1 dimension coordinates (``D``,
 ``alpha``, dotted names, ``replica``), so :func:`xarray.combine_by_coords` lays the tasks out
 on the grid; the tied keys of ``[grid.zip]`` after the first are length-1 non-index
-coordinates along the zip's dimension, so they come out as coordinates along it.  A partial study merges what exists: missing tasks become NaN and the integer
-variable ``task_done`` (over the grid dimensions) says which points are real.  Then
+coordinates along the zip's dimension, so they come out as coordinates along it.  A partial
+study merges what exists: missing tasks become NaN and the integer variable ``task_done``
+(over the grid dimensions) says which points are real.  Then
 :func:`workflow.analysis.derive` adds the user-facing variables, and the cube is written
 atomically (:mod:`sim.atomic`: a temporary file in the same folder, fsync, ``os.replace``).
 Opening it needs only xarray: ``xarray.open_dataset("outputs/paper/cube.nc")``.

@@ -70,8 +70,9 @@ def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
     """Figures 3 and 4: (a) v_c solid, v_w dashed vs rho (log-log), (b) I_LMF vs rho.
     Raises :class:`NotDrawn` when no curve has a positive centre and wall speed.
 
-    A silo's (:func:`analysis.coordinate.is_silo`) along its height above the orifice, on a linear axis: its speeds do not fall as a power of the height
-    (they level off in the cylinder), so (a) is semi-log and (b) linear.
+    A silo's (:func:`analysis.coordinate.is_silo`) along its height above the orifice, on a
+    linear axis: its speeds do not fall as a power of the height (they level off in the
+    cylinder), so (a) is semi-log and (b) linear.
 
     Parameters
     ----------

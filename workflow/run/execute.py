@@ -141,7 +141,8 @@ def _execute_task(task_fn: Callable, params: dict, task_dir: str, name: str, top
     except (ImportError, ValueError):   # not on a worker (direct call): progress goes nowhere
         worker, address = None, "local"
     t0 = time.time()
-    total = float(params.get("protocol.settle_time", 0.0)) + float(params.get("protocol.duration", 0.0))
+    total = (float(params.get("protocol.settle_time", 0.0))
+             + float(params.get("protocol.duration", 0.0)))
 
     def progress(msg: dict) -> None:
         try:
@@ -370,8 +371,8 @@ def run_study(study: Study, output: str | os.PathLike = "outputs", *,
     another run holds it; ``command`` is recorded in it, default ``sys.argv``); with the lock
     held, the temporary files of interrupted writes whose writer is gone are removed
     (:func:`workflow.run.outdir.remove_stale_temporaries`).  Pass
-    ``lock=False`` when the caller holds the lock already.  A task file that fails :func:`check_task_file` is
-    moved aside and its task rerun.
+    ``lock=False`` when the caller holds the lock already.  A task file that fails
+    :func:`check_task_file` is moved aside and its task rerun.
     """
     sdir = prepare_study_dir(study_dir(study, output))
     kwargs = dict(workers=workers, scheduler=scheduler, force=force, task_fn=task_fn,

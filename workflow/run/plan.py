@@ -255,8 +255,8 @@ def _step_warnings(rows: list[PlanRow]) -> list[str]:
 def format_plan(study: Study, output: str | os.PathLike = "outputs",
                 workers: int | None = None) -> str:
     """The text of ``hopper plan``: a header (task counts by state, the lock, the step
-    warnings (:func:`_step_warnings`), the throughput of each integrator and step, and which bench record gave it), the table of
-    :func:`plan` and the total still to run.
+    warnings (:func:`_step_warnings`), the throughput of each integrator and step, and which
+    bench record gave it), the table of :func:`plan` and the total still to run.
 
     Parameters
     ----------
@@ -286,7 +286,8 @@ def format_plan(study: Study, output: str | os.PathLike = "outputs",
     todo = [r for r in rows if r.state != "done"]
     tot_steps = sum(r.particle_steps for r in todo)
     tot_wall = sum(r.wall_s for r in todo)
-    tail = (f"\nto run: {len(todo)} tasks, {tot_steps:.3g} particle-steps, {format_seconds(tot_wall)} "
-            f"of task time, about {format_seconds(tot_wall / max(1, min(workers, len(todo) or 1)))} "
+    tail = (f"\nto run: {len(todo)} tasks, {tot_steps:.3g} particle-steps, "
+            f"{format_seconds(tot_wall)} of task time, about "
+            f"{format_seconds(tot_wall / max(1, min(workers, len(todo) or 1)))} "
             f"on {workers} worker{'s' * (workers != 1)} (partial tasks counted in full)")
     return head + body + tail

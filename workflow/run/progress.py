@@ -143,7 +143,8 @@ class ProgressBoard:
                 st, tt = m.get("sim_time"), m.get("total_time")
                 short = name.rsplit("-", 1)[0]
                 if isinstance(st, (int, float)) and isinstance(tt, (int, float)):
-                    run.append(f"{short} {m.get('phase', '')} {st:.3g}/{tt:.3g} s".replace("  ", " "))
+                    run.append(f"{short} {m.get('phase', '')} {st:.3g}/{tt:.3g} s"
+                               .replace("  ", " "))
                 else:
                     run.append(f"{short} {m.get('phase', '')}".strip())
         text = "[hopper] " + ", ".join(parts)

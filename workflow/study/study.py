@@ -44,7 +44,8 @@ from . import schema
 from .schema import FIELD_BY_NAME, FIELDS, GRID_SHORTHANDS, SECTIONS, TOP_LEVEL
 
 __all__ = [
-    "HopperError", "StudyError", "RunError", "Study", "Task", "load_study", "parse_study", "canonical_json", "param_hash",
+    "HopperError", "StudyError", "RunError", "Study", "Task", "load_study", "parse_study",
+    "canonical_json", "param_hash",
     "derive_seed", "task_name", "task_count", "grid_points", "dim_name", "write_resolved",
     "TASK_PARAMETERS",
 ]
@@ -52,7 +53,8 @@ __all__ = [
 #: the task-parameter fields, in schema order (the keys of a task's params, plus "seed")
 TASK_PARAMETERS: tuple[str, ...] = tuple(f.name for f in FIELDS if f.is_task_parameter)
 #: task parameters left out of a task's parameters while they hold their default
-ADDED_LATER: tuple[str, ...] = tuple(f.name for f in FIELDS if f.is_task_parameter and f.added_later)
+ADDED_LATER: tuple[str, ...] = tuple(f.name for f in FIELDS
+                                     if f.is_task_parameter and f.added_later)
 _DIM_OF_FIELD = {v: k for k, v in GRID_SHORTHANDS.items()}
 
 
