@@ -99,7 +99,8 @@ def test_the_density_regions_of_a_flat_silo_are_annuli():
          "r_frac_bnds": (("r_frac", "nv"), np.stack([frac[:-1], frac[1:]], axis=1))},
         coords={"height": h, "r_frac": 0.5 * (frac[:-1] + frac[1:])},
         attrs={"hopper.shape": "silo", "hopper.D": 8.0, "hopper.alpha": 0.0,
-               "hopper.silo_diameter": 2 * rs / R, "grains.radius": R})
+               "hopper.silo_diameter": 2 * rs / R, "grains.radius": R,
+               "grains.polydispersity": 0.0})    # the wall's cut is then one radius R
     vol = density.region_volumes(ds)
     k = density.DENSITY_COLUMNS
     np.testing.assert_allclose(vol["center"].values, math.pi * rs ** 2 * frac[k] ** 2 * dh,
@@ -124,6 +125,7 @@ def test_the_conical_bottom_regions_follow_the_cone_then_the_cylinder():
                     coords={"height": h},
                     attrs={"hopper.shape": "silo", "hopper.D": 8.0, "hopper.alpha": 45.0,
                            "hopper.silo_diameter": 2 * rs / R, "grains.radius": R,
+                           "grains.polydispersity": 0.0,  # the walls' cut: one radius R
                            "bins.band_width": 1e6})     # bands wider than the silo: all of it
 
     top = rs - R
