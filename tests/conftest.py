@@ -27,6 +27,27 @@ os.environ["PYTHONPATH"] = os.pathsep.join(
 
 
 @pytest.fixture(scope="session")
+def tiny_outputs(tmp_path_factory):
+    """``hopper run studies/tiny.toml`` with the real engine, once per test session:
+    ``(the study's output folder, the exit code)``. Tests that change the folder work on a
+    copy (:func:`copy_tiny_outputs`)."""
+    from workflow.cli import main
+
+    out = tmp_path_factory.mktemp("tiny-outputs")
+    rc = main(["run", str(ROOT / "studies" / "tiny.toml"), "--output", str(out),
+               "--workers", "2"])
+    return out / "tiny", rc
+
+
+def copy_tiny_outputs(tiny_outputs, where: Path) -> Path:
+    """A copy of the shared tiny run's output folder under ``where``: ``where/tiny``."""
+    import shutil
+
+    root, _ = tiny_outputs
+    return Path(shutil.copytree(root, where / "tiny", symlinks=True))
+
+
+@pytest.fixture(scope="session")
 def dask_client():
     """One LocalCluster (2 processes x 1 thread) shared by the execution tests."""
     from distributed import Client, LocalCluster

@@ -7,16 +7,16 @@ import xarray as xr
 
 import workflow  # noqa: F401  (registers the accessor)
 from workflow.cli import main
+from conftest import copy_tiny_outputs
 
 STUDY = "studies/tiny.toml"
 pytestmark = pytest.mark.slow         # the real engine through dask: about 20 s
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("outputs")
-    rc = main(["run", STUDY, "--output", str(out), "--workers", "2"])
-    return out / "tiny", rc
+def tiny_run(tiny_outputs, tmp_path_factory):
+    """A copy of the session's tiny run (conftest.tiny_outputs): these tests run it again."""
+    return copy_tiny_outputs(tiny_outputs, tmp_path_factory.mktemp("outputs")), tiny_outputs[1]
 
 
 def test_run_produces_cube_tables_and_figures(tiny_run):

@@ -15,6 +15,7 @@ import matplotlib
 import pytest
 
 import fake_task
+from conftest import copy_tiny_outputs
 from workflow.cli import main
 from workflow.report import build_report, write_report
 from workflow.report.markdown import to_html
@@ -120,14 +121,14 @@ def test_a_report_of_a_study_not_run_says_what_is_missing(tmp_path, make_study):
 
 
 @pytest.mark.slow
-def test_hopper_run_writes_the_report_of_the_tiny_study(tmp_path):
+def test_hopper_run_writes_the_report_of_the_tiny_study(tmp_path, tiny_outputs):
     """The real engine, end to end: `hopper run` ends with report.html, and `hopper report`
     writes the same page again; every table and figure of the run is on it, with each task's
     commit, integrator and rate."""
     study = ROOT / "studies" / "tiny.toml"
-    out = tmp_path / "out"
-    assert main(["run", str(study), "--output", str(out)]) == 0
-    sdir = out / "tiny"
+    assert tiny_outputs[1] == 0
+    sdir = copy_tiny_outputs(tiny_outputs, tmp_path / "out")
+    out = sdir.parent
     page = check_page((sdir / "report.html").read_text(), sdir)
     assert len(page.images) >= 4 and page.tables >= 4      # tasks, exponents, imf, flow_rate
     assert "gear4" in page.cells and page.cells.count("done") == 4

@@ -81,6 +81,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = study_cmd("analyze", "write and print the tables (exponents, I_MF, flow rates) from "
                              "the cube")
+    p.add_argument("--compact", metavar="PATH", type=Path,
+                   help="also write the compact cube to PATH (.nc): the derived variables "
+                        "without the raw per-block sums and grain snapshots, compressed, to "
+                        "commit or send (docs/running.md, \"The compact cube\"); a file "
+                        "there that is not a compact cube is never replaced")
     p.set_defaults(func=_cmd_analyze)
 
     p = study_cmd("plot", "draw the figures from the cube")
@@ -230,8 +235,37 @@ def _run_locked(study, args) -> int:
 
 def _cmd_analyze(args) -> int:
     study = load_study(args.study)
-    _tables(_cube(study, args.output), Path(args.output) / study.name)
+    cube = _cube(study, args.output)
+    if args.compact is not None:
+        _check_compact_target(args.compact)
+    _tables(cube, Path(args.output) / study.name)
+    if args.compact is not None:
+        from .data.compact import write_compact
+
+        path = write_compact(cube, args.compact)
+        print(f"[hopper] compact cube {path} ({path.stat().st_size / 1e6:.2f} MB)")
     return 0
+
+
+def _check_compact_target(path: Path) -> None:
+    """Refuse a ``--compact`` path that is not a NetCDF name, or that holds a file other
+    than a compact cube (a user's file is never replaced)."""
+    from .data.compact import COMPACT_ATTR
+
+    if path.suffix != ".nc":
+        raise HopperError(str(path), "--compact", "expected a NetCDF path ending in .nc")
+    if not path.exists():
+        return
+    try:
+        import xarray as xr
+
+        with xr.open_dataset(path) as old:
+            ours = COMPACT_ATTR in old.attrs
+    except (OSError, ValueError):
+        ours = False
+    if not ours:
+        raise HopperError(str(path), "--compact", "exists and is not a compact cube of hopperflow; "
+                         "expected a new path (it is never replaced)")
 
 
 def _cmd_plot(args) -> int:

@@ -88,7 +88,8 @@ def flow_rate(ds: xr.Dataset) -> xr.Dataset:
 
     The window is ``time >= protocol.average_start`` (coordinate or attribute), else the
     second half of each series; the error is by batch means over as many batches as the
-    dataset has blocks (see :func:`fit_flow_rate`).
+    dataset has blocks (see :func:`fit_flow_rate`): its ``block`` dimension, else its
+    ``bins.blocks`` (a compact cube), else :data:`DEFAULT_FLOW_BLOCKS`.
 
     Returns
     -------
@@ -100,7 +101,7 @@ def flow_rate(ds: xr.Dataset) -> xr.Dataset:
         rate, err = _grid_nan(ds), _grid_nan(ds)
     else:
         start = parameter(ds, "protocol.average_start")
-        blocks = ds.sizes.get(BLOCK, DEFAULT_FLOW_BLOCKS)
+        blocks = ds.sizes.get(BLOCK) or int(parameter(ds, "bins.blocks", DEFAULT_FLOW_BLOCKS))
         rate, err = xr.apply_ufunc(
             fit_flow_rate, ds["time"].astype(float), ds["discharged_mass"], start,
             kwargs={"n_blocks": blocks}, input_core_dims=[["time"], ["time"], []],

@@ -103,5 +103,14 @@ class HopperAccessor:
         return self._stored(["speed_field"])["speed_field"]
 
     def pool(self, dim: str = "replica") -> xr.Dataset:
-        """Replicas (or another grid dim) pooled into blocks (:func:`analysis.pool`)."""
+        """Replicas (or another grid dim) pooled into blocks (:func:`analysis.pool`).
+
+        Needs the raw per-block sums: on a compact cube (:mod:`workflow.data.compact`) it
+        raises :class:`~workflow.data.compact.CompactCubeError`."""
+        from .compact import CompactCubeError, is_compact
+
+        if is_compact(self._ds) and dim in self._ds.dims:
+            raise CompactCubeError(
+                f"pooling {dim!r} needs the raw per-block sums, which a compact cube leaves "
+                "out: open the study's full cube (outputs/<study>/cube.nc) instead")
         return analysis.pool(self._ds, dim)
