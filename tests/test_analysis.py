@@ -279,6 +279,31 @@ def test_imf_error_and_regime_flag():
     assert list(f["mass_flow"].attrs["flag_values"]) == [-1, 0, 1]
 
 
+def test_imf_error_from_stored_profiles_is_the_propagated_one():
+    """Without raw sums (a derived or compact cube) the I_MF error is propagated from the
+    per-bin errors: (dI/I)^2 = sum over bands of (sqrt(sum e_i^2) / n / <v>)^2, over the bins
+    of the window only; NaN once a bin of the window has no error."""
+    rho = np.linspace(0.02, 0.3, 15)
+    vc, vw = 0.1 * (0.05 / rho) ** 2, 0.07 * (0.05 / rho) ** 2.1
+    ec, ew = 0.05 * vc, 0.03 * vw
+    ec[-1] = np.nan                                  # outside the window: no effect
+    ds = xr.Dataset({"v_center": ("rho", vc), "v_wall": ("rho", vw),
+                     "v_center_err": ("rho", ec), "v_wall_err": ("rho", ew)},
+                    coords={"rho": rho})
+    lo, hi = 0.05, 0.2
+    m = analysis.mass_flow_index(ds, lo, hi)
+    inside = (rho >= lo) & (rho <= hi)
+    index = vw[inside].mean() / vc[inside].mean()
+    n = inside.sum()
+    rel = np.hypot(np.sqrt((ec[inside] ** 2).sum()) / n / vc[inside].mean(),
+                   np.sqrt((ew[inside] ** 2).sum()) / n / vw[inside].mean())
+    assert float(m["I_MF"]) == pytest.approx(index, rel=1e-12)
+    assert float(m["I_MF_err"]) == pytest.approx(index * rel, rel=1e-12)
+    assert "propagated" in m["I_MF_err"].attrs["long_name"]
+    ds["v_wall_err"][7] = np.nan                     # inside: the error is unknown
+    assert np.isnan(float(analysis.mass_flow_index(ds, lo, hi)["I_MF_err"]))
+
+
 def test_one_regime_enumeration_codes_the_flag_and_the_tables_words():
     """The mass_flow flag's codes are those of analysis.Regime, its flag_meanings the words
     of the tables; the I_LMF rule's precursor has a code of its own."""

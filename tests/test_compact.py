@@ -68,14 +68,53 @@ def test_the_accessor_gives_the_full_cubes_answers(cubes):
         _same(derived[name].values, full[name].values)
 
 
+def _first_known_run(case) -> tuple[float, float]:
+    """The first run of consecutive bins where both profiles and their errors are known."""
+    known = (case.v_center.notnull() & case.v_wall.notnull() & case.v_center_err.notnull()
+             & case.v_wall_err.notnull()).values
+    rho = case.rho.values
+    if not known.any():
+        return np.nan, np.nan
+    i = int(np.argmax(known))
+    j = i
+    while j + 1 < known.size and known[j + 1]:
+        j += 1
+    return float(rho[i]), float(rho[j])
+
+
 def test_a_window_of_ones_own_gives_the_same_index_with_a_propagated_error(cubes):
+    """A window per case (the tiny beds have no default window): the first run of bins with
+    known errors. I_MF is the full cube's; its error is propagated from the per-bin errors,
+    recomputed here by hand."""
     full, compact, _ = cubes
-    lo = float(full["fit_rho_min"].min())
-    hi = float(full["fit_rho_max"].max())
+    grid = full["task_done"]
+    bounds = np.full(grid.shape + (2,), np.nan)
+    for idx in np.ndindex(grid.shape):
+        sel = {d: grid[d].values[i] for d, i in zip(grid.dims, idx)}
+        bounds[idx] = _first_known_run(compact.sel(sel).sel(profile="grid"))
+    lo = xr.DataArray(bounds[..., 0], dims=grid.dims, coords=grid.coords)
+    hi = xr.DataArray(bounds[..., 1], dims=grid.dims, coords=grid.coords)
     a, b = full.hopper.imf(lo, hi), compact.hopper.imf(lo, hi)
     np.testing.assert_allclose(b["I_MF"], a["I_MF"], rtol=1e-12)
     assert "propagated" in b["I_MF_err"].attrs["long_name"]
     assert "batch means" in a["I_MF_err"].attrs["long_name"]
+    checked = 0
+    for idx in np.ndindex(grid.shape):
+        sel = {d: grid[d].values[i] for d, i in zip(grid.dims, idx)}
+        case = compact.sel(sel).sel(profile="grid")
+        inside = (case.rho >= lo.sel(sel)) & (case.rho <= hi.sel(sel))
+        if int(inside.sum()) < 1:
+            continue
+        rel2 = 0.0
+        for band in ("center", "wall"):
+            v = case[f"v_{band}"].where(inside, drop=True)
+            e = case[f"v_{band}_err"].where(inside, drop=True)
+            rel2 += (np.sqrt(float((e ** 2).sum())) / v.size / float(v.mean())) ** 2
+        want = float(b["I_MF"].sel(sel).sel(profile="grid")) * np.sqrt(rel2)
+        got = float(b["I_MF_err"].sel(sel).sel(profile="grid"))
+        np.testing.assert_allclose(got, want, rtol=1e-10)
+        checked += 1
+    assert checked >= 2
     ea, eb = full.hopper.exponents(lo, hi), compact.hopper.exponents(lo, hi)
     np.testing.assert_allclose(eb["exponent_wall"], ea["exponent_wall"], rtol=1e-9)
 

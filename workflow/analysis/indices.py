@@ -31,7 +31,9 @@ def _imf_blocks(ds: xr.Dataset, mask: xr.DataArray, dim: str) -> xr.DataArray | 
 
 def _imf_propagated(prof: xr.Dataset, both: xr.DataArray, index: xr.DataArray,
                     dim: str) -> xr.DataArray:
-    """I_MF error from per-bin errors, bins and bands taken as independent."""
+    """I_MF error from per-bin errors, bins and bands taken as independent:
+    (δI/I)² = Σ_b (SE(<v_b>)/<v_b>)², SE(<v_b>) = sqrt(Σ_i e_{b,i}²) / n over the n bins of
+    the window; NaN where a bin of the window has no error."""
     parts = []
     for band in BANDS:
         v, e = prof[f"v_{band}"].where(both), prof.get(f"v_{band}_err")
@@ -39,7 +41,9 @@ def _imf_propagated(prof: xr.Dataset, both: xr.DataArray, index: xr.DataArray,
             return xr.full_like(index, np.nan)
         count = both.sum(dim)
         mean = v.mean(dim)
-        se = np.sqrt((e.where(both) ** 2).sum(dim, skipna=False)) / count
+        err = e.where(both)
+        known = (err.notnull() == both).all(dim)        # every bin of the window has one
+        se = (np.sqrt((err ** 2).sum(dim)) / count).where(known)
         parts.append((se / mean) ** 2)
     return np.abs(index) * np.sqrt(parts[0] + parts[1])
 
