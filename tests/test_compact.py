@@ -49,7 +49,7 @@ def test_it_keeps_every_derived_variable_bit_for_bit_and_drops_the_raw_ones(cube
     for name in kept:
         _same(full[name].values, compact[name].values)
         assert compact[name].attrs.get("units") == full[name].attrs.get("units"), name
-    for k, v in full.attrs.items():                 # parameters and provenance
+    for k in full.attrs:                            # parameters and provenance
         assert k in compact.attrs, k
     assert all(r in compact.attrs[COMPACT_ATTR] for r in raw)
     assert path.stat().st_size < 0.5 * full.attrs["_full_size"]
