@@ -91,6 +91,10 @@ class HopperResult:
     particle_steps_per_s: float = 0.0
     steps: int = 0
     resumed: bool = False
+    #: the engine's threads over the run: ``[[t, threads], ...]``, t the simulated time (s
+    #: since the run began, settling included) from which it ran on that many threads; one
+    #: entry when the count never changed (checkpoints and resumes included)
+    thread_log: list = None
 
 
 # -------------------------------------------------------------------- the run
@@ -128,11 +132,13 @@ class HopperRun:
         self.progress = progress
         self.progress_interval = float(progress_interval)
         self.rng = np.random.default_rng(cfg.seed)
+        self.thread_log = []
         self._build(skin, threads)
         self.resumed = False
         if self.checkpoint_path and os.path.exists(self.checkpoint_path):
             self.load_checkpoint(self.checkpoint_path)
             self.resumed = True
+        self._log_threads()
 
     # ---------------------------------------------------------------- set-up
     def _build(self, skin, threads):
@@ -292,7 +298,14 @@ class HopperRun:
         state = self.state_dict()
         self._build(self.skin, threads)
         self.load_state_dict(state)
+        self._log_threads()
         return True
+
+    def _log_threads(self):
+        """Add ``[t, threads]`` to :attr:`thread_log` when the engine's thread count differs
+        from the last one logged (t: simulated s since the run began)."""
+        if not self.thread_log or self.thread_log[-1][1] != self.sim.threads:
+            self.thread_log.append([round(self.sim.step * self.cfg.dt, 12), self.sim.threads])
 
     # ---------------------------------------------------------------- main loop
     @property
@@ -408,7 +421,8 @@ class HopperRun:
                 "settled_top": self.settled_top} if cfg.is_silo else {}),
             kinetic_energy_at_opening=self.ke_open, cone_height=self.height,
             wall_time=wall + self.wall_time_before, particle_steps_per_s=pss,
-            steps=total_steps, resumed=self.resumed)
+            steps=total_steps, resumed=self.resumed,
+            thread_log=[list(x) for x in self.thread_log])
 
     # ---------------------------------------------------------------- checkpoints
     def state_dict(self, wall_s=0.0):
@@ -427,8 +441,9 @@ class HopperRun:
             :class:`~sim.kernels.binning.VelocityAccumulators` and
             :class:`~sim.kernels.binning.WallContactAccumulators`); ``meta`` a 0-d string
             array, JSON of the configuration's fingerprint, the random generator's state, the
-            discharge counters, the time series and the wall time so far (s); ``above`` (N,)
-            bool, the grain centres above the orifice plane.
+            discharge counters, the time series, the wall time so far (s) and the thread log
+            (:attr:`HopperResult.thread_log`); ``above`` (N,) bool, the grain centres above
+            the orifice plane.
         """
         state = {f"sim__{k}": np.asarray(v) for k, v in self.sim.state_dict().items()}
         state.update({f"acc__{k}": v for k, v in
@@ -443,6 +458,7 @@ class HopperRun:
             "ke_open": self.ke_open,
             "series": self.series,
             "wall_time": self.wall_time_before + wall_s,
+            "threads": self.thread_log,
         }
         state["meta"] = np.array(json.dumps(meta))
         state["above"] = self.above
@@ -488,6 +504,8 @@ class HopperRun:
         self.ke_open = meta["ke_open"]
         self.series = meta["series"]
         self.wall_time_before = meta["wall_time"]
+        # (a checkpoint written before the log existed: the threads before it are unknown)
+        self.thread_log = [list(x) for x in meta.get("threads", [])]
 
     def save_checkpoint(self, path, wall_s=0.0):
         """Write the whole state (:meth:`state_dict`) to ``path`` atomically

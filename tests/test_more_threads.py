@@ -13,6 +13,7 @@ import pytest
 from sim.hopper import HopperRun
 from test_hopper import small_config
 from workflow.analysis.flowrate import fit_flow_rate
+from workflow.run.task import describe_threads
 
 pytestmark = pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2,
                                 reason="needs 2 Numba threads")
@@ -54,3 +55,28 @@ def test_task_moved_to_two_threads_agrees_within_the_errors():
     assert w1 > 0 and e1 > 0 and e2 > 0
     assert abs(w1 - w2) < 3.0 * np.hypot(e1, e2), w
     assert not np.array_equal(plain.final_position, res.final_position)   # it did move
+    # the move is on record: the result's thread log and the task file's attributes
+    assert plain.thread_log == [[0.0, 1]]
+    (t0, n0), (t1, n1) = res.thread_log
+    assert (t0, n0, n1) == (0.0, 1, 2) and half <= t1 < half + 0.01
+    assert describe_threads(res.thread_log) == f"1 from t = 0 s; 2 from t = {t1:.6g} s"
+
+
+def test_the_thread_log_survives_a_checkpoint_and_records_a_resume_on_other_threads(tmp_path):
+    cfg = _cfg()
+    ckpt = tmp_path / "run.ckpt"
+    run = HopperRun(cfg)
+    run.sim.run(10)
+    assert run.set_threads(2)
+    run.sim.run(10)
+    run.save_checkpoint(ckpt)
+    t_move = 10 * cfg.dt
+    assert run.thread_log == [[0.0, 1], [pytest.approx(t_move), 2]]
+    same = HopperRun(cfg, checkpoint_path=ckpt, threads=2)     # resumed on 2: no new entry
+    assert same.resumed and same.thread_log == run.thread_log
+    back = HopperRun(cfg, checkpoint_path=ckpt, threads=1)     # resumed on 1: logged
+    assert back.thread_log[:2] == run.thread_log
+    assert back.thread_log[2] == [pytest.approx(20 * cfg.dt), 1]
+    assert describe_threads([[0.0, 1]]) == "1"
+    assert describe_threads([[0.5, 2]]) == "2 from t = 0.5 s (unknown before)"
+    assert describe_threads(None) == "unknown"

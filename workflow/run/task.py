@@ -76,6 +76,20 @@ def config_from_params(params: dict) -> HopperConfig:
     return HopperConfig(model=sim.ContactModel(wall=sim.WallContact(**wall), **model), **top)
 
 
+def describe_threads(log) -> str:
+    """The engine's threads over a run, as the task file records them: ``"1"`` when it ran on
+    one count throughout, else each count from the simulated time it began, e.g.
+    ``"1 from t = 0 s; 2 from t = 3.2 s"`` (:attr:`sim.hopper.HopperResult.thread_log`),
+    ending in ``"(unknown before)"`` when the log starts after t = 0 (a run resumed from a
+    checkpoint older than the log); ``"unknown"`` without a log."""
+    if not log:
+        return "unknown"
+    if len(log) == 1 and log[0][0] == 0:
+        return str(int(log[0][1]))
+    text = "; ".join(f"{int(n)} from t = {t:.6g} s" for t, n in log)
+    return text + (" (unknown before)" if log[0][0] > 0 else "")
+
+
 def _git_commit() -> str:
     """The commit of the checkout this module was loaded from, with ``+dirty`` when the
     code's folders, ``sim/`` and ``workflow/``, differed from that commit; "unknown" outside a
@@ -237,6 +251,8 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
         "cone_height_m": float(res.cone_height),
         "z_orifice_m": float(cfg.z_orifice),
         "resumed_from_checkpoint": int(res.resumed),
+        "engine_threads": describe_threads(res.thread_log),
+        "engine_thread_changes": max(len(res.thread_log or []) - 1, 0),
         # "" when the collision tests validate the step (sim.validity), else why not
         "step_warning": "; ".join(step_warnings(cfg)),
     })
