@@ -392,3 +392,32 @@ def test_a_run_removes_the_temporaries_of_an_interrupted_one(tmp_path, make_stud
     r = run_study(study, out, client=dask_client, task_fn=fake_task.run_task, stream=stream)
     assert r.ok and not left.exists()
     assert "removed 1 temporary file(s) of interrupted writes" in stream.getvalue()
+
+
+def test_the_dashboard_address_is_given_where_a_dashboard_runs():
+    """A local cluster's address when bokeh is there; an external scheduler's when it serves
+    a dashboard; none otherwise (fakes of the two dask objects)."""
+    from workflow.run.execute import dashboard_address
+
+    class Cluster:
+        dashboard_link = "http://127.0.0.1:8787/status"
+
+    class Client:
+        dashboard_link = "http://10.0.0.5:8787/status"
+
+        def __init__(self, services):
+            self.services = services
+
+        def scheduler_info(self):
+            if self.services is None:
+                raise OSError("the scheduler went away")
+            return {"services": self.services}
+
+    local = Cluster()
+    local._hopper_dashboard = True
+    assert dashboard_address(Client({}), local) == "http://127.0.0.1:8787/status"
+    local._hopper_dashboard = False                      # no bokeh: no dashboard
+    assert dashboard_address(Client({}), local) is None
+    assert dashboard_address(Client({"dashboard": 8787}), None) == "http://10.0.0.5:8787/status"
+    assert dashboard_address(Client({}), None) is None
+    assert dashboard_address(Client(None), None) is None

@@ -285,6 +285,19 @@ def open_client(scheduler: str = "", workers: int = 2, *, source: str = "--sched
     return client, cluster
 
 
+def dashboard_address(client, cluster) -> str | None:
+    """The address of dask's dashboard for the run's first line, or None where there is
+    none: a local cluster's when bokeh (the optional extra ``dashboard``) is installed; an
+    external scheduler's when it serves one (its ``services`` list ``"dashboard"``)."""
+    if cluster is not None:
+        return cluster.dashboard_link if getattr(cluster, "_hopper_dashboard", False) else None
+    try:
+        services = client.scheduler_info().get("services", {})
+    except Exception:                 # noqa: BLE001 (no address is no reason to stop the run)
+        return None
+    return client.dashboard_link if "dashboard" in services else None
+
+
 # ------------------------------------------------------------------------------ run
 def _reason(exc: BaseException | None) -> str:
     if exc is None:
@@ -532,10 +545,7 @@ def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, 
     try:
         where = "a local cluster" if cluster is not None else \
             f"the scheduler {getattr(client.scheduler, 'address', '?')}"
-        dash = None
-        if cluster is not None:
-            if getattr(cluster, "_hopper_dashboard", False):
-                dash = cluster.dashboard_link
+        dash = dashboard_address(client, cluster)
         threads = (f"{slots} worker thread{'s' * (slots != 1)}" if slots else
                    f"an unknown number of worker threads ({why_no_slots}; no ETA until they "
                    "can be counted)")
