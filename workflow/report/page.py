@@ -63,11 +63,15 @@ pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; font-size: 0.85em; 
 figure { margin: 1.5em 0; } figure img { max-width: 100%; border: 1px solid #eee; }
 figcaption { font-size: 0.9em; color: #444; }
 .note { color: #8a4b00; }
+.wide { overflow-x: auto; } .wide td, .wide th { white-space: nowrap; }
+.wide td.notes { white-space: normal; min-width: 20em; }
+summary { cursor: pointer; }
 """
 
 #: provenance columns of the task table: (heading, task-file attribute or parameter)
 _PROVENANCE = (("integrator", "protocol.integrator"), ("dt (s)", "protocol.dt"),
                ("wall time", "wall_time_s"), ("particle-steps/s", "particle_steps_per_s"),
+               ("threads", "engine_threads"),
                ("commit", "git_commit"), ("hopperflow", "code_version"),
                ("numba / numpy / xarray / python", None), ("step warning", "step_warning"))
 
@@ -124,10 +128,32 @@ def _section(anchor: str, title: str, body: str) -> str:
     return f'<section id="{anchor}">\n<h2>{_e(title)}</h2>\n{body}\n</section>'
 
 
+def _summary(study: Study) -> str:
+    """One paragraph of what the study sweeps and how each task runs."""
+    base = study.base
+    grid = " × ".join(f"{k.split('.', 1)[-1] if k.startswith('hopper.') else k} = "
+                      f"{', '.join(f'{v:g}' if isinstance(v, float) else str(v) for v in vals)}"
+                      for k, vals in {**study.grid, **study.zip}.items())
+    shape = base.get("hopper.shape") or "cone"
+
+    def value(key):
+        return study.grid.get(key, study.zip.get(key)) or base.get(key)
+
+    return (f"<p><b>{study.n_tasks} task{'s' * (study.n_tasks != 1)}</b>"
+            + (f" over {_e(grid)}" if grid else "")
+            + (f", {study.replicas} replicas each" if study.replicas > 1 else "")
+            + f"; a {_e(shape)} of {_e(value('grains.count'))} grains, "
+            f"{_e(value('protocol.integrator'))} at dt = {_e(value('protocol.dt'))} s, "
+            f"{_e(value('protocol.duration'))} s of flow averaged from "
+            f"{_e(value('protocol.average_start'))} s.</p>")
+
+
 def _manifest(study: Study, sdir: Path) -> str:
     path = sdir / "study.toml"
     text = path.read_text(encoding="utf-8") if path.exists() else study.to_toml()
-    return f"<pre>{_e(text)}</pre>"
+    lines = text.count("\n") + 1
+    return (_summary(study) + f"<details><summary>The resolved study file, every default "
+            f"filled in ({lines} lines)</summary>\n<pre>{_e(text)}</pre>\n</details>")
 
 
 def _tasks(study: Study, output, sdir: Path) -> str:
@@ -152,6 +178,9 @@ def _tasks(study: Study, output, sdir: Path) -> str:
                 v = _duration(attrs[key])
             elif key == "particle_steps_per_s" and key in attrs:
                 v = f"{float(attrs[key]):.3g}"
+            elif key == "git_commit" and key in attrs:
+                v = str(attrs[key])[:10] + ("+dirty" if str(attrs[key]).endswith("+dirty")
+                                            else "")
             else:
                 v = attrs.get(key, "—") if attrs else "—"
             cells.append(v if v != "" else "none")
@@ -159,8 +188,10 @@ def _tasks(study: Study, output, sdir: Path) -> str:
         if int(attrs.get("resumed_from_checkpoint", 0) or 0):
             task_notes.append("resumed from a checkpoint")
         cells.append("; ".join(task_notes) or "—")
-        out.append("<tr>" + "".join(f"<td>{_e(c)}</td>" for c in cells) + "</tr>")
+        out.append("<tr>" + "".join(f"<td>{_e(c)}</td>" for c in cells[:-1])
+                   + f'<td class="notes">{_e(cells[-1])}</td></tr>')
     out += ["</tbody>", "</table>"]
+    out = ['<div class="wide">'] + out + ["</div>"]
     done = sum(r.state == "done" for r in rows)
     lead = (f"<p>{done} of {len(rows)} tasks done. The wall times and rates are those the task "
             "files record; the estimates those of <code>hopper plan</code>.</p>")
