@@ -121,3 +121,50 @@ def test_the_checker_sees_what_it_must(tmp_path, monkeypatch):
 @pytest.mark.parametrize("page", pages(), ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_every_relative_link_resolves(page):
     assert not broken_links(page), "broken links:\n" + "\n".join(broken_links(page))
+
+
+#: a prose pointer into a page by the name of its section: ``README, "Two threads"``,
+#: ``README, section Analysis``, ``docs/running.md, "Resuming"``
+POINTER = re.compile(r"(?<![(\w,])(README|docs/[\w/-]+\.md)(?:\.md)?,\s*"
+                     r"(?:section\s+\"?|\")([^\"\n):;]+?)(?:\"|(?=[):;.,]\s|[):;]))")
+
+
+def _pointer_sources() -> list[Path]:
+    out = []
+    for folder in ("sim", "workflow", "benchmarks", "studies", "tests", "docs"):
+        out += [p for p in sorted((ROOT / folder).rglob("*"))
+                if p.suffix in (".py", ".md", ".toml") and "__pycache__" not in p.parts]
+    return out + [ROOT / "README.md"]
+
+
+BOLD_ITEM = re.compile(r"^\s*[-*] \*\*(.+?)\*\*", re.M)
+
+
+def _headings(page: Path) -> set[str]:
+    """The page's headings, and the bold terms that open its list items (a named paragraph
+    such as "**Readings of the tangential law**"), in lower case."""
+    text = FENCE.sub("", page.read_text(encoding="utf-8"))
+    names = [m.group(2) for m in HEADING.finditer(text)] + BOLD_ITEM.findall(text)
+    return {n.strip().strip("`").lower() for n in names}
+
+
+def test_every_section_pointer_names_a_heading_of_its_page():
+    """A comment or page that sends the reader to "README, section X" (or a docs page's "X")
+    names a heading that exists there (the README's sections move; stale pointers stay)."""
+    stale = []
+    for src in _pointer_sources():
+        if src == Path(__file__).resolve():
+            continue
+        for m in POINTER.finditer(src.read_text(encoding="utf-8", errors="replace")):
+            page = ROOT / ("README.md" if m.group(1) == "README" else m.group(1))
+            name = m.group(2).strip().strip("`").lower()
+            if not page.exists() or not any(h.startswith(name) for h in _headings(page)):
+                stale.append(f"{src.relative_to(ROOT)}: {m.group(0)!r}")
+    assert stale == []
+
+
+def test_the_pointer_pattern_finds_pointers():
+    text = ('see README, "Two threads"; README, section Analysis) and '
+            'docs/running.md, "Resuming". code_blocks(README, "bash") is code.')
+    assert [(m.group(1), m.group(2)) for m in POINTER.finditer(text)] == [
+        ("README", "Two threads"), ("README", "Analysis"), ("docs/running.md", "Resuming")]
