@@ -29,9 +29,10 @@ from .errors import SimulationError
 from .hopper_setup import bin_edges, hopper_geometry, hopper_walls, lattice_fill
 from .reinsertion import ReinsertionError, reinsert_positions
 from .simulation import Simulation
-from .kernels.binning import (VelocityAccumulators, WallContactAccumulators, accumulate_sample,
+from .kernels.binning import (ALONG_HEIGHT, ALONG_RHO, VelocityAccumulators,
+                              WallContactAccumulators, accumulate_sample,
                               accumulate_wall_contacts)
-from .kernels.binning_silo import accumulate_sample_silo, accumulate_wall_contacts_height
+from .kernels.binning_silo import accumulate_sample_silo
 
 #: time series recorded at every snapshot (and at the opening)
 SERIES = ("time", "discharged_mass", "n_inside", "discharged_count", "reinserted_count")
@@ -264,16 +265,15 @@ class HopperRun:
                                        cfg.radial_bin, cfg.cell_size, *self.acc)
                 for wall in self.side_walls:
                     fn, ft, sliding = self.sim.wall_contacts(wall)
-                    accumulate_wall_contacts_height(x, fn, ft, sliding, int(block),
-                                                    cfg.z_orifice, cfg.radial_bin,
-                                                    *self.wall_acc)
+                    accumulate_wall_contacts(x, fn, ft, sliding, int(block), ALONG_HEIGHT,
+                                             cfg.z_orifice, cfg.radial_bin, *self.wall_acc)
                 return
             accumulate_sample(x, self.sim.velocity, int(block), cfg.z_orifice, cfg.tan_alpha,
                               cfg.band_width, cfg.radial_bin, cfg.cell_size,
                               cfg.phi_wall / cfg.phi_cells, *self.acc)
             fn, ft, sliding = self.sim.wall_contacts(self.cone)
-            accumulate_wall_contacts(x, fn, ft, sliding, int(block), cfg.radial_bin,
-                                     *self.wall_acc)
+            accumulate_wall_contacts(x, fn, ft, sliding, int(block), ALONG_RHO, 0.0,
+                                     cfg.radial_bin, *self.wall_acc)
 
     def _next_event(self):
         """Steps to run until the next snapshot, reinsertion, opening or the end. The settling

@@ -7,7 +7,8 @@ import pytest
 import xarray as xr
 
 import sim
-from sim.kernels.binning import WallContactAccumulators, accumulate_wall_contacts
+from sim.kernels.binning import (ALONG_RHO, WallContactAccumulators,
+                                 accumulate_wall_contacts)
 from sim.kernels.contact import SLIDING, STICKING
 from synthetic import add_wall_contacts, make_raw
 from workflow.analysis import wall_friction
@@ -98,7 +99,7 @@ def test_wall_contact_binning_matches_numpy_histogram():
     ft = rng.uniform(0.0, 1.0, n) * fn
     sliding = rng.random(n) < 0.3
     acc = WallContactAccumulators.zeros(3, nrho)
-    accumulate_wall_contacts(pos, fn, ft, sliding, block, drho, *acc)
+    accumulate_wall_contacts(pos, fn, ft, sliding, block, ALONG_RHO, 0.0, drho, *acc)
     rho = np.linalg.norm(pos, axis=1)
     edges = drho * np.arange(nrho + 1)
     on = fn > 0

@@ -217,36 +217,57 @@ def accumulate_sample(pos, vel, block, z_o, tan_alpha, band_width, drho, cell, d
                    int(z / cell), v0, v1, v2, speed)
 
 
+#: the coordinate :func:`accumulate_wall_contacts` bins along: a cone's distance rho from its
+#: vertex, or a silo's height above the orifice plane
+ALONG_RHO = 0
+ALONG_HEIGHT = 1
+
+
 @njit(cache=True)
-def accumulate_wall_contacts(pos, fn, ft, sliding, block, drho, wc_n, wc_ratio, wc_slide,
-                             wc_fn):
-    """Add one snapshot of the grain–wall contacts of the cone, binned along rho.
+def accumulate_wall_contacts(pos, fn, ft, sliding, block, along, z_o, dbin, wc_n, wc_ratio,
+                             wc_slide, wc_fn):
+    """Add one snapshot of the grain–wall contacts, binned along the profile coordinate: a
+    cone's rho = |x| (``along`` = :data:`ALONG_RHO`, the cone's vertex at the origin) or a
+    silo's height h = z - z_o above the orifice plane (:data:`ALONG_HEIGHT`; grains below the
+    plane are left out). For a silo, ``fn``, ``ft``, ``sliding`` are each grain's contact with
+    one piece of the side wall: call it once per piece (the bottom's cone, the cylinder), so
+    that a grain at the edge touching both adds two contacts.
 
     Parameters
     ----------
     pos : (N, 3) float64
         Grain centres, m.
     fn, ft : (N,) float64
-        Normal force and tangential force magnitude of each grain's contact with the cone, N
+        Normal force and tangential force magnitude of each grain's contact with the wall, N
         (fn = 0: no contact).
     sliding : (N,) bool
         The contact slides (dynamic regime).
     block : int
         Time block of the averaging window.
-    drho : float
-        Radial bin width, m.
-    wc_n, wc_ratio, wc_slide, wc_fn : (B, NRHO) float64
+    along : int
+        :data:`ALONG_RHO` or :data:`ALONG_HEIGHT`.
+    z_o : float
+        Height of the orifice plane, m (:data:`ALONG_HEIGHT` only).
+    dbin : float
+        Bin width along the coordinate, m.
+    wc_n, wc_ratio, wc_slide, wc_fn : (B, NBIN) float64
         Contacts, sums of the mobilised friction |F_t|/f_n, sliding contacts and sums of f_n (N).
     """
-    nrho = wc_n.shape[1]
+    nbin = wc_n.shape[1]
     for i in range(pos.shape[0]):
         if fn[i] <= 0.0:
             continue
-        x = pos[i, 0]
-        y = pos[i, 1]
-        z = pos[i, 2]
-        k = int(math.sqrt(x * x + y * y + z * z) / drho)
-        if k >= nrho:
+        if along == ALONG_HEIGHT:
+            h = pos[i, 2] - z_o
+            if h < 0.0:
+                continue
+            k = int(h / dbin)
+        else:
+            x = pos[i, 0]
+            y = pos[i, 1]
+            z = pos[i, 2]
+            k = int(math.sqrt(x * x + y * y + z * z) / dbin)
+        if k >= nbin:
             continue
         wc_n[block, k] += 1.0
         wc_ratio[block, k] += ft[i] / fn[i]

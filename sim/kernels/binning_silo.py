@@ -112,28 +112,3 @@ def accumulate_sample_silo(pos, vel, block, z_o, tan_alpha, r_silo, band_width, 
             k = m = -1
         _add_cells(grid_n, grid_sv, grid_ss, field_n, field_sv, block, k, m, int(r / cell),
                    int(z / cell), v0, v1, v2, speed)
-
-
-@njit(cache=True)
-def accumulate_wall_contacts_height(pos, fn, ft, sliding, block, z_o, dh, wc_n, wc_ratio,
-                                    wc_slide, wc_fn):
-    """Add one snapshot of the grain–side-wall contacts of a silo, binned along the height
-    above the orifice plane (as :func:`sim.kernels.binning.accumulate_wall_contacts` along
-    rho). ``fn``, ``ft``, ``sliding`` (N,) are each grain's contact with one piece of the side
-    wall; call it once per piece (the bottom's cone, the cylinder), so that a grain at the
-    edge touching both adds two contacts. ``z_o`` and ``dh`` in m."""
-    nh = wc_n.shape[1]
-    for i in range(pos.shape[0]):
-        if fn[i] <= 0.0:
-            continue
-        h = pos[i, 2] - z_o
-        if h < 0.0:
-            continue
-        k = int(h / dh)
-        if k >= nh:
-            continue
-        wc_n[block, k] += 1.0
-        wc_ratio[block, k] += ft[i] / fn[i]
-        wc_fn[block, k] += fn[i]
-        if sliding[i]:
-            wc_slide[block, k] += 1.0

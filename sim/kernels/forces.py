@@ -30,9 +30,9 @@ from numba import njit, prange
 
 from .blocks import block_rows
 from .contact import (FASTMATH, normal_force, split_normal_force, tangential_force,
-                      tangential_force_rule, wall_spring_path, MP_E_PAIR, MP_E_WALL, MP_A, MP_KT, MP_GT, MP_MUS,
-                      MP_MUD, MP_MAXOV, MP_W_A, MP_W_KT, MP_W_GT, MP_W_MUS, MP_W_MUD,
-                      MP_W_DECAY, MP_W_DT, MP_SPLIT, MP_RULE, MP_W_RULE, MP_REGIME, MP_W_SLIP,
+                      tangential_force_rule, wall_spring_path, MP_E_PAIR, MP_E_WALL, MP_A,
+                      MP_KT, MP_GT, MP_MUS, MP_MUD, MP_MAXOV, MP_W_A, MP_W_KT, MP_W_GT,
+                      MP_W_MUS, MP_W_MUD, MP_W_DECAY, MP_W_DT, MP_SPLIT, MP_RULE, MP_W_RULE, MP_REGIME, MP_W_SLIP,
                       NO_CONTACT)
 from .dashlist import place, put_entry, section_end, section_start
 from .status import (ST_CODE, ST_I, ST_J, ST_WALL, ST_PAIR_CONTACTS, ST_WALL_CONTACTS,
@@ -45,6 +45,19 @@ from .wallkin import grain_motion, wall_contact_velocity
 #: in a dashpot solve (:func:`sim.kernels.dissipation.solve_list_parallel`)
 CW_CODE, CW_I, CW_J, CW_PAIRS, CW_WALLS, CW_ACTIVE_INT, CW_ACTIVE_CROSS = range(7)
 CW_SIZE = 8
+
+
+@njit(cache=True, inline="always")
+def _report_overlap(c, cw_i, cw_f, code, i, other, ov, scale):
+    """Record in chunk ``c``'s work arrays that grain ``i`` overlaps ``other`` (a grain, or a
+    wall's index for ``ERR_WALL_OVERLAP``) by ``ov`` (m), more than allowed for its length
+    ``scale`` (m: R_eff for a pair, the grain's radius for a wall); :func:`_finish` reports the
+    first chunk's error in the status array."""
+    cw_i[c, CW_CODE] = code
+    cw_i[c, CW_I] = i
+    cw_i[c, CW_J] = other
+    cw_f[c, 0] = ov
+    cw_f[c, 1] = scale
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
@@ -140,11 +153,7 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nbs, nb, hist, hst, wkind, wpar,
             ov = rs - d
             reff = ri * rj / rs
             if ov > maxov * reff:
-                cw_i[c, CW_CODE] = ERR_OVERLAP
-                cw_i[c, CW_I] = i
-                cw_i[c, CW_J] = j
-                cw_f[c, 0] = ov
-                cw_f[c, 1] = reff
+                _report_overlap(c, cw_i, cw_f, ERR_OVERLAP, i, j, ov, reff)
                 return
             n_pair += 1
             # relative velocity at the contact point
@@ -231,11 +240,7 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nbs, nb, hist, hst, wkind, wpar,
                         wlam[i, w] = 0.0
                 continue
             if ov > maxov * ri:
-                cw_i[c, CW_CODE] = ERR_WALL_OVERLAP
-                cw_i[c, CW_I] = i
-                cw_i[c, CW_J] = w
-                cw_f[c, 0] = ov
-                cw_f[c, 1] = ri
+                _report_overlap(c, cw_i, cw_f, ERR_WALL_OVERLAP, i, w, ov, ri)
                 return
             n_wall += 1
             ai = dist
@@ -398,9 +403,9 @@ def forces_of(grains, contacts, walls, work, stat, vscale, mp, dt, parallel, lis
 
 #: cost weights of :func:`partition`: a row, a list entry, a live contact on top of its
 #: entry, a wall candidate. Measured in situ on 2 threads (the cycle counts of each chunk's
-#: force pass, 20000 grains, flowing and settled, Verlet 5e-6 s; README, "Two threads"): with
-#: the earlier weights 1, 1, 2, 0 the chunk holding the top of the bed ran 2.3-3 % over the
-#: mean, with these 0.2-1 %.
+#: force pass, 20000 grains, flowing and settled, Verlet 5e-6 s; docs/performance.md,
+#: "Threads inside a task"): with the earlier weights 1, 1, 2, 0 the chunk holding the top of
+#: the bed ran 2.3-3 % over the mean, with these 0.2-1 %.
 COST_ROW, COST_ENTRY, COST_CONTACT, COST_WALL = 20, 13, 4, 23
 
 

@@ -26,6 +26,21 @@ from numba import njit, prange
 from .blocks import block_rows
 
 
+@njit(cache=True, inline="always")
+def track_row(i, d2, v2, d2max, v2max, bad):
+    """The integrators' bookkeeping of one row after its update: the running largest squared
+    displacement since the list was built ``d2max`` (m²) and squared speed ``v2max``
+    (m² s⁻², or the scaled state's units), and the first row ``bad`` whose values are not
+    finite (-1 while none). Returns the updated ``(d2max, v2max, bad)``."""
+    if not (math.isfinite(d2) and math.isfinite(v2)) and bad < 0:
+        bad = i
+    if d2 > d2max:
+        d2max = d2
+    if v2 > v2max:
+        v2max = v2
+    return d2max, v2max, bad
+
+
 @njit(cache=True)
 def gear_predict(q):
     """Gear predictor on a (5, N, 3) scaled state, in place."""
@@ -106,12 +121,7 @@ def _gear_correct_rows(lo, hi, tq, rq, f, tau, gp, grav, dt, gc, xref, then_pred
             e = q0 - xref[i, c]
             d2 += e * e
             v2 += q1 * q1
-        if not (math.isfinite(d2) and math.isfinite(v2)) and bad < 0:
-            bad = i
-        if d2 > d2max:
-            d2max = d2
-        if v2 > v2max:
-            v2max = v2
+        d2max, v2max, bad = track_row(i, d2, v2, d2max, v2max, bad)
     return d2max, v2max, bad
 
 
@@ -223,12 +233,7 @@ def _verlet_second_rows(lo, hi, tq, rq, f, tau, gp, grav, kick, xref, dt, next_k
             e = x - xref[i, c]
             d2 += e * e
             v2 += v * v
-        if not (math.isfinite(d2) and math.isfinite(v2)) and bad < 0:
-            bad = i
-        if d2 > d2max:
-            d2max = d2
-        if v2 > v2max:
-            v2max = v2
+        d2max, v2max, bad = track_row(i, d2, v2, d2max, v2max, bad)
     return d2max, v2max, bad
 
 
