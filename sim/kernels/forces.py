@@ -30,10 +30,10 @@ from numba import njit, prange
 
 from .blocks import block_rows
 from .contact import (FASTMATH, normal_force, split_normal_force, tangential_force,
-                      tangential_force_rule, wall_spring_path, MP_E_PAIR, MP_E_WALL, MP_A,
-                      MP_KT, MP_GT, MP_MUS, MP_MUD, MP_MAXOV, MP_W_A, MP_W_KT, MP_W_GT,
-                      MP_W_MUS, MP_W_MUD, MP_W_DECAY, MP_W_DT, MP_SPLIT, MP_RULE, MP_W_RULE, MP_REGIME, MP_W_SLIP,
-                      NO_CONTACT)
+                      tangential_force_rule, wall_spring_path, MP_E_PAIR, MP_E_WALL, MP_A, MP_KT,
+                      MP_GT, MP_MUS, MP_MUD, MP_MAXOV, MP_W_A, MP_W_KT, MP_W_GT, MP_W_MUS,
+                      MP_W_MUD, MP_W_DECAY, MP_W_DT, MP_SPLIT, MP_RULE, MP_W_RULE, MP_REGIME,
+                      MP_W_SLIP, NO_CONTACT)
 from .dashlist import place, put_entry, section_end, section_start
 from .status import (ST_CODE, ST_I, ST_J, ST_WALL, ST_PAIR_CONTACTS, ST_WALL_CONTACTS,
                      ERR_OVERLAP, ERR_WALL_OVERLAP, OK)
