@@ -93,7 +93,8 @@ def _monte_carlo(ds, n=2_000_000, seed=0):
 def test_region_volumes_match_a_monte_carlo_of_the_binning(grid, D, alpha):
     rho = 0.005 + WIDTH * np.arange(20 if alpha < 80 else 45)   # 85 deg: the orifice at 0.23 m
     ds = xr.Dataset(coords={"D": [D], "alpha": [alpha], "rho": rho},
-                    attrs={"grains.radius": R, "bins.band_width": 2.0})
+                    attrs={"grains.radius": R, "bins.band_width": 2.0,
+                           "grains.polydispersity": 0.0})   # the Monte Carlo's cut: R
     ds["rho_bnds"] = (("rho", "nv"), np.stack([rho - WIDTH / 2, rho + WIDTH / 2], -1))
     if grid:
         frac = np.linspace(0, 1, 11)
