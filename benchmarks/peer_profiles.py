@@ -254,10 +254,10 @@ def figure(derived: dict, labels: dict, window, path, title=""):
 
     from workflow.figures import style as ps
     engines = list(derived)
-    colors = dict(zip(engines, ps._colors(len(engines))))
+    colors = dict(zip(engines, ps.case_colors(len(engines))))
     profs = [str(p) for p in next(iter(derived.values()))[analysis.PROFILE].values]
-    with ps._style():
-        fig = ps._new_figure(2 * ps.COLUMN_WIDTH, 2.3 * len(profs) + 0.4)
+    with ps.paper_style():
+        fig = ps.new_figure(2 * ps.COLUMN_WIDTH, 2.3 * len(profs) + 0.4)
         axes = fig.subplots(len(profs), 2, squeeze=False)
         for row, prof in enumerate(profs):
             ax_v, ax_i = axes[row]
@@ -291,8 +291,8 @@ def figure(derived: dict, labels: dict, window, path, title=""):
             ax_i.legend(frameon=False, fontsize=6)
             what = ("grid: (rho, phi) axis / wall columns" if prof == "grid"
                     else "band: fixed-width centre / wall bands")
-            ps._panel_label(ax_v, f"{'abcdefgh'[2 * row]}  {what}")
-            ps._panel_label(ax_i, f"{'abcdefgh'[2 * row + 1]}  {prof}")
+            ps.panel_label(ax_v, f"{'abcdefgh'[2 * row]}  {what}")
+            ps.panel_label(ax_i, f"{'abcdefgh'[2 * row + 1]}  {prof}")
         if title:
-            ps._title(fig, title, [])
+            ps.figure_title(fig, title, [])
         return ps.save_figure(fig, path)

@@ -12,7 +12,7 @@ from synthetic import make_raw, power_law
 from workflow import analysis
 from workflow.analysis import format_value_err
 import workflow.data.accessor  # noqa: F401  (registers ds.hopper)
-from workflow.analysis.speeds import _modulus
+from workflow.analysis.speeds import speed_of_sums
 from workflow.analysis.tables import write_tables
 
 R = 0.005
@@ -542,7 +542,7 @@ def test_pool_replicas_into_blocks():
     pooled = analysis.pool(ds)
     assert "replica" not in pooled.dims and pooled.sizes["block"] == 30
     p = analysis.profiles(pooled)
-    expected = _modulus(ds["center_sum_v"].sum(["replica", "block"]),
+    expected = speed_of_sums(ds["center_sum_v"].sum(["replica", "block"]),
                         ds["center_n"].sum(["replica", "block"]))
     close(p["v_center"], expected, rtol=1e-12)
 

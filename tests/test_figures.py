@@ -100,24 +100,24 @@ def test_figure2_frames_the_bed_not_the_whole_grid():
 
 
 def test_field_diameters_fall_back_to_the_grid():
-    assert figdata._field_diameters(np.array([6.0, 8.0, 16.0, 24.0]), None) == [8.0, 16.0, 24.0]
-    assert figdata._field_diameters(np.array([6.0, 12.0]), None) == [6.0, 12.0]
-    assert figdata._field_diameters(np.array([5.0, 6.0, 7.0, 9.0, 10.0]), None) == [5.0, 7.0,
+    assert figdata.field_diameters(np.array([6.0, 8.0, 16.0, 24.0]), None) == [8.0, 16.0, 24.0]
+    assert figdata.field_diameters(np.array([6.0, 12.0]), None) == [6.0, 12.0]
+    assert figdata.field_diameters(np.array([5.0, 6.0, 7.0, 9.0, 10.0]), None) == [5.0, 7.0,
                                                                                    10.0]
     # no value wanted: the one nearest the default; a wanted value wins over the default
-    assert figdata._nearest(np.array([45.0, 75.0]), None, 55.0) == 45.0
-    assert figdata._nearest(np.array([45.0, 75.0]), None, 65.0) == 75.0
-    assert figdata._nearest(np.array([75.0, 45.0]), None, 50.0) == 45.0
-    assert figdata._nearest(np.array([45.0, 75.0]), 70.0, 50.0) == 75.0
-    assert figdata._nearest(np.array([45.0, 60.0, 75.0]), None, 60.0) == 60.0
-    assert figdata._nearest(np.array([]), 70.0, 60.0) is None
+    assert figdata.nearest_value(np.array([45.0, 75.0]), None, 55.0) == 45.0
+    assert figdata.nearest_value(np.array([45.0, 75.0]), None, 65.0) == 75.0
+    assert figdata.nearest_value(np.array([75.0, 45.0]), None, 50.0) == 45.0
+    assert figdata.nearest_value(np.array([45.0, 75.0]), 70.0, 50.0) == 75.0
+    assert figdata.nearest_value(np.array([45.0, 60.0, 75.0]), None, 60.0) == 60.0
+    assert figdata.nearest_value(np.array([]), 70.0, 60.0) is None
 
 
 def test_profiles_skip_missing_points_and_label_axes():
     ds = cube(D=[6.0, 8.0, 12.0], alpha=[60.0])
     ds["center_n"].loc[dict(D=12.0)] = 0.0  # the D = 12 task failed
     data, _, notes = figdata.figure_data(ds)
-    d_values = list(figdata._with_data(data, "v_center", "D", {"alpha": 60.0}))
+    d_values = list(figdata.with_data(data, "v_center", "D", {"alpha": 60.0}))
     assert d_values == [6.0, 8.0]
     fig = figures.figure_profiles(data, "D", d_values, {"alpha": 60.0}, notes)
     ax_a, ax_b = fig.axes[:2]
@@ -222,7 +222,7 @@ def test_extra_dims_are_reduced_and_said(tmp_path):
 def test_font_sizes_are_at_least_8pt():
     ds = cube(D=[8.0, 16.0], alpha=[45.0, 60.0])
     data, edges, notes = figdata.figure_data(ds)
-    with plotstyle._style():
+    with plotstyle.paper_style():
         fig = figures.figure_profiles(data, "alpha", [45.0, 60.0], {"D": 8.0}, notes)
         sizes = [t.get_fontsize() for ax in fig.axes
                  for t in [ax.xaxis.label, ax.yaxis.label, *ax.get_xticklabels(),

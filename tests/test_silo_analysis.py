@@ -167,7 +167,7 @@ def test_the_silo_variables_on_a_synthetic_funnel(silo_run):
     internal = analysis.derive(ds)
     r = internal["r"].values
     cells = internal["speed_field"].copy()
-    r_edges = analysis.params._edges(internal, "r")
+    r_edges = analysis.params.edges_of(internal, "r")
     rc = 0.02
     speed = np.where(r[:, None] < rc, 0.5, 0.0) * np.ones(cells.shape)
     internal["speed_field"] = cells.copy(data=speed)

@@ -19,7 +19,7 @@ import numpy as np
 import xarray as xr
 
 from .coordinate import column_dim, is_silo, profile_dim
-from .params import (BANDS, BLOCK, SCHEMA, _edges, orifice_distance, parameter,
+from .params import (BANDS, BLOCK, SCHEMA, edges_of, orifice_distance, parameter,
                      silo_geometry)
 
 DENSITY_COLUMNS = 2  #: polar-angle columns of the grid in the axis and in the wall region
@@ -31,7 +31,7 @@ def _sub_rho(ds: xr.Dataset) -> tuple[xr.DataArray, xr.DataArray]:
     coordinate (:func:`~.coordinate.profile_dim`, ``rho`` or ``height``), dims (<profile dim>,
     step), and the step length (m), dims (<profile dim>,)."""
     dim = profile_dim(ds)
-    edges = _edges(ds, dim)
+    edges = edges_of(ds, dim)
     step = np.diff(edges) / VOLUME_STEPS
     frac = (np.arange(VOLUME_STEPS) + 0.5)
     mid = edges[:-1, None] + step[:, None] * frac[None, :]
@@ -82,7 +82,7 @@ def region_volumes(ds: xr.Dataset) -> dict[str, xr.DataArray]:
         return _silo_region_volumes(ds, rho, step)
     phi_wall, top = _accessible(ds, rho)
     if column_dim(ds) in ds.dims:
-        frac = _edges(ds, column_dim(ds))
+        frac = edges_of(ds, column_dim(ds))
         lo = {"center": 0.0, "wall": frac[-1 - DENSITY_COLUMNS] * phi_wall}
         hi = {"center": np.minimum(frac[DENSITY_COLUMNS] * phi_wall, top), "wall": top}
     else:
@@ -113,7 +113,7 @@ def _silo_region_volumes(ds: xr.Dataset, h: xr.DataArray,
                       np.inf)
     reach = np.maximum(np.minimum(rs - r_min, r_cone), 0.0)
     if column_dim(ds) in ds.dims:
-        frac = _edges(ds, column_dim(ds))
+        frac = edges_of(ds, column_dim(ds))
         lo = {"center": 0.0, "wall": frac[-1 - DENSITY_COLUMNS] * r_w}
         hi = {"center": frac[DENSITY_COLUMNS] * r_w, "wall": r_w}
     else:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import xarray as xr
 
 from .params import BLOCK, neighbour_sum
-from .speeds import _modulus, _raw
+from .speeds import speed_of_sums, raw_sums
 
 
 def speed_field(ds: xr.Dataset) -> xr.Dataset:
@@ -19,10 +19,10 @@ def speed_field(ds: xr.Dataset) -> xr.Dataset:
     xarray.Dataset
         ``speed_field`` (m s-1) and ``n_field`` (1, own samples), dims (grid..., r, z).
     """
-    n, s = _raw(ds, "field")
+    n, s = raw_sums(ds, "field")
     if BLOCK in n.dims:
         n, s = n.sum(BLOCK), s.sum(BLOCK)
-    speed = _modulus(neighbour_sum(s), neighbour_sum(n)).where(n > 0)
+    speed = speed_of_sums(neighbour_sum(s), neighbour_sum(n)).where(n > 0)
     speed = speed.transpose(*[d for d in n.dims])
     return xr.Dataset({
         "speed_field": speed.assign_attrs(

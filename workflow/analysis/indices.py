@@ -11,7 +11,7 @@ import xarray as xr
 from .coordinate import profile_dim
 from .params import BANDS, BLOCK
 from .regime import Regime, flag_attributes
-from .speeds import _batch_se, block_speed, has_raw, profiles
+from .speeds import batch_standard_error, block_speed, has_raw, profiles
 from .window import in_window, resolve_window
 
 MASS_FLOW_THRESHOLD = 0.3  #: I_MF >= threshold -> mass flow (Ketterhagen et al.)
@@ -86,7 +86,7 @@ def mass_flow_index(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
     index = prof["v_wall"].where(both).mean(dim) / prof["v_center"].where(both).mean(dim)
     per_block = _imf_blocks(ds, mask, dim)
     if per_block is not None:
-        err, how = _batch_se(per_block), "batch means of the per-block index"
+        err, how = batch_standard_error(per_block), "batch means of the per-block index"
     else:
         err, how = (_imf_propagated(prof, both, index, dim),
                     "propagated from v_center/v_wall errors")

@@ -165,7 +165,7 @@ def bin_width(ds: xr.Dataset, dim: str | None = None) -> float:
     return float(np.median(widths)) if widths.size else np.nan
 
 
-def _edges(ds: xr.Dataset, dim: str) -> np.ndarray:
+def edges_of(ds: xr.Dataset, dim: str) -> np.ndarray:
     """Bin edges along `dim` (m), from ``<dim>_bnds`` or from the midpoints of the centres."""
     bounds = f"{dim}_bnds"
     if bounds in ds.variables:

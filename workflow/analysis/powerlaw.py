@@ -7,7 +7,7 @@ import xarray as xr
 
 from .coordinate import profile_dim
 from .params import BANDS, BLOCK
-from .speeds import _batch_se, block_speed, has_raw, profiles
+from .speeds import batch_standard_error, block_speed, has_raw, profiles
 from .window import in_window, resolve_window
 
 
@@ -98,7 +98,7 @@ def exponents(ds: xr.Dataset, rho_min=None, rho_max=None) -> xr.Dataset:
             # weights); the fit's own error treats the rho bins as independent, but a block's
             # whole profile moves together, and on hopper runs it is 2-10 times too small
             per_block, _ = _fit_profile(rho, block_speed(ds, band).where(mask), err, dim)
-            se = _batch_se(per_block)
+            se = batch_standard_error(per_block)
             n_err = xr.where(se.notnull(), se, n_err)
         where = "centre" if band == "center" else "wall"
         out[f"exponent_{band}"] = n.assign_attrs(

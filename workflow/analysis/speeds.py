@@ -16,7 +16,7 @@ def has_raw(ds: xr.Dataset, band: str) -> bool:
     return f"{band}_n" in ds and f"{band}_sum_v" in ds
 
 
-def _modulus(sum_v: xr.DataArray, n: xr.DataArray) -> xr.DataArray:
+def speed_of_sums(sum_v: xr.DataArray, n: xr.DataArray) -> xr.DataArray:
     """|sum_v / n| over ``component``; NaN where n == 0."""
     mean = sum_v / n.where(n > 0)
     return np.sqrt((mean ** 2).sum(COMPONENT, skipna=False))
@@ -42,7 +42,7 @@ def profile_definitions(ds: xr.Dataset) -> list[str]:
     return [p for p in PROFILES if have[p]]
 
 
-def _raw(ds: xr.Dataset, band: str) -> tuple[xr.DataArray, xr.DataArray]:
+def raw_sums(ds: xr.Dataset, band: str) -> tuple[xr.DataArray, xr.DataArray]:
     """Counts and sums of a profile (``center``, ``wall``) or of the (r, z) field with NaN
     padding (from outer joins) read as empty. With the (rho, phi) grid present, the centre and
     wall sums have a dimension ``profile`` ("grid", "band")."""
@@ -77,11 +77,11 @@ def mean_speed_view(ds: xr.Dataset) -> xr.Dataset:
 
 def block_speed(ds: xr.Dataset, band: str) -> xr.DataArray:
     """Modulus of the mean velocity per block (m s-1), dims (grid..., block, rho)."""
-    n, s = _raw(ds, band)
-    return _modulus(s, n)
+    n, s = raw_sums(ds, band)
+    return speed_of_sums(s, n)
 
 
-def _batch_se(per_block: xr.DataArray) -> xr.DataArray:
+def batch_standard_error(per_block: xr.DataArray) -> xr.DataArray:
     """Batch-means standard error over ``block``; NaN with fewer than 2 valid blocks."""
     if BLOCK not in per_block.dims:
         return xr.full_like(per_block, np.nan, dtype=float)
@@ -105,11 +105,12 @@ def band_profile(ds: xr.Dataset, band: str) -> xr.Dataset:
         ``v_<band>`` (m s-1), ``v_<band>_err`` (m s-1, batch means), ``n_<band>`` (1),
         each with dims (grid..., rho).
     """
-    n, s = _raw(ds, band)
+    n, s = raw_sums(ds, band)
     total_n = n.sum(BLOCK) if BLOCK in n.dims else n
     total_s = s.sum(BLOCK) if BLOCK in s.dims else s
-    speed = _modulus(total_s, total_n)
-    err = _batch_se(_modulus(s, n)) if BLOCK in n.dims else xr.full_like(speed, np.nan)
+    speed = speed_of_sums(total_s, total_n)
+    err = (batch_standard_error(speed_of_sums(s, n)) if BLOCK in n.dims
+           else xr.full_like(speed, np.nan))
     where = "axis of the cone" if band == "center" else "cone wall"
     out = xr.Dataset({
         f"v_{band}": speed.assign_attrs(

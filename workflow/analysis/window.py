@@ -17,7 +17,7 @@ import xarray as xr
 from .coordinate import PROFILE_DIMS, coordinate_name, profile_dim
 from .density import solid_fraction
 from .params import BANDS, BLOCK, PROFILE, bin_width, orifice_distance
-from .speeds import _raw, has_raw
+from .speeds import raw_sums, has_raw
 
 WINDOW_SKIP_BINS = 3  #: default window starts this many rho bins above the orifice rim
 WINDOW_TOP_FRACTION = 0.8  #: default window ends at this fraction of the covered rho range
@@ -56,7 +56,7 @@ def _coverage(ds: xr.Dataset) -> xr.DataArray:
     ok = None
     for band in BANDS:
         if has_raw(ds, band):
-            n = _raw(ds, band)[0]
+            n = raw_sums(ds, band)[0]
             have = ((n > 0).mean(BLOCK) >= COVERAGE_FRACTION) if BLOCK in n.dims else n > 0
         elif f"n_{band}" in ds:
             have = ds[f"n_{band}"].fillna(0) > 0

@@ -12,7 +12,7 @@ from matplotlib.lines import Line2D
 from .. import analysis
 from ..analysis.convergence import block_series
 from ..analysis.coordinate import is_silo, profile_dim
-from .style import (COLUMN_WIDTH, NotDrawn, _colors, _new_figure, _panel_label, _title,
+from .style import (COLUMN_WIDTH, NotDrawn, case_colors, new_figure, panel_label, figure_title,
                     profile_label)
 
 
@@ -64,7 +64,7 @@ def _case_colors(rows: list[tuple[str | None, list]]) -> dict[str, tuple]:
     cases = {label: tuple(v for d, v in sel.items() if d not in skip)
              for _, members in rows for label, sel in members}
     labels = sorted(cases, key=cases.get)
-    return dict(zip(labels, _colors(len(labels))))
+    return dict(zip(labels, case_colors(len(labels))))
 
 
 def _case_figure(points: list[tuple[str, dict]], ncols: int, keys: int):
@@ -74,7 +74,7 @@ def _case_figure(points: list[tuple[str, dict]], ncols: int, keys: int):
     shape (rows, ncols), sharing x)."""
     rows = _case_rows(points)
     colors = _case_colors(rows)
-    fig = _new_figure(2 * COLUMN_WIDTH, 2.6 + 2.0 * (len(rows) - 1)
+    fig = new_figure(2 * COLUMN_WIDTH, 2.6 + 2.0 * (len(rows) - 1)
                       + _legend_height(len(colors) + keys))
     return rows, colors, fig, fig.subplots(len(rows), ncols, squeeze=False, sharex=True)
 
@@ -153,7 +153,7 @@ def figure_convergence(cube: xr.Dataset, profile: str = analysis.PROFILES[0],
                     ax.plot(s["t_end"], s[f"{q}_growing"], style, color=colors[label])
         for ax, (_, ylabel) in zip(axes, quantities):
             ax.set_ylabel(ylabel)
-            _panel_label(ax, f"({next(tags)})")
+            panel_label(ax, f"({next(tags)})")
         _row_title(axes[1], title)
     for ax in grid[-1]:
         ax.set_xlabel("time since opening (s)")
@@ -161,7 +161,7 @@ def figure_convergence(cube: xr.Dataset, profile: str = analysis.PROFILES[0],
             Line2D([], [], color="k", ls="--", label="wall / top of the window"),
             Line2D([], [], color="k", ls="", marker="o", mfc="none", ms=3, label="one block")]
     _cases_legend(fig, colors, keys)
-    _title(fig, "Stationarity: per block (markers) and growing windows (lines); profiles: "
+    figure_title(fig, "Stationarity: per block (markers) and growing windows (lines); profiles: "
                 + profile, list(notes))
     return fig
 
@@ -194,11 +194,11 @@ def figure_wall_friction(cube: xr.Dataset, notes: list[str] = ()) -> Figure:
         ax_a.set_ylabel("|F$_t$| / f$_n$ of the wall contacts")
         ax_b.set_ylabel("fraction of wall contacts sliding")
         for ax in (ax_a, ax_b):
-            _panel_label(ax, f"({next(tags)})")
+            panel_label(ax, f"({next(tags)})")
         _row_title(ax_b, title)
     for ax in grid[-1]:
         ax.set_xlabel(profile_label(is_silo(cube)))
     _cases_legend(fig, colors, mu_key)
-    _title(fig, "Friction exerted by the " + ("silo's walls" if is_silo(cube) else "cone wall"),
-           list(notes))
+    figure_title(fig, "Friction exerted by the "
+                 + ("silo's walls" if is_silo(cube) else "cone wall"), list(notes))
     return fig

@@ -8,7 +8,7 @@ import xarray as xr
 
 from .. import analysis
 from ..analysis.coordinate import SHAPE_KEY, SILO, coordinate_name, is_silo, profile_dim
-from ..analysis.params import _edges
+from ..analysis.params import edges_of
 
 PAPER_FIELD_D = (8.0, 16.0, 24.0)
 PAPER_ALPHA = 60.0
@@ -94,7 +94,7 @@ def figure_data(cube: xr.Dataset, profile: str = analysis.PROFILES[0]
         derived = derived.sel({analysis.PROFILE: profile})
         grid = "the (h, r/R_s) grid" if silo else "the paper's (ρ, φ) grid"
         notes.append("profiles: " + (grid if profile == "grid" else "fixed-width bands"))
-    edges = {d: _edges(reduced, d) for d in ("r", "z") if d in reduced.dims}
+    edges = {d: edges_of(reduced, d) for d in ("r", "z") if d in reduced.dims}
     ds = _ensure_grid(derived, reduced)
     ds.attrs.update(reduced.attrs)
     if silo:
@@ -102,7 +102,7 @@ def figure_data(cube: xr.Dataset, profile: str = analysis.PROFILES[0]
     return ds, edges, notes
 
 
-def _with_data(ds: xr.Dataset, var: str, dim: str, fixed: dict) -> np.ndarray:
+def with_data(ds: xr.Dataset, var: str, dim: str, fixed: dict) -> np.ndarray:
     """Values of `dim` where `var` has any finite value at the `fixed` selection."""
     if var not in ds:
         return np.array([])
@@ -124,7 +124,7 @@ def profile_cases(ds: xr.Dataset, dim: str, fixed: dict) -> tuple[list[float], d
         The values left out, each with its ``window_note`` (e.g. ``"dilute: no dense
         window (...)"``).
     """
-    values = [float(v) for v in _with_data(ds, "v_center", dim, fixed)]
+    values = [float(v) for v in with_data(ds, "v_center", dim, fixed)]
     if "window_note" not in ds:
         return values, {}
     notes = {v: str(ds["window_note"].sel({dim: v, **fixed}).values) for v in values}
@@ -132,7 +132,7 @@ def profile_cases(ds: xr.Dataset, dim: str, fixed: dict) -> tuple[list[float], d
     return [v for v in values if v not in left_out], left_out
 
 
-def _nearest(values: np.ndarray, wanted: float | None, default: float) -> float | None:
+def nearest_value(values: np.ndarray, wanted: float | None, default: float) -> float | None:
     """The value of `values` closest to `wanted` (or `default`); None when empty."""
     if len(values) == 0:
         return None
@@ -140,7 +140,7 @@ def _nearest(values: np.ndarray, wanted: float | None, default: float) -> float 
     return float(values[np.argmin(np.abs(np.asarray(values, float) - target))])
 
 
-def _field_diameters(values: np.ndarray, wanted) -> list[float]:
+def field_diameters(values: np.ndarray, wanted) -> list[float]:
     """The D values for figure 2: the wanted ones present, else up to 3 spread over the grid."""
     values = np.sort(np.asarray(values, float))
     if values.size == 0:
@@ -171,16 +171,16 @@ def silo_field_cases(ds: xr.Dataset, wanted_D=None, wanted_alpha=None
     the nearest to 8 R) when the grid sweeps alpha and no alpha is asked for; else across D
     (the wanted ones present, else up to :data:`SILO_FIELD_PANELS` spread over the grid) at
     one alpha (the wanted one, else the nearest to 0, the flat bottom)."""
-    alphas = _with_data(ds, "speed_field", "alpha", {})
+    alphas = with_data(ds, "speed_field", "alpha", {})
     if len(alphas) > 1 and wanted_alpha is None:
         want = None if wanted_D is None else float(np.atleast_1d(wanted_D)[0])
-        d = _nearest(_with_data(ds, "speed_field", "D", {}), want, PAPER_D)
-        have = _with_data(ds, "speed_field", "alpha", {"D": d})
+        d = nearest_value(with_data(ds, "speed_field", "D", {}), want, PAPER_D)
+        have = with_data(ds, "speed_field", "alpha", {"D": d})
         return [(d, a) for a in _spread(have, SILO_FIELD_PANELS)]
-    a = _nearest(alphas, wanted_alpha, 0.0)
+    a = nearest_value(alphas, wanted_alpha, 0.0)
     if a is None:
         return []
-    have = _with_data(ds, "speed_field", "D", {"alpha": a})
+    have = with_data(ds, "speed_field", "D", {"alpha": a})
     diameters = (_spread(have, SILO_FIELD_PANELS) if wanted_D is None
-                 else _field_diameters(have, wanted_D))
+                 else field_diameters(have, wanted_D))
     return [(d, a) for d in diameters]

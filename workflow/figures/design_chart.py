@@ -13,7 +13,7 @@ from .. import analysis
 from ..analysis import design_chart as dc
 from ..analysis.regime import Regime
 from ..analysis.window import window_names
-from .style import COLUMN_WIDTH, NotDrawn, _new_figure, _title
+from .style import COLUMN_WIDTH, NotDrawn, new_figure, figure_title
 
 #: the marker of each I_LMF regime ("": none), in the legend's order
 MARKERS = {Regime.MASS_FLOW: "o", Regime.FUNNEL_FLOW_PRECURSOR: "s", Regime.FUNNEL_FLOW: "x",
@@ -86,7 +86,7 @@ def figure_design_chart(cube: xr.Dataset, delta: float = dc.EFFECTIVE_FRICTION_D
         raise NotDrawn("the cube has no raw sums (center_n, center_sum_v)")
     chart = dc.chart_data(cube)           # with the cube's hopper.shape: labels h or ρ
     norm = Normalize(vmin=0.0, vmax=max(1.0, float(chart["I_MF"].max())))   # NaN: 1
-    fig = _new_figure(2 * COLUMN_WIDTH, 3.2)
+    fig = new_figure(2 * COLUMN_WIDTH, 3.2)
     grid = fig.add_gridspec(1, 4, width_ratios=[2, 1, 1, 0.08])
     main = fig.add_subplot(grid[0, 0])
     mesh, text = _map(main, chart, key, "default", norm, delta, marks=True)
@@ -107,5 +107,5 @@ def figure_design_chart(cube: xr.Dataset, delta: float = dc.EFFECTIVE_FRICTION_D
                 for code, mk in MARKERS.items() if mk]
     fig.legend(handles=handles, fontsize=6, loc="outside lower center", ncol=len(handles),
                frameon=False)
-    _title(fig, "Design chart: I_MF (colour) and the I_LMF regime (markers)", list(notes))
+    figure_title(fig, "Design chart: I_MF (colour) and the I_LMF regime (markers)", list(notes))
     return fig

@@ -10,7 +10,7 @@ from matplotlib.ticker import MaxNLocator
 
 from ..analysis.funnel import DEFAULT_MIN_COUNT, DEFAULT_STAGNANT_FRACTION
 from .silo import EDGE, draw_stagnant_zone, silo_sizes, silo_wall
-from .style import NotDrawn, _new_figure, _title
+from .style import NotDrawn, new_figure, figure_title
 
 
 def _speed_map(ax, field: xr.DataArray, edges: dict, norm):
@@ -67,14 +67,14 @@ def figure_field(ds: xr.Dataset, edges: dict, alpha: float, diameters: list[floa
     fields = [ds["speed_field"].sel(D=d, alpha=alpha) for d in diameters]
     norm = _norm(fields, f"α = {alpha:g}°")
     n = len(diameters)
-    fig = _new_figure(min(2.3 * n + 0.9, 7.2), 3.0)
+    fig = new_figure(min(2.3 * n + 0.9, 7.2), 3.0)
     axes = fig.subplots(1, n, sharey=True, squeeze=False)[0]
     for ax, d, f in zip(axes, diameters, fields):
         mesh = _field_panel(ax, f, edges, alpha, norm)
         ax.set_title(f"D = {d:g}R")
     axes[0].set_ylabel("z (m)")
     fig.colorbar(mesh, ax=list(axes), shrink=0.9, label=SPEED_LABEL)
-    _title(fig, f"Speed field, α = {alpha:g}°", list(notes))
+    figure_title(fig, f"Speed field, α = {alpha:g}°", list(notes))
     return fig
 
 
@@ -123,7 +123,7 @@ def figure_silo_field(ds: xr.Dataset, edges: dict, cases: list[tuple[float, floa
     by_alpha = len({a for _, a in cases}) > 1
     n = len(cases)
     width = min(1.5 * n + 0.9, 7.2)
-    fig = _new_figure(width, 3.0)
+    fig = new_figure(width, 3.0)
     axes = fig.subplots(1, n, sharey=True, squeeze=False)[0]
     tops, halves = [], []
     for ax, (d, a) in zip(axes, cases):
@@ -145,6 +145,6 @@ def figure_silo_field(ds: xr.Dataset, edges: dict, cases: list[tuple[float, floa
     fig.legend(handles=keys, loc="outside lower center", ncol=3, frameon=False)
     d0, a0 = cases[0]
     fixed = f"D = {d0:g}R" if by_alpha else f"α = {a0:g}°"
-    _title(fig, f"Speed field, {fixed}; stagnant: < {DEFAULT_STAGNANT_FRACTION:.0%} of the "
+    figure_title(fig, f"Speed field, {fixed}; stagnant: < {DEFAULT_STAGNANT_FRACTION:.0%} of the "
                 "centre-line speed", list(notes))
     return fig

@@ -9,7 +9,7 @@ from matplotlib.figure import Figure
 from .. import analysis
 from ..analysis.coordinate import is_silo
 from ..analysis.literature import BEVERLOO_C_RANGE, BEVERLOO_K_RANGE, beverloo_band
-from .style import COLUMN_WIDTH, NotDrawn, _colors, _new_figure, _title
+from .style import COLUMN_WIDTH, NotDrawn, case_colors, new_figure, figure_title
 
 
 def _beverloo_label(fit: xr.Dataset, alpha: float) -> str:
@@ -45,11 +45,11 @@ def figure_flow_rate(ds: xr.Dataset, notes: list[str] = ()) -> Figure:
         raise NotDrawn("no task has a flow rate (the discharge series are NaN or too short)")
     fit = analysis.beverloo_fit(ds)
     radius, density = fit.attrs["grains.radius"], fit.attrs["grains.density"]
-    fig = _new_figure(COLUMN_WIDTH, 3.4 if is_silo(ds) else 2.8)     # a silo's legend below
+    fig = new_figure(COLUMN_WIDTH, 3.4 if is_silo(ds) else 2.8)     # a silo's legend below
     ax = fig.subplots()
     alphas, d_all = ds["alpha"].values, ds["D"].values.astype(float)
     shown = []
-    for color, a in zip(_colors(len(alphas)), alphas):
+    for color, a in zip(case_colors(len(alphas)), alphas):
         W = ds["flow_rate"].sel(alpha=a).values
         E = ds["flow_rate_err"].sel(alpha=a).values if "flow_rate_err" in ds else None
         clogged = (np.isfinite(ds["flow_stopped_at"].sel(alpha=a).values)
@@ -86,5 +86,5 @@ def figure_flow_rate(ds: xr.Dataset, notes: list[str] = ()) -> Figure:
         fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", frameon=False)
     else:
         ax.legend(loc="upper left", frameon=False)
-    _title(fig, "Flow rate; lines: Beverloo fit", list(notes))
+    figure_title(fig, "Flow rate; lines: Beverloo fit", list(notes))
     return fig

@@ -10,15 +10,15 @@ from matplotlib.figure import Figure
 from .. import analysis
 from ..analysis.coordinate import is_silo
 from .convergence import figure_convergence, figure_wall_friction
-from .data import (PAPER_ALPHA, PAPER_D, _field_diameters, _nearest, _with_data, figure_data,
+from .data import (PAPER_ALPHA, PAPER_D, field_diameters, nearest_value, with_data, figure_data,
                    profile_cases, silo_field_cases)
 from .design_chart import figure_design_chart
 from .field import figure_field, figure_silo_field
 from .flow_rate import figure_flow_rate
-from .profiles import _series_label, figure_profiles
+from .profiles import series_label, figure_profiles
 from .silo import figure_ilmf_height, figure_janssen
 from .snapshot import figure_snapshot
-from .style import NotDrawn, _style, save_figure
+from .style import NotDrawn, paper_style, save_figure
 
 
 def make_figures(cube: xr.Dataset, figures_dir, figure3_alpha=None, figure4_D=None,
@@ -60,7 +60,7 @@ def make_figures(cube: xr.Dataset, figures_dir, figure3_alpha=None, figure4_D=No
     out.mkdir(parents=True, exist_ok=True)
     ds, edges, notes = figure_data(cube, profile)
     silo = is_silo(ds)
-    with _style():
+    with paper_style():
         figs, cases = _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D,
                                 figure2_alpha)
         figs += [("figure1", _attempt(figure_snapshot, cube)),
@@ -96,17 +96,17 @@ def _profile_figure(name: str, ds, dim: str, fixed: dict, notes, cases: list) ->
     :func:`data.profile_cases`; appends ``("<name>.png (D = 24R)", reason)`` to ``cases`` for
     each case left out."""
     drawn, left_out = profile_cases(ds, dim, fixed)
-    cases += [(f"{name}.png ({_series_label(dim, v)})", r) for v, r in left_out.items()]
+    cases += [(f"{name}.png ({series_label(dim, v)})", r) for v, r in left_out.items()]
     return name, _attempt(figure_profiles, ds, dim, drawn, fixed, notes, left_out)
 
 
 def _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D, figure2_alpha):
     """The figures drawn from the derived variables, as (name, figure or NotDrawn), and the
     cases figures 3 and 4 leave out, as (name, reason)."""
-    alpha3 = _nearest(_with_data(ds, "v_center", "alpha", {}), figure3_alpha, PAPER_ALPHA)
-    alpha2 = _nearest(_with_data(ds, "speed_field", "alpha", {}),
+    alpha3 = nearest_value(with_data(ds, "v_center", "alpha", {}), figure3_alpha, PAPER_ALPHA)
+    alpha2 = nearest_value(with_data(ds, "speed_field", "alpha", {}),
                       figure2_alpha if figure2_alpha is not None else alpha3, PAPER_ALPHA)
-    d4 = _nearest(_with_data(ds, "v_center", "D", {}), figure4_D, PAPER_D)
+    d4 = nearest_value(with_data(ds, "v_center", "D", {}), figure4_D, PAPER_D)
     no_profiles = NotDrawn("no task has a centre profile (v_center)")
     figs, cases = [], []
     if is_silo(ds):
@@ -114,9 +114,9 @@ def _draw_all(ds, edges, notes, figure3_alpha, figure4_D, figure2_D, figure2_alp
                                          silo_field_cases(ds, figure2_D, figure2_alpha),
                                          notes)))
     elif alpha2 is not None:
-        ds2 = _with_data(ds, "speed_field", "D", {"alpha": alpha2})
+        ds2 = with_data(ds, "speed_field", "D", {"alpha": alpha2})
         figs.append(("figure2", _attempt(figure_field, ds, edges, alpha2,
-                                         _field_diameters(ds2, figure2_D), notes)))
+                                         field_diameters(ds2, figure2_D), notes)))
     else:
         figs.append(("figure2", NotDrawn("no task has a speed field (speed_field)")))
     if alpha3 is not None:

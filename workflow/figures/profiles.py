@@ -11,7 +11,7 @@ from matplotlib.ticker import NullFormatter
 from .. import analysis
 from ..analysis.coordinate import is_silo, profile_dim
 from ..analysis.window import window_names
-from .style import (COLUMN_WIDTH, NotDrawn, _colors, _new_figure, _panel_label, _title,
+from .style import (COLUMN_WIDTH, NotDrawn, case_colors, new_figure, panel_label, figure_title,
                     profile_label)
 
 #: opacity of the profile bins outside the fit window in figures 3 and 4
@@ -52,7 +52,7 @@ def _stopped_at(ds: xr.Dataset, where: dict) -> float:
                                             if k in ds["flow_stopped_at"].dims}))
 
 
-def _series_label(dim: str, value: float) -> str:
+def series_label(dim: str, value: float) -> str:
     return f"D = {value:g}R" if dim == "D" else f"α = {value:g}°"
 
 
@@ -61,7 +61,7 @@ def left_out_note(dim: str, left_out: dict) -> str:
     (``""`` when none)."""
     if not left_out:
         return ""
-    return "left out: " + ", ".join(f"{_series_label(dim, v)} ({reason})"
+    return "left out: " + ", ".join(f"{series_label(dim, v)} ({reason})"
                                     for v, reason in left_out.items())
 
 
@@ -94,21 +94,21 @@ def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
     series = [(v, s) for v, s in series if s[0].size]
     left = left_out_note(dim, left_out or {})
     if not series:
-        at = ", ".join(_series_label(k, x) for k, x in fixed.items())
+        at = ", ".join(series_label(k, x) for k, x in fixed.items())
         what = (f"no {'D' if dim == 'D' else 'α'} has positive centre and wall speeds at {at}"
                 if values or not left else f"no case at {at} has a default window")
         raise NotDrawn(what + (f"; {left}" if left else ""))
     silo = is_silo(ds)
-    fig = _new_figure(2 * COLUMN_WIDTH, 3.6)
+    fig = new_figure(2 * COLUMN_WIDTH, 3.6)
     ax_a, ax_b = fig.subplots(1, 2)
     plot_a = ax_a.semilogy if silo else ax_a.loglog
     plot_b = ax_b.plot if silo else ax_b.semilogx
-    for color, (v, (rho, vc, vw, ilmf, err, inside)) in zip(_colors(len(series)), series):
+    for color, (v, (rho, vc, vw, ilmf, err, inside)) in zip(case_colors(len(series)), series):
         stopped = _stopped_at(ds, {dim: v, **fixed})
         if silo and np.isfinite(stopped):
             # a silo's clogged bed creeps at 1e-8 m/s: its ratio is noise that would set the
             # axes of every other case; named in the legend, not drawn
-            ax_b.plot([], [], ls="", label=f"{_series_label(dim, v)}, clogged at "
+            ax_b.plot([], [], ls="", label=f"{series_label(dim, v)}, clogged at "
                                            f"{stopped:.2f} s (not drawn)")
             continue
         # the whole profile faded, then the fit window's part at full strength: the bins
@@ -118,7 +118,7 @@ def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
             plot_a(rho, values, style, color=color, alpha=FADED, lw=0.9)
             plot_a(rho, _inside_only(values, inside), style, color=color)
         imf = ds["I_MF"].sel({dim: v, **fixed}) if "I_MF" in ds else None
-        label = _series_label(dim, v)
+        label = series_label(dim, v)
         if np.isfinite(stopped):          # a bed at rest above an arch: no I_MF to quote
             label += f", clogged at {stopped:.2f} s"
         elif imf is not None and np.isfinite(imf):
@@ -150,10 +150,10 @@ def figure_profiles(ds: xr.Dataset, dim: str, values: list[float], fixed: dict,
     ax_b.set_ylim(0.0, max(1.15, 1.1 * peak))
     ax_b.set_xlabel(profile_label(silo))
     ax_b.set_ylabel(r"$I_{LMF} = v_w / v_c$")
-    _panel_label(ax_a, "(a)")
-    _panel_label(ax_b, "(b)")
+    panel_label(ax_a, "(a)")
+    panel_label(ax_b, "(b)")
     other = next(iter(fixed))
     main = (f"Velocity profiles at D = {fixed[other]:g}R" if other == "D"
             else f"Velocity profiles at α = {fixed[other]:g}°")
-    _title(fig, main, list(notes) + ([left] if left else []))
+    figure_title(fig, main, list(notes) + ([left] if left else []))
     return fig

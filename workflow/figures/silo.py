@@ -23,7 +23,7 @@ from ..analysis.coordinate import profile_dim
 from ..analysis.params import silo_geometry
 from ..analysis.silo import (EDGE_CLEARANCE, GRAVITY_DEFAULT, MIN_JANSSEN_CONTACTS, janssen_bins,
                              stagnant_zone)
-from .style import COLUMN_WIDTH, NotDrawn, _colors, _new_figure, _title, profile_label
+from .style import COLUMN_WIDTH, NotDrawn, case_colors, new_figure, figure_title, profile_label
 
 
 #: the stagnant zone's edge: white, outlined in black (seen on the map and on white)
@@ -135,10 +135,10 @@ def figure_ilmf_height(ds: xr.Dataset, notes: list[str] = (),
              if _ilmf_series(ds, sel)[0].size]
     if not cases:
         raise NotDrawn("no case has a finite I_LMF in its dense bed")
-    fig = _new_figure(COLUMN_WIDTH, 3.0)
+    fig = new_figure(COLUMN_WIDTH, 3.0)
     ax = fig.subplots()
     peak = 1.0
-    for color, (label, sel) in zip(_colors(len(cases)), cases):
+    for color, (label, sel) in zip(case_colors(len(cases)), cases):
         h, ilmf = _ilmf_series(ds, sel)
         h_t = _at(ds["transition_height"], sel) if "transition_height" in ds else np.nan
         label += f", $h_t$ = {h_t * 100:.1f} cm" if np.isfinite(h_t) else ", $h_t$: none"
@@ -158,7 +158,7 @@ def figure_ilmf_height(ds: xr.Dataset, notes: list[str] = (),
     handles, labels = ax.get_legend_handles_labels()
     fig.legend(handles + keys, labels + [k.get_label() for k in keys],
                loc="outside lower center", ncol=2, frameon=False)
-    _title(fig, "Local mass flow index along the silo", list(notes))
+    figure_title(fig, "Local mass flow index along the silo", list(notes))
     return fig
 
 
@@ -192,10 +192,10 @@ def figure_janssen(ds: xr.Dataset, notes: list[str] = ()) -> Figure:
     if not cases:
         raise NotDrawn("no case has grain–wall contacts below the settled surface "
                        "(settled_wall_contacts)")
-    fig = _new_figure(COLUMN_WIDTH, 3.2)
+    fig = new_figure(COLUMN_WIDTH, 3.2)
     ax = fig.subplots()
     deepest, densities, top, handles = 0.0, [], 0.0, []
-    for color, (label, sel) in zip(_colors(len(cases)), cases):
+    for color, (label, sel) in zip(case_colors(len(cases)), cases):
         depth, stress, fitted = _janssen_points(ds, sel)
         deepest = max(deepest, float(depth.max()))
         top = max(top, float(stress.max()))
@@ -239,5 +239,5 @@ def figure_janssen(ds: xr.Dataset, notes: list[str] = ()) -> Figure:
                           label=f"not fitted: fewer than {MIN_JANSSEN_CONTACTS} contacts, or "
                                 f"within {EDGE_CLEARANCE:g} R of the cylinder's lower edge"))
     fig.legend(handles=handles, loc="outside lower center", ncol=1, frameon=False)
-    _title(fig, "Settled bed before the opening; lines: Janssen's fit", list(notes))
+    figure_title(fig, "Settled bed before the opening; lines: Janssen's fit", list(notes))
     return fig

@@ -12,7 +12,7 @@ from matplotlib.ticker import MaxNLocator
 from .. import analysis
 from ..analysis.coordinate import is_silo
 from .silo import silo_wall
-from .style import COLUMN_WIDTH, NotDrawn, _new_figure, _title
+from .style import COLUMN_WIDTH, NotDrawn, new_figure, figure_title
 
 #: half-thickness of the slab |y| < SLAB * R through the axis
 SLAB = 2.0
@@ -62,7 +62,7 @@ def figure_snapshot(cube: xr.Dataset, notes: list[str] = ()) -> Figure:
         raise NotDrawn(f"no grain in the slab |y| < {SLAB:g}R above the orifice")
     top = float(zs.max()) + 2 * R
     silo = is_silo(cube)
-    fig = _new_figure(COLUMN_WIDTH, COLUMN_WIDTH * (1.3 if silo else 1.1))
+    fig = new_figure(COLUMN_WIDTH, COLUMN_WIDTH * (1.3 if silo else 1.1))
     ax = fig.add_subplot()
     floor = max(float(np.percentile(speed, 2)), 1e-5)
     norm = LogNorm(vmin=floor, vmax=max(float(speed.max()), 10 * floor))
@@ -90,6 +90,6 @@ def figure_snapshot(cube: xr.Dataset, notes: list[str] = ()) -> Figure:
     ax.set_xlabel("x (m)")
     ax.set_ylabel("z (m)")
     fig.colorbar(grains, ax=ax, label="speed |v| (m s$^{-1}$)", shrink=0.7)
-    _title(fig, f"Snapshot at the end of the run, slab |y| < {SLAB:g}R, D = {D:g}R, "
+    figure_title(fig, f"Snapshot at the end of the run, slab |y| < {SLAB:g}R, D = {D:g}R, "
                 f"α = {alpha:g}°", [*extra, *notes])
     return fig

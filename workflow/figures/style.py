@@ -22,21 +22,21 @@ class NotDrawn(Exception):
     left out, and ``hopper plot`` names it with this reason)."""
 
 
-def _new_figure(width: float, height: float) -> Figure:
+def new_figure(width: float, height: float) -> Figure:
     fig = Figure(figsize=(width, height), layout="constrained")
     FigureCanvasAgg(fig)
     return fig
 
 
-def _title(fig: Figure, main: str, notes: list[str]) -> None:
+def figure_title(fig: Figure, main: str, notes: list[str]) -> None:
     fig.suptitle("; ".join([main, *notes]), wrap=True)
 
 
-def _panel_label(ax, text: str) -> None:
+def panel_label(ax, text: str) -> None:
     ax.set_title(text, loc="left", fontweight="bold")
 
 
-def _colors(n: int):
+def case_colors(n: int):
     from matplotlib import colormaps
     cmap = colormaps["viridis"]
     return [cmap(x) for x in np.linspace(0.0, 0.85, max(n, 1))]
@@ -49,7 +49,7 @@ def save_figure(fig: Figure, path: Path) -> Path:
     return path
 
 
-def _style():
+def paper_style():
     from matplotlib import rc_context
     return rc_context(STYLE)
 
