@@ -17,6 +17,7 @@ Timeline (steps of ``dt``)::
 from __future__ import annotations
 
 import json
+import math
 import os
 import time as _time
 from dataclasses import dataclass
@@ -76,6 +77,11 @@ class HopperResult:
     settled_wall_fn: np.ndarray = None    # (NRHO,) N, sum of f_n
     settled_wall_contacts: np.ndarray = None  # (NRHO,) contacts
     settled_top: float = float("nan")     # m, height of the settled bed's surface
+    #: silo only: the vertical force the settled bed puts on its floor at the opening, the
+    #: bottom and the closed orifice's lid together, N: sum over their contacts of f_n n_z
+    #: (the floor's normal is vertical on a flat bottom; on a cone the normal's vertical
+    #: part); the apparent mass of Janssen's experiment is it over g
+    settled_bottom_load: float = float("nan")
     final_position: np.ndarray = None     # (N, 3) m, at the end of the run
     final_velocity: np.ndarray = None     # (N, 3) m s-1
     grain_radius: np.ndarray = None       # (N,) m
@@ -173,6 +179,7 @@ class HopperRun:
         self.wall_acc = WallContactAccumulators.zeros(B, nrho)
         self.settled_wall = np.zeros((2, nrho))   # silo: [sum f_n (N), contacts] at opening
         self.settled_top = float("nan")
+        self.settled_bottom_load = float("nan")    # silo: N, on the bottom and the lid
         self.settle_steps = cfg.steps(cfg.settle_time)
         self.flow_steps = cfg.steps(cfg.duration)
         self.sample_every = cfg.steps(cfg.sample_interval)
@@ -380,6 +387,13 @@ class HopperRun:
         edges = self.rho_edges
         self.settled_wall[0] = np.histogram(h, bins=edges, weights=fn[touching])[0]
         self.settled_wall[1] = np.histogram(h, bins=edges)[0]
+        # the floor: the bottom (its normal tilted by alpha from the vertical) and the lid
+        # (a flat disk); the tangential forces' vertical part is left out: zero on a flat
+        # floor, the floor's friction on a cone
+        cos_a = math.cos(math.radians(self.cfg.alpha_deg))
+        fn_bottom, _, _ = self.sim.wall_contacts(self.cone)
+        fn_lid, _, _ = self.sim.wall_contacts(self.lid)
+        self.settled_bottom_load = float(fn_bottom.sum() * cos_a + fn_lid.sum())
 
     def _open(self):
         if self.cfg.is_silo:
@@ -418,7 +432,8 @@ class HopperRun:
             n_reinserted=self.n_reinserted, phase_timing=timing,
             **({"settled_wall_fn": self.settled_wall[0].copy(),
                 "settled_wall_contacts": self.settled_wall[1].copy(),
-                "settled_top": self.settled_top} if cfg.is_silo else {}),
+                "settled_top": self.settled_top,
+                "settled_bottom_load": self.settled_bottom_load} if cfg.is_silo else {}),
             kinetic_energy_at_opening=self.ke_open, cone_height=self.height,
             wall_time=wall + self.wall_time_before, particle_steps_per_s=pss,
             steps=total_steps, resumed=self.resumed,
@@ -465,6 +480,7 @@ class HopperRun:
         if self.cfg.is_silo:
             state["settled_wall"] = self.settled_wall
             state["settled_top"] = np.array(self.settled_top)
+            state["settled_bottom_load"] = np.array(self.settled_bottom_load)
         return state
 
     def load_state_dict(self, state, source="the state"):
@@ -496,6 +512,8 @@ class HopperRun:
         if self.cfg.is_silo:
             self.settled_wall = np.array(state["settled_wall"])
             self.settled_top = float(state["settled_top"])
+            # (a checkpoint older than the floor's load: unknown)
+            self.settled_bottom_load = float(state.get("settled_bottom_load", np.nan))
         self.rng.bit_generator.state = meta["rng"]
         self.opened = meta["opened"]
         self.discharged = meta["discharged"]

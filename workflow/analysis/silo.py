@@ -12,7 +12,9 @@ Per case (dims (grid...)): ``stagnant_fraction`` (1), ``stagnant_angle`` and
 ``transition_height`` (m, dims (grid..., profile)), ``janssen_sigma_inf``,
 ``janssen_length`` (+ ``_err``), ``janssen_K_length``, ``janssen_K_saturation``,
 ``settled_bulk_density`` and ``janssen_note``; ``wall_stress_settled`` (Pa, dims (grid...,
-height)) is the settled bed's wall normal stress.
+height)) is the settled bed's wall normal stress; ``apparent_mass`` (kg) the settled bed's
+load on its floor over g, and ``apparent_mass_fraction`` (1) that over the filled mass:
+Janssen's classic curve, 1 where the walls carry nothing.
 """
 from __future__ import annotations
 
@@ -25,7 +27,7 @@ from .funnel import (DEFAULT_MIN_COUNT, DEFAULT_STAGNANT_FRACTION, DEFAULT_TRANS
                      stagnant_boundary, stagnant_fraction, stagnant_mask, transition_height)
 from .janssen import janssen_K_from_length, janssen_K_from_saturation, janssen_fit
 from .coordinate import profile_dim
-from .params import SCHEMA, _edges, grid_dims, parameter, silo_geometry
+from .params import SCHEMA, edges_of, grid_dims, parameter, silo_geometry
 from .density import grain_volume
 
 __all__ = ["SILO_VARIABLES", "silo_variables", "settled_wall_stress", "janssen_bins",
@@ -37,7 +39,7 @@ SILO_VARIABLES = ("stagnant_fraction", "stagnant_angle", "stagnant_angle_err",
                   "janssen_length", "janssen_length_err", "janssen_K_length",
                   "janssen_K_saturation", "settled_bulk_density", "janssen_K_linear",
                   "janssen_K_linear_err", "janssen_note",
-                  "wall_stress_settled")
+                  "wall_stress_settled", "apparent_mass", "apparent_mass_fraction")
 
 #: contacts a height bin of the settled bed needs for its wall stress to enter Janssen's fit
 MIN_JANSSEN_CONTACTS = 5
@@ -53,7 +55,7 @@ def settled_wall_stress(ds: xr.Dataset) -> xr.DataArray | None:
     if "settled_wall_fn" not in ds or "settled_top" not in ds:
         return None
     dim = profile_dim(ds)
-    edges = _edges(ds, dim)
+    edges = edges_of(ds, dim)
     dh = xr.DataArray(np.diff(edges), dims=dim, coords={dim: ds[dim].values})
     rs = silo_geometry(ds)["Rs"]
     stress = ds["settled_wall_fn"] / (2.0 * math.pi * rs * dh)
@@ -148,7 +150,7 @@ def silo_variables(ds: xr.Dataset, fraction: float = DEFAULT_STAGNANT_FRACTION,
     nan = lambda: np.full(shape, np.nan)              # noqa: E731
     frac, angle, angle_err = nan(), nan(), nan()
     if "speed_field" in ds:
-        r_edges, z_edges = _edges(ds, "r"), _edges(ds, "z")
+        r_edges, z_edges = edges_of(ds, "r"), edges_of(ds, "z")
         for sel in _cases(ds["speed_field"], grid):
             idx = tuple(sel[d] for d in grid)
             speed = ds["speed_field"].isel(sel).transpose("r", "z").values
@@ -270,4 +272,32 @@ def _janssen(ds: xr.Dataset, geo: dict) -> dict[str, xr.DataArray]:
                                        attrs={"long_name": "why Janssen's fit failed ('' "
                                                            "where it fitted)"})
     out["wall_stress_settled"] = stress
+    out.update(apparent_mass(ds))
     return out
+
+
+def apparent_mass(ds: xr.Dataset) -> dict[str, xr.DataArray]:
+    """Janssen's apparent mass of the settled bed: its vertical load on the floor at the
+    opening over g, ``apparent_mass = settled_bottom_load / g`` (kg), and its fraction of the
+    filled mass, ``apparent_mass_fraction = apparent_mass / sum m_i`` (1; the grains' own
+    radii where the dataset has them, else N times the mean grain's mass): 1 when the
+    walls carry none of the weight, below 1 as the wall friction carries it (Janssen's
+    saturation). Empty without ``settled_bottom_load`` (a task file older than it)."""
+    if "settled_bottom_load" not in ds:
+        return {}
+    load = ds["settled_bottom_load"]
+    mass = load / GRAVITY_DEFAULT
+    density = parameter(ds, "grains.density", SCHEMA)
+    if "grain_radius" in ds:            # the task's own grains: the exact filled mass
+        filled = (4.0 / 3.0 * math.pi * (ds["grain_radius"].astype(float) ** 3)
+                  .sum("grain") * density)
+    else:                               # the mean grain of the radius distribution
+        filled = parameter(ds, "grains.count") * grain_volume(ds) * density
+    return {
+        "apparent_mass": mass.assign_attrs(
+            units="kg", long_name="apparent mass of the settled bed: its vertical load on "
+                                  "the floor (bottom and closed orifice) over g"),
+        "apparent_mass_fraction": (mass / filled).assign_attrs(
+            units="1", long_name="apparent mass over the filled mass (1: the walls carry "
+                                 "none of the weight)"),
+    }

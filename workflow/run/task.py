@@ -300,6 +300,10 @@ def _as_silo(ds: xr.Dataset, res: HopperResult) -> xr.Dataset:
     ds["settled_wall_contacts"] = xr.Variable(("height",), res.settled_wall_contacts, {
         "units": "1", "long_name": "grain-cylinder contacts of the settled bed, just before "
                                    "the orifice opened"})
+    ds["settled_bottom_load"] = xr.Variable((), float(res.settled_bottom_load), {
+        "units": "N", "long_name": "vertical force of the settled bed on the silo's floor (the "
+                                   "bottom and the closed orifice) just before the orifice "
+                                   "opened; over g, Janssen's apparent mass"})
     ds["settled_top"] = xr.Variable((), float(res.settled_top), {
         "units": "m", "long_name": "surface of the settled bed above the bottom cone's vertex "
                                    "(mean height of its 1 % highest grains) at the opening"})
