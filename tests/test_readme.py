@@ -76,7 +76,7 @@ def test_the_two_commands_come_first_and_the_tests_are_ci_s():
         "python3 -m venv .venv && .venv/bin/pip install -e . && .venv/bin/hopper run "
         "studies/demo.toml",
         'python3 -m venv .venv && .venv/bin/pip install -e ".[test]" && .venv/bin/python -m '
-        "pytest -q"]
+        "pytest -q -n 2"]
     ci = (ROOT / ".ci" / "run").read_text().strip().splitlines()
     assert ci[-1] == bash[1]
     text = README.read_text(encoding="utf-8")
