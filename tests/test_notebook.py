@@ -27,8 +27,21 @@ def test_the_notebook_is_committed_without_outputs():
     assert sum(CUBE_LINE in c.source for c in code) == 1
 
 
+def _committed_cube(nb) -> Path:
+    (first,) = [c for c in nb.cells if c.cell_type == "code" and CUBE_LINE in c.source]
+    line = next(ln for ln in first.source.splitlines() if ln.startswith(CUBE_LINE))
+    return ROOT / line.split('"')[1]
+
+
+def test_the_notebook_opens_a_committed_cube():
+    _, nb = _read()
+    path = _committed_cube(nb)
+    assert path.exists(), f"the notebook's CUBE, {path}, is not in the repository"
+
+
 @pytest.mark.slow
-def test_the_notebook_runs_top_to_bottom_on_a_compact_cube(tiny_outputs, tmp_path):
+@pytest.mark.parametrize("which", ["committed", "tiny run"])
+def test_the_notebook_runs_top_to_bottom_on_a_compact_cube(which, tiny_outputs, tmp_path):
     nbformat, nb = _read()
     nbclient = pytest.importorskip("nbclient", reason="the test extra's nbclient is missing")
     import matplotlib.image as mpimg
@@ -36,13 +49,14 @@ def test_the_notebook_runs_top_to_bottom_on_a_compact_cube(tiny_outputs, tmp_pat
 
     from workflow.data.compact import write_compact
 
-    root, rc = tiny_outputs
-    assert rc == 0
-    cube = write_compact(xr.load_dataset(root / "cube.nc"), tmp_path / "tiny-compact.nc")
-    (first,) = [c for c in nb.cells if c.cell_type == "code" and CUBE_LINE in c.source]
-    lines = first.source.splitlines()
-    lines = [f"CUBE = Path({str(cube)!r})" if ln.startswith(CUBE_LINE) else ln for ln in lines]
-    first.source = "\n".join(lines)
+    if which == "tiny run":
+        root, rc = tiny_outputs
+        assert rc == 0
+        cube = write_compact(xr.load_dataset(root / "cube.nc"), tmp_path / "tiny-compact.nc")
+        (first,) = [c for c in nb.cells if c.cell_type == "code" and CUBE_LINE in c.source]
+        lines = [f"CUBE = Path({str(cube)!r})" if ln.startswith(CUBE_LINE) else ln
+                 for ln in first.source.splitlines()]
+        first.source = "\n".join(lines)
     client = nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",
                                      resources={"metadata": {"path": str(ROOT)}})
     client.execute()                      # raises CellExecutionError on the first failure

@@ -86,6 +86,8 @@ def compact_cube(cube: xr.Dataset) -> xr.Dataset:
     raw = [name for name, v in derived.data_vars.items() if set(v.dims) & set(RAW_DIMS)]
     out = derived.drop_vars(raw)
     out = out.drop_dims([d for d in RAW_DIMS if d in out.dims])
+    used = {d for v in out.data_vars.values() for d in v.dims}
+    out = out.drop_vars([c for c, v in out.coords.items() if not set(v.dims) <= used])
     out.attrs = dict(cube.attrs)
     out.attrs[COMPACT_ATTR] = ("derived variables only: the raw per-block sums and the grain "
                                "snapshots were left out (" + ", ".join(sorted(raw)) + ")")
