@@ -15,6 +15,7 @@ import argparse
 import cProfile
 import os
 import pstats
+import shutil
 import statistics
 import subprocess
 import sys
@@ -68,7 +69,7 @@ def main(argv=None) -> int:
     phases: dict[str, list[float]] = {}
     for _ in range(args.repeat):
         target = ["--output", str(out / "runs")]
-        subprocess.run(["rm", "-rf", str(out / "runs")], check=True)
+        shutil.rmtree(out / "runs", ignore_errors=True)      # its own outputs, from scratch
         for phase, cmd in (("plan (nothing run)", ["plan", str(study)]),
                            ("run (tasks, cube, tables, figures, report)",
                             ["run", str(study), "--workers", "2"]),

@@ -142,6 +142,9 @@ def test_hopper_analyze_writes_it_and_never_replaces_another_file(tiny_outputs, 
     assert main(args) == 2
     assert "is not a compact cube" in capsys.readouterr().err
     assert mine.read_bytes() == before
+    with pytest.raises(ValueError, match="is not a compact cube"):   # the Python API too
+        write_compact(xr.load_dataset(target), mine)
+    assert mine.read_bytes() == before
     args[-1] = str(tmp_path / "cube.txt")
     assert main(args) == 2
     assert "ending in .nc" in capsys.readouterr().err

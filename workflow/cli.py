@@ -236,36 +236,17 @@ def _run_locked(study, args) -> int:
 def _cmd_analyze(args) -> int:
     study = load_study(args.study)
     cube = _cube(study, args.output)
-    if args.compact is not None:
-        _check_compact_target(args.compact)
+    if args.compact is not None:             # refused before the tables are written
+        from .data.compact import compact_target_problem, write_compact
+
+        problem = compact_target_problem(args.compact)
+        if problem:
+            raise HopperError(str(args.compact), "--compact", problem)
     _tables(cube, Path(args.output) / study.name)
     if args.compact is not None:
-        from .data.compact import write_compact
-
         path = write_compact(cube, args.compact)
         print(f"[hopper] compact cube {path} ({path.stat().st_size / 1e6:.2f} MB)")
     return 0
-
-
-def _check_compact_target(path: Path) -> None:
-    """Refuse a ``--compact`` path that is not a NetCDF name, or that holds a file other
-    than a compact cube (a user's file is never replaced)."""
-    from .data.compact import COMPACT_ATTR
-
-    if path.suffix != ".nc":
-        raise HopperError(str(path), "--compact", "expected a NetCDF path ending in .nc")
-    if not path.exists():
-        return
-    try:
-        import xarray as xr
-
-        with xr.open_dataset(path) as old:
-            ours = COMPACT_ATTR in old.attrs
-    except (OSError, ValueError):
-        ours = False
-    if not ours:
-        raise HopperError(str(path), "--compact", "exists and is not a compact cube of hopperflow; "
-                         "expected a new path (it is never replaced)")
 
 
 def _cmd_plot(args) -> int:

@@ -113,10 +113,9 @@ def parameter(ds: xr.Dataset, key: str, default: float | str = np.nan,
             return xr.DataArray(float(np.asarray(ds.attrs[name]).ravel()[0]))
     if not (isinstance(default, str) and default == SCHEMA):
         return xr.DataArray(float(default))
-    if f.default is None and f.section == "wall":
-        from ..study.schema import WALL_INHERITED
-        if key in WALL_INHERITED:
-            return parameter(ds, "contact." + f.key, SCHEMA)
+    from ..study.schema import WALL_INHERITED
+    if key in WALL_INHERITED:                # its default is the [contact] value
+        return parameter(ds, "contact." + f.key, SCHEMA)
     return xr.DataArray(schema_default(key))
 
 

@@ -39,8 +39,8 @@ import xarray as xr
 from .. import analysis
 from ..atomic import write_netcdf
 
-__all__ = ["COMPACT_ATTR", "RAW_DIMS", "compact_cube", "is_compact", "write_compact",
-           "CompactCubeError"]
+__all__ = ["COMPACT_ATTR", "RAW_DIMS", "compact_cube", "compact_target_problem", "is_compact",
+           "write_compact", "CompactCubeError"]
 
 #: the global attribute that marks a compact cube (its value says what was left out)
 COMPACT_ATTR = "hopperflow_compact"
@@ -85,7 +85,6 @@ def compact_cube(cube: xr.Dataset) -> xr.Dataset:
     derived = cube if "v_center" in cube else analysis.derive(cube)
     raw = [name for name, v in derived.data_vars.items() if set(v.dims) & set(RAW_DIMS)]
     out = derived.drop_vars(raw)
-    out = out.drop_dims([d for d in RAW_DIMS if d in out.dims])
     used = {d for v in out.data_vars.values() for d in v.dims}
     out = out.drop_vars([c for c, v in out.coords.items() if not set(v.dims) <= used])
     out.attrs = dict(cube.attrs)
@@ -103,11 +102,31 @@ def _encoding(ds: xr.Dataset) -> dict:
     return enc
 
 
-def write_compact(cube: xr.Dataset, path: str | os.PathLike) -> Path:
-    """Write the compact cube of ``cube`` to ``path`` atomically (NetCDF-4, zlib); returns
-    ``path``. An existing file at ``path`` is replaced only by this new one, whole."""
+def compact_target_problem(path: str | os.PathLike) -> str | None:
+    """Why the compact cube may not be written to ``path``, or None: the path must end in
+    ``.nc``, and a file already there must be a compact cube (anything else, a user's file,
+    is never replaced)."""
     path = Path(path)
     if path.suffix != ".nc":
-        raise ValueError(f"{path}: expected a NetCDF path ending in .nc")
+        return "expected a NetCDF path ending in .nc"
+    if not path.exists():
+        return None
+    try:
+        with xr.open_dataset(path) as old:
+            ours = is_compact(old)
+    except (OSError, ValueError):
+        ours = False
+    return None if ours else ("exists and is not a compact cube of hopperflow; expected a new "
+                              "path (it is never replaced)")
+
+
+def write_compact(cube: xr.Dataset, path: str | os.PathLike) -> Path:
+    """Write the compact cube of ``cube`` to ``path`` atomically (NetCDF-4, zlib); returns
+    ``path``. An existing compact cube at ``path`` is replaced whole by the new one; any other
+    file there is left as it is (ValueError, :func:`compact_target_problem`)."""
+    path = Path(path)
+    problem = compact_target_problem(path)
+    if problem:
+        raise ValueError(f"{path}: {problem}")
     out = compact_cube(cube)
     return write_netcdf(out, path, engine="netcdf4", encoding=_encoding(out))
