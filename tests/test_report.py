@@ -134,7 +134,13 @@ def test_hopper_run_writes_the_report_of_the_tiny_study(tmp_path, tiny_outputs):
     assert "gear4" in page.cells and page.cells.count("done") == 4
     (sdir / "report.html").unlink()
     assert main(["report", str(study), "--output", str(out)]) == 0
-    check_page((sdir / "report.html").read_text(), sdir)
+    text = (sdir / "report.html").read_text()
+    check_page(text, sdir)
+    # the summary: what the study sweeps and how each task runs (the manifest is folded)
+    assert ("<b>4 tasks</b> over D = 6, 8 × alpha = 60, 75; a cone of 200 grains, gear4 at "
+            "dt = 1e-06 s, 0.05 s of flow averaged from 0.01 s.") in text
+    assert "<details><summary>The resolved study file" in text
+    assert "<td>1</td>" in text                            # each task's engine threads
 
 
 @pytest.mark.slow

@@ -22,7 +22,7 @@ from sim.atomic import write_text_atomic
 
 from ..run.layout import study_dir
 from ..run.plan import plan
-from ..study.study import Study
+from ..study.study import Study, dim_name
 from .markdown import to_html
 
 __all__ = ["FIGURE_CAPTIONS", "REPORT_NAME", "build_report", "write_report"]
@@ -131,13 +131,14 @@ def _section(anchor: str, title: str, body: str) -> str:
 def _summary(study: Study) -> str:
     """One paragraph of what the study sweeps and how each task runs."""
     base = study.base
-    grid = " × ".join(f"{k.split('.', 1)[-1] if k.startswith('hopper.') else k} = "
+    grid = " × ".join(f"{dim_name(k)} = "
                       f"{', '.join(f'{v:g}' if isinstance(v, float) else str(v) for v in vals)}"
                       for k, vals in {**study.grid, **study.zip}.items())
-    shape = base.get("hopper.shape") or "cone"
 
     def value(key):
         return study.grid.get(key, study.zip.get(key)) or base.get(key)
+
+    shape = value("hopper.shape") or "cone"
 
     return (f"<p><b>{study.n_tasks} task{'s' * (study.n_tasks != 1)}</b>"
             + (f" over {_e(grid)}" if grid else "")
