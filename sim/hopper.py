@@ -28,8 +28,9 @@ from .checkpoint import read_state, write_state
 from .hopper_config import MIN_LATTICE_SPACING, HopperConfig  # noqa: F401 (public here too)
 from .errors import SimulationError
 from .hopper_setup import bin_edges, hopper_geometry, hopper_walls, lattice_fill
-from .reinsertion import ReinsertionError, reinsert_positions
+from .reinsertion import NO_REINSERTION, ReinsertionError, parking_slots, reinsert_positions
 from .simulation import Simulation
+from .stress import STRESS_COMPONENTS, contact_stress_profile, slice_volumes
 from .kernels.binning import (ALONG_HEIGHT, ALONG_RHO, VelocityAccumulators,
                               WallContactAccumulators, accumulate_sample,
                               accumulate_wall_contacts)
@@ -82,6 +83,16 @@ class HopperResult:
     #: (the floor's normal is vertical on a flat bottom; on a cone the normal's vertical
     #: part); the apparent mass of Janssen's experiment is it over g
     settled_bottom_load: float = float("nan")
+    #: silo only, at the opening, along the height bins: the grain–cylinder contacts' friction,
+    #: the sum of the vertical components F_t,z of their tangential forces on the grains (N,
+    #: positive up: the wall carries the bed) and the sum of |F_t| (N)
+    settled_wall_ft_z: np.ndarray = None  # (NRHO,) N
+    settled_wall_ft: np.ndarray = None    # (NRHO,) N
+    #: silo only, at the opening: the bed's mean contact stress per height bin
+    #: (sim.stress.contact_stress_profile; components sim.stress.STRESS_COMPONENTS, Pa,
+    #: compression positive) and the contacts it sums
+    settled_stress: np.ndarray = None     # (NRHO, 4) Pa
+    settled_stress_contacts: np.ndarray = None  # (NRHO,) contacts
     final_position: np.ndarray = None     # (N, 3) m, at the end of the run
     final_velocity: np.ndarray = None     # (N, 3) m s-1
     grain_radius: np.ndarray = None       # (N,) m
@@ -165,6 +176,9 @@ class HopperRun:
         self.side_walls = ([self.cone] if not cfg.is_silo else
                            [self.cone, self.cylinder] if cfg.alpha_deg > 0 else [self.cylinder])
         self.geometry = hopper_geometry(cfg, self.height)
+        #: a draining run's parking slots (reinsertion "off"), else None
+        self.parking = (parking_slots(n, self.geometry) if cfg.reinsertion == NO_REINSERTION
+                        else None)
         self.sim = Simulation(pos, radius, cfg.model, density=cfg.density, velocity=vel,
                               walls=list(walls), gravity=(0.0, 0.0, -cfg.gravity),
                               dt=cfg.dt, integrator=cfg.integrator, skin=skin,
@@ -178,6 +192,11 @@ class HopperRun:
         self.acc = VelocityAccumulators.zeros(B, nrho, nr, nz, nphi)
         self.wall_acc = WallContactAccumulators.zeros(B, nrho)
         self.settled_wall = np.zeros((2, nrho))   # silo: [sum f_n (N), contacts] at opening
+        # silo, at opening: the cylinder's friction [sum F_t,z (N), sum |F_t| (N)] and the
+        # bed's contact stress (sim.stress, Pa) with its contacts per height bin
+        self.settled_wall_friction = np.zeros((2, nrho))
+        self.settled_stress = np.zeros((nrho, len(STRESS_COMPONENTS)))
+        self.settled_stress_contacts = np.zeros(nrho)
         self.settled_top = float("nan")
         self.settled_bottom_load = float("nan")    # silo: N, on the bottom and the lid
         self.settle_steps = cfg.steps(cfg.settle_time)
@@ -238,8 +257,15 @@ class HopperRun:
 
         Where each goes is :func:`sim.reinsertion.reinsert_positions` (the rule
         ``cfg.reinsertion``, the run's random generator); a grain that finds no place stops
-        the run with a :class:`sim.SimulationError`.
+        the run with a :class:`sim.SimulationError`. With ``reinsertion = "off"`` nothing goes
+        back: the grains are parked at rest in their slots beside the vessel
+        (:func:`sim.reinsertion.parking_slots`), and the count is 0.
         """
+        if self.parking is not None:
+            gone = np.flatnonzero(self.sim.position[:, 2]
+                                  < self.cfg.z_orifice - 2.0 * self.cfg.radius)
+            self.sim.place(gone, self.parking[gone])
+            return 0
         try:
             gone, placed = reinsert_positions(self.sim.position, self.sim.radius, self.geometry,
                                               self.cfg.reinsertion, self.rng)
@@ -394,6 +420,32 @@ class HopperRun:
         fn_bottom, _, _ = self.sim.wall_contacts(self.cone)
         fn_lid, _, _ = self.sim.wall_contacts(self.lid)
         self.settled_bottom_load = float(fn_bottom.sum() * cos_a + fn_lid.sum())
+        touching, _, _, ft, _ = self.sim.wall_forces(self.cylinder)
+        h_t = x[touching, 2] - self.cfg.z_orifice
+        self.settled_wall_friction[0] = np.histogram(h_t, bins=edges, weights=ft[touching, 2])[0]
+        self.settled_wall_friction[1] = np.histogram(
+            h_t, bins=edges, weights=np.linalg.norm(ft[touching], axis=1))[0]
+        profile = self._contact_stress()
+        self.settled_stress = profile.stress
+        self.settled_stress_contacts = profile.contacts.astype(float)
+
+    def _contact_stress(self):
+        """The bed's contact stress by height above the orifice plane, now
+        (:func:`sim.stress.contact_stress_profile`: every grain–grain contact and every
+        contact with a wall, over the vessel's slice volumes)."""
+        x = self.sim.position
+        pairs, force, point = self.sim.pair_forces()
+        forces, branches, points = [force], [x[pairs[:, 0]] - x[pairs[:, 1]]], [point]
+        for wall in (self.cone, self.lid, self.cylinder):
+            touching, f, _, _, c = self.sim.wall_forces(wall)
+            forces.append(f[touching])
+            branches.append(x[touching] - c[touching])
+            points.append(c[touching])
+        z_o = self.cfg.z_orifice
+        shifted = [p - np.array([0.0, 0.0, z_o]) for p in points]
+        volume = slice_volumes(self.rho_edges, lambda h: self.cfg.wall_radius(h + z_o))
+        return contact_stress_profile(np.concatenate(forces), np.concatenate(branches),
+                                      np.concatenate(shifted), self.rho_edges, volume)
 
     def _open(self):
         if self.cfg.is_silo:
@@ -433,7 +485,12 @@ class HopperRun:
             **({"settled_wall_fn": self.settled_wall[0].copy(),
                 "settled_wall_contacts": self.settled_wall[1].copy(),
                 "settled_top": self.settled_top,
-                "settled_bottom_load": self.settled_bottom_load} if cfg.is_silo else {}),
+                "settled_bottom_load": self.settled_bottom_load,
+                "settled_wall_ft_z": self.settled_wall_friction[0].copy(),
+                "settled_wall_ft": self.settled_wall_friction[1].copy(),
+                "settled_stress": self.settled_stress.copy(),
+                "settled_stress_contacts": self.settled_stress_contacts.copy()}
+               if cfg.is_silo else {}),
             kinetic_energy_at_opening=self.ke_open, cone_height=self.height,
             wall_time=wall + self.wall_time_before, particle_steps_per_s=pss,
             steps=total_steps, resumed=self.resumed,
@@ -481,6 +538,9 @@ class HopperRun:
             state["settled_wall"] = self.settled_wall
             state["settled_top"] = np.array(self.settled_top)
             state["settled_bottom_load"] = np.array(self.settled_bottom_load)
+            state["settled_wall_friction"] = self.settled_wall_friction
+            state["settled_stress"] = self.settled_stress
+            state["settled_stress_contacts"] = self.settled_stress_contacts
         return state
 
     def load_state_dict(self, state, source="the state"):
@@ -514,6 +574,11 @@ class HopperRun:
             self.settled_top = float(state["settled_top"])
             # (a checkpoint older than the floor's load: unknown)
             self.settled_bottom_load = float(state.get("settled_bottom_load", np.nan))
+            # (a checkpoint older than the contact stress: unknown)
+            for key in ("settled_wall_friction", "settled_stress", "settled_stress_contacts"):
+                old = getattr(self, key)
+                setattr(self, key, np.array(state[key]) if key in state
+                        else np.full_like(old, np.nan))
         self.rng.bit_generator.state = meta["rng"]
         self.opened = meta["opened"]
         self.discharged = meta["discharged"]

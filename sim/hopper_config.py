@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, asdict
 import numpy as np
 
 from .model import ContactModel
-from .reinsertion import REINSERTION_CANDIDATES
+from .reinsertion import REINSERTION_RULES
 from .simulation import INTEGRATORS
 from .kernels.dissipation import TOL_V, TOL_V_RANGE
 
@@ -90,8 +90,10 @@ class HopperConfig:
     sample_interval : float
         Period of snapshots, s (paper: 0.005).
     reinsertion : str
-        "uniform" (paper: random positions uniformly over the top surface of the material)
-        or "lowest" (the lowest of 8 random positions: fills the lowest parts first).
+        "uniform" (paper: random positions uniformly over the top surface of the material),
+        "lowest" (the lowest of 8 random positions: fills the lowest parts first) or "off"
+        (none: the bed drains; discharged grains are parked beside the vessel,
+        :func:`sim.reinsertion.parking_slots`).
     average_start : float
         Start of the averaging window after opening, s.
     cell_size, radial_bin, band_width : float
@@ -178,8 +180,8 @@ class HopperConfig:
             ("band_width", self.band_width > 0, "> 0 m"),
             ("phi_cells", isinstance(self.phi_cells, (int, np.integer)) and self.phi_cells >= 1,
              "an integer >= 1"),
-            ("reinsertion", self.reinsertion in REINSERTION_CANDIDATES,
-             f"one of {sorted(REINSERTION_CANDIDATES)}"),
+            ("reinsertion", self.reinsertion in REINSERTION_RULES,
+             f"one of {list(REINSERTION_RULES)}"),
             # one block is a valid run for the engine; the study schema asks for >= 2
             # because its batch-means errors need two
             ("n_blocks", isinstance(self.n_blocks, (int, np.integer)) and self.n_blocks >= 1,

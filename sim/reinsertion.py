@@ -15,13 +15,20 @@ from scipy.spatial import cKDTree
 
 from .errors import SimulationError
 
-__all__ = ["REINSERTION_CANDIDATES", "HopperGeometry", "clear_radius", "ReinsertionError",
-           "reinsert_positions"]
+__all__ = ["REINSERTION_CANDIDATES", "NO_REINSERTION", "REINSERTION_RULES", "HopperGeometry",
+           "clear_radius", "ReinsertionError", "reinsert_positions", "parking_slots"]
 
 #: reinsertion rules → random candidate positions per reinserted grain (the lowest local
 #: surface among them wins): "uniform" is the paper's (one random position on the top
 #: surface), "lowest" fills the lowest parts of the surface first
 REINSERTION_CANDIDATES = {"uniform": 1, "lowest": 8}
+#: the rule that puts nothing back: the bed drains (the flow rate against the fill height);
+#: a discharged grain is parked at rest in its own slot beside the vessel (:func:`parking_slots`)
+NO_REINSERTION = "off"
+#: every reinsertion rule
+REINSERTION_RULES = (*REINSERTION_CANDIDATES, NO_REINSERTION)
+#: spacing of the parking slots in largest grain radii: grains at rest there never touch
+PARKING_SPACING = 2.2
 #: draws of candidate positions per grain before reinsertion gives up
 MAX_ATTEMPTS = 200
 
@@ -182,3 +189,44 @@ def reinsert_positions(position: np.ndarray, radius: np.ndarray, geometry: Hoppe
         else:
             raise ReinsertionError(int(i), top, g.height, len(x))
     return gone, placed
+
+
+def parking_slots(n: int, geometry: HopperGeometry) -> np.ndarray:
+    """Where a draining run (``reinsertion = "off"``) keeps its discharged grains: one slot per
+    grain, a cubic lattice of spacing :data:`PARKING_SPACING` R_max beside the vessel, its
+    top layer 4 R_max below the orifice plane and its near side 4 R_max beyond the vessel's
+    widest radius (the cone's top, or the silo's cylinder).
+
+    A grain more than 2R below the orifice is put back in its slot at rest every reinsertion
+    interval; all parked grains start each interval at rest together and fall alike, so they
+    never touch one another, the walls (all above the orifice plane) or the grains still
+    falling out of the orifice, which reach at most one interval's fall below it before they
+    are parked. They stay below the orifice plane: discharged, outside every bin.
+
+    Parameters
+    ----------
+    n : int
+        Number of grains (slots), >= 1.
+    geometry : HopperGeometry
+        The vessel and the grain sizes.
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        Slot centres, m, in grain order.
+    """
+    if n < 1:
+        raise ValueError(f"n: expected >= 1 grains, got {n!r}")
+    g = geometry
+    widest = (g.silo_radius if math.isfinite(g.silo_radius)
+              else g.height / g.tan_alpha)
+    step = PARKING_SPACING * g.r_max
+    side = int(math.ceil(n ** (1.0 / 3.0) - 1e-9))
+    while side ** 3 < n:
+        side += 1
+    i = np.arange(n)
+    ix, iy, iz = i % side, (i // side) % side, i // (side * side)
+    x0 = widest + 4.0 * g.r_max
+    return np.stack([x0 + step * ix, step * (iy - 0.5 * (side - 1)),
+                     g.z_orifice - 4.0 * g.r_max - step * iz], axis=1)
+

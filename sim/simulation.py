@@ -22,7 +22,8 @@ from .kernels.stepper import run_steps, GEAR, IMPLICIT, VERLET
 from .kernels.dashlist import dashpot_list_need
 from .kernels.dissipation import TOL_V, TOL_V_RANGE
 from .kernels.forces import forces_of, partition
-from .kernels.wallstats import wall_contact_state
+from .kernels.pairstats import pair_contact_forces
+from .kernels.wallstats import wall_contact_forces, wall_contact_state
 from .state import EngineState, list_rows
 
 #: integrator names → (kernel method, number of stored values)
@@ -398,6 +399,51 @@ class Simulation:
         wall_contact_state(self.state.grains, self.state.walls, k, 1.0 / self._vunit, self.mp,
                            out)
         return out[:, 0], out[:, 1], out[:, 2] > 0.5
+
+    def pair_forces(self):
+        """The grain–grain contacts at the current state with their force vectors.
+
+        Returns
+        -------
+        pairs : (P, 2) int64
+            Original indices (i, j) of each contact's grains.
+        force : (P, 3) float64
+            The contact force on grain i, N (grain j gets its opposite): the normal force from
+            the overlap and its rate plus the tangential force from the stored spring
+            (:mod:`sim.kernels.pairstats`).
+        point : (P, 3) float64
+            The contact point, m: the middle of the overlap.
+        """
+        used = int(self.state.contacts.nbs[-1])
+        ij = np.zeros((used, 2), dtype=np.int64)
+        out = np.zeros((used, 6))
+        m = pair_contact_forces(self.state.grains, self.state.contacts, 1.0 / self._vunit,
+                                self.mp, ij, out)
+        return ij[:m], out[:m, :3], out[:m, 3:]
+
+    def wall_forces(self, wall):
+        """The contacts of the grains with ``wall`` (a wall or its index) as force vectors.
+
+        Returns
+        -------
+        touching : (N,) bool
+            The grain touches the wall.
+        force : (N, 3) float64
+            The wall's force on each grain, N: ``f_n n + F_t`` (zero where not touching).
+        normal_force : (N,) float64
+            f_n, N.
+        tangential : (N, 3) float64
+            F_t, N (:mod:`sim.kernels.wallstats`).
+        point : (N, 3) float64
+            The contact point on the wall, m.
+        """
+        k = self._wall_index(wall)
+        out = np.zeros((self.n, 10))
+        wall_contact_forces(self.state.grains, self.state.walls, k, 1.0 / self._vunit, self.mp,
+                            out)
+        fn, normal, ft, point = out[:, 0], out[:, 1:4], out[:, 4:7], out[:, 7:10]
+        touching = np.any(normal != 0.0, axis=1)
+        return touching, fn[:, None] * normal + ft, fn, ft, point
 
     def state_nbytes(self):
         """Bytes held by the engine's arrays (excluding Python objects)."""

@@ -22,6 +22,7 @@ RS = 0.5 * SILO_DIAMETER * R
 THETA = 40.0                  # deg: the synthetic stagnant zone's boundary from the horizontal
 SIGMA_INF, LAMBDA = 3000.0, 0.08        # Pa, m: the synthetic settled bed's Janssen law
 TOP = 0.25                    # m: the settled surface above the bottom cone's vertex
+K_WALL, K_DIRECT, MU_MOB = 0.5, 0.4, 0.3   # the synthetic bed's contact-stress factors
 CELL = 0.005
 
 
@@ -30,7 +31,7 @@ def ilmf(h):
     return 1.0 - np.exp(-h / 0.04)
 
 
-def silo_cube(D=(6.0, 8.0, 10.0, 12.0, 14.0), alpha=(0.0,), noise=0.0):
+def silo_cube(D=(6.0, 8.0, 10.0, 12.0, 14.0), alpha=(0.0,), noise=0.0, stress=True):
     """A silo's raw cube in its own names (``height``, ``hopper.shape = "silo"``): the centre
     speed falls off the orifice, I_LMF = :func:`ilmf`, a flowing channel r < D/2 + h / tan
     THETA over a stagnant bed (1 % of its speed), and a settled bed whose wall stress follows
@@ -63,6 +64,16 @@ def silo_cube(D=(6.0, 8.0, 10.0, 12.0, 14.0), alpha=(0.0,), noise=0.0):
     raw["settled_wall_fn"] = sigma * 2 * np.pi * RS * 0.01
     raw["settled_wall_contacts"] = xr.where(depth > 0, 50.0, 0.0) + 0 * raw["settled_wall_fn"]
     raw["settled_top"] = TOP + 0.0 * geo["z_o"]
+    if stress:      # the contact stress: sigma_zz Janssen's, sigma_w = K_WALL sigma_zz
+        szz = sigma / K_WALL
+        comps = xr.DataArray(["zz", "rr", "tt", "rz"], dims="stress_component")
+        factor = xr.DataArray([1.0, K_DIRECT, K_DIRECT, 0.0], dims="stress_component",
+                              coords={"stress_component": comps})
+        raw = raw.assign_coords(stress_component=comps)
+        raw["settled_stress"] = szz * factor
+        raw["settled_stress_contacts"] = xr.where(depth > 0, 300.0, 0.0) + 0 * szz
+        raw["settled_wall_ft_z"] = MU_MOB * raw["settled_wall_fn"]
+        raw["settled_wall_ft"] = 1.2 * MU_MOB * raw["settled_wall_fn"]
     return raw.rename({k: v for k, v in SILO_DIMS.items() if k in raw.variables})
 
 
@@ -223,6 +234,94 @@ def test_janssen_draws_the_points_the_fit_and_the_hydrostatic_line(sweep):
     x, y = hydro.get_data()
     rho_b = float(ds["settled_bulk_density"].mean())
     assert np.allclose(y, rho_b * 10.0 * x)
+
+
+def test_janssen_b_draws_the_vertical_stress_its_fit_and_the_prediction(sweep):
+    raw, ds, _, notes = sweep
+    full, _ = figdata.janssen_data(raw)
+    assert full["janssen_K_wall"].values == pytest.approx(K_WALL, rel=1e-9)
+    assert full["janssen_mu_mobilised"].values == pytest.approx(MU_MOB, rel=1e-9)
+    fig = figsilo.figure_janssen(full, notes)
+    assert len(fig.axes) == 2
+    ax = fig.axes[1]
+    assert ax.get_ylabel() == "mean vertical stress σ$_{zz}$ (Pa)"
+    fits = [ln for ln in ax.get_lines() if ln.get_gid() == "vertical_fit"]
+    preds = [ln for ln in ax.get_lines() if ln.get_gid() == "janssen_prediction"]
+    assert len(fits) == len(preds) == ds.sizes["D"]
+    sel = {"D": 6.0, "alpha": 0.0}
+    x, y = fits[0].get_data()
+    assert np.allclose(y, janssen_stress(x, SIGMA_INF / K_WALL, LAMBDA), rtol=1e-3)
+    lam_p = float(full["janssen_length_predicted"].sel(sel))
+    assert lam_p == pytest.approx(2 * RS / (4 * 0.8 * K_WALL))       # mu_w: the paper's 0.8
+    rho_b = float(full["settled_bulk_density"].sel(sel))
+    x, y = preds[0].get_data()
+    assert np.allclose(y, janssen_stress(x, rho_b * 10.0 * lam_p, lam_p))
+    # the legend names the cases and the line styles, below the panels: nothing clipped
+    texts = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "D = 6R" in texts and "Janssen's fit" in texts
+    check_rendered_inside(fig)
+
+
+def check_rendered_inside(fig):
+    """Every text of the figure (title, labels, legend) lies inside the canvas."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    box = fig.bbox
+    items = [fig._suptitle, *fig.legends] + [t for ax in fig.axes for t in
+                                             (ax.title, ax._left_title, ax.xaxis.label,
+                                              ax.yaxis.label)]
+    for item in items:
+        if item is None or (hasattr(item, "get_text") and not item.get_text()):
+            continue
+        ext = item.get_window_extent(renderer)
+        assert ext.x0 >= box.x0 - 1 and ext.x1 <= box.x1 + 1, item
+        assert ext.y0 >= box.y0 - 1 and ext.y1 <= box.y1 + 1, item
+
+
+def test_janssen_mass_draws_the_slices_the_floor_and_janssens_curve(sweep):
+    raw = sweep[0]
+    full, notes = figdata.janssen_data(raw)
+    fig = figsilo.figure_janssen_mass(full, notes)
+    ax = fig.axes[0]
+    sel = {"D": 8.0, "alpha": 0.0}
+    points = [ln for ln in ax.get_lines() if ln.get_gid() == "slice_mass"]
+    assert len(points) == full.sizes["D"]
+    x, y = points[1].get_data()
+    rho_b = float(full["settled_bulk_density"].sel(sel))
+    area = np.pi * RS ** 2
+    depth = x / (rho_b * area)
+    szz = full["vertical_stress_settled"].sel(sel).sel(height=TOP - depth, method="nearest")
+    assert np.allclose(y, szz.values * area / 10.0)
+    # Janssen's saturation mass M = rho_b A lambda_p, reached deep in the bed
+    lam_p = float(full["janssen_length_predicted"].sel(sel))
+    pred = [ln for ln in ax.get_lines() if ln.get_gid() == "janssen_prediction"][1]
+    mm, m_app = pred.get_data()
+    assert np.allclose(m_app, rho_b * area * lam_p * -np.expm1(-mm / (rho_b * area * lam_p)))
+    check_rendered_inside(fig)
+
+
+def test_janssen_shows_every_case_of_a_study_that_sweeps_a_contact_parameter():
+    raw = silo_cube(D=(8.0,))
+    two = xr.concat([raw, raw.assign(settled_wall_fn=0.5 * raw["settled_wall_fn"])],
+                    dim=xr.DataArray([100.0, 5000.0], dims="contact.kt",
+                                     attrs={"units": "N m-1"}),
+                    data_vars=["settled_wall_fn"], coords="minimal", compat="override")
+    full, notes = figdata.janssen_data(two)
+    fig = figsilo.figure_janssen(full, notes)
+    texts = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "contact.kt = 100 N m-1" in texts and "contact.kt = 5000 N m-1" in texts
+    fits = [ln for ln in fig.axes[0].get_lines() if ln.get_gid() == "janssen_fit"]
+    assert len(fits) == 2
+
+
+def test_janssen_without_the_contact_stress_is_one_panel_and_no_mass_figure(tmp_path):
+    raw = silo_cube(D=(8.0,), stress=False)
+    left_out = {}
+    names = [p.name for p in figures.make_figures(raw, tmp_path, skipped=left_out.__setitem__)]
+    assert "janssen.png" in names and "janssen_mass.png" not in names
+    assert left_out["janssen_mass.png"].startswith("the cube has no contact stress")
+    full, notes = figdata.janssen_data(raw)
+    assert len(figsilo.figure_janssen(full, notes).axes) == 1
 
 
 def test_janssen_is_left_out_without_contacts(tmp_path):

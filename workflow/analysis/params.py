@@ -17,8 +17,9 @@ PROFILE = "profile"
 #: profile definitions, the paper's first (the default in tables and figures)
 PROFILES = ("grid", "band")
 #: dimensions that are bins, frames or series, not grid parameters
-INTERNAL_DIMS = frozenset({"block", "r", "z", "component", "time", "nv", "grain", "xyz",
-                           "profile", *PROFILE_DIMS.values(), *COLUMN_DIMS.values()})
+INTERNAL_DIMS = frozenset({"block", "r", "z", "component", "stress_component", "time", "nv",
+                           "grain", "xyz", "profile", *PROFILE_DIMS.values(),
+                           *COLUMN_DIMS.values()})
 
 
 def grid_dims(ds: xr.Dataset | xr.DataArray) -> list[str]:

@@ -29,17 +29,45 @@ from .janssen import janssen_K_from_length, janssen_K_from_saturation, janssen_f
 from .coordinate import profile_dim
 from .params import SCHEMA, edges_of, grid_dims, parameter, silo_geometry
 from .density import grain_volume
+from .bed_stress import BedStress, bed_stress_measures
 
 __all__ = ["SILO_VARIABLES", "silo_variables", "settled_wall_stress", "janssen_bins",
            "stagnant_zone"]
 
+#: what the settled bed's contact stress adds (task files with ``settled_stress``):
+#: BedStress's fields as ``janssen_<field>`` per case, and three profiles along the height
+BED_STRESS_VARIABLES = tuple(f"janssen_{k}" for k in BedStress._fields if k != "n") + (
+    "vertical_stress_settled", "radial_stress_settled", "wall_friction_mobilised")
 #: the variables :func:`silo_variables` adds
 SILO_VARIABLES = ("stagnant_fraction", "stagnant_angle", "stagnant_angle_err",
                   "transition_height", "janssen_sigma_inf", "janssen_sigma_inf_err",
                   "janssen_length", "janssen_length_err", "janssen_K_length",
                   "janssen_K_saturation", "settled_bulk_density", "janssen_K_linear",
                   "janssen_K_linear_err", "janssen_note",
-                  "wall_stress_settled", "apparent_mass", "apparent_mass_fraction")
+                  "wall_stress_settled", "apparent_mass", "apparent_mass_fraction"
+                  ) + BED_STRESS_VARIABLES
+#: units and long names of the per-case ones
+_BED_STRESS_ATTRS = {
+    "K_wall": ("1", "Janssen's K by its definition: wall normal stress over the mean "
+                    "vertical contact stress, sigma_w / sigma_zz, over the fit's bins"),
+    "K_wall_err": ("1", "standard error of janssen_K_wall (scatter of the bins)"),
+    "K_direct": ("1", "mean radial over vertical contact stress inside the bed, sigma_rr / "
+                      "sigma_zz, over the fit's bins"),
+    "K_direct_err": ("1", "standard error of janssen_K_direct (scatter of the bins)"),
+    "mu_mobilised": ("1", "vertical wall friction the settled bed mobilises: sum F_t,z / sum "
+                          "f_n of the grain-cylinder contacts of the fit's bins"),
+    "mu_mobilised_err": ("1", "standard error of janssen_mu_mobilised (scatter of the bins)"),
+    "ft_ratio": ("1", "sum |F_t| / sum f_n of the grain-cylinder contacts of the fit's bins"),
+    "length_predicted": ("m", "Janssen length with the wall friction fully mobilised, D_s / "
+                              "(4 mu_w K_wall)"),
+    "length_mobilised": ("m", "Janssen length with the friction the wall exerts, D_s / (4 "
+                              "mu_mobilised K_wall)"),
+    "vertical_sigma_inf": ("Pa", "saturation of Janssen's curve fitted to sigma_zz(d)"),
+    "vertical_sigma_inf_err": ("Pa", "standard error of janssen_vertical_sigma_inf"),
+    "vertical_length": ("m", "Janssen length of the curve fitted to sigma_zz(d)"),
+    "vertical_length_err": ("m", "standard error of janssen_vertical_length"),
+    "vertical_note": ("", "why the fit to sigma_zz failed ('ok' where it fitted)"),
+}
 
 #: contacts a height bin of the settled bed needs for its wall stress to enter Janssen's fit
 MIN_JANSSEN_CONTACTS = 5
@@ -228,6 +256,10 @@ def _janssen(ds: xr.Dataset, geo: dict) -> dict[str, xr.DataArray]:
         mu_wall = xr.DataArray(np.nan)
     mu_wall = xr.where(mu_wall.notnull(), mu_wall, parameter(ds, "contact.mu_s", SCHEMA))
     gravity = GRAVITY_DEFAULT
+    bed = _bed_inputs(ds, stress)
+    bed_vals = {k: np.full(shape, "" if k == "vertical_note" else np.nan,
+                           dtype=object if k == "vertical_note" else float)
+                for k in BedStress._fields if k != "n"}
     for sel in _cases(stress, grid):
         idx = tuple(sel[d] for d in grid)
         top = _scalar(ds, ds["settled_top"], sel)
@@ -249,6 +281,13 @@ def _janssen(ds: xr.Dataset, geo: dict) -> dict[str, xr.DataArray]:
         vals["settled_bulk_density"][idx] = rho_b
         k_lin, k_err = linear_K(depth[use], s[use], rho_b, gravity)
         vals["janssen_K_linear"][idx], vals["janssen_K_linear_err"][idx] = k_lin, k_err
+        if bed is not None:
+            one = bed_stress_measures(
+                depth, use, *(bed[k].isel(_sub(bed[k], sel)).values for k in BED_INPUTS),
+                2.0 * rs, _scalar(ds, mu_wall, sel))
+            for k, v in one._asdict().items():
+                if k != "n":
+                    bed_vals[k][idx] = v
         if np.isfinite(fit.lambda_):
             vals["janssen_K_length"][idx] = janssen_K_from_length(
                 fit.lambda_, 2.0 * rs, _scalar(ds, mu_wall, sel))
@@ -272,8 +311,45 @@ def _janssen(ds: xr.Dataset, geo: dict) -> dict[str, xr.DataArray]:
                                        attrs={"long_name": "why Janssen's fit failed ('' "
                                                            "where it fitted)"})
     out["wall_stress_settled"] = stress
+    if bed is not None:
+        for k, v in bed_vals.items():
+            unit, long_name = _BED_STRESS_ATTRS[k]
+            out[f"janssen_{k}"] = xr.DataArray(
+                v.astype(str) if k == "vertical_note" else v, dims=grid, coords=coords,
+                attrs={"long_name": long_name, **({"units": unit} if unit else {})})
+        out["vertical_stress_settled"] = bed["sigma_zz"].assign_attrs(
+            units="Pa", long_name="mean vertical contact stress sigma_zz of the settled bed")
+        out["radial_stress_settled"] = bed["sigma_rr"].assign_attrs(
+            units="Pa", long_name="mean radial contact stress sigma_rr of the settled bed")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            mob = xr.where(bed["wall_fn"] > 0, bed["wall_ft_z"] / bed["wall_fn"], np.nan)
+        out["wall_friction_mobilised"] = mob.assign_attrs(
+            units="1", long_name="vertical friction of the cylinder's contacts per unit normal "
+                                 "force, F_t,z / f_n, per height bin of the settled bed")
     out.update(apparent_mass(ds))
     return out
+
+
+#: the profiles :func:`workflow.analysis.bed_stress.bed_stress_measures` takes, in its order
+BED_INPUTS = ("sigma_zz", "sigma_rr", "sigma_w", "stress_contacts", "wall_fn", "wall_ft_z",
+              "wall_ft")
+
+
+def _sub(da: xr.DataArray, sel: dict) -> dict:
+    return {k: v for k, v in sel.items() if k in da.dims}
+
+
+def _bed_inputs(ds: xr.Dataset, wall_stress: xr.DataArray) -> dict | None:
+    """The settled bed's profiles along the height that the contact stress's Janssen factors
+    need (:data:`BED_INPUTS`), or None for task files older than ``settled_stress``."""
+    if "settled_stress" not in ds or "settled_wall_ft_z" not in ds:
+        return None
+    st = ds["settled_stress"]
+    return {"sigma_zz": st.sel(stress_component="zz", drop=True),
+            "sigma_rr": st.sel(stress_component="rr", drop=True),
+            "sigma_w": wall_stress, "stress_contacts": ds["settled_stress_contacts"],
+            "wall_fn": ds["settled_wall_fn"], "wall_ft_z": ds["settled_wall_ft_z"],
+            "wall_ft": ds["settled_wall_ft"]}
 
 
 def apparent_mass(ds: xr.Dataset) -> dict[str, xr.DataArray]:
@@ -287,12 +363,7 @@ def apparent_mass(ds: xr.Dataset) -> dict[str, xr.DataArray]:
         return {}
     load = ds["settled_bottom_load"]
     mass = load / GRAVITY_DEFAULT
-    density = parameter(ds, "grains.density", SCHEMA)
-    if "grain_radius" in ds:            # the task's own grains: the exact filled mass
-        filled = (4.0 / 3.0 * math.pi * (ds["grain_radius"].astype(float) ** 3)
-                  .sum("grain") * density)
-    else:                               # the mean grain of the radius distribution
-        filled = parameter(ds, "grains.count") * grain_volume(ds) * density
+    filled = filled_mass(ds)
     return {
         "apparent_mass": mass.assign_attrs(
             units="kg", long_name="apparent mass of the settled bed: its vertical load on "
@@ -301,3 +372,14 @@ def apparent_mass(ds: xr.Dataset) -> dict[str, xr.DataArray]:
             units="1", long_name="apparent mass over the filled mass (1: the walls carry "
                                  "none of the weight)"),
     }
+
+
+def filled_mass(ds: xr.Dataset) -> xr.DataArray:
+    """The mass of the grains of each case (kg, dims (grid...)): from the task's own radii
+    where the dataset has them (``grain_radius``), else the grain count times the mean
+    grain's mass of the radius distribution."""
+    density = parameter(ds, "grains.density", SCHEMA)
+    if "grain_radius" in ds:
+        return 4.0 / 3.0 * math.pi * (ds["grain_radius"].astype(float) ** 3).sum("grain") * density
+    return parameter(ds, "grains.count") * grain_volume(ds) * density
+

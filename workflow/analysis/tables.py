@@ -21,7 +21,7 @@ import xarray as xr
 
 from sim.atomic import write_text_atomic
 from .. import analysis
-from . import design_chart
+from . import design_chart, draining
 from .coordinate import PROFILE_DIMS
 from .regime import Regime, regime_label
 from .window import window_names
@@ -385,6 +385,29 @@ def janssen_table(ds: xr.Dataset) -> tuple[list[dict], str]:
         _dash_pair("janssen_K_linear", "K of σ_w = K ρ_b g d"),
         ("ρ_b (kg/m3)", _num("settled_bulk_density", "{:.0f}")),
         ("note", lambda r: str(r["janssen_note"]) or "ok")]
+    stress_note = ""
+    if "janssen_K_wall" in ds:                 # task files with the contact stress
+        extra = ["janssen_K_wall", "janssen_K_wall_err", "janssen_K_direct",
+                 "janssen_K_direct_err", "janssen_mu_mobilised", "janssen_mu_mobilised_err",
+                 "janssen_ft_ratio", "janssen_length_predicted", "janssen_length_mobilised",
+                 "janssen_vertical_length", "janssen_vertical_length_err"]
+        for row, more in zip(rows, table_rows(ds, extra, grid)):
+            row.update(more)
+        cols[-1:-1] = [
+            _dash_pair("janssen_K_wall", "K = σ_w/σ_zz"),
+            _dash_pair("janssen_K_direct", "σ_rr/σ_zz"),
+            _dash_pair("janssen_mu_mobilised", "μ_mob = ΣF_t,z/Σf_n"),
+            ("Σ‖F_t‖/Σf_n", _num("janssen_ft_ratio", "{:.3f}")),
+            ("λ = D_s/(4 μ_w K) (m)", _num("janssen_length_predicted", "{:.3f}")),
+            ("λ = D_s/(4 μ_mob K) (m)", _num("janssen_length_mobilised", "{:.3f}")),
+            _dash_pair("janssen_vertical_length", "λ of σ_zz (m)")]
+        stress_note = (
+            " From the contact stress (Love-Weber over every contact of a height bin, "
+            "docs/silos.md): K = sigma_w / sigma_zz by its definition and sigma_rr / sigma_zz "
+            "inside the bed, averaged over the fit's bins (errors: the scatter of the bins); "
+            "mu_mob the vertical friction the cylinder exerts per unit normal force; the "
+            "Janssen length predicted with the friction fully mobilised (mu_w) and with the "
+            "measured mu_mob; and Janssen's curve fitted to sigma_zz(d).")
     lo, hi = literature.JANSSEN_K_RANGE
     note = ("Janssen's law sigma_w(d) = sigma_inf (1 - exp(-d / lambda)) fitted to the settled "
             "bed's wall normal stress (the grain-cylinder contacts just before the opening) "
@@ -394,8 +417,39 @@ def janssen_table(ds: xr.Dataset) -> tuple[list[dict], str]:
             "its depth), the wall friction carries little of the weight and the profile is "
             "the hydrostatic limit sigma_w = K rho_b g d, whose K is fitted through the "
             f"origin. Published K for glass beads and spheres: {lo:g} to {hi:g} "
-            "(docs/silos.md).")
+            "(docs/silos.md)." + stress_note)
     return rows, _markdown("Silo: Janssen's law", note, rows, cols)
+
+
+def draining_table(ds: xr.Dataset) -> tuple[list[dict], str]:
+    """Rows and Markdown of a draining silo's flow rate against its fill height
+    (:func:`workflow.analysis.draining.drain_cases`)."""
+    rows = []
+    for case in draining.drain_cases(ds):
+        dep, curve, ds_m = case["departure"], case["curve"], case["silo_diameter"]
+        rows.append({**case["sel"],
+                     "fill_start_m": float(curve.h_fill[0]) if curve.h_fill.size else np.nan,
+                     "silo_diameter_m": ds_m, "plateau_W": dep.plateau,
+                     "plateau_W_err": dep.plateau_err, "departure_m": dep.height,
+                     "departure_diameters": dep.height / ds_m, "windows": int(curve.W.size),
+                     "plateau_windows": dep.n_plateau, "note": dep.note})
+    grid = [k for k in (rows[0] if rows else {}) if k not in (
+        "fill_start_m", "silo_diameter_m", "plateau_W", "plateau_W_err", "departure_m",
+        "departure_diameters", "windows", "plateau_windows", "note")]
+    cols = _label_columns(grid) + [
+        ("fill at the opening (m)", _num("fill_start_m", "{:.3f}")),
+        ("D_s (m)", _num("silo_diameter_m", "{:.3f}")),
+        _dash_pair("plateau_W", "W plateau (kg/s)"),
+        ("W departs below (m)", _num("departure_m", "{:.3f}")),
+        ("… in D_s", _num("departure_diameters", "{:.2f}")),
+        ("windows", lambda r: str(r["windows"])), ("note", lambda r: r["note"])]
+    note = (f"The bed drains (reinsertion off). W: the slope of the discharged mass over "
+            f"windows of {draining.DRAIN_WINDOW:g} s; fill height: the mass inside over the "
+            "settled bulk density and the cylinder's cross-section. Plateau: the mean W of the "
+            f"windows filled deeper than {draining.PLATEAU_DIAMETERS:g} silo diameters (error: "
+            "their scatter); W departs where it first falls more than "
+            f"{draining.DEPARTURE_SIGMAS:g} errors below the plateau for good (docs/silos.md).")
+    return rows, _markdown("Silo: flow rate against the fill height", note, rows, cols)
 
 
 def write_tables(cube: xr.Dataset, tables_dir) -> dict[str, str]:
@@ -423,6 +477,8 @@ def write_tables(cube: xr.Dataset, tables_dir) -> dict[str, str]:
         # a silo's profiles along the height: no power law of the height (the cone's
         # exponents); its own tables instead (analysis.silo)
         builds = builds[1:] + (("silo", silo_table), ("janssen", janssen_table))
+        if draining.drains(ds):
+            builds += (("draining", draining_table),)
     for name, build in builds:
         rows, md = build(ds)
         _atomic_write(out / f"{name}.csv", _csv(rows))

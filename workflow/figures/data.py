@@ -184,3 +184,16 @@ def silo_field_cases(ds: xr.Dataset, wanted_D=None, wanted_alpha=None
     diameters = (_spread(have, SILO_FIELD_PANELS) if wanted_D is None
                  else field_diameters(have, wanted_D))
     return [(d, a) for d in diameters]
+
+
+def janssen_data(cube: xr.Dataset) -> tuple[xr.Dataset, list[str]]:
+    """The derived cube of a silo study with every grid dimension kept (the Janssen figures
+    show every case, :func:`workflow.figures.silo.grid_cases`), replicas averaged; and the
+    title notes."""
+    ds = cube if "wall_stress_settled" in cube else analysis.derive(cube)
+    notes = []
+    if "replica" in ds.dims:
+        notes.append(f"{ds.sizes['replica']} replicas averaged")
+        ds = ds.mean("replica", keep_attrs=True)
+    return ds, notes
+

@@ -11,12 +11,13 @@ from .. import analysis
 from ..analysis.coordinate import is_silo
 from .convergence import figure_convergence, figure_wall_friction
 from .data import (PAPER_ALPHA, PAPER_D, field_diameters, nearest_value, with_data, figure_data,
+                   janssen_data,
                    profile_cases, silo_field_cases)
 from .design_chart import figure_design_chart
 from .field import figure_field, figure_silo_field
 from .flow_rate import figure_flow_rate
 from .profiles import series_label, figure_profiles
-from .silo import figure_ilmf_height, figure_janssen
+from .silo import figure_drain, figure_ilmf_height, figure_janssen, figure_janssen_mass
 from .snapshot import figure_snapshot
 from .style import NotDrawn, paper_style, save_figure
 
@@ -26,7 +27,8 @@ def make_figures(cube: xr.Dataset, figures_dir, figure3_alpha=None, figure4_D=No
                  skipped: Callable[[str, str], None] | None = None) -> list[Path]:
     """Draw the paper's figures 1-4, the flow-rate plot, the stationarity and the wall-friction
     figures of a study cube; a silo's cube (``hopper.shape = "silo"``, profiles along
-    ``height``) also ``ilmf_height.png`` and ``janssen.png`` (:mod:`workflow.figures.silo`),
+    ``height``) also ``ilmf_height.png``, ``janssen.png`` and ``janssen_mass.png``
+    (:mod:`workflow.figures.silo`, every case of the study),
     its figure 2 with its walls and stagnant zone, its profiles along the height.
 
     Parameters
@@ -68,8 +70,11 @@ def make_figures(cube: xr.Dataset, figures_dir, figure3_alpha=None, figure4_D=No
                  ("wall_friction", _attempt(figure_wall_friction, cube)),
                  ("design_chart", _attempt(figure_design_chart, cube))]
         if silo:
+            full, full_notes = janssen_data(cube)
             figs += [("ilmf_height", _attempt(figure_ilmf_height, ds, notes)),
-                     ("janssen", _attempt(figure_janssen, ds, notes))]
+                     ("janssen", _attempt(figure_janssen, full, full_notes)),
+                     ("janssen_mass", _attempt(figure_janssen_mass, full, full_notes)),
+                     ("drain_flow", _attempt(figure_drain, full, full_notes))]
         paths = []
         for name, reason in cases:
             if skipped is not None:

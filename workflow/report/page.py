@@ -48,7 +48,13 @@ FIGURE_CAPTIONS = {
                     "and friction.",
     "ilmf_height": "I_LMF along the silo's height: where the wall starts to move with the "
                    "centre.",
-    "janssen": "The settled bed's wall stress against depth with Janssen's fit.",
+    "janssen": "The settled bed's stresses against depth: at the wall and, where the task "
+               "files have the contact stress, across the bed, with Janssen's fit and "
+               "prediction.",
+    "janssen_mass": "Janssen's classic curve: the mass a slice of the settled bed carries "
+                    "against the mass above it, and the floor's load.",
+    "drain_flow": "A draining silo's flow rate against its fill height: where it leaves "
+                  "Beverloo's height-free plateau.",
 }
 
 _STYLE = """

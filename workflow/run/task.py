@@ -18,6 +18,7 @@ import xarray as xr
 
 import sim
 from sim.hopper import HopperConfig, HopperRun, HopperResult
+from sim.stress import STRESS_COMPONENTS
 from sim.validity import step_warning
 
 from ..study import schema
@@ -304,6 +305,27 @@ def _as_silo(ds: xr.Dataset, res: HopperResult) -> xr.Dataset:
         "units": "N", "long_name": "vertical force of the settled bed on the silo's floor (the "
                                    "bottom and the closed orifice) just before the orifice "
                                    "opened; over g, Janssen's apparent mass"})
+    if res.settled_stress is not None:
+        ds = ds.assign_coords(stress_component=("stress_component", list(STRESS_COMPONENTS), {
+            "long_name": "stress components in the cylindrical frame at each contact point: "
+                         "zz, rr, theta-theta, rz (e_z up, e_r outward from the axis)"}))
+        ds["settled_stress"] = xr.Variable(("height", "stress_component"), res.settled_stress, {
+            "units": "Pa", "long_name": "mean contact stress of the settled bed per height bin "
+                                        "just before the orifice opened (Love-Weber: the sum "
+                                        "of F (x) l over the bin's contacts over its volume), "
+                                        "compression positive"})
+        ds["settled_stress_contacts"] = xr.Variable(("height",), res.settled_stress_contacts, {
+            "units": "1", "long_name": "contacts (grain-grain and grain-wall) summed in "
+                                       "settled_stress per height bin"})
+        ds["settled_wall_ft_z"] = xr.Variable(("height",), res.settled_wall_ft_z, {
+            "units": "N", "long_name": "sum of the vertical components of the tangential "
+                                       "forces of the grain-cylinder contacts on the grains "
+                                       "of the settled bed (positive up: the wall carries "
+                                       "the bed), just before the orifice opened"})
+        ds["settled_wall_ft"] = xr.Variable(("height",), res.settled_wall_ft, {
+            "units": "N", "long_name": "sum of the magnitudes of the tangential forces of the "
+                                       "grain-cylinder contacts of the settled bed, just "
+                                       "before the orifice opened"})
     ds["settled_top"] = xr.Variable((), float(res.settled_top), {
         "units": "m", "long_name": "surface of the settled bed above the bottom cone's vertex "
                                    "(mean height of its 1 % highest grains) at the opening"})

@@ -246,9 +246,11 @@ FIELDS: tuple[Field, ...] = (
       engine="duration"),
     F("protocol.reinsert_interval", float, 0.1, "s", POSITIVE,
       "period of reinserting discharged grains on top of the material", engine="reinsert_interval"),
-    F("protocol.reinsertion", str, "uniform", "—", one_of("uniform", "lowest"),
+    F("protocol.reinsertion", str, "uniform", "—", one_of("uniform", "lowest", "off"),
       "where reinserted grains go: uniform (the paper's: random positions uniformly over the "
-      "top surface) or lowest (the lowest of 8 random positions: fills hollows first)",
+      "top surface), lowest (the lowest of 8 random positions: fills hollows first) or off "
+      "(none: the bed drains, for the flow rate against the fill height; discharged grains "
+      "are parked at rest beside the vessel)",
       engine="reinsertion"),
     F("protocol.sample_interval", float, 0.005, "s", POSITIVE,
       "period of the snapshots that feed the averages; at most `duration`",
