@@ -13,8 +13,8 @@ pytestmark = pytest.mark.slow           # a small silo drained with the real eng
 
 
 def test_parking_slots_are_apart_below_the_orifice_and_beside_the_vessel():
-    cfg = HopperConfig(n_grains=300, radius=R, orifice_diameter=10 * R, alpha_deg=0.0,
-                       shape="silo", silo_diameter=14 * R, reinsertion="off")
+    cfg = HopperConfig(n_grains=300, radius=R, orifice_diameter=8 * R, alpha_deg=0.0,
+                       shape="silo", silo_diameter=16 * R, reinsertion="off")
     run = HopperRun(cfg)
     slots = parking_slots(1000, run.geometry)
     d = np.linalg.norm(slots[:, None, :] - slots[None, :, :], axis=2)
@@ -25,8 +25,8 @@ def test_parking_slots_are_apart_below_the_orifice_and_beside_the_vessel():
 
 
 def test_a_drained_silo_parks_its_grains_once_and_for_all():
-    cfg = HopperConfig(n_grains=300, radius=R, orifice_diameter=10 * R, alpha_deg=0.0,
-                       shape="silo", silo_diameter=14 * R, lattice_spacing=2.4 * R,
+    cfg = HopperConfig(n_grains=300, radius=R, orifice_diameter=8 * R, alpha_deg=0.0,
+                       shape="silo", silo_diameter=16 * R, lattice_spacing=2.4 * R,
                        dt=5e-6, integrator="verlet", settle_time=0.25, duration=0.6,
                        reinsert_interval=0.05, sample_interval=0.01, average_start=0.0,
                        n_blocks=2, seed=5, reinsertion="off")
