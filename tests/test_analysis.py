@@ -1,4 +1,4 @@
-"""Tests of workflow.analysis, workflow.data.accessor and workflow.analysis.tables on synthetic
+"""Tests of workflow.analysis, workflow.data.accessor and workflow.report.tables on synthetic
 cubes."""
 
 import csv
@@ -13,7 +13,7 @@ from workflow import analysis
 from workflow.analysis import format_value_err
 import workflow.data.accessor  # noqa: F401  (registers ds.hopper)
 from workflow.analysis.speeds import speed_of_sums
-from workflow.analysis.tables import write_tables
+from workflow.report.tables import write_tables
 
 R = 0.005
 

@@ -5,7 +5,7 @@ import xarray as xr
 
 from synthetic import make_raw
 from workflow import analysis
-from workflow.analysis import tables
+from workflow.report import tables
 
 R = 0.005
 

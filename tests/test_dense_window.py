@@ -10,7 +10,7 @@ import xarray as xr
 
 from synthetic import make_raw
 from workflow import analysis, figures
-from workflow.analysis.tables import write_tables
+from workflow.report.tables import write_tables
 from workflow.atomic import write_netcdf
 from workflow.figures import data as figdata
 

@@ -238,7 +238,7 @@ def test_cli_run_merges_analyzes_plots_and_plan_reports(tmp_path, make_study, mo
     monkeypatch.setenv("HOPPER_TASK_FUNCTION", "fake_task:run_task")
     fake_analysis = types.ModuleType("workflow.analysis")
     fake_analysis.derive = lambda cube: cube.assign(I_MF=cube["task_done"] * 0.5)
-    fake_tables = types.ModuleType("workflow.analysis.tables")
+    fake_tables = types.ModuleType("workflow.report.tables")
     fake_tables.write_tables = lambda cube, d: {"imf": "| D | I_MF |\n|---|---|\n| 6 | 0.5 |"}
     fake_figures = types.ModuleType("workflow.figures")
 
@@ -247,7 +247,7 @@ def test_cli_run_merges_analyzes_plots_and_plan_reports(tmp_path, make_study, mo
         (Path(d) / "figure2.png").write_bytes(b"png")
         return [Path(d) / "figure2.png"]
     fake_figures.make_figures = make_figures
-    for name, mod in (("analysis", fake_analysis), ("analysis.tables", fake_tables),
+    for name, mod in (("analysis", fake_analysis), ("report.tables", fake_tables),
                       ("figures", fake_figures)):
         monkeypatch.setitem(sys.modules, f"workflow.{name}", mod)
 

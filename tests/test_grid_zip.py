@@ -13,7 +13,7 @@ import xarray as xr
 import fake_task
 from synthetic import make_raw
 from workflow.analysis import design_chart as dc
-from workflow.analysis.tables import design_chart_table
+from workflow.report.tables import design_chart_table
 from workflow.cli import main
 from workflow.data.cube import build_cube, load_task_dataset
 from workflow.study.study import StudyError, load_study, task_name, write_resolved

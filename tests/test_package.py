@@ -13,7 +13,7 @@ def test_user_facing_names_are_the_modules_own():
     from workflow import (analysis, build_cube, derive, format_plan, load_study,
                           make_figures, run_study, write_tables)
     from workflow.analysis.derived import derive as derive_itself
-    from workflow.analysis.tables import write_tables as tables_itself
+    from workflow.report.tables import write_tables as tables_itself
     from workflow.data.cube import build_cube as cube_itself
     from workflow.figures.make import make_figures as figures_itself
     from workflow.run.execute import run_study as run_itself
@@ -53,7 +53,7 @@ def test_every_folder_of_modules_is_a_package():
 ALLOWED = {"study": set(), "run": {"study"}, "analysis": {"study"},
            "data": {"study", "analysis"},
            "figures": {"analysis"}, "export": {"study", "data", "analysis"},
-           "report": {"study", "run"}}
+           "report": {"study", "run", "analysis"}}
 
 
 def _workflow_imports(path: Path) -> set[str]:

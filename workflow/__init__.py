@@ -33,7 +33,7 @@ from .analysis import derive  # noqa: E402
 
 #: name -> the module (below workflow) that defines it, imported on first use
 _LAZY = {"load_study": "study.study", "run_study": "run.execute", "build_cube": "data.cube",
-         "format_plan": "run.plan", "write_tables": "analysis.tables",
+         "format_plan": "run.plan", "write_tables": "report.tables",
          "make_figures": "figures"}
 
 __all__ = ["load_study", "run_study", "build_cube", "format_plan", "write_tables",

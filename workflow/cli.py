@@ -137,10 +137,10 @@ def _cube(study, output: str):
 
 def _tables(cube, sdir: Path) -> None:
     try:
-        from .analysis.tables import write_tables
+        from .report.tables import write_tables
     except ImportError as e:
-        raise _unavailable("workflow.analysis.tables",
-                           "writing tables (workflow.analysis.tables.write_tables)", e) from None
+        raise _unavailable("workflow.report.tables",
+                           "writing tables (workflow.report.tables.write_tables)", e) from None
     texts = write_tables(cube, sdir / "tables")
     for name, text in texts.items():
         print(f"\n## {name}\n\n{text.rstrip()}")

@@ -42,8 +42,10 @@ Conventions (docs/analysis.md):
 # speed map), density (the solid fraction along rho), window (the rho window), indices (I_MF,
 # I_LMF at the window's ends), powerlaw (the exponents), wall (the wall-contact diagnostic),
 # flowrate (flow rate, clog, Beverloo), pooling (replicas into blocks), derived (derive:
-# everything at once), notation (1.868(3)), compare (z-scores of two profiles); and on top of
-# them convergence, design_chart, tables.
+# everything at once), notation (1.868(3)), compare (z-scores of two profiles); a silo's
+# own: funnel (the stagnant zone), janssen (Janssen's fit), bed_stress (Janssen's factors
+# from the contact stress), silo (all of them per case), draining (W against the fill
+# height), literature (published ranges); and on top of them convergence, design_chart.
 from __future__ import annotations
 
 from .coordinate import column_dim, is_silo, profile_dim, shape

@@ -2,7 +2,7 @@
 ``####``), pipe tables, paragraphs and inline code; everything else is escaped text.
 
 The tables of ``hopper analyze`` (``tables/*.md``) are written by
-:mod:`workflow.analysis.tables` in exactly this subset, so a report can show them as they are,
+:mod:`workflow.report.tables` in exactly this subset, so a report can show them as they are,
 without a Markdown library.
 """
 from __future__ import annotations

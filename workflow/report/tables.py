@@ -3,10 +3,12 @@
 :func:`write_tables` writes each table as CSV (plain ``value`` and ``value_err`` columns,
 full precision) and Markdown (values in the paper's notation ``1.868(3)``), atomically.
 
-The tables are along the cube's profile coordinate (:mod:`.coordinate`): a cone's window
-columns are ``fit_rho_min``, ``fit_rho_max``, a silo's ``fit_height_min``, ``fit_height_max``,
-as in its cube, and the notes name the coordinate. A silo has no exponents table (no power
-law of the height) and two of its own (``silo``, ``janssen``).
+The tables are along the cube's profile coordinate (:mod:`workflow.analysis.coordinate`): a
+cone's window columns are ``fit_rho_min``, ``fit_rho_max``, a silo's ``fit_height_min``,
+``fit_height_max``, as in its cube, and the notes name the coordinate. A silo has no exponents
+table (no power law of the height) and two of its own (``silo``, ``janssen``), a draining
+silo a third (``draining``). Tables are reporting, not analysis: they format what
+:mod:`workflow.analysis` computes.
 """
 
 from __future__ import annotations
@@ -21,10 +23,10 @@ import xarray as xr
 
 from sim.atomic import write_text_atomic
 from .. import analysis
-from . import design_chart, draining
-from .coordinate import PROFILE_DIMS
-from .regime import Regime, regime_label
-from .window import window_names
+from ..analysis import design_chart, draining, funnel, literature
+from ..analysis.coordinate import PROFILE_DIMS
+from ..analysis.regime import Regime, regime_label
+from ..analysis.window import window_names
 
 __all__ = ["write_tables", "table_rows"]
 
@@ -336,7 +338,6 @@ def silo_table(ds: xr.Dataset) -> tuple[list[dict], str]:
     """Rows and Markdown of a silo's funnel-flow measures: the stagnant zone's fraction and
     boundary angle, the transition height of I_LMF (the paper's grid profiles), I_MF with its
     regime and the flow rate."""
-    from . import funnel
     grid = analysis.grid_dims(ds[["stagnant_fraction"]])
     sel = {analysis.PROFILE: "grid"} if analysis.PROFILE in ds.dims else {}
     view = ds.sel(sel) if sel else ds
@@ -371,7 +372,6 @@ def silo_table(ds: xr.Dataset) -> tuple[list[dict], str]:
 
 def janssen_table(ds: xr.Dataset) -> tuple[list[dict], str]:
     """Rows and Markdown of Janssen's fit to each settled silo bed's wall stress."""
-    from . import literature
     grid = analysis.grid_dims(ds[["janssen_length"]])
     rows = table_rows(ds, ["janssen_sigma_inf", "janssen_sigma_inf_err", "janssen_length",
                            "janssen_length_err", "janssen_K_length", "janssen_K_saturation",
