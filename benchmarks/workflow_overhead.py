@@ -1,6 +1,7 @@
-"""The workflow's own cost: an 800-task study of the test suite's fake task (tests/fake_task.py,
-milliseconds of work each) through `hopper plan`, `hopper run` (tasks, cube, tables,
-figures, report), and again `hopper plan`, `analyze` and `plot` on the finished study.
+"""The workflow's own cost: an 800-task study of the test suite's fake task
+(tests/helpers/fake_task.py, milliseconds of work each) through `hopper plan`, `hopper run`
+(tasks, cube, tables, figures, report), and again `hopper plan`, `analyze` and `plot` on the
+finished study.
 
 Each phase's wall time is printed (seconds, the median of ``--repeat`` runs), and the whole;
 the target of issue 35 is the whole under 150 s on this 2-core machine. ``--profile PHASE``
@@ -40,7 +41,7 @@ def study_text(n_tasks: int) -> str:
 
 
 def _env() -> dict:
-    env = dict(os.environ, HOPPER_TASK_FUNCTION="fake_task:run_task")
+    env = dict(os.environ, HOPPER_TASK_FUNCTION="helpers.fake_task:run_task")
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "tests"), str(ROOT),
                                          env.get("PYTHONPATH", "")])
     return env

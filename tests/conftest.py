@@ -1,26 +1,23 @@
 """Shared fixtures of the workflow tests.
 
-tests/ and the repository root go on sys.path and on PYTHONPATH, so that dask worker
-processes (spawned, or started as `dask worker` subprocesses) can import ``workflow`` and the
-fake task functions of tests/fake_task.py. benchmarks/ goes on sys.path (of this process
-only), so that the tests import its maintained tools (``compare_lammps``, ``peers``,
-``peer_profiles``, ``converge``) by name: a tool that cannot be imported fails its tests.
+The helpers are the package ``tests/helpers`` (``from helpers import fake_task``): pytest puts
+``tests/`` on the path of the modules it collects, and ``pyproject.toml`` adds ``benchmarks/``
+(``[tool.pytest.ini_options] pythonpath``), so that the tests import its maintained tools
+(``compare_lammps``, ``peers``, ``peer_profiles``, ``converge``) by name: a tool that cannot
+be imported fails its tests. Spawned dask workers inherit that path; processes started
+anew (``dask worker``, a ``hopper`` subprocess naming ``helpers.fake_task:run_task``) are
+given it in ``PYTHONPATH``, set here for the session.
 """
 from __future__ import annotations
 
 import logging
 import os
-import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = ROOT / "tests"
-BENCHMARKS = ROOT / "benchmarks"
-for _p in (str(ROOT), str(TESTS), str(BENCHMARKS)):
-    if _p not in sys.path:
-        sys.path.insert(0, _p)
 _old = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
 os.environ["PYTHONPATH"] = os.pathsep.join(
     [str(TESTS), str(ROOT)] + [p for p in _old if p not in (str(TESTS), str(ROOT))])

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from synthetic import make_raw, power_law
+from helpers.synthetic import make_raw, power_law
 from workflow import analysis
 from workflow.analysis import format_value_err
 import workflow.data.accessor  # noqa: F401  (registers ds.hopper)

@@ -3,7 +3,7 @@ file) and, when no grid point can be fitted, said once in the table instead of o
 import numpy as np
 import xarray as xr
 
-from synthetic import make_raw
+from helpers.synthetic import make_raw
 from workflow import analysis
 from workflow.report import tables
 

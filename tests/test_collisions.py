@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import sim
-from twobody import (MASS, R, collide, hertz_contact_time, pair, pair_relative,
+from helpers.twobody import (MASS, R, collide, hertz_contact_time, pair, pair_relative,
                      reference_restitution)
 
 E = 1e8

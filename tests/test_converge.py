@@ -10,7 +10,7 @@ from scipy.stats import chi2
 from scipy.stats import t as student
 
 import converge
-from synthetic import make_raw
+from helpers.synthetic import make_raw
 from workflow import analysis
 
 

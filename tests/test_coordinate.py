@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from synthetic import make_raw
+from helpers.synthetic import make_raw
 from test_figures_silo import R, silo_cube
 from workflow import analysis
 from workflow.analysis import coordinate

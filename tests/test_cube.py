@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-import fake_task
+from helpers import fake_task
 from workflow.data.cube import CubeError, build_cube, cube_path, merge_tasks, open_cube
 from workflow.study.study import load_study
 
@@ -192,7 +192,7 @@ def test_columns_a_last_digit_apart_merge_into_one(tmp_path, make_study):
 
 def test_the_task_file_writes_the_same_columns_for_every_angle():
     from sim.hopper import HopperConfig
-    from synthetic import hopper_result
+    from helpers.synthetic import hopper_result
     from workflow.run.task import result_to_dataset
     got = set()
     for alpha in (45.0, 55.0, 65.0, 85.0):

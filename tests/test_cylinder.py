@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import sim
-from twobody import MASS, R, collide, hertz_contact_time, reference_restitution
+from helpers.twobody import MASS, R, collide, hertz_contact_time, reference_restitution
 
 E_EFF = 1e8 / 2
 K = E_EFF * math.sqrt(R)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from synthetic import make_raw
+from helpers.synthetic import make_raw
 from workflow import analysis, figures
 from workflow.report.tables import write_tables
 from workflow.atomic import write_netcdf

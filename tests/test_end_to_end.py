@@ -82,7 +82,7 @@ def test_export_writes_every_real_task_for_paraview(tiny_run):
     """`hopper export` on the real tasks: the grains (200, at the end of the run) and the
     speed map read back as the task files and the analysis hold them."""
     pytest.importorskip("pyevtk", reason="the optional 'vtk' extra (pyevtk) is not installed")
-    from vtkread import read_vtk_xml
+    from helpers.vtkread import read_vtk_xml
     from workflow import analysis
 
     root, _ = tiny_run

@@ -1,4 +1,4 @@
-"""Execution on dask.distributed with fake task functions (tests/fake_task.py): skipping,
+"""Execution on dask.distributed with fake task functions (tests/helpers/fake_task.py): skipping,
 --force, failures and retries, resume from checkpoints, progress, an external scheduler, the
 CLI end to end, and the plan."""
 from __future__ import annotations
@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 import xarray as xr
 
-import fake_task
+from helpers import fake_task
 from workflow.cli import main
 from workflow.run.execute import run_study
 from workflow.run.layout import task_state
@@ -222,7 +222,7 @@ def test_run_through_an_external_scheduler(tmp_path, make_study):
 def test_unreachable_scheduler_is_a_run_failure(tmp_path, make_study, capsys, monkeypatch):
     import workflow.run.execute
     monkeypatch.setattr(workflow.run.execute, "CONNECT_TIMEOUT", "2s")
-    monkeypatch.setenv("HOPPER_TASK_FUNCTION", "fake_task:run_task")
+    monkeypatch.setenv("HOPPER_TASK_FUNCTION", "helpers.fake_task:run_task")
     p = make_study()
     assert main(["run", str(p), "--output", str(tmp_path / "o"), "--scheduler",
                  "tcp://127.0.0.1:9"]) == 1           # not an error in the study file
@@ -235,7 +235,7 @@ def test_unreachable_scheduler_is_a_run_failure(tmp_path, make_study, capsys, mo
 @pytest.mark.slow
 def test_cli_run_merges_analyzes_plots_and_plan_reports(tmp_path, make_study, monkeypatch,
                                                         capsys):
-    monkeypatch.setenv("HOPPER_TASK_FUNCTION", "fake_task:run_task")
+    monkeypatch.setenv("HOPPER_TASK_FUNCTION", "helpers.fake_task:run_task")
     fake_analysis = types.ModuleType("workflow.analysis")
     fake_analysis.derive = lambda cube: cube.assign(I_MF=cube["task_done"] * 0.5)
     fake_tables = types.ModuleType("workflow.report.tables")

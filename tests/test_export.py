@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from synthetic import hopper_result
-from vtkread import read_vtk_xml
+from helpers.synthetic import hopper_result
+from helpers.vtkread import read_vtk_xml
 from workflow.analysis import speed_field
 from workflow.cli import main
 from workflow.run.task import config_from_params, result_to_dataset, write_atomic

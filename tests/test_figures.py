@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from matplotlib import image
 
-from synthetic import make_raw
+from helpers.synthetic import make_raw
 from workflow import analysis, figures
 from workflow.figures import data as figdata, profiles as figprofiles, style as plotstyle
 

@@ -6,7 +6,7 @@ import pytest
 import xarray as xr
 from matplotlib.collections import PolyCollection
 
-from synthetic import _direction, make_raw
+from helpers.synthetic import _direction, make_raw
 from test_figures import check_png, cube as cone_cube
 from workflow import analysis, figures
 from workflow.analysis import literature

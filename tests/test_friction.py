@@ -5,7 +5,7 @@ import math
 import pytest
 
 import sim
-from twobody import MASS, R
+from helpers.twobody import MASS, R
 
 G = 10.0
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-import fake_task
-from synthetic import make_raw
+from helpers import fake_task
+from helpers.synthetic import make_raw
 from workflow.analysis import design_chart as dc
 from workflow.report.tables import design_chart_table
 from workflow.cli import main
@@ -237,7 +237,7 @@ def test_cube_from_synthetic_task_files_has_one_dim_and_the_tied_coordinate(tmp_
 
 
 def test_the_task_writer_puts_the_tied_coordinate_on_the_zip_dimension(tmp_path):
-    from synthetic import hopper_result
+    from helpers.synthetic import hopper_result
     from workflow.run.task import config_from_params, result_to_dataset, write_atomic
     from workflow.run.taskfile import check_task_file
 

@@ -1,7 +1,7 @@
 """Idle cores at the end of a study go to the tasks still running (workflow.run.execute)."""
 import pytest
 
-import fake_task
+from helpers import fake_task
 from workflow import load_study, run_study
 from workflow.run.idle import IdleCores
 from workflow.run.layout import task_files

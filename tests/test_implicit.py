@@ -36,7 +36,7 @@ from sim.kernels.dissipation import (gather_compact, solve_compact, solve_compac
                                      solve_dashpots, solve_dashpots_parallel)
 from sim.walls import pack_walls
 from test_state import _pile as dense_pile
-from twobody import MASS, R, collide, pair, pair_relative, reference_restitution
+from helpers.twobody import MASS, R, collide, pair, pair_relative, reference_restitution
 
 E_EFF = 0.5e8
 K_PAIR = E_EFF * math.sqrt(R / 2)

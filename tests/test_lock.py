@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-import fake_task
+from helpers import fake_task
 from sim.atomic import create_exclusive
 from workflow.cli import main
 from workflow.run.execute import run_study
@@ -73,7 +73,7 @@ def test_second_run_refuses_at_once_while_the_first_completes(tmp_path, make_stu
             time.sleep(0.05)
         assert json.loads(lock.read_text())["pid"] == os.getpid()
         # a second `hopper run` of the same study, from another process: refused at once
-        env = dict(os.environ, HOPPER_TASK_FUNCTION="fake_task:run_task")
+        env = dict(os.environ, HOPPER_TASK_FUNCTION="helpers.fake_task:run_task")
         t0 = time.time()
         second = subprocess.run([sys.executable, "-m", "workflow.cli", "run", str(study_file),
                                  "--output", str(out)], cwd=ROOT, env=env, text=True,

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-import fake_task
+from helpers import fake_task
 import workflow.run.outdir
 from workflow.cli import main
 from workflow.run.execute import run_study
@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(autouse=True)
 def _fake_tasks(monkeypatch):
-    monkeypatch.setenv("HOPPER_TASK_FUNCTION", "fake_task:run_task")
+    monkeypatch.setenv("HOPPER_TASK_FUNCTION", "helpers.fake_task:run_task")
 
 
 def _run(study, out, capsys) -> tuple[int, str]:
@@ -113,7 +113,7 @@ def test_read_only_file_system(tmp_path, make_study):
     proc = subprocess.run(["unshare", "-m", "sh", "-c", script, "sh", str(out), sys.executable,
                            "-m", "workflow.cli", "run", str(make_study()), "--output", str(out)],
                           cwd=ROOT, capture_output=True, text=True, timeout=120,
-                          env=dict(os.environ, HOPPER_TASK_FUNCTION="fake_task:run_task"))
+                          env=dict(os.environ, HOPPER_TASK_FUNCTION="helpers.fake_task:run_task"))
     if proc.returncode == 99 or "unshare failed" in proc.stderr:
         pytest.skip(f"cannot mount a read-only tmpfs here ({proc.stderr.strip()[:200]})")
     assert proc.returncode == 2, proc.stderr

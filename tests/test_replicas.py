@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-import fake_task
-from synthetic import make_raw
+from helpers import fake_task
+from helpers.synthetic import make_raw
 from workflow import analysis, figures
 from workflow.figures import data as figdata
 from workflow.data.cube import build_cube

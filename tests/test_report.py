@@ -14,7 +14,7 @@ import matplotlib.image as mpimg
 import matplotlib
 import pytest
 
-import fake_task
+from helpers import fake_task
 from conftest import copy_tiny_outputs
 from workflow.cli import main
 from workflow.report import build_report, write_report

@@ -8,7 +8,7 @@ import shutil
 import pytest
 import xarray as xr
 
-import fake_task
+from helpers import fake_task
 from workflow.data.cube import build_cube
 from workflow.run.execute import run_study
 from workflow.run.plan import format_plan, plan
@@ -102,7 +102,7 @@ def test_file_of_another_task_is_not_a_result(good):
 def test_check_of_a_real_task_file(tmp_path):
     """A file of the real writer (workflow.run.task, from a HopperResult of the real shapes, no
     simulation) passes the check; under another task's name it does not."""
-    from synthetic import hopper_result
+    from helpers.synthetic import hopper_result
     from workflow.run.task import config_from_params, result_to_dataset, write_atomic
 
     study = load_study("studies/tiny.toml")

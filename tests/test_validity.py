@@ -12,7 +12,7 @@ import sim
 from sim.errors import SimulationError
 from sim.validity import (CANDIDATE_STEPS, COLLISION_SPEEDS, CONTACT_TIME_TOL, E_N_TOL_ABS,
                           E_N_TOL_REL, VALIDATED_STEPS, step_warning, validated_step)
-from twobody import MASS, R, collide, pair, pair_relative, reference_restitution
+from helpers.twobody import MASS, R, collide, pair, pair_relative, reference_restitution
 
 K_PAIR = 1e8 / 2 * math.sqrt(R / 2)      # E_eff sqrt(R_eff) of two equal grains, N m-3/2
 

@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 
 import sim
 from sim.hopper import HopperConfig, HopperRun
-from twobody import MASS, R, collide, pair, pair_relative, reference_restitution
+from helpers.twobody import MASS, R, collide, pair, pair_relative, reference_restitution
 
 G = 10.0
 E = 1e8

@@ -10,7 +10,7 @@ import sim
 from sim.kernels.binning import (ALONG_RHO, WallContactAccumulators,
                                  accumulate_wall_contacts)
 from sim.kernels.contact import SLIDING, STICKING
-from synthetic import add_wall_contacts, make_raw
+from helpers.synthetic import add_wall_contacts, make_raw
 from workflow.analysis import wall_friction
 
 R = 0.005

@@ -60,8 +60,8 @@ def make_dataset(params: dict, coords: dict | None, extra_attrs: dict | None = N
                 "z": ("z", z, {"units": "m", "bounds": "z_bnds"}),
                 "component": COMPONENTS, "time": ("time", t, {"units": "s"})})
     attrs = {k: v for k, v in params.items()}
-    attrs.update({"Conventions": "CF-1.10", "title": "fake task", "source": "tests/fake_task.py",
-                  "history": f"{time.time()}: fake"})
+    attrs.update({"Conventions": "CF-1.10", "title": "fake task",
+                  "source": "tests/helpers/fake_task.py", "history": f"{time.time()}: fake"})
     attrs.update(extra_attrs or {})
     ds.attrs.update(attrs)
     if coords:
