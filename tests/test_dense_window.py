@@ -10,6 +10,7 @@ import xarray as xr
 
 from helpers.synthetic import make_raw
 from workflow import analysis, figures
+from workflow.analysis.window import dense_window
 from workflow.report.tables import write_tables
 from workflow.atomic import write_netcdf
 from workflow.figures import data as figdata
@@ -114,7 +115,7 @@ def test_region_volumes_match_a_monte_carlo_of_the_binning(grid, D, alpha):
 @pytest.mark.parametrize("noise", [0.0, 0.15])
 def test_the_window_ends_at_the_free_surface(surface, noise):
     ds = bed(surface=surface, noise=noise)
-    w = analysis.dense_window(ds)
+    w = dense_window(ds)
     hi = float(w["fit_rho_max"].squeeze())
     assert abs(hi - surface) <= WIDTH, (hi, surface)
     assert float(w["dense_rho_max"].squeeze()) == pytest.approx(hi)
@@ -154,7 +155,7 @@ def test_a_steep_cone_whose_wall_columns_hold_no_centre_near_the_orifice_keeps_i
     assert (vol.where(rho > 0.3).dropna("rho") > 0).all()
     frac = analysis.solid_fraction(ds)["solid_fraction_wall"].squeeze()
     assert frac.sel(rho=0.265, method="nearest").isnull()
-    w = analysis.dense_window(ds)
+    w = dense_window(ds)
     assert str(w["window_note"].squeeze().values) == ""
     assert abs(float(w["dense_rho_max"].squeeze()) - 0.45) <= WIDTH
     assert (abs(w["fit_rho_max"].squeeze() - 0.45) <= WIDTH).all()
@@ -166,7 +167,7 @@ def test_with_the_grid_profiles_the_note_is_over_the_grid_dimensions_only():
     np.testing.assert_allclose(frac["solid_fraction_center"].sel(D=8.0).sel(rho=[0.105, 0.205],
                                                                         method="nearest"),
                                [[DENSE, FALLING]], rtol=1e-10)
-    w = analysis.dense_window(ds)
+    w = dense_window(ds)
     assert set(w["fit_rho_max"].dims) == {"profile", "D", "alpha"}
     for name in ("fit_rho_min", "dense_rho_max", "window_note"):
         assert w[name].dims == ("D", "alpha"), name
@@ -212,7 +213,7 @@ def test_a_shallow_dense_bed_has_no_window():
     # 0.075-0.095 and the dense bed holds two bins, 0.075 and 0.085 (the coverage rule alone:
     # 0.075-0.105, four bins)
     ds = bed(surface=0.09, rho_top=lambda D, a: 0.14 + 0 * D * a)
-    w = analysis.dense_window(ds)
+    w = dense_window(ds)
     assert str(w["window_note"].squeeze().values) == "dense bed too shallow: 2 rho bins (< 4)"
     assert np.isnan(float(w["fit_rho_max"].squeeze()))
     # a window given in full is used as given, without a note

@@ -59,8 +59,7 @@ from .field import speed_field
 from .density import grain_volume, region_volumes, snapshots, solid_fraction
 from .window import (COVERAGE_FRACTION, DENSE_FRACTION, DENSE_REFERENCE_PART,
                      DILUTE_SOLID_FRACTION, MIN_WINDOW_BINS, WINDOW_SKIP_BINS, WINDOW_TOP_FRACTION,
-                     default_window, dense_window, in_window, resolve_window, window_dataset,
-                     window_names, window_variables)
+                     default_window, in_window, resolve_window, window_names)
 from .indices import (MASS_FLOW_FLAGS, MASS_FLOW_THRESHOLD, ilmf_window_ends, imf_window_scan,
                       mass_flow_flag, mass_flow_index, window_ends)
 from .powerlaw import exponents, fit_power_law
@@ -83,8 +82,7 @@ __all__ = [
     "bin_width", "has_raw", "grid_column_sums", "profile_definitions", "mean_speed_view",
     "block_speed", "band_profile", "profiles", "local_mass_flow_index", "neighbour_sum",
     "speed_field", "grain_volume", "region_volumes", "snapshots", "solid_fraction",
-    "default_window", "dense_window", "window_variables", "window_names", "resolve_window",
-    "window_dataset", "in_window",
+    "default_window", "resolve_window", "in_window", "window_names",
     "mass_flow_flag", "mass_flow_index", "imf_window_scan", "fit_power_law", "exponents",
     "window_ends", "ilmf_window_ends", "wall_friction", "fit_flow_rate", "flow_rate", "clog_time",
     "flow_stop", "beverloo_rate", "beverloo_fit", "pool", "derive", "format_value_err"

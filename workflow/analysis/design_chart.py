@@ -42,6 +42,7 @@ import xarray as xr
 
 from .. import analysis
 from .regime import ILMF_REGIMES, Regime, flag_attributes
+from .window import window_dataset
 
 FUNNEL_ILMF = 0.3
 MASS_ILMF = 0.8
@@ -170,7 +171,7 @@ def chart_data(cube: xr.Dataset, windows: dict | None = None,
     parts = []
     for name, (a, b) in windows.items():
         imf = analysis.mass_flow_index(cube, a, b)
-        win = analysis.window_dataset(*analysis.resolve_window(cube, a, b),
+        win = window_dataset(*analysis.resolve_window(cube, a, b),
                                       dim=analysis.profile_dim(cube))
         parts.append(xr.merge([imf[["I_MF", "I_MF_err"]], win]).expand_dims(window=[name]))
     out = xr.concat(parts, dim="window")

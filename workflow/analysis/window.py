@@ -234,8 +234,10 @@ def _resolved(default: xr.Dataset | None, names: WindowNames, rho_min, rho_max
 
 def resolve_window(ds: xr.Dataset, rho_min=None, rho_max=None
                    ) -> tuple[xr.DataArray, xr.DataArray]:
-    """The window actually used: given bounds (m along the profile coordinate, float or
-    DataArray) or the defaults (:func:`_stored_or_default`)."""
+    """A window of your own, the other half of the window API beside :func:`default_window`:
+    the given bounds (m along the profile coordinate, float or DataArray), a bound left
+    ``None`` taking the default window's (the stored one of a derived cube, else
+    :func:`default_window`'s). Returns ``(rho_min, rho_max)`` as DataArrays."""
     given = rho_min is not None and rho_max is not None
     return _resolved(None if given else _stored_or_default(ds), window_names(profile_dim(ds)),
                      rho_min, rho_max)

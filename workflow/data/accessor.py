@@ -14,6 +14,7 @@ from __future__ import annotations
 import xarray as xr
 
 from .. import analysis
+from ..analysis.window import window_variables
 
 __all__ = ["HopperAccessor"]
 
@@ -58,9 +59,9 @@ class HopperAccessor:
     def window(self) -> xr.Dataset:
         """The default rho window (m): ``fit_rho_min``, ``fit_rho_max``, and where known the
         top of the dense bed ``dense_rho_max`` (m) and ``window_note`` (str: why a case has
-        no window), dims (grid..., [profile]) (:func:`analysis.window_variables`); a silo's
+        no window), dims (grid..., [profile]) (:func:`analysis.window.window_variables`); a silo's
         ``fit_height_min``, ``fit_height_max``, ``dense_height_max``."""
-        return analysis.window_variables(self._ds)
+        return window_variables(self._ds)
 
     def imf(self, rho_min=None, rho_max=None) -> xr.Dataset:
         """Classic index I_MF, ``I_MF_err`` and the ``mass_flow`` flag over a rho window (m).
