@@ -45,3 +45,17 @@ def test_fitted_grid_still_gets_a_row_per_point(tmp_path):
     rows = [line for line in md.splitlines() if line.startswith("| 45 ") or
             line.startswith("| 60 ")]
     assert len(rows) == 4 and all(line.rstrip().endswith("| ok |") for line in rows)
+
+
+def test_the_measured_bulk_density_rescales_C_and_keeps_k():
+    """W = C rho_b sqrt(g) (D - k d)^(5/2) with the synthetic C = 0.6 at the assumed rho_b =
+    0.6 x 8000: with a measured rho_b of 5200 kg/m3 the same W needs C = 0.6 x 4800 / 5200."""
+    ds = analysis.derive(_cube([6.0, 8.0, 12.0, 16.0]))
+    rho = xr.full_like(ds["flow_rate"], 5200.0)
+    fit = analysis.beverloo_fit(ds.assign(settled_bulk_density=rho))
+    np.testing.assert_allclose(fit["beverloo_C"], 0.6, rtol=1e-3)
+    np.testing.assert_allclose(fit["beverloo_bulk_density"], 5200.0)
+    np.testing.assert_allclose(fit["beverloo_C_measured"], 0.6 * 4800.0 / 5200.0, rtol=1e-3)
+    np.testing.assert_allclose(fit["beverloo_k"], 1.4, rtol=1e-3)
+    plain = analysis.beverloo_fit(ds)
+    assert "beverloo_C_measured" not in plain            # no measurement, no column

@@ -218,7 +218,10 @@ def beverloo_fit(ds: xr.Dataset) -> xr.Dataset:
     ``sigma = flow_rate_err`` (scipy.optimize.curve_fit, errors scaled by the reduced
     chi-square).  rho_b = 0.6 * ``grains.density`` (default 8000 kg m-3), g = 10 m s-2,
     d = 2 ``grains.radius`` (default 5 mm). Clogged tasks (``flow_stopped_at``, see
-    :func:`flow_stop`) are left out.
+    :func:`flow_stop`) are left out. Where the dataset has a measured bulk density
+    (``settled_bulk_density``, a silo's), also ``beverloo_bulk_density`` (its mean over
+    the orifices fitted) and ``beverloo_C_measured`` (+ ``_err``): the fit with it, which has
+    the same k and C scaled by 0.6 x grain density over the measured rho_b.
 
     Returns
     -------
@@ -250,7 +253,7 @@ def beverloo_fit(ds: xr.Dataset) -> xr.Dataset:
         return xr.DataArray(np.asarray(values, dtype=dtype).reshape(shape), dims=other,
                             coords=coords)
 
-    return xr.Dataset({
+    out = xr.Dataset({
         "beverloo_C": arr(cols[0]).assign_attrs(units="1", long_name="Beverloo coefficient C"),
         "beverloo_C_err": arr(cols[1]).assign_attrs(units="1", long_name="standard error of C"),
         "beverloo_k": arr(cols[2]).assign_attrs(units="1", long_name="Beverloo coefficient k "
@@ -260,3 +263,18 @@ def beverloo_fit(ds: xr.Dataset) -> xr.Dataset:
         "beverloo_note": arr(cols[5], str).assign_attrs(long_name="fit status"),
     }, attrs={"model": "W = C * 0.6 * density * sqrt(g) * (D - k * 2R)**2.5",
               "grains.radius": radius, "grains.density": density, "g": GRAVITY})
+    if "settled_bulk_density" in ds:
+        # the measured bulk density (a silo's settled bed, the mean over the orifices of a
+        # series): W is proportional to C rho_b, so the fit with it has the same k and
+        # C scaled by the assumed over the measured rho_b
+        rho = ds["settled_bulk_density"].where(np.isfinite(W.transpose(*W.dims)))
+        rho = rho.mean("D") if "D" in rho.dims else rho
+        scale = BULK_FRACTION * density / rho
+        out["beverloo_bulk_density"] = rho.assign_attrs(
+            units="kg m-3", long_name="measured bulk density of the settled beds (mean over "
+                                      "the orifices fitted)")
+        out["beverloo_C_measured"] = (out["beverloo_C"] * scale).assign_attrs(
+            units="1", long_name="Beverloo coefficient C with the measured bulk density")
+        out["beverloo_C_measured_err"] = (out["beverloo_C_err"] * scale).assign_attrs(
+            units="1", long_name="standard error of beverloo_C_measured")
+    return out

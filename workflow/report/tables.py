@@ -299,6 +299,15 @@ def beverloo_table(ds: xr.Dataset) -> tuple[list[dict], str]:
                                    ("note", lambda r: str(r["beverloo_note"]))]
     note = ("W = C rho_b sqrt(g) (D - k d)^(5/2), rho_b = 0.6 x grain density, g = 10 m/s2, "
             "d = 2R; weighted by flow_rate_err.")
+    if "beverloo_C_measured" in fit:
+        for row, more in zip(rows, table_rows(fit, ["beverloo_bulk_density",
+                                                    "beverloo_C_measured",
+                                                    "beverloo_C_measured_err"], dims)):
+            row.update(more)
+        cols[-2:-2] = [("measured ρ_b (kg/m3)", _num("beverloo_bulk_density", "{:.0f}")),
+                       _dash_pair("beverloo_C_measured", "C with the measured ρ_b")]
+        note += (" Beside it, C with the measured bulk density (the settled beds' mean over "
+                 "the orifices fitted; k is the same).")
     title = "Beverloo fit of the flow rate"
     notes = {str(r["beverloo_note"]) for r in rows}
     if len(notes) == 1 and not str(rows[0]["beverloo_note"]).startswith("ok"):
