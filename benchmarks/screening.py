@@ -3,12 +3,14 @@ per reading and case, the paper's quantities, and which of the paper's statement
 reading meets.
 
     python benchmarks/screening.py studies/screening/*.toml [--output /work/screen]
-                                   [--write docs/fidelity]
+                                   [--write docs/fidelity] [--keep docs/fidelity/screening.csv]
 
 It reads the task files of each screening study (a partial study is fine: tasks not yet run
 are left out), derives the paper's quantities with :mod:`workflow.analysis` (the paper's
 (rho, phi) grid profiles and the modulus of the mean velocity) and prints Markdown;
-``--write`` writes ``screening.md`` and ``screening.csv`` there (atomically).
+``--write`` writes ``screening.md`` and ``screening.csv`` there (atomically). ``--keep CSV``
+keeps the rows of an earlier ``screening.csv`` whose task files are no longer at hand (a task
+measured on another machine): a row derived now replaces the kept row of the same task.
 
 Per task: the centre and wall exponents, I_MF over the default window and over a window that
 starts at the orifice rim (the paper warns that I_MF depends on the window), I_LMF near the
@@ -133,6 +135,20 @@ def rows_for(study_path: str, output: str) -> list[dict]:
     return rows
 
 
+def kept_rows(path: Path) -> list[dict]:
+    """The rows of an earlier ``screening.csv``, numbers parsed back to float."""
+    text = {"study", "task", "reading", "halves_s"}
+    with open(path, newline="") as f:
+        return [{k: (v if k in text else float(v)) for k, v in row.items()}
+                for row in csv.DictReader(f)]
+
+
+def merge_rows(kept: list[dict], derived: list[dict]) -> list[dict]:
+    """``kept`` rows whose task is not in ``derived``, then ``derived``."""
+    fresh = {(r["study"], r["task"]) for r in derived}
+    return [r for r in kept if (r["study"], r["task"]) not in fresh] + derived
+
+
 def _err(row, name):
     """The error of ``row[name]`` (0 where it has none)."""
     e = row.get(f"{name}_err", 0.0)
@@ -213,8 +229,12 @@ def main(argv=None) -> int:
     ap.add_argument("studies", nargs="+")
     ap.add_argument("--output", default="outputs")
     ap.add_argument("--write", type=Path, default=None)
+    ap.add_argument("--keep", type=Path, default=None,
+                    help="an earlier screening.csv: its rows whose tasks are not at hand stay")
     args = ap.parse_args(argv)
     rows = [r for path in args.studies for r in rows_for(path, args.output)]
+    if args.keep is not None:
+        rows = merge_rows(kept_rows(args.keep), rows)
     md = markdown(rows)
     print(md)
     if args.write is not None:

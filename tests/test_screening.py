@@ -49,3 +49,24 @@ def test_a_wall_exponent_larger_only_within_its_errors_is_not_larger():
     b["n_wall"] = 2.05
     (v,) = screening.verdicts([a, b])
     assert v["S4"]
+
+
+def test_kept_rows_come_back_from_the_csv_and_yield_to_fresh_ones(tmp_path):
+    """--keep: a row written to screening.csv reads back with its numbers as floats (so the
+    verdicts judge it as before), and a task derived again replaces its kept row."""
+    rows = [dict(_row(8.0), study="s", task="a", reading="r", halves_s="1-2 | 2-3"),
+            dict(_row(24.0, I_LMF_low=0.66, I_LMF_top=0.64, n_wall=2.18), study="s",
+                 task="b", reading="r", halves_s="1-2 | 2-3")]
+    out = tmp_path / "out"
+    import csv
+    out.mkdir()
+    with open(out / "screening.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    kept = screening.kept_rows(out / "screening.csv")
+    assert kept == rows
+    assert screening.verdicts(kept) == screening.verdicts(rows)
+    fresh = dict(rows[1], n_wall=2.5)
+    merged = screening.merge_rows(kept, [fresh])
+    assert [r["task"] for r in merged] == ["a", "b"] and merged[1]["n_wall"] == 2.5
