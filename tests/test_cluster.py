@@ -240,3 +240,25 @@ def test_stale_kernel_cache_is_removed(tmp_path):
     (tmp_path / "a.py").write_text("x = 2\n")          # a kernel source changed
     assert invalidate_stale_cache(tmp_path)
     assert not list(cache.glob("*.nb?"))
+
+
+def test_a_stale_cache_under_numba_cache_dir_is_removed_too(tmp_path, monkeypatch):
+    """With NUMBA_CACHE_DIR set, Numba keeps the kernels' cache in a folder of its own under
+    it; a changed kernel source must clean that folder as well as __pycache__."""
+    from numba.core import config
+    from numba.core.caching import UserProvidedCacheLocator
+    from sim.kernels import cache_dirs, invalidate_stale_cache
+    src = tmp_path / "kernels"
+    src.mkdir()
+    (src / "a.py").write_text("x = 1\n")
+    monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path / "cache"))
+    dirs = cache_dirs(src)
+    numba_dir = tmp_path / "cache" / UserProvidedCacheLocator.get_suitable_cache_subpath(
+        str(src / "a.py"))
+    assert dirs == [src / "__pycache__", numba_dir]
+    assert invalidate_stale_cache(src, numba_dir)
+    (numba_dir / "a.f-1.py311.nbc").write_text("code")
+    assert not invalidate_stale_cache(src, numba_dir)
+    (src / "a.py").write_text("x = 2\n")
+    assert invalidate_stale_cache(src, numba_dir)
+    assert not list(numba_dir.glob("*.nb?"))

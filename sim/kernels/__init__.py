@@ -3,7 +3,8 @@
 Numba's on-disk cache is keyed on each function's own source file, so a kernel whose callee
 (in another file) changed would be loaded stale. On import, this package compares a digest of
 all kernel sources with the one recorded beside the cache and, when they differ, removes the
-package's cached kernels so that they are compiled afresh.
+package's cached kernels so that they are compiled afresh: in ``__pycache__`` beside the
+sources and, when ``NUMBA_CACHE_DIR`` is set, in the folder Numba keeps for this package there.
 """
 from __future__ import annotations
 
@@ -11,15 +12,29 @@ import hashlib
 from pathlib import Path
 
 
-def invalidate_stale_cache(here: Path) -> bool:
-    """Remove the Numba cache files in ``here/__pycache__`` when the sources ``here/*.py``
-    differ from the digest recorded there; returns True when it removed them."""
+def cache_dirs(here: Path) -> list[Path]:
+    """The folders where Numba may keep the cache of the kernels in ``here``: ``__pycache__``
+    beside them, and with ``NUMBA_CACHE_DIR`` set the subfolder Numba names for ``here``
+    (its own rule, :class:`numba.core.caching.UserProvidedCacheLocator`)."""
+    dirs = [here / "__pycache__"]
+    from numba.core import config
+    from numba.core.caching import UserProvidedCacheLocator
+    if config.CACHE_DIR:
+        sub = UserProvidedCacheLocator.get_suitable_cache_subpath(str(here / "kernel.py"))
+        dirs.append(Path(config.CACHE_DIR) / sub)
+    return dirs
+
+
+def invalidate_stale_cache(here: Path, cache: Path | None = None) -> bool:
+    """Remove the Numba cache files in ``cache`` (default ``here/__pycache__``) when the
+    sources ``here/*.py`` differ from the digest recorded there; returns True when it removed
+    them."""
     digest = hashlib.sha256()
     for src in sorted(here.glob("*.py")):
         digest.update(src.name.encode())
         digest.update(src.read_bytes())
     key = digest.hexdigest()
-    cache = here / "__pycache__"
+    cache = here / "__pycache__" if cache is None else cache
     stamp = cache / "kernels-source.sha256"
     try:
         if stamp.read_text() == key:
@@ -27,7 +42,7 @@ def invalidate_stale_cache(here: Path) -> bool:
     except OSError:
         pass
     try:
-        cache.mkdir(exist_ok=True)
+        cache.mkdir(parents=True, exist_ok=True)
         for f in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
             try:
                 f.unlink()
@@ -41,4 +56,5 @@ def invalidate_stale_cache(here: Path) -> bool:
     return True
 
 
-invalidate_stale_cache(Path(__file__).resolve().parent)
+for _cache in cache_dirs(Path(__file__).resolve().parent):
+    invalidate_stale_cache(Path(__file__).resolve().parent, _cache)
