@@ -200,6 +200,10 @@ class HopperRun:
         self.settled_top = float("nan")
         self.settled_bottom_load = float("nan")    # silo: N, on the bottom and the lid
         self.settle_steps = cfg.steps(cfg.settle_time)
+        # a flat silo's floor lowered over the settling's last floor_drop_time: in the
+        # floor's frame, the cylinder slides up at floor_drop / floor_drop_time
+        self.drop_steps = cfg.steps(cfg.floor_drop_time) if cfg.floor_drop > 0 else 0
+        self.drop_from = self.settle_steps - self.drop_steps
         self.flow_steps = cfg.steps(cfg.duration)
         self.sample_every = cfg.steps(cfg.sample_interval)
         self.reinsert_every = cfg.steps(cfg.reinsert_interval)
@@ -314,7 +318,10 @@ class HopperRun:
         the grains and checkpoints like the flow (a paper-size settle is minutes long)."""
         s = self.sim.step
         if s < self.settle_steps:
-            return min(self.settle_steps - s, self.sample_every)
+            n = min(self.settle_steps - s, self.sample_every)
+            if self.drop_steps and s < self.drop_from:
+                n = min(n, self.drop_from - s)  # the cylinder starts to slide there
+            return n
         f = self.flow_step
         to_sample = self.sample_every - f % self.sample_every
         to_reinsert = self.reinsert_every - f % self.reinsert_every
@@ -359,6 +366,7 @@ class HopperRun:
                 self._open()
                 continue
             phase = timing["flow" if self.opened else "settle"]
+            self._set_cylinder_slide()
             n = self._next_event()
             rebuilds0 = self.sim.stats().rebuilds
             t_engine = _time.perf_counter()
@@ -447,9 +455,27 @@ class HopperRun:
         return contact_stress_profile(np.concatenate(forces), np.concatenate(branches),
                                       np.concatenate(shifted), self.rho_edges, volume)
 
+    def _set_cylinder_slide(self):
+        """``floor_drop``: over the settling's last ``floor_drop_time`` the floor goes down by
+        ``floor_drop`` relative to the cylinder, with the bed on it. The run does it in the
+        floor's frame, where gravity is unchanged at a constant speed and no geometry moves:
+        the cylinder slides up along itself at u = floor_drop / floor_drop_time
+        (:meth:`sim.Simulation.set_wall_velocity`) and the bed, held by the floor, rubs along
+        it. At rest before; the settled bed is
+        recorded at the opening while it still slides (the state of slow steady motion that
+        Janssen's theory describes), and the cylinder stops then."""
+        if not self.drop_steps:
+            return
+        s = self.sim.step
+        sliding = self.drop_from <= s < self.settle_steps
+        u = self.cfg.floor_drop / self.cfg.floor_drop_time if sliding else 0.0
+        self.sim.set_wall_velocity(self.cylinder, u)
+
     def _open(self):
         if self.cfg.is_silo:
-            self._record_settled_wall()
+            self._record_settled_wall()         # with floor_drop: while the wall still slides
+        if self.drop_steps:
+            self.sim.set_wall_velocity(self.cylinder, 0.0)
         self.ke_open = self.sim.kinetic_energy()
         self.sim.set_wall_active(self.lid, False)
         self.opened = True

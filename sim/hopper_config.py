@@ -18,7 +18,8 @@ from .kernels.dissipation import TOL_V, TOL_V_RANGE
 MIN_LATTICE_SPACING = 2.1
 #: parameters added after tasks had been run, with their defaults: left out of
 #: :meth:`HopperConfig.to_dict` (and so of the checkpoint fingerprint) while they hold them
-ADDED_LATER = {"dashpot_tolerance": TOL_V, "shape": "cone", "silo_diameter": 0.0}
+ADDED_LATER = {"dashpot_tolerance": TOL_V, "shape": "cone", "silo_diameter": 0.0,
+               "floor_drop": 0.0, "floor_drop_time": 0.2}
 #: the vessel shapes: the paper's conical hopper, and a cylinder over a conical or flat bottom
 SHAPES = ("cone", "silo")
 #: a silo is wider than its orifice by at least this many of the largest grain diameters, and
@@ -83,6 +84,16 @@ class HopperConfig:
         Spacing of the initial cubic lattice, m (paper: 3R to 4R).
     settle_time : float
         Time with the orifice closed, s (paper: 0.5).
+    floor_drop : float
+        Flat-bottomed silo only: how far the floor (the bottom and the closed lid), with the
+        bed on it, goes down relative to the cylinder over the last ``floor_drop_time`` of
+        the settling, at constant speed, m (default 0: at rest). The bed rubs along the
+        cylinder and mobilises the wall friction as Janssen's theory assumes (the moving
+        bottom of Vanel and Clément's silo experiments). The run does it in the floor's
+        frame: the cylinder slides up along itself (:meth:`sim.Simulation.set_wall_velocity`),
+        so no geometry moves; the settled bed is recorded at the opening, while it slides.
+    floor_drop_time : float
+        The time over which the floor is lowered, s (default 0.2; at most ``settle_time``).
     duration : float
         Flow time after opening, s (paper: 5 to 10).
     reinsert_interval : float
@@ -124,6 +135,8 @@ class HopperConfig:
     dashpot_tolerance: float = TOL_V
     lattice_spacing: float = 0.0175
     settle_time: float = 0.5
+    floor_drop: float = 0.0
+    floor_drop_time: float = 0.2
     duration: float = 10.0
     reinsert_interval: float = 0.1
     sample_interval: float = 0.005
@@ -170,6 +183,13 @@ class HopperConfig:
              f">= {MIN_LATTICE_SPACING:g} x the largest radius "
              f"({MIN_LATTICE_SPACING * rmax:g} m)"),
             ("settle_time", self.settle_time >= 0, ">= 0 s"),
+            ("floor_drop", self.floor_drop == 0 or (
+                self.floor_drop > 0 and math.isfinite(self.floor_drop)
+                and self.shape == "silo" and self.alpha_deg == 0),
+             ">= 0 m, and > 0 only for a flat-bottomed silo (shape 'silo', alpha 0)"),
+            ("floor_drop_time", 0 < self.floor_drop_time and (
+                self.floor_drop == 0 or self.floor_drop_time <= self.settle_time),
+             "> 0 s and, with a floor drop, <= settle_time"),
             ("duration", self.duration > 0, "> 0 s"),
             ("reinsert_interval", self.reinsert_interval > 0, "> 0 s"),
             ("sample_interval", 0 < self.sample_interval <= self.duration,

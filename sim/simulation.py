@@ -15,7 +15,7 @@ import numpy as np
 
 from .errors import SimulationError
 from .model import ContactModel
-from .walls import pack_walls, Wall
+from .walls import AxisymmetricWall, pack_walls, Wall
 from .kernels import neighbors as nbk, status as kstatus
 from .kernels.status import with_margin
 from .kernels.stepper import run_steps, GEAR, IMPLICIT, VERLET
@@ -478,6 +478,26 @@ class Simulation:
         if self.state.dashpots:
             w.wlam[:, k] = 0.0
         self._needs_rebuild = True
+
+    def set_wall_velocity(self, wall, vz):
+        """Let a vertical cylinder slide along itself at ``vz`` (m s-1, up positive; 0: at
+        rest). Its geometry does not change; the contact law sees its contacts' tangential
+        velocity relative to the moving surface, ``v_t = v - vz z - (n . v) n - a w x n``
+        (:mod:`sim.kernels.wallkin`; the normal part is unchanged, the cylinder's normals
+        being horizontal). Every other wall is at rest, and a wall of another shape cannot
+        take a velocity. The new speed enters the forces from the next step on (the stored
+        accelerations are those of the old one: a lag of one step); a cylinder that slides
+        from the start takes its ``velocity`` at construction (:class:`sim.Cylinder`)."""
+        k = self._wall_index(wall)
+        vz = float(vz)
+        if not math.isfinite(vz):
+            raise ValueError("set_wall_velocity: expected a finite vz in m s-1")
+        w = self.walls[k]
+        vertical = isinstance(w, AxisymmetricWall) and w.r0 == w.r1 > 0
+        if not vertical:
+            raise ValueError(f"set_wall_velocity: {w!r} is not a vertical cylinder; only a "
+                             "cylinder can slide along itself")
+        self.state.walls.wpar[k, 7] = vz
 
     def place(self, indices, position, velocity=None):
         """Move grains (original indices) to new positions at the given velocity (default

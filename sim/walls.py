@@ -136,14 +136,23 @@ class Disk(AxisymmetricWall):
 
 
 class Cylinder(AxisymmetricWall):
-    """A vertical cylinder of ``radius`` (m) from ``z_bottom`` to ``z_top`` (m)."""
+    """A vertical cylinder of ``radius`` (m) from ``z_bottom`` to ``z_top`` (m), at rest or
+    sliding along itself at ``velocity`` (m s-1, up positive; its surface moves, its geometry
+    does not; :meth:`sim.Simulation.set_wall_velocity` changes it during a run)."""
 
     def __init__(self, radius=0.1, z_bottom=0.0, z_top=1.0, center=(0.0, 0.0),
-                 open_bottom=False):
+                 open_bottom=False, velocity=0.0):
         if not (radius > 0 and z_top > z_bottom):
             raise ValueError("Cylinder: expected radius > 0 m and z_top > z_bottom")
+        _finite("Cylinder.velocity", velocity)
         super().__init__(r0=radius, z0=z_bottom, r1=radius, z1=z_top, center=center,
                          open_start=open_bottom)
+        self.velocity = float(velocity)
+
+    def params(self):
+        p = super().params()
+        p[7] = self.velocity                # sim.kernels.wallgeom: the wall's velocity along z
+        return p
 
     def __repr__(self):
         return f"Cylinder(radius={self.r0}, z_bottom={self.z0}, z_top={self.z1})"

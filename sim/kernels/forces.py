@@ -244,8 +244,10 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nbs, nb, hist, hst, wkind, wpar,
                 return
             n_wall += 1
             ai = dist
-            vn, vtx, vty, vtz = wall_contact_velocity(vix, viy, viz, wix, wiy, wiz, nx, ny, nz,
-                                                      ai)
+            # the wall's own velocity along z (wpar[w, 7], m s-1; 0 but for a cylinder
+            # sliding along itself, sim.Simulation.set_wall_velocity)
+            vn, vtx, vty, vtz = wall_contact_velocity(vix, viy, viz - wpar[w, 7], wix, wiy, wiz,
+                                                      nx, ny, nz, ai)
             xi_dot = -vn
             if split:
                 fn_push, fn, cn = split_normal_force(E_wall, ri, ov, xi_dot, A_w)

@@ -14,6 +14,12 @@ Wall kinds (``kind`` array, parameters ``par[w, :]``):
   with that piece (:func:`wall_contact_distance`), so the edge is not counted a second time
   as a rim; the grain touches the neighbouring piece instead, and one touching both faces of
   the edge has one contact with each.
+
+``par[w, 7]`` is the wall's velocity along z (m s-1) in the contact kinematics of the force
+kernels (:mod:`sim.kernels.forces`, :mod:`sim.kernels.wallstats`): 0 for every wall at rest;
+only a vertical cylinder, whose normals are horizontal, may slide along itself
+(:meth:`sim.Simulation.set_wall_velocity`), so that its geometry never changes and only the
+tangential velocity of its contacts does.
 """
 from __future__ import annotations
 

@@ -242,6 +242,17 @@ FIELDS: tuple[Field, ...] = (
       "spacing of the initial cubic lattice; at least 2·(1+p)·1.05", engine="lattice_spacing"),
     F("protocol.settle_time", float, 0.5, "s", NON_NEGATIVE,
       "settling time with the orifice closed", engine="settle_time"),
+    F("protocol.floor_drop", float, 0.0, "R", NON_NEGATIVE,
+      "flat-bottomed silo only: how far the floor (bottom and closed lid), with the bed on "
+      "it, goes down relative to the cylinder, at constant speed, over the last "
+      "`floor_drop_time` of the settling; the bed rubs along the cylinder and mobilises its "
+      "wall friction, as Janssen's theory assumes (0: at rest, the default). Run in the "
+      "floor's frame: the cylinder slides up along itself; the settled bed is recorded at "
+      "the opening, while it slides",
+      added_later=True, engine="floor_drop"),
+    F("protocol.floor_drop_time", float, 0.2, "s", POSITIVE,
+      "the time over which the floor is lowered; at most `settle_time`", added_later=True,
+      engine="floor_drop_time"),
     F("protocol.duration", float, 10.0, "s", POSITIVE, "flow time after the orifice opens",
       engine="duration"),
     F("protocol.reinsert_interval", float, 0.1, "s", POSITIVE,
@@ -445,6 +456,23 @@ def _rule_lattice(p: dict) -> tuple[str, str] | None:
     return None
 
 
+def _rule_floor_drop(p: dict) -> tuple[str, str] | None:
+    drop = p.get("protocol.floor_drop", 0.0)
+    if drop == 0:
+        return None
+    if p.get("hopper.shape", "cone") != "silo" or p["hopper.alpha"] != 0:
+        return ("protocol.floor_drop",
+                f"a floor drop needs a flat-bottomed silo (shape = \"silo\", alpha = 0: its "
+                f"floor moves along its own normal, which the contact law allows), got "
+                f"shape = {p.get('hopper.shape', 'cone')!r}, alpha = {p['hopper.alpha']!r}")
+    t = p.get("protocol.floor_drop_time", 0.2)
+    if not t <= p["protocol.settle_time"]:
+        return ("protocol.floor_drop_time",
+                f"expected floor_drop_time ≤ settle_time = {p['protocol.settle_time']!r} s "
+                f"(the floor is lowered at the end of the settling), got {t!r}")
+    return None
+
+
 def _rule_average(p: dict) -> tuple[str, str] | None:
     if not p["protocol.average_start"] < p["protocol.duration"]:
         return ("protocol.average_start",
@@ -465,6 +493,8 @@ CROSS_CHECKS: tuple[tuple[tuple[str, ...], Callable[[dict], tuple[str, str] | No
     (("contact.mu_s", "contact.mu_d"), _rule_mu),
     (("wall.mu_s", "wall.mu_d", "contact.mu_s", "contact.mu_d"), _rule_wall_mu),
     (("hopper.D", "grains.polydispersity"), _rule_orifice),
+    (("protocol.floor_drop", "protocol.floor_drop_time", "protocol.settle_time",
+      "hopper.shape", "hopper.alpha"), _rule_floor_drop),
     (("hopper.shape", "hopper.silo_diameter", "hopper.D", "hopper.alpha",
       "grains.polydispersity", "grains.count", "protocol.lattice_spacing"), _rule_shape),
     (("protocol.lattice_spacing", "grains.polydispersity"), _rule_lattice),
