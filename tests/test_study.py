@@ -52,8 +52,9 @@ def test_paper_study_is_exactly_the_paper():
 
 def test_demo_and_tiny_studies_load():
     demo = load_study(ROOT / "studies" / "demo.toml")
-    assert len(demo.tasks()) == 15 and demo.dims == ["D", "alpha"]
-    assert demo.base["grains.count"] < 20000
+    assert len(demo.tasks()) == 15 and demo.dims == ["alpha", "D"]
+    counts = {t.params["hopper.D"]: t.params["grains.count"] for t in demo.tasks()}
+    assert max(counts.values()) < 20000 and counts[24] > counts[6], counts
     tiny = load_study(ROOT / "studies" / "tiny.toml")
     assert len(tiny.tasks()) == 4
 
@@ -305,8 +306,9 @@ def test_a_field_added_later_keeps_old_tasks_and_enters_when_set(tmp_path):
     assert "protocol.dashpot_tolerance" not in t.params
     assert t.name == "D8_alpha60-bf665c2d", t.name
     demo = load_study(ROOT / "studies" / "demo.toml").tasks()
-    assert [x.name for x in demo[:3]] == ["D6_alpha45-d123727c", "D6_alpha60-d2de29ae",
-                                          "D6_alpha75-6cb9d28b"]
+    d6 = [x.name for x in demo if x.params["hopper.D"] == 6]
+    assert d6 == ["alpha45_D6_count5000-d123727c", "alpha60_D6_count5000-d2de29ae",
+                  "alpha75_D6_count5000-6cb9d28b"], d6
     assert config_from_params(t.params).dashpot_tolerance == 1e-7
     assert "dashpot_tolerance" not in config_from_params(t.params).to_dict()
 
