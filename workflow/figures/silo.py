@@ -423,8 +423,8 @@ def figure_drain(cube: xr.Dataset, notes: list[str] = ()) -> Figure:
                     gid="drain")
         if np.isfinite(dep.plateau):
             ax.axhline(dep.plateau, color=color, ls="--", lw=0.8, gid="plateau")
-            label += ": plateau " + analysis.format_value_err(dep.plateau, dep.plateau_err)
-            label += " kg/s"
+            label += (": " if label else "") + "plateau " + analysis.format_value_err(
+                dep.plateau, dep.plateau_err) + " kg/s"
         if np.isfinite(dep.height):
             i = int(np.argmin(np.abs(c.h_fill - dep.height)))
             ax.plot([x[i]], [c.W[i]], "o", ms=5, mfc="none", mec=color, gid="departure")
