@@ -38,7 +38,7 @@ from .dashlist import place, put_entry, section_end, section_start
 from .status import (ST_CODE, ST_I, ST_J, ST_WALL, ST_PAIR_CONTACTS, ST_WALL_CONTACTS,
                      ERR_OVERLAP, ERR_WALL_OVERLAP, OK)
 from .wallgeom import wall_contact_distance
-from .wallkin import grain_motion, wall_contact_velocity
+from .wallkin import grain_motion, wall_contact_velocity, wall_sliding
 
 
 #: per-chunk work array columns (int64); the last two: the lengths of the chunk's worklists
@@ -244,10 +244,9 @@ def _force_rows(c, pos, vel, omega, vscale, gp, nbs, nb, hist, hst, wkind, wpar,
                 return
             n_wall += 1
             ai = dist
-            # the wall's own velocity along z (wpar[w, 7], m s-1; 0 but for a cylinder
-            # sliding along itself, sim.Simulation.set_wall_velocity)
-            vn, vtx, vty, vtz = wall_contact_velocity(vix, viy, viz - wpar[w, 7], wix, wiy, wiz,
-                                                      nx, ny, nz, ai)
+            vn, vtx, vty, vtz = wall_contact_velocity(vix, viy, viz, wix, wiy, wiz, nx, ny, nz,
+                                                      ai)
+            vtz = wall_sliding(vtz, wpar[w, 7])
             xi_dot = -vn
             if split:
                 fn_push, fn, cn = split_normal_force(E_wall, ri, ov, xi_dot, A_w)

@@ -8,7 +8,10 @@ velocity of the grain's surface there is ``vc = v - a w x n``. Its normal part i
 n . v = -dxi/dt`` (``w x n`` is tangential) and its tangential part ``v_t = v - (n . v) n - a w
 x n``: the velocity that drives the tangential spring (paper eq. 4).
 
-Both helpers are inlined into their callers (``inline="always"``), which compile them with
+A wall is a body at rest, but for a vertical cylinder that slides along itself:
+:func:`wall_sliding` takes its velocity out of the tangential part.
+
+The helpers are inlined into their callers (``inline="always"``), which compile them with
 their own flags (the force pass's ``fastmath``): the same arithmetic, in the same order, as the
 lines they replace.
 """
@@ -67,3 +70,14 @@ def wall_contact_velocity(vx, vy, vz, wx, wy, wz, nx, ny, nz, a):
     vty = vy - vn * ny - a * (wz * nx - wx * nz)
     vtz = vz - vn * nz - a * (wx * ny - wy * nx)
     return vn, vtx, vty, vtz
+
+
+@njit(cache=True, inline="always")
+def wall_sliding(vtz, wall_vz):
+    """The tangential velocity's z part relative to a wall that slides along z at ``wall_vz``
+    (m s-1, ``wpar[w, 7]``; only a vertical cylinder, whose normals are horizontal, so that
+    the whole of its velocity is tangential): ``vtz - wall_vz``. A wall at rest keeps ``vtz``
+    untouched, bit for bit (no subtraction for the compiler to fuse into ``vtz``'s own)."""
+    if wall_vz != 0.0:
+        return vtz - wall_vz
+    return vtz

@@ -16,7 +16,7 @@ from numba import njit
 
 from .contact import normal_force, MP_E_WALL, MP_W_A, MP_W_KT, MP_W_GT, SLIDING
 from .wallgeom import wall_contact_distance
-from .wallkin import grain_motion, wall_contact_velocity
+from .wallkin import grain_motion, wall_contact_velocity, wall_sliding
 
 
 @njit(cache=True, inline="always")
@@ -32,8 +32,8 @@ def _wall_contact(pos, vel, omega, vscale, gp, wkind, wpar, whist, mp, p, w):
     if ov <= 0.0:
         return False, 0.0, nx, ny, nz, 0.0, 0.0, 0.0, dist
     vx, vy, vz, wx, wy, wz = grain_motion(vel, omega, vscale, p)
-    vn, vtx, vty, vtz = wall_contact_velocity(vx, vy, vz - wpar[w, 7], wx, wy, wz, nx, ny, nz,
-                                              dist)              # relative to a moving wall
+    vn, vtx, vty, vtz = wall_contact_velocity(vx, vy, vz, wx, wy, wz, nx, ny, nz, dist)
+    vtz = wall_sliding(vtz, wpar[w, 7])
     fn = normal_force(mp[MP_E_WALL], ri, ov, -vn, mp[MP_W_A])
     kt_w = mp[MP_W_KT]
     gt_w = mp[MP_W_GT]
