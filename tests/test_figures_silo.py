@@ -242,7 +242,7 @@ def test_janssen_b_draws_the_vertical_stress_its_fit_and_the_prediction(sweep):
     assert full["janssen_K_wall"].values == pytest.approx(K_WALL, rel=1e-9)
     assert full["janssen_mu_mobilised"].values == pytest.approx(MU_MOB, rel=1e-9)
     fig = figsilo.figure_janssen(full, notes)
-    assert len(fig.axes) == 2
+    assert len(fig.axes) == 3
     ax = fig.axes[1]
     assert ax.get_ylabel() == "mean vertical stress σ$_{zz}$ (Pa)"
     fits = [ln for ln in ax.get_lines() if ln.get_gid() == "vertical_fit"]
@@ -256,6 +256,14 @@ def test_janssen_b_draws_the_vertical_stress_its_fit_and_the_prediction(sweep):
     rho_b = float(full["settled_bulk_density"].sel(sel))
     x, y = preds[0].get_data()
     assert np.allclose(y, janssen_stress(x, rho_b * 10.0 * lam_p, lam_p))
+    # (c): the mobilised friction F_t,z / f_n per bin, against the walls' mu_s and mu_d
+    mob = fig.axes[2]
+    pts = [ln for ln in mob.get_lines() if ln.get_gid() == "mobilised"]
+    assert len(pts) == ds.sizes["D"]
+    assert np.allclose(pts[0].get_data()[1], MU_MOB, rtol=1e-9)
+    levels = sorted(ln.get_ydata()[0] for ln in mob.get_lines()
+                    if ln.get_gid() in ("wall_mu_s", "wall_mu_d"))
+    assert levels == pytest.approx([0.6, 0.8])          # the paper's wall friction
     # the legend names the cases and the line styles, below the panels: nothing clipped
     texts = [t.get_text() for t in fig.legends[0].get_texts()]
     assert "D = 6R" in texts and "Janssen's fit" in texts

@@ -32,7 +32,7 @@ from .density import grain_volume
 from .bed_stress import BedStress, bed_stress_measures
 
 __all__ = ["SILO_VARIABLES", "silo_variables", "settled_wall_stress", "janssen_bins",
-           "stagnant_zone"]
+           "stagnant_zone", "wall_friction"]
 
 #: what the settled bed's contact stress adds (task files with ``settled_stress``):
 #: BedStress's fields as ``janssen_<field>`` per case, and three profiles along the height
@@ -250,11 +250,7 @@ def _janssen(ds: xr.Dataset, geo: dict) -> dict[str, xr.DataArray]:
     vals = {k: np.full(shape, np.nan) for k in names}
     notes = np.full(shape, "", dtype=object)
     h = ds[profile_dim(ds)].values.astype(float)
-    try:
-        mu_wall = parameter(ds, "wall.mu_s")
-    except (TypeError, ValueError):             # unset: the [contact] value
-        mu_wall = xr.DataArray(np.nan)
-    mu_wall = xr.where(mu_wall.notnull(), mu_wall, parameter(ds, "contact.mu_s", SCHEMA))
+    mu_wall = wall_friction(ds, "mu_s")
     gravity = GRAVITY_DEFAULT
     bed = _bed_inputs(ds, stress)
     bed_vals = {k: np.full(shape, "" if k == "vertical_note" else np.nan,
@@ -328,6 +324,16 @@ def _janssen(ds: xr.Dataset, geo: dict) -> dict[str, xr.DataArray]:
                                  "force, F_t,z / f_n, per height bin of the settled bed")
     out.update(apparent_mass(ds))
     return out
+
+
+def wall_friction(ds: xr.Dataset, name: str = "mu_s") -> xr.DataArray:
+    """The walls' friction coefficient ``name`` ("mu_s" or "mu_d") per grid point: the
+    ``[wall]`` value, else the ``[contact]`` one (the walls take it when unset)."""
+    try:
+        mu = parameter(ds, f"wall.{name}")
+    except (TypeError, ValueError):             # unset: the [contact] value
+        mu = xr.DataArray(np.nan)
+    return xr.where(mu.notnull(), mu, parameter(ds, f"contact.{name}", SCHEMA))
 
 
 #: the profiles :func:`workflow.analysis.bed_stress.bed_stress_measures` takes, in its order

@@ -24,6 +24,7 @@ from ..analysis.params import silo_geometry
 from ..analysis.bed_stress import MIN_STRESS_CONTACTS
 from ..analysis.draining import drain_cases
 from ..analysis.silo import (EDGE_CLEARANCE, GRAVITY_DEFAULT, MIN_JANSSEN_CONTACTS, janssen_bins,
+                             wall_friction,
                              stagnant_zone)
 from .style import (COLUMN_WIDTH, NotDrawn, case_colors, new_figure, figure_title, panel_label,
                     profile_label)
@@ -261,7 +262,9 @@ def figure_janssen(ds: xr.Dataset, notes: list[str] = ()) -> Figure:
     exists, the hydrostatic line rho_b g d; (b), where the task files have the contact stress,
     the mean vertical stress sigma_zz, its Janssen fit (solid), Janssen's prediction rho_b g
     lambda_p (1 - exp(-d / lambda_p)) with lambda_p = D_s / (4 mu_w K) and the measured K
-    (dashed), and the hydrostatic line. The fitted values are in ``tables/janssen``. Raises
+    (dashed), and the hydrostatic line; (c), with them, the friction the cylinder exerts per
+    unit normal force, F_t,z / f_n, by depth, against the walls' mu_s and mu_d (Janssen's
+    friction fully mobilised). The fitted values are in ``tables/janssen``. Raises
     :class:`NotDrawn` when no case has a wall stress below the settled surface."""
     if "wall_stress_settled" not in ds or "settled_top" not in ds:
         raise NotDrawn("the cube has no settled wall stress (settled_wall_fn, settled_top)")
@@ -271,10 +274,12 @@ def figure_janssen(ds: xr.Dataset, notes: list[str] = ()) -> Figure:
         raise NotDrawn("no case has grain–wall contacts below the settled surface "
                        "(settled_wall_contacts)")
     vertical = "vertical_stress_settled" in ds and "settled_stress_contacts" in ds
-    width = 2 * COLUMN_WIDTH if vertical else COLUMN_WIDTH
-    keys = 4 if vertical else 3
+    friction = vertical and "wall_friction_mobilised" in ds
+    panels = 1 + vertical + friction
+    width = {1: 1.0, 2: 2.0, 3: 2.4}[panels] * COLUMN_WIDTH
+    keys = 3 + vertical + friction
     fig = new_figure(width, _legend_height(len(cases) + keys, 2 if vertical else 1))
-    axes = fig.subplots(1, 2 if vertical else 1, squeeze=False)[0]
+    axes = fig.subplots(1, panels, squeeze=False)[0]
     colors = case_colors(len(cases))
     ax = axes[0]
     deepest, top, failed = 0.0, 0.0, []
@@ -299,6 +304,8 @@ def figure_janssen(ds: xr.Dataset, notes: list[str] = ()) -> Figure:
     if vertical:
         panel_label(ax, "(a) at the wall")
         _draw_vertical(axes[1], ds, cases, colors)
+    if friction:
+        _draw_mobilised(axes[2], ds, cases, colors)
     handles = [Line2D([], [], color=c, marker="o", ms=3, label=label)
                for c, (label, _) in zip(colors, cases)]
     handles += [Line2D([], [], color="k", label="Janssen's fit"),
@@ -308,6 +315,10 @@ def figure_janssen(ds: xr.Dataset, notes: list[str] = ()) -> Figure:
     if vertical:
         handles.append(Line2D([], [], color="k", ls="--",
                               label="Janssen's prediction, λ = D$_s$/(4 μ$_w$ K), measured K"))
+    if friction:
+        handles.append(Line2D([], [], color="0.4", ls="-.",
+                              label="the wall's μ$_s$ (upper) and μ$_d$: friction fully "
+                                    "mobilised"))
     if hydro is not None:
         handles.append(hydro)
     fig.legend(handles=handles, loc="outside lower center", ncol=2 if vertical else 1,
@@ -315,6 +326,35 @@ def figure_janssen(ds: xr.Dataset, notes: list[str] = ()) -> Figure:
     extra = [f"no Janssen fit for {'; '.join(failed)}"] if failed else []
     figure_title(fig, "Settled bed before the opening", list(notes) + extra)
     return fig
+
+
+def _draw_mobilised(ax, ds: xr.Dataset, cases, colors) -> None:
+    """Panel (c) of :func:`figure_janssen`: the vertical friction the cylinder exerts per unit
+    normal force, F_t,z / f_n, against the depth (the bins of Janssen's wall fit), with the
+    walls' mu_s and mu_d: Janssen's theory takes the friction fully mobilised."""
+    deepest = 0.0
+    for color, (_, sel) in zip(colors, cases):
+        p = ds.sel(sel)
+        sizes = silo_sizes(ds, sel)
+        z = sizes["z_o"] + p[profile_dim(ds)].values.astype(float)
+        depth = float(p["settled_top"]) - z
+        mob = p["wall_friction_mobilised"].values.astype(float)
+        contacts = p["settled_wall_contacts"].values.astype(float)
+        used = janssen_bins(z, contacts, sizes["z_c"], _at(silo_geometry(ds)["R"], sel)) & (
+            depth > 0) & np.isfinite(mob)
+        if used.any():
+            deepest = max(deepest, float(depth[used].max()))
+            ax.plot(depth[used], mob[used], "o", ms=3, color=color, gid="mobilised")
+    for name in ("mu_s", "mu_d"):
+        for mu in np.unique(np.atleast_1d(wall_friction(ds, name).values.astype(float))):
+            if np.isfinite(mu):
+                ax.axhline(mu, color="0.4", ls="-.", lw=0.8, gid=f"wall_{name}")
+    ax.axhline(0.0, color="0.7", lw=0.6)
+    ax.set_xlim(0.0, 1.05 * deepest if deepest > 0 else None)
+    ax.set_ylim(min(-0.1, ax.get_ylim()[0]), 1.0)
+    ax.set_xlabel("depth d (m)")
+    ax.set_ylabel("wall friction mobilised F$_{t,z}$ / f$_n$")
+    panel_label(ax, "(c) the wall's friction")
 
 
 def _draw_vertical(ax, ds: xr.Dataset, cases, colors) -> None:
