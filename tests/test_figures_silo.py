@@ -256,6 +256,15 @@ def test_janssen_b_draws_the_vertical_stress_its_fit_and_the_prediction(sweep):
     rho_b = float(full["settled_bulk_density"].sel(sel))
     x, y = preds[0].get_data()
     assert np.allclose(y, janssen_stress(x, rho_b * 10.0 * lam_p, lam_p))
+    # Janssen with the measured friction, where its length lies within the bed
+    lam_m = full["janssen_length_mobilised"].values.ravel()
+    mobil = [ln for ln in ax.get_lines() if ln.get_gid() == "janssen_mobilised"]
+    deepest = max(float(ln.get_xdata().max()) for ln in preds)
+    assert len(mobil) == int(np.sum((lam_m > 0) & (lam_m < deepest)))
+    for ln in mobil:
+        x, y = ln.get_data()
+        lam = float(lam_m[0])
+        assert np.allclose(y / y[-1], (1 - np.exp(-x / lam)) / (1 - np.exp(-x[-1] / lam)))
     # (c): the mobilised friction F_t,z / f_n per bin, against the walls' mu_s and mu_d
     mob = fig.axes[2]
     pts = [ln for ln in mob.get_lines() if ln.get_gid() == "mobilised"]

@@ -262,7 +262,8 @@ def figure_janssen(ds: xr.Dataset, notes: list[str] = ()) -> Figure:
     exists, the hydrostatic line rho_b g d; (b), where the task files have the contact stress,
     the mean vertical stress sigma_zz, its Janssen fit (solid), Janssen's prediction rho_b g
     lambda_p (1 - exp(-d / lambda_p)) with lambda_p = D_s / (4 mu_w K) and the measured K
-    (dashed), and the hydrostatic line; (c), with them, the friction the cylinder exerts per
+    (dashed), the same with the measured mobilised friction mu_mob in place of mu_w where
+    that length lies within the bed (dash-dotted), and the hydrostatic line; (c), with them, the friction the cylinder exerts per
     unit normal force, F_t,z / f_n, by depth, against the walls' mu_s and mu_d (Janssen's
     friction fully mobilised). The fitted values are in ``tables/janssen``. Raises
     :class:`NotDrawn` when no case has a wall stress below the settled surface."""
@@ -277,7 +278,7 @@ def figure_janssen(ds: xr.Dataset, notes: list[str] = ()) -> Figure:
     friction = vertical and "wall_friction_mobilised" in ds
     panels = 1 + vertical + friction
     width = {1: 1.0, 2: 2.0, 3: 2.4}[panels] * COLUMN_WIDTH
-    keys = 3 + vertical + friction
+    keys = 3 + 2 * vertical + friction          # the legend's line-style entries (at most)
     fig = new_figure(width, _legend_height(len(cases) + keys, 2 if vertical else 1))
     axes = fig.subplots(1, panels, squeeze=False)[0]
     colors = case_colors(len(cases))
@@ -315,9 +316,12 @@ def figure_janssen(ds: xr.Dataset, notes: list[str] = ()) -> Figure:
     if vertical:
         handles.append(Line2D([], [], color="k", ls="--",
                               label="Janssen's prediction, λ = D$_s$/(4 μ$_w$ K), measured K"))
+        if any(np.isfinite(_case_value(ds, "janssen_length_mobilised", sel)) for _, sel in cases):
+            handles.append(Line2D([], [], color="k", ls="-.", lw=1.0,
+                                  label="the same with the friction mobilised, μ$_{mob}$"))
     if friction:
-        handles.append(Line2D([], [], color="0.4", ls="-.",
-                              label="the wall's μ$_s$ (upper) and μ$_d$: friction fully "
+        handles.append(Line2D([], [], color="0.5", ls="-", lw=0.8,
+                              label="(c) the wall's μ$_s$ (upper) and μ$_d$: friction fully "
                                     "mobilised"))
     if hydro is not None:
         handles.append(hydro)
@@ -348,7 +352,7 @@ def _draw_mobilised(ax, ds: xr.Dataset, cases, colors) -> None:
     for name in ("mu_s", "mu_d"):
         for mu in np.unique(np.atleast_1d(wall_friction(ds, name).values.astype(float))):
             if np.isfinite(mu):
-                ax.axhline(mu, color="0.4", ls="-.", lw=0.8, gid=f"wall_{name}")
+                ax.axhline(mu, color="0.5", ls="-", lw=0.8, gid=f"wall_{name}")
     ax.axhline(0.0, color="0.7", lw=0.6)
     ax.set_xlim(0.0, 1.05 * deepest if deepest > 0 else None)
     ax.set_ylim(min(-0.1, ax.get_ylim()[0]), 1.0)
@@ -379,10 +383,15 @@ def _draw_vertical(ax, ds: xr.Dataset, cases, colors) -> None:
         if np.isfinite(lam_p) and np.isfinite(rho_b) and lam_p > 0:
             ax.plot(dd, janssen_stress(dd, rho_b * GRAVITY_DEFAULT * lam_p, lam_p), "--",
                     color=color, lw=1.0, gid="janssen_prediction")
+        # with the friction the wall mobilises (where it holds up part of the bed)
+        lam_m = _case_value(ds, "janssen_length_mobilised", sel)
+        if np.isfinite(lam_m) and np.isfinite(rho_b) and 0 < lam_m < float(depth.max()):
+            ax.plot(dd, janssen_stress(dd, rho_b * GRAVITY_DEFAULT * lam_m, lam_m), "-.",
+                    color=color, lw=1.0, gid="janssen_mobilised")
     _hydrostatic(ax, ds, cases, deepest)
     ax.set_xlim(0.0, 1.05 * max(deepest, 1e-9))
     ax.set_ylim(0.0, 1.25 * max(top, 1e-9))
-    ax.set_xlabel("d, depth below the settled surface (m)")
+    ax.set_xlabel("depth d (m)")
     ax.set_ylabel("mean vertical stress σ$_{zz}$ (Pa)")
     panel_label(ax, "(b) across the bed")
 
