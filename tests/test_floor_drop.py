@@ -2,11 +2,12 @@
 the cylinder and the wall friction is mobilised, as Janssen's theory assumes.
 
 The run does it in the floor's frame: the cylinder slides up along itself. References:
-Galilean invariance (a grain sliding down a cylinder at rest feels what a grain at rest feels
-against the cylinder sliding up); the vertical force balance of a bed in slow motion (floor load + the walls'
-upward friction = the weight, within the bed's residual acceleration); the Coulomb limit of
-a sliding wall contact (|F_t| = mu_d f_n, so the walls' friction over their normal force
-approaches mu_d once every wall contact slides down the wall).
+Galilean invariance (a grain sliding down a cylinder at rest feels what a grain at rest
+feels against the cylinder sliding up); the vertical force balance of a bed in slow motion
+(floor load + the walls' upward friction = the weight, within the bed's residual
+acceleration); the Coulomb limit of a sliding wall contact (|F_t| = mu_d f_n, so the walls'
+friction over their normal force approaches mu_d once every wall contact slides down the
+wall).
 """
 import math
 

@@ -60,9 +60,16 @@ def _changed(f: schema.Field, value):
     return value * 1.25 if value not in (0.0, math.inf) else 0.5
 
 
+#: fields that only exist in a context: the context, set in the base as well
+CONTEXT = {"protocol.floor_drop": lambda p: p.update({
+    "hopper.shape": "silo", "hopper.silo_diameter": 20.0, "hopper.alpha": 0.0,
+    "protocol.floor_drop_time": p["protocol.settle_time"]})}     # a flat silo's floor
+
+
 @pytest.mark.parametrize("name", [f.name for f in schema.FIELDS if f.engine])
 def test_each_field_sets_its_engine_attribute_alone_in_si(name):
     params = _tiny_params()
+    CONTEXT.get(name, lambda p: None)(params)
     f = schema.field(name)
     base = config_from_params(params)
     value = schema.task_value(params, name)

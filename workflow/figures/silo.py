@@ -263,10 +263,11 @@ def figure_janssen(ds: xr.Dataset, notes: list[str] = ()) -> Figure:
     the mean vertical stress sigma_zz, its Janssen fit (solid), Janssen's prediction rho_b g
     lambda_p (1 - exp(-d / lambda_p)) with lambda_p = D_s / (4 mu_w K) and the measured K
     (dashed), the same with the measured mobilised friction mu_mob in place of mu_w where
-    that length lies within the bed (dash-dotted), and the hydrostatic line; (c), with them, the friction the cylinder exerts per
-    unit normal force, F_t,z / f_n, by depth, against the walls' mu_s and mu_d (Janssen's
-    friction fully mobilised). The fitted values are in ``tables/janssen``. Raises
-    :class:`NotDrawn` when no case has a wall stress below the settled surface."""
+    that length lies within the bed (dash-dotted), and the hydrostatic line; (c), with them,
+    the friction the cylinder exerts per unit normal force, F_t,z / f_n, by depth, against
+    the walls' mu_s and mu_d (Janssen's friction fully mobilised). The fitted values are in
+    ``tables/janssen``. Raises :class:`NotDrawn` when no case has a wall stress below the
+    settled surface."""
     if "wall_stress_settled" not in ds or "settled_top" not in ds:
         raise NotDrawn("the cube has no settled wall stress (settled_wall_fn, settled_top)")
     cases = [(label, sel) for label, sel in grid_cases(ds, "wall_stress_settled")
