@@ -193,15 +193,21 @@ def _value_label(ds: xr.Dataset, dim: str, value) -> str:
     return f"{dim} = {shown}" + (f" {units}" if units not in ("", "1") else "")
 
 
+def _settled_depth(ds: xr.Dataset, sel: dict):
+    """One case of the settled bed: (the case, its silo sizes, the bins' heights z above the
+    vertex (m), their depth below the settled surface (m))."""
+    p = ds.sel(sel)
+    sizes = silo_sizes(ds, sel)
+    z = sizes["z_o"] + p[profile_dim(ds)].values.astype(float)
+    return p, sizes, z, float(p["settled_top"]) - z
+
+
 def _janssen_points(ds: xr.Dataset, sel: dict):
     """(depth (m), wall stress (Pa), in the fit (bool)) of one case's settled bed: the bins
     below the settled surface with grain–wall contacts; ``in the fit``: those with at least
     :data:`analysis.silo.MIN_JANSSEN_CONTACTS` contacts and above the cylinder's lower edge
     by :data:`analysis.silo.EDGE_CLEARANCE` radii (as Janssen's fit takes them)."""
-    p = ds.sel(sel)
-    sizes = silo_sizes(ds, sel)
-    z = sizes["z_o"] + p[profile_dim(ds)].values.astype(float)
-    depth = float(p["settled_top"]) - z
+    p, sizes, z, depth = _settled_depth(ds, sel)
     radius = _at(silo_geometry(ds)["R"], sel)
     stress = p["wall_stress_settled"].values.astype(float)
     contacts = (p["settled_wall_contacts"].values.astype(float)
@@ -215,10 +221,7 @@ def _vertical_points(ds: xr.Dataset, sel: dict):
     """(depth (m), sigma_zz (Pa), in the averages (bool)) of one case's settled bed: the bins
     below the settled surface with contacts; ``in the averages``: Janssen's window with at
     least :data:`analysis.bed_stress.MIN_STRESS_CONTACTS` contacts."""
-    p = ds.sel(sel)
-    sizes = silo_sizes(ds, sel)
-    z = sizes["z_o"] + p[profile_dim(ds)].values.astype(float)
-    depth = float(p["settled_top"]) - z
+    p, sizes, z, depth = _settled_depth(ds, sel)
     szz = p["vertical_stress_settled"].values.astype(float)
     contacts = p["settled_stress_contacts"].values.astype(float)
     wall = (p["settled_wall_contacts"].values.astype(float)
@@ -339,10 +342,7 @@ def _draw_mobilised(ax, ds: xr.Dataset, cases, colors) -> None:
     walls' mu_s and mu_d: Janssen's theory takes the friction fully mobilised."""
     deepest = 0.0
     for color, (_, sel) in zip(colors, cases):
-        p = ds.sel(sel)
-        sizes = silo_sizes(ds, sel)
-        z = sizes["z_o"] + p[profile_dim(ds)].values.astype(float)
-        depth = float(p["settled_top"]) - z
+        p, sizes, z, depth = _settled_depth(ds, sel)
         mob = p["wall_friction_mobilised"].values.astype(float)
         contacts = p["settled_wall_contacts"].values.astype(float)
         used = janssen_bins(z, contacts, sizes["z_c"], _at(silo_geometry(ds)["R"], sel)) & (
