@@ -5,10 +5,15 @@ Numba's on-disk cache is keyed on each function's own source file, so a kernel w
 all kernel sources with the one recorded beside the cache and, when they differ, removes the
 package's cached kernels so that they are compiled afresh: in ``__pycache__`` beside the
 sources and, when ``NUMBA_CACHE_DIR`` is set, in the folder Numba keeps for this package there.
+
+Importing the package also puts Numba's cache saves under a file lock
+(:mod:`sim.cache_lock`), so that processes compiling at once from a cold cache (a
+study's dask workers) cannot leave an index that pairs a signature with another one's code.
 """
 from __future__ import annotations
 
 import hashlib
+import os
 from pathlib import Path
 
 
@@ -48,7 +53,7 @@ def invalidate_stale_cache(here: Path, cache: Path | None = None) -> bool:
                 f.unlink()
             except FileNotFoundError:      # another process cleaned it first
                 pass
-        tmp = cache / f".kernels-source.{id(key)}.tmp"
+        tmp = cache / f".kernels-source.{os.getpid()}.tmp"
         tmp.write_text(key)
         tmp.replace(stamp)
     except OSError:                        # a read-only installation: nothing to clean here
@@ -56,5 +61,8 @@ def invalidate_stale_cache(here: Path, cache: Path | None = None) -> bool:
     return True
 
 
+from ..cache_lock import install as _install_cache_lock   # noqa: E402
+
+_install_cache_lock()
 for _cache in cache_dirs(Path(__file__).resolve().parent):
     invalidate_stale_cache(Path(__file__).resolve().parent, _cache)
