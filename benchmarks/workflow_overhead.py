@@ -33,7 +33,7 @@ def study_text(n_tasks: int) -> str:
     ds = [6, 8, 10, 12, 14, 16, 18, 20, 22, 24]
     alphas = [45, 50, 55, 60, 65, 70, 75, 80]
     n_mu = max(1, round(n_tasks / (len(ds) * len(alphas))))
-    mus = [round(0.3 + 0.05 * k, 2) for k in range(n_mu)]
+    mus = [round(0.6 + 0.05 * k, 2) for k in range(n_mu)]   # mu_s >= the default mu_d 0.6
     return (f'name = "overhead"\nseed = 1\n[grid]\nD = {ds}\nalpha = {alphas}\n'
             f'"contact.mu_s" = {mus}\n[grains]\ncount = 200\n'
             '[protocol]\nsettle_time = 0.02\nduration = 0.05\nreinsert_interval = 0.01\n'

@@ -122,13 +122,15 @@ def load_task_dataset(path: str | os.PathLike, task: Task, dims: list[str]) -> x
         for k, a in GRID_COORD_ATTRS.get(dim, {}).items():
             ds[dim].attrs.setdefault(k, a)
     ds = _tie(ds, task, path)
-    for name in list(ds.data_vars):
-        var = ds[name]
+    updates = {}               # one assign for all: a variable at a time re-aligns each time
+    for name, var in ds.data_vars.items():
         missing = [d for d in dims if d not in var.dims]
         if missing:
             var = var.expand_dims({d: ds[d].values for d in missing})
-        ds[name] = var.transpose(*dims, *[d for d in var.dims if d not in dims])
-    return ds
+        order = (*dims, *[d for d in var.dims if d not in dims])
+        if missing or var.dims != order:
+            updates[name] = var.transpose(*order)
+    return ds.assign(updates) if updates else ds
 
 
 def _tie(ds: xr.Dataset, task: Task, path: Path) -> xr.Dataset:
@@ -227,8 +229,9 @@ def merge_tasks(study: Study, output: str | os.PathLike = "outputs") -> xr.Datas
         raise CubeError(str(sdir / "tasks"), bad[0], "the tasks' bins do not line up: values "
                         "of this coordinate differ by round-off between task files, so one "
                         "bin would become several in the cube")
-    for name, var in template.data_vars.items():     # grid dims first, then the task's order
-        cube[name] = cube[name].transpose(*dims, *[d for d in var.dims if d not in dims])
+    cube = cube.assign({name: cube[name].transpose(*dims, *[d for d in var.dims
+                                                          if d not in dims])
+                        for name, var in template.data_vars.items()})   # grid dims first
     for b, arrays in bounds.items():
         cube[b] = _merge_bounds(cube, arrays)
 
@@ -254,11 +257,14 @@ def merge_tasks(study: Study, output: str | os.PathLike = "outputs") -> xr.Datas
     # sums and counts of a finished task are 0 in bins outside its own bin grid (a grid that
     # depends on the geometry); NaN stays only where the whole task is missing
     done_da = xr.DataArray(done.astype(bool), dims=dims, coords=coords)
-    for name in list(cube.data_vars):
-        if name.endswith(("_n", "_sum_v", "_sum_v2")) and cube[name].dtype.kind == "f":
-            cube[name] = cube[name].where(~(done_da & cube[name].isnull()), 0.0)
+    filled = {}
+    for name, var in cube.data_vars.items():
+        if name.endswith(("_n", "_sum_v", "_sum_v2")) and var.dtype.kind == "f":
+            var = var.where(~(done_da & var.isnull()), 0.0)
             if done.all() and dtypes.get(name, np.dtype(float)).kind in "iu":
-                cube[name] = cube[name].astype(dtypes[name])
+                var = var.astype(dtypes[name])
+            filled[name] = var
+    cube = cube.assign(filled)
     cube["task_done"] = xr.DataArray(done, dims=dims, coords=coords, attrs={
         "long_name": "1 where the task's output exists, 0 where it is missing (NaN)",
         "units": "1", "flag_values": np.array([0, 1], dtype=np.int8),

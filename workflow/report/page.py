@@ -92,10 +92,14 @@ def _duration(seconds: float) -> str:
 
 
 def _task_attrs(path: Path) -> dict:
-    """The attributes of a task file (none of its data is read); {} if it cannot be read."""
+    """The global attributes of a task file, as xarray gives them (none of its data is read:
+    netCDF4 opens the header alone, a tenth of the time of ``xr.open_dataset``); {} if it
+    cannot be read."""
+    import netCDF4
+
     try:
-        with xr.open_dataset(path) as ds:
-            return dict(ds.attrs)
+        with netCDF4.Dataset(path, "r") as nc:
+            return {k: nc.getncattr(k) for k in nc.ncattrs()}
     except (OSError, ValueError, RuntimeError):
         return {}
 
