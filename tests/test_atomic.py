@@ -106,3 +106,34 @@ def test_stale_temporaries_of_gone_writers_are_removed(tmp_path):
     assert sorted(removed) == sorted(gone)
     assert not any(p.exists() for p in gone) and all(p.exists() for p in kept)
     assert remove_stale_temporaries(tmp_path) == []
+
+
+def _schedulers_seen_by_xarray(path):
+    """In a dask worker: the scheduler xarray sees (and picks its write lock by) inside
+    write_netcdf, and outside it."""
+    from pathlib import Path
+
+    from xarray.backends import locks
+
+    seen = getattr(locks, "get_dask_scheduler", None) or getattr(locks, "_get_scheduler")
+
+    class Probe:                         # stands in for a Dataset: records, writes a byte
+        def to_netcdf(self, tmp, **kw):
+            Path(tmp).write_bytes(b"x")
+            self.inside = seen()
+
+    probe = Probe()
+    write_netcdf(probe, path)
+    return probe.inside, seen()
+
+
+@pytest.mark.slow
+def test_a_task_file_is_written_in_a_worker_without_the_schedulers_lock(dask_client,
+                                                                        tmp_path):
+    """Inside a dask worker xarray would take a write lock held by the scheduler, a round
+    trip per variable (a small task file 13x slower); write_netcdf writes synchronously."""
+    inside, outside = dask_client.submit(_schedulers_seen_by_xarray, str(tmp_path / "f.nc"),
+                                         pure=False).result()
+    assert outside == "distributed"      # what xarray sees in a worker's task
+    assert inside != "distributed"
+    assert (tmp_path / "f.nc").read_bytes() == b"x"

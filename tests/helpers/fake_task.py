@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from workflow.atomic import write_netcdf
+
 COMPONENTS = ["rho", "phi", "theta"]
 N_RHO, N_R, N_Z, N_T = 4, 3, 3, 5       # blocks: the task's bins.blocks
 
@@ -74,10 +76,7 @@ def make_dataset(params: dict, coords: dict | None, extra_attrs: dict | None = N
 def _write(ds: xr.Dataset, task_dir: Path, name: str) -> Path:
     out = Path(task_dir) / f"{name}.nc"
     ds.attrs.setdefault("task", name)
-    tmp = Path(task_dir) / f".{name}.nc.{os.getpid()}.tmp"
-    ds.to_netcdf(tmp)
-    os.replace(tmp, out)
-    return out
+    return write_netcdf(ds, out)          # the task files' own writer (atomic)
 
 
 def _log_call(task_dir: Path, name: str) -> None:
