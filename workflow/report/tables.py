@@ -70,12 +70,20 @@ def table_rows(ds: xr.Dataset, variables: list[str], dims: list[str] | None = No
     present = [v for v in variables if v in ds]
     if dims is None:
         dims = [d for d in analysis.grid_dims(ds[present]) if d in ds.dims] if present else []
+    # each variable's values once, its grid dimensions first (an isel per point and variable
+    # cost ~2 ms: most of the tables' time on a large study); at a grid point a variable
+    # gives its first value along the dimensions that are not iterated
+    arrays = {}
+    for v in present:
+        grid = [d for d in ds[v].dims if d in dims]
+        rest = [d for d in ds[v].dims if d not in dims]
+        arrays[v] = (grid, ds[v].transpose(*grid, *rest).values)
     rows = []
     for labels, where in _grid_points(ds, dims):
         row = dict(labels)
-        for v in present:
-            da = ds[v].isel({k: i for k, i in where.items() if k in ds[v].dims})
-            row[v] = _plain(da.values[()]) if da.ndim == 0 else _plain(da.values.ravel()[0])
+        for v, (grid, values) in arrays.items():
+            x = values[tuple(where[d] for d in grid)]
+            row[v] = _plain(x if np.ndim(x) == 0 else np.ravel(x)[0])
         rows.append(row)
     return rows
 
