@@ -115,7 +115,7 @@ def _schedulers_seen_by_xarray(path):
 
     from xarray.backends import locks
 
-    seen = getattr(locks, "get_dask_scheduler", None) or getattr(locks, "_get_scheduler")
+    seen = getattr(locks, "get_dask_scheduler", None) or locks._get_scheduler
 
     class Probe:                         # stands in for a Dataset: records, writes a byte
         def to_netcdf(self, tmp, **kw):

@@ -50,7 +50,7 @@ from ..study.study import RunError, Study, Task, write_resolved
 # workflow.data.accessor xarray), so this costs the CLI a few milliseconds; the dask scheduler
 # process never imports this module.
 from .task import run_task
-from .taskfile import check_task_file, move_aside
+from .taskfile import CheckedFiles, move_aside
 from .texttable import format_table
 from .timefmt import format_seconds
 
@@ -408,10 +408,11 @@ def _select(study: Study, sdir: Path, force: bool, stream: TextIO | None
     records: dict[str, TaskRecord] = {}
     todo: list[Task] = []
     corrupt: dict[str, str] = {}
+    checked = CheckedFiles(sdir / "tasks")
     for t in study.tasks():
         p = task_paths(sdir, t.name)
         if p["nc"].exists() and not force:
-            problem = check_task_file(p["nc"], t)
+            problem = checked.check(p["nc"], t)
             if problem is None:
                 records[t.name] = TaskRecord(t.name, t.coords, "skipped")
                 continue
@@ -428,6 +429,7 @@ def _select(study: Study, sdir: Path, force: bool, stream: TextIO | None
             for k in ("ckpt", "failed"):
                 p[k].unlink(missing_ok=True)
         todo.append(t)
+    checked.save()
     return records, todo, corrupt
 
 
@@ -532,6 +534,7 @@ def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, 
     # idle cores at the end go to the running tasks (a local cluster: all on this machine)
     share = IdleCores(tdir, slots if cluster is not None and ex["fill_idle_cores"] else 0,
                        int(ex["threads_per_task"]), [t.name for t in todo])
+    checked = CheckedFiles(tdir)
 
     def submit(t: Task) -> None:
         n = len(attempts[t.name]) + 1
@@ -567,6 +570,8 @@ def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, 
                     submit(t)
                 else:
                     records[t.name] = rec
+                    if rec.state == "done":      # checked while the workers work, once
+                        checked.check(task_paths(sdir, t.name)["nc"], t)
             share.update([t.name for t in pending.values()], board)
             board.render()
             if pending:
@@ -580,6 +585,7 @@ def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, 
         raise Interrupted(study.name) from None
     finally:
         share.clear()
+        checked.save()
         result.events = board.messages
         try:
             client.unsubscribe_topic(topic)

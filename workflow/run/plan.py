@@ -20,7 +20,7 @@ from .benchrecord import (DEFAULT_DT, DEFAULT_INTEGRATOR, THROUGHPUT_KEYS, dashp
 from .layout import read_failure, study_dir, study_hint, task_paths, task_state
 from .lock import describe as describe_lock, read_lock
 from ..study.study import Study, Task
-from .taskfile import check_task_file, corrupt_copies
+from .taskfile import CheckedFiles, corrupt_copies
 from .task import STEP_PARAMETERS, config_from_params, step_warnings
 from .texttable import format_table
 from .timefmt import format_seconds
@@ -206,9 +206,15 @@ def plan(study: Study, output: str | os.PathLike = "outputs"
     throughputs = {k: _throughput_from(path, entries, *k, threads=threads, grains=g)
                    for k, g in grains.items()}
     rows = []
+    tdir = sdir / "tasks"
+    checked = CheckedFiles(tdir)
+    try:
+        listing = os.listdir(tdir)
+    except OSError:
+        listing = []
     for t in tasks:
         paths = task_paths(sdir, t.name)
-        problem = check_task_file(paths["nc"], t) if paths["nc"].exists() else None
+        problem = checked.check(paths["nc"], t) if paths["nc"].exists() else None
         st = "corrupt" if problem else task_state(sdir, t.name)
         note = ""
         if st == "corrupt":
@@ -219,13 +225,14 @@ def plan(study: Study, output: str | os.PathLike = "outputs"
                 note = "checkpoint kept; " + note
         elif st == "partial":
             note = "resumes from its checkpoint"
-        moved = corrupt_copies(paths["nc"])
+        moved = corrupt_copies(paths["nc"], listing)
         if moved and st != "corrupt":
             note = "; ".join(x for x in (note, f"corrupt output moved aside to {moved[-1].name}")
                              if x)
         cost = t.cost()
         rate = throughputs[_task_key(t.params)][0]
         rows.append(PlanRow(t, st, cost, cost / rate, note, rate))
+    checked.save()
     return rows, throughputs
 
 

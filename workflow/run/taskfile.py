@@ -8,10 +8,17 @@ dimensions and sizes they should have.  It reads no bulk data: a few millisecond
 A file that fails (a truncated copy, a full disk, a file of another task) is not a result:
 :func:`move_aside` renames it to ``tasks/<task>.nc.corrupt-<UTC time>`` — never deleted — and
 the task is run again.
+
+:class:`CheckedFiles` remembers the files that passed in ``tasks/.checked.json``, so that
+``hopper plan`` and ``hopper run`` on a large finished study open each file once, not at
+every command: a file is checked again as soon as its inode, size or modification time, or
+its task's name, parameters or coordinates, differ from what was recorded.
 """
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
+import json
 import math
 import os
 from pathlib import Path
@@ -20,8 +27,13 @@ import numpy as np
 
 from ..study.shapes import CONE, PROFILE_DIMS, SHAPE_KEY
 from ..study.study import Task
+from sim.atomic import write_text_atomic
 
-__all__ = ["REQUIRED_VARIABLES", "check_task_file", "move_aside", "corrupt_copies"]
+__all__ = ["REQUIRED_VARIABLES", "CHECKED_FILE", "CheckedFiles", "check_task_file",
+           "move_aside", "corrupt_copies"]
+
+#: The record of the task files that passed :func:`check_task_file`, in the tasks folder.
+CHECKED_FILE = ".checked.json"
 
 # variable -> its dimensions (after the length-1 grid dimensions, if the file has them); a
 # silo's profiles are along "height" instead of "rho"
@@ -113,6 +125,62 @@ def _check_open(nc, task: Task) -> str | None:
     return None
 
 
+def _task_digest(task: Task) -> str:
+    """A digest of what :func:`check_task_file` compares a file with: the task's name,
+    parameters, coordinates and tied coordinates."""
+    text = json.dumps([task.name, task.params, task.coords, task.tied], sort_keys=True,
+                      default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+class CheckedFiles:
+    """:func:`check_task_file` that remembers the files that passed, in
+    ``<task_dir>/.checked.json`` (``{task: [inode, size, mtime_ns, task digest]}``).
+
+    A file whose inode, size or modification time (ns), or whose task (name, parameters,
+    coordinates), differs from the record is opened and checked again; a failed check is
+    never remembered. An unreadable record counts as empty, and one that cannot be written
+    (a read-only folder) is not written: the checks then run every time, as without it.
+    """
+
+    def __init__(self, task_dir: str | os.PathLike):
+        self.path = Path(task_dir) / CHECKED_FILE
+        try:
+            passed = json.loads(self.path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            passed = {}
+        self.passed: dict[str, list] = passed if isinstance(passed, dict) else {}
+        self.changed = False
+
+    def check(self, path: str | os.PathLike, task: Task) -> str | None:
+        """``None`` if ``path`` is ``task``'s finished output, else what is wrong (as
+        :func:`check_task_file`)."""
+        try:
+            st = os.stat(path)
+        except OSError:
+            return check_task_file(path, task)
+        key = [st.st_ino, st.st_size, st.st_mtime_ns, _task_digest(task)]
+        if self.passed.get(task.name) == key:
+            return None
+        problem = check_task_file(path, task)
+        if problem is None:
+            self.passed[task.name] = key
+            self.changed = True
+        elif self.passed.pop(task.name, None) is not None:
+            self.changed = True
+        return problem
+
+    def save(self) -> None:
+        """Write the record atomically if it changed (silently not, where it cannot be)."""
+        if not self.changed:
+            return
+        try:
+            write_text_atomic(self.path, json.dumps(self.passed, sort_keys=True) + "\n")
+        except OSError:
+            return
+        self.changed = False
+
+
 def move_aside(path: str | os.PathLike) -> Path:
     """Rename ``path`` to ``<path>.corrupt-<UTC time>`` (never overwriting); the new path."""
     path = Path(path)
@@ -126,7 +194,11 @@ def move_aside(path: str | os.PathLike) -> Path:
     return target
 
 
-def corrupt_copies(path: str | os.PathLike) -> list[Path]:
-    """The files moved aside from ``path`` so far, oldest first."""
+def corrupt_copies(path: str | os.PathLike, listing: list[str] | None = None) -> list[Path]:
+    """The files moved aside from ``path`` so far, oldest first; ``listing`` is the names in
+    its folder if already at hand (one ``os.listdir`` for a whole plan)."""
     path = Path(path)
-    return sorted(path.parent.glob(f"{path.name}.corrupt-*"))
+    if listing is None:
+        return sorted(path.parent.glob(f"{path.name}.corrupt-*"))
+    prefix = f"{path.name}.corrupt-"
+    return sorted(path.parent / n for n in listing if n.startswith(prefix))
