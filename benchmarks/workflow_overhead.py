@@ -4,7 +4,7 @@
 finished study.
 
 Each phase's wall time is printed (seconds, the median of ``--repeat`` runs), and the whole;
-the target of issue 35 is the whole under 150 s on this 2-core machine. ``--profile PHASE``
+the target is the whole under 150 s on a 2-core machine (docs/performance.md). ``--profile PHASE``
 writes a cProfile of one phase (plan, analyze or plot; run in this process) to
 ``--output``/PHASE.prof and prints its top functions.
 
