@@ -20,10 +20,13 @@ from sim import cache_lock
 
 pytest.importorskip("fcntl")
 
-WAIT = 1.0           # s: how long a thread waits for a step the lock may forbid
+#: s: how long a thread waits for the other's step. Unlocked, each wait ends as soon as the
+#: other thread gets there (a long bound keeps a loaded machine from reordering the steps);
+#: locked, the other thread is blocked and every wait runs out, so it is kept short.
+WAIT_UNLOCKED, WAIT_LOCKED = 30.0, 0.5
 
 
-def _racing_pair(tmp_path, save):
+def _racing_pair(tmp_path, save, wait):
     """Two cache files of one folder whose steps are ordered for the losing interleaving
     (each wait times out where the other thread is blocked); returns the final index as
     ``{key: data}`` read back through a third, plain cache file."""
@@ -38,17 +41,17 @@ def _racing_pair(tmp_path, save):
             out = super()._load_index()
             if self.role == "a":
                 ev["a_loaded"].set()
-                ev["b_loaded"].wait(WAIT)
+                ev["b_loaded"].wait(wait)
             else:
                 ev["b_loaded"].set()
-                ev["a_index"].wait(WAIT)
+                ev["a_index"].wait(wait)
             return out
 
         def _save_index(self, overloads):
             super()._save_index(overloads)
             if self.role == "a":
                 ev["a_index"].set()
-                ev["b_data"].wait(WAIT)
+                ev["b_data"].wait(wait)
 
         def _save_data(self, name, data):
             super()._save_data(name, data)
@@ -63,10 +66,10 @@ def _racing_pair(tmp_path, save):
     ta = threading.Thread(target=save, args=(files["a"], "sig_a", "code of sig_a"))
     tb = threading.Thread(target=save, args=(files["b"], "sig_b", "code of sig_b"))
     ta.start()
-    assert ev["a_loaded"].wait(10)
+    assert ev["a_loaded"].wait(60)
     tb.start()
-    ta.join(20)
-    tb.join(20)
+    ta.join(120)
+    tb.join(120)
     plain = IndexDataCacheFile(str(tmp_path), "kernel-1.py", ("stamp", 1))
     return {key: plain.load(key) for key in ("sig_a", "sig_b")}
 
@@ -77,7 +80,7 @@ def test_numbas_unlocked_save_pairs_a_signature_with_anothers_code(tmp_path):
     from numba.core.caching import IndexDataCacheFile
 
     original = getattr(IndexDataCacheFile.save, "__wrapped__", IndexDataCacheFile.save)
-    loaded = _racing_pair(tmp_path, original)
+    loaded = _racing_pair(tmp_path, original, WAIT_UNLOCKED)
     assert loaded["sig_b"] == "code of sig_a"          # the wrong machine code
     assert loaded["sig_a"] is None                     # and A's entry lost
 
@@ -87,7 +90,7 @@ def test_the_locked_save_keeps_each_signature_with_its_own_code(tmp_path):
 
     cache_lock.install()
     assert cache_lock.installed()
-    loaded = _racing_pair(tmp_path, IndexDataCacheFile.save)
+    loaded = _racing_pair(tmp_path, IndexDataCacheFile.save, WAIT_LOCKED)
     assert loaded == {"sig_a": "code of sig_a", "sig_b": "code of sig_b"}
 
 
