@@ -65,9 +65,8 @@ def locked(save):
 def install() -> None:
     """Wrap Numba's cache save with the lock, once per process (idempotent)."""
     from numba.core import caching
-    cls = caching.IndexDataCacheFile
-    if not getattr(cls.save, "hopperflow_locked", False):
-        cls.save = locked(cls.save)
+    if not installed():
+        caching.IndexDataCacheFile.save = locked(caching.IndexDataCacheFile.save)
 
 
 def installed() -> bool:

@@ -402,13 +402,14 @@ def run_study(study: Study, output: str | os.PathLike = "outputs", *,
         return _run_tasks(study, sdir, **kwargs)
 
 
-def _select(study: Study, sdir: Path, force: bool, stream: TextIO | None
+def _select(study: Study, sdir: Path, force: bool, stream: TextIO | None,
+            checked: CheckedFiles
             ) -> tuple[dict[str, TaskRecord], list[Task], dict[str, str]]:
-    """Skipped records, the tasks to run, and ``{task: where its corrupt output went}``."""
+    """Skipped records, the tasks to run, and ``{task: where its corrupt output went}``; the
+    task files found done are checked through ``checked`` (saved by the caller)."""
     records: dict[str, TaskRecord] = {}
     todo: list[Task] = []
     corrupt: dict[str, str] = {}
-    checked = CheckedFiles(sdir / "tasks")
     for t in study.tasks():
         p = task_paths(sdir, t.name)
         if p["nc"].exists() and not force:
@@ -429,7 +430,6 @@ def _select(study: Study, sdir: Path, force: bool, stream: TextIO | None
             for k in ("ckpt", "failed"):
                 p[k].unlink(missing_ok=True)
         todo.append(t)
-    checked.save()
     return records, todo, corrupt
 
 
@@ -494,7 +494,9 @@ def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, 
     write_resolved(study, sdir / "study.toml")
 
     tasks = study.tasks()
-    records, todo, corrupt = _select(study, sdir, force, stream)
+    checked = CheckedFiles(tdir)          # the checks that passed: one record for the run
+    records, todo, corrupt = _select(study, sdir, force, stream, checked)
+    checked.save()
 
     result = RunResult(study, sdir, [])
     if not todo:
@@ -534,7 +536,6 @@ def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, 
     # idle cores at the end go to the running tasks (a local cluster: all on this machine)
     share = IdleCores(tdir, slots if cluster is not None and ex["fill_idle_cores"] else 0,
                        int(ex["threads_per_task"]), [t.name for t in todo])
-    checked = CheckedFiles(tdir)
 
     def submit(t: Task) -> None:
         n = len(attempts[t.name]) + 1
