@@ -132,11 +132,12 @@ class HopperRun:
         Called as ``progress(dict)`` every ``progress_interval`` wall seconds with keys
         ``phase``, ``sim_time``, ``total_time``, ``wall_s``, ``n_inside``, ``discharged_mass``.
     threads : int
-        Threads of the engine's kernels (see :class:`sim.Simulation`).
+        Threads of the engine's kernels, at most ``cfg.chunks`` (see :class:`sim.Simulation`;
+        the numbers of the run do not depend on them).
     threads_request : callable, optional
         Called as ``threads_request()`` every ``progress_interval`` wall seconds; an integer
-        other than the engine's thread count moves the run onto that many threads
-        (:meth:`set_threads`), ``None`` leaves it.
+        other than the engine's thread count moves the run onto that many threads, at most
+        ``cfg.chunks`` (:meth:`set_threads`), ``None`` leaves it.
     """
 
     def __init__(self, cfg: HopperConfig, checkpoint_path=None, checkpoint_interval=600.0,
@@ -182,7 +183,8 @@ class HopperRun:
         self.sim = Simulation(pos, radius, cfg.model, density=cfg.density, velocity=vel,
                               walls=list(walls), gravity=(0.0, 0.0, -cfg.gravity),
                               dt=cfg.dt, integrator=cfg.integrator, skin=skin,
-                              threads=threads, dashpot_tolerance=cfg.dashpot_tolerance)
+                              threads=threads, chunks=cfg.chunks,
+                              dashpot_tolerance=cfg.dashpot_tolerance)
         self.mass = self.sim.mass            # original order, kg
         self.rho_edges, self.r_edges, self.z_edges = bin_edges(cfg, self.height)
         B, nrho = cfg.n_blocks, len(self.rho_edges) - 1
@@ -328,16 +330,14 @@ class HopperRun:
         return min(to_sample, to_reinsert, self.flow_steps - f)
 
     def set_threads(self, threads: int) -> bool:
-        """Move the run onto ``threads`` engine threads: the engine is built again and the
-        whole state (:meth:`state_dict`) restored into it, so the run continues where it was;
-        only the summation order of the threaded kernels changes (round-off). Returns whether
-        anything changed."""
-        threads = int(threads)
+        """Move the run onto ``threads`` engine threads (at most ``cfg.chunks``: more are
+        taken as that many) from its next step; the chunks stay, so the run's numbers are
+        those it would have given on its first thread count, bit for bit. Returns whether
+        the count changed."""
+        threads = max(1, min(int(threads), self.cfg.chunks))
         if threads == self.sim.threads:
             return False
-        state = self.state_dict()
-        self._build(self.skin, threads)
-        self.load_state_dict(state)
+        self.sim.set_threads(threads)
         self._log_threads()
         return True
 

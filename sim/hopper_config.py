@@ -10,7 +10,7 @@ import numpy as np
 
 from .model import ContactModel
 from .reinsertion import REINSERTION_RULES
-from .simulation import INTEGRATORS
+from .simulation import DEFAULT_CHUNKS, INTEGRATORS, MAX_CHUNKS
 from .kernels.dissipation import TOL_V, TOL_V_RANGE
 
 #: smallest spacing of the initial lattice, in units of the largest grain radius: the largest
@@ -19,7 +19,7 @@ MIN_LATTICE_SPACING = 2.1
 #: parameters added after tasks had been run, with their defaults: left out of
 #: :meth:`HopperConfig.to_dict` (and so of the checkpoint fingerprint) while they hold them
 ADDED_LATER = {"dashpot_tolerance": TOL_V, "shape": "cone", "silo_diameter": 0.0,
-               "floor_drop": 0.0, "floor_drop_time": 0.2}
+               "floor_drop": 0.0, "floor_drop_time": 0.2, "chunks": DEFAULT_CHUNKS}
 #: the vessel shapes: the paper's conical hopper, and a cylinder over a conical or flat bottom
 SHAPES = ("cone", "silo")
 #: a silo is wider than its orifice by at least this many of the largest grain diameters, and
@@ -80,6 +80,10 @@ class HopperConfig:
     dashpot_tolerance : float
         "implicit" only: the dashpot solve's stopping tolerance, m s-1 (default 1e-7; see
         :class:`sim.Simulation`).
+    chunks : int
+        Row chunks of the engine's kernels (default 2; see :class:`sim.Simulation`): they fix
+        the order of every sum, so the run's numbers are the same on any number of threads up
+        to ``chunks``; runs with other ``chunks`` differ by round-off.
     lattice_spacing : float
         Spacing of the initial cubic lattice, m (paper: 3R to 4R).
     settle_time : float
@@ -133,6 +137,7 @@ class HopperConfig:
     dt: float = 1e-6
     integrator: str = "gear4"
     dashpot_tolerance: float = TOL_V
+    chunks: int = DEFAULT_CHUNKS
     lattice_spacing: float = 0.0175
     settle_time: float = 0.5
     floor_drop: float = 0.0
@@ -179,6 +184,9 @@ class HopperConfig:
             ("integrator", self.integrator in INTEGRATORS, f"one of {sorted(INTEGRATORS)}"),
             ("dashpot_tolerance", TOL_V_RANGE[0] <= self.dashpot_tolerance <= TOL_V_RANGE[1],
              "from {:g} to {:g} m s-1".format(*TOL_V_RANGE)),
+            ("chunks", isinstance(self.chunks, (int, np.integer))
+             and not isinstance(self.chunks, bool) and 1 <= self.chunks <= MAX_CHUNKS,
+             f"an integer from 1 to {MAX_CHUNKS}"),
             ("lattice_spacing", self.lattice_spacing >= MIN_LATTICE_SPACING * rmax,
              f">= {MIN_LATTICE_SPACING:g} x the largest radius "
              f"({MIN_LATTICE_SPACING * rmax:g} m)"),

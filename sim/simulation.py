@@ -29,6 +29,21 @@ from .state import EngineState, list_rows
 #: integrator names → (kernel method, number of stored values)
 INTEGRATORS = {"gear4": (GEAR, 5), "verlet": (VERLET, 3), "implicit": (IMPLICIT, 3)}
 GEAR_C = (19.0 / 90.0, 3.0 / 4.0, 1.0, 1.0 / 2.0, 1.0 / 12.0)
+#: row chunks of an engine by default (``Simulation(chunks=)``): 2, so that a run on one
+#: thread and the same run on two give the same numbers (a study's idle-core moves)
+DEFAULT_CHUNKS = 2
+#: the most row chunks an engine may have
+MAX_CHUNKS = 256
+
+
+def check_threads(threads):
+    """``threads`` as an int after checking it is 1 to Numba's threads; ValueError if not."""
+    max_threads = numba.config.NUMBA_NUM_THREADS
+    if not (isinstance(threads, (int, np.integer)) and not isinstance(threads, bool)
+            and 1 <= threads <= max_threads):
+        raise ValueError(f"threads = {threads!r}: expected an integer from 1 to "
+                         f"{max_threads} (this machine's Numba threads)")
+    return int(threads)
 
 
 def _as_vectors(name, value, n, default=0.0):
@@ -75,9 +90,16 @@ class Simulation:
         more than this (default :data:`sim.kernels.dissipation.TOL_V` = 1e-7; the largest
         error of a velocity is then about a tenth of it). From 1e-12 to 1e-3.
     threads : int
-        Threads of the force and integration kernels (default 1, serial). With T > 1 the grains
-        are split into T chunks computed on Numba's threads without write conflicts; results
-        differ from the serial run only by the order of floating-point additions.
+        Threads of the force, solve and integration kernels (default 1), at most ``chunks``;
+        :meth:`set_threads` changes it during a run. The trajectory does not depend on it.
+    chunks : int, optional
+        Row chunks T of the kernels (default :data:`DEFAULT_CHUNKS`, or ``threads`` where
+        that is more). The grains are split into T contiguous chunks of about equal work,
+        each computed by one thread at a time without write conflicts; the chunks fix the
+        order of every floating-point sum and of the dashpot solve's sweep, so a run gives
+        the same numbers, bit for bit, on any number of threads up to T. Runs with different
+        T differ by round-off (and then, a granular flow being chaotic, grain by grain). On
+        one thread the serial kernels visit the chunks in turn.
 
     Attributes
     ----------
@@ -90,7 +112,7 @@ class Simulation:
     def __init__(self, position, radius, model=None, density=8000.0, velocity=None,
                  angular_velocity=None, walls=(), gravity=(0.0, 0.0, -10.0), dt=1e-6,
                  integrator="gear4", skin=None, gear_c0=GEAR_C[0], rebuild_every_step=False,
-                 rotation=True, threads=1, dashpot_tolerance=TOL_V):
+                 rotation=True, threads=1, dashpot_tolerance=TOL_V, chunks=None):
         pos = np.array(position, dtype=np.float64)
         if pos.ndim != 2 or pos.shape[1] != 3 or pos.shape[0] < 1:
             raise ValueError(f"position: expected shape (N, 3) with N >= 1, got {pos.shape}")
@@ -125,11 +147,15 @@ class Simulation:
         if grav.shape != (3,) or not np.all(np.isfinite(grav)):
             raise ValueError("gravity: expected 3 finite components in m s-2")
 
-        max_threads = numba.config.NUMBA_NUM_THREADS
-        if not (isinstance(threads, (int, np.integer)) and 1 <= threads <= max_threads):
-            raise ValueError(f"threads = {threads!r}: expected an integer from 1 to "
-                             f"{max_threads} (this machine's Numba threads)")
-        self.threads = int(threads)
+        self.threads = check_threads(threads)
+        self.chunks = max(DEFAULT_CHUNKS, self.threads) if chunks is None else chunks
+        if not (isinstance(self.chunks, (int, np.integer)) and not isinstance(self.chunks, bool)
+                and 1 <= self.chunks <= MAX_CHUNKS):
+            raise ValueError(f"chunks = {chunks!r}: expected an integer from 1 to {MAX_CHUNKS}")
+        self.chunks = int(self.chunks)
+        if self.threads > self.chunks:
+            raise ValueError(f"threads = {self.threads} exceeds chunks = {self.chunks}: a "
+                             f"chunk runs on one thread at a time, so raise chunks")
         self.n = n
         self.dt = float(dt)
         self.density = float(density)
@@ -162,7 +188,7 @@ class Simulation:
         self.mp = self.model.as_array(self.dt, split=self._method == IMPLICIT)
         wkind, wpar = pack_walls(self.walls)
         #: the engine's arrays (:class:`sim.state.EngineState`; the fields are described there)
-        self.state = EngineState(tq, rq, gp, pos, wkind, wpar, self.threads,
+        self.state = EngineState(tq, rq, gp, pos, wkind, wpar, self.chunks,
                                  dashpots=self._method == IMPLICIT,
                                  wall_path=math.isfinite(self.model.wall.spring_length))
         self._needs_rebuild = True
@@ -245,6 +271,14 @@ class Simulation:
         a = g.f * g.gp[:, 1:2] + self.gravity
         alpha = g.tau * g.gp[:, 2:3]
         return a, alpha
+
+    def set_threads(self, threads):
+        """Run the next steps on ``threads`` threads (1 to ``chunks``). Nothing else changes:
+        the chunks, and so every number of the run, stay as they were."""
+        threads = check_threads(threads)
+        if threads > self.chunks:
+            raise ValueError(f"threads = {threads} exceeds chunks = {self.chunks}")
+        self.threads = threads
 
     def run(self, n_steps):
         """Advance by ``n_steps`` time steps. Raises SimulationError when the run goes wrong."""

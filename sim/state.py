@@ -8,7 +8,8 @@ docstring is the legend of its fields: meaning, unit, dtype and shape. Shapes us
 * E: neighbour-list entries allowed (grows); W: walls; P: wall parameters
   (:func:`sim.walls.pack_walls`);
 * M: contact-buffer rows (grows); C: cells allowed (``max_cells``);
-* T: row chunks = threads; S: spill rows per chunk (grows).
+* T: row chunks (fixed for a run, whatever its threads: :class:`sim.Simulation` ``chunks``);
+  S: spill rows per chunk (grows).
 
 Grains live in *slots* that are re-sorted by cell at every neighbour-list rebuild: every
 per-grain array is in slot order, and ``Grains.ids[p]`` is the original index of the grain in
@@ -301,7 +302,7 @@ class EngineState:
         Initial positions, m (the first ``grains.xref``).
     wkind, wpar : (W,) int64, (W, P) float64
         Packed walls (:func:`sim.walls.pack_walls`).
-    threads : int
+    chunks : int
         Row chunks T of the kernels.
     entries : int, optional
         Initial entries of the neighbour list, E (default 4 N + 64; grown on overflow).
@@ -325,13 +326,13 @@ class EngineState:
         Most cells of the rebuild grid, C.
     """
 
-    def __init__(self, tq, rq, gp, pos, wkind, wpar, threads, entries=None, dashpots=False,
+    def __init__(self, tq, rq, gp, pos, wkind, wpar, chunks, entries=None, dashpots=False,
                  wall_path=False):
         n = gp.shape[0]
         nw = wkind.shape[0]
         self.n = n
         self.dashpots = bool(dashpots)      # the implicit integrator's impulse work space
-        self.threads = threads
+        self.chunks = chunks
         self.max_cells = max(2 * n, 4096)
         self.grains = Grains(tq=tq, rq=rq, gp=gp, ids=np.arange(n, dtype=np.int64),
                              xref=pos.copy(), f=np.zeros((n, 3)), tau=np.zeros((n, 3)))
@@ -342,12 +343,12 @@ class EngineState:
                            whist=np.zeros((n, nw, 4 if wall_path else 3)),
                            wst=np.zeros((n, nw), dtype=np.int8),
                            wlam=np.zeros((n, nw if self.dashpots else 0)))
-        chunk = np.zeros((threads, 3), dtype=np.int64)
-        chunk[:, 0] = np.arange(threads) * n // threads
-        chunk[:, 1] = np.arange(1, threads + 1) * n // threads
+        chunk = np.zeros((chunks, 3), dtype=np.int64)
+        chunk[:, 0] = np.arange(chunks) * n // chunks
+        chunk[:, 1] = np.arange(1, chunks + 1) * n // chunks
         m = 2 * n + 64
         d = 4 * n + 64 if self.dashpots else 0      # the compact dashpot list (grows)
-        rows = 0 if threads == 1 else max(64, n // (4 * threads))
+        rows = 0 if chunks == 1 else max(64, n // (4 * chunks))
         self.work = Work(grid=np.zeros(7), cell_start=np.zeros(self.max_cells + 2, dtype=np.int64),
                          cell_of=np.zeros(n, dtype=np.int64), order=np.zeros(n, dtype=np.int64),
                          new_of_old=np.zeros(n, dtype=np.int64), scratch=np.zeros((n, 3)),
@@ -355,13 +356,13 @@ class EngineState:
                          cb_i=np.zeros(m, dtype=np.int32), cb_j=np.zeros(m, dtype=np.int32),
                          cb_z=np.zeros((m, 4)), cb_s=np.zeros(m, dtype=np.int8),
                          dp_ij=np.zeros((d, 3), dtype=np.int32), dp_f=np.zeros((d, DP_COLUMNS)),
-                         dp_sec=np.zeros((threads, 4), dtype=np.int64),
+                         dp_sec=np.zeros((chunks, 4), dtype=np.int64),
                          dp_rows=np.zeros(d, dtype=np.int32),
                          dp_chg=np.zeros(n if self.dashpots else 0),
-                         spf=np.zeros((threads, rows, 3)), spt=np.zeros((threads, rows, 3)),
-                         chunk=chunk, cw_i=np.zeros((threads, CW_SIZE), dtype=np.int64),
-                         cw_f=np.zeros((threads, CW_SIZE)),
-                         nbsec=np.zeros((threads, 2), dtype=np.int64))
+                         spf=np.zeros((chunks, rows, 3)), spt=np.zeros((chunks, rows, 3)),
+                         chunk=chunk, cw_i=np.zeros((chunks, CW_SIZE), dtype=np.int64),
+                         cw_f=np.zeros((chunks, CW_SIZE)),
+                         nbsec=np.zeros((chunks, 2), dtype=np.int64))
         even_sections(self.work.nbsec, e)
         self.status = Status(status=np.zeros(kstatus.STATUS_SIZE, dtype=np.int64),
                              errval=np.zeros(4), track=np.zeros(4))
@@ -404,8 +405,8 @@ class EngineState:
     def grow_spill(self, rows):
         """Spill buffers of ``rows`` rows per chunk (zeroed by the force kernel every step)."""
         rows = int(rows)
-        self.work = self.work._replace(spf=np.zeros((self.threads, rows, 3)),
-                                       spt=np.zeros((self.threads, rows, 3)))
+        self.work = self.work._replace(spf=np.zeros((self.chunks, rows, 3)),
+                                       spt=np.zeros((self.chunks, rows, 3)))
 
     # ------------------------------------------------------------------ views
     def nbytes(self):
@@ -440,7 +441,7 @@ class EngineState:
 
     def load_state_dict(self, d):
         """Replace the :data:`CHECKPOINT` fields by copies of ``d[name]`` (dtypes kept);
-        ``chunk`` only when ``d`` has one of the same shape (the same thread count), the
+        ``chunk`` only when ``d`` has one of the same shape (the same number of chunks), the
         :data:`OPTIONAL` ones only when ``d`` has them. Returns whether ``chunk`` was taken."""
         g, w = self.grains, self.walls
         if np.shape(d["tq"]) != g.tq.shape or np.shape(d["gp"]) != g.gp.shape:

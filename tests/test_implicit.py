@@ -297,22 +297,22 @@ def _list_rows(dp_sec):
     return np.array(rows, dtype=np.int64)
 
 
-@pytest.mark.parametrize("threads", [1, 2])
-def test_force_pass_writes_the_gathers_list(threads):
+@pytest.mark.parametrize("chunks, threads", [(1, 1), (2, 1), (2, 2)])
+def test_force_pass_writes_the_gathers_list(chunks, threads):
     """The stepper's force pass writes the compact dashpot list as it goes; the separate
     gather (gather_compact) on the state the step ended in writes the same list: the same
     entries in the same order, each value to 1e-12 relative (the two compute the same
-    expressions in a different order)."""
+    expressions in a different order), for one row chunk and for two, on one thread or two."""
     if threads > numba.config.NUMBA_NUM_THREADS:
         pytest.skip("needs 2 Numba threads")
-    s = _implicit_pile(threads=threads)
+    s = dense_pile("implicit", threads, 2.5e-5, chunks=chunks)
     s.run(100)
     rebuilds = -1
     while s.stats().rebuilds != rebuilds:          # a step without a rebuild
         rebuilds = s.stats().rebuilds
         s.run(1)
     g, c, w, work, _ = s.state.containers()
-    assert len(work.chunk) == threads
+    assert len(work.chunk) == chunks
     rows = _list_rows(work.dp_sec)
     ij, f = work.dp_ij[rows], work.dp_f[rows]
     assert len(rows) == s.n_contacts[0] + s.n_contacts[1] > 20 and np.any(ij[:, 1] < 0)
@@ -324,7 +324,7 @@ def test_force_pass_writes_the_gathers_list(threads):
     assert np.array_equal(sec, work.dp_sec)
     assert np.array_equal(dp_ij[rows], ij)
     np.testing.assert_allclose(dp_f[rows], f, rtol=1e-12, atol=0)
-    if threads == 2:
+    if chunks == 2:
         assert work.dp_sec[0, SEC_CROSS] > 0                 # entries across the boundary
         assert work.dp_sec[1, SEC_BASE] == work.dp_sec[0, SEC_CAP]
 

@@ -10,19 +10,20 @@ from test_cluster import R, dense_cluster
 THREADS = min(2, numba.config.NUMBA_NUM_THREADS)
 
 
-def _pile(threads, integrator):
+def _pile(threads, integrator, chunks=None):
     pos, rad, vel, omg = dense_cluster(n_side=9, spacing=2.05, speed=0.3, seed=5)
     pos[:, 2] += 1.1 * R
     return sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
                           angular_velocity=omg, walls=[sim.Plane()], dt=1e-6,
-                          integrator=integrator, threads=threads, skin=0.1 * R)
+                          integrator=integrator, threads=threads, skin=0.1 * R,
+                          chunks=chunks)
 
 
 @pytest.mark.skipif(THREADS < 2, reason="needs 2 Numba threads")
 @pytest.mark.parametrize("integrator", [pytest.param("gear4", marks=pytest.mark.slow), "verlet"])
 def test_parallel_kernels_match_serial(integrator):
-    serial = _pile(1, integrator)
-    par = _pile(THREADS, integrator)
+    serial = _pile(1, integrator, chunks=1)          # the serial kernels
+    par = _pile(THREADS, integrator, chunks=THREADS)
     scale = np.abs(serial.force).max() + 1e-30
     for _ in range(5):
         serial.run(400)
@@ -35,6 +36,41 @@ def test_parallel_kernels_match_serial(integrator):
     assert par.state.work.chunk[0, 2] > 0                  # pairs did reach into the next chunk
     # the springs are the same contact by contact
     assert np.array_equal(serial.contacts(), par.contacts())
+
+
+@pytest.mark.skipif(THREADS < 2, reason="needs 2 Numba threads")
+@pytest.mark.parametrize("integrator", ["verlet", "implicit"])
+def test_the_chunks_fix_the_numbers_whatever_the_threads(integrator):
+    """Two chunks on one thread and on two: the same trajectory, bit for bit (the chunks fix
+    every sum's order and the dashpot solve's sweep; the threads only run them)."""
+    one, two = _pile(1, integrator, chunks=2), _pile(2, integrator, chunks=2)
+    for _ in range(3):
+        one.run(300)
+        two.run(300)
+        assert np.array_equal(one.position, two.position)
+        assert np.array_equal(one.velocity, two.velocity)
+        assert np.array_equal(one.force, two.force)
+    two.set_threads(1)
+    one.set_threads(2)                               # and swapped half-way
+    one.run(300)
+    two.run(300)
+    assert np.array_equal(one.position, two.position)
+    assert np.array_equal(one.contacts(), two.contacts())
+    assert one.state.work.chunk[0, 2] > 0            # pairs did reach into the next chunk
+
+
+def test_chunks_are_validated():
+    with pytest.raises(ValueError, match="chunks"):
+        sim.Simulation([[0, 0, 0]], [R], chunks=0)
+    with pytest.raises(ValueError, match="chunks"):
+        sim.Simulation([[0, 0, 0]], [R], chunks=2.0)
+    s = sim.Simulation([[0, 0, 0]], [R])
+    assert s.chunks == sim.simulation.DEFAULT_CHUNKS and s.threads == 1
+    if THREADS >= 2:
+        with pytest.raises(ValueError, match="exceeds chunks"):
+            sim.Simulation([[0, 0, 0]], [R], threads=2, chunks=1)
+        with pytest.raises(ValueError, match="exceeds chunks"):
+            sim.Simulation([[0, 0, 0]], [R], chunks=1).set_threads(2)
 
 
 def test_threads_are_validated():

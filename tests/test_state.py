@@ -145,5 +145,6 @@ def test_stats_view():
     assert (k.pair_contacts, k.wall_contacts) == s.n_contacts
     assert k.list_capacity == s.state.contacts.nb.shape[0] >= k.list_entries
     assert k.list_entries == s.state.contacts.nbs[-1] >= k.pair_contacts > 0
-    assert k.rebuilds >= 1 and k.spill_rows == 0
+    # two row chunks by default: each has its spill rows for the forces on a later chunk
+    assert k.rebuilds >= 1 and k.spill_rows == s.state.work.spf.shape[1] >= 64
     assert k.nbytes == s.state_nbytes() > s.n * 100

@@ -30,8 +30,9 @@ Threads: with C chunks of rows (``chunk[c] = [lo, hi, spill]``, from
 :func:`sim.kernels.forces.partition`), each sweep first visits, on chunk c's thread, the pairs
 with both grains in ``lo:hi`` and the wall contacts of those rows (no two threads touch the same
 grain or slot), then, serially, the pairs that cross into a later chunk (few: the grains are
-sorted by cell). The result does not depend on thread timing; it differs from the serial
-sweep's only by the visiting order, within the tolerance.
+sorted by cell). The result does not depend on thread timing, nor on the number of threads:
+:func:`solve_list_chunks` makes the same visits in the same order on one thread. It differs
+from the one-chunk sweep only by the visiting order, within the tolerance.
 
 Two implementations of that solve: :func:`solve_list` / :func:`solve_list_parallel`, which
 the stepper uses (:func:`dashpots_of`: on the compact list of the step's contacts that the force
@@ -527,6 +528,69 @@ def solve_list_parallel(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_i,
 
 
 @njit(cache=True, fastmath=FASTMATH)
+def _pass_chunks(full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f):
+    """:func:`_pass_parallel` on one thread: the same visits in the same order (chunk by
+    chunk the internal entries, then the crossing ones), so the same numbers."""
+    nchunk = dp_sec.shape[0]
+    for c in range(nchunk):
+        _zero(chg, chunk[c, 0], chunk[c, 1])
+        b = dp_sec[c, SEC_BASE]
+        count = dp_sec[c, SEC_INT] if full else cw_i[c, CW_ACTIVE_INT]
+        cw_f[c, 6] = _sweep_list(b, count, rows, full, vel, gp, dp_ij, dp_f, chg)
+    most = 0.0
+    for c in range(nchunk):
+        most = max(most, cw_f[c, 6])
+        x = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP] - dp_sec[c, SEC_CROSS]
+        count = dp_sec[c, SEC_CROSS] if full else cw_i[c, CW_ACTIVE_CROSS]
+        most = max(most, _sweep_list(x, count, rows, full, vel, gp, dp_ij, dp_f, chg))
+    return most
+
+
+@njit(cache=True)
+def _worklists_chunks(eps, dp_ij, dp_sec, chg, rows, cw_i):
+    """:func:`_worklists_parallel` on one thread."""
+    for c in range(dp_sec.shape[0]):
+        b = dp_sec[c, SEC_BASE]
+        x = b + dp_sec[c, SEC_CAP] - dp_sec[c, SEC_CROSS]
+        cw_i[c, CW_ACTIVE_INT] = _active_rows(b, b + dp_sec[c, SEC_INT], dp_ij, chg, eps, rows)
+        cw_i[c, CW_ACTIVE_CROSS] = _active_rows(x, x + dp_sec[c, SEC_CROSS], dp_ij, chg, eps,
+                                                rows)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def solve_list_chunks(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_i, cw_f, dp_ij,
+                      dp_f, dp_sec, chg, rows):
+    """:func:`solve_list_parallel` on one thread, chunk after chunk: the same visits in the
+    same order, so the same impulses and velocities, bit for bit, as on the chunks' threads
+    (without the cost of starting a parallel region at every pass, some 40 a step)."""
+    nchunk = chunk.shape[0]
+    eps = ACTIVE_FRACTION * tol
+    for c in range(nchunk):
+        b = dp_sec[c, SEC_BASE]
+        _warm(b, b + dp_sec[c, SEC_INT], vel, gp, dp_ij, dp_f)
+    for c in range(nchunk):
+        e = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP]
+        _warm(e - dp_sec[c, SEC_CROSS], e, vel, gp, dp_ij, dp_f)
+    most = _pass_chunks(True, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f)
+    sweeps = 1
+    while most > tol and sweeps < max_sweeps:
+        _worklists_chunks(eps, dp_ij, dp_sec, chg, rows, cw_i)
+        sweeps += 1
+        most = _pass_chunks(False, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f)
+        if most <= tol and sweeps < max_sweeps:      # quiet: a full sweep checks
+            sweeps += 1
+            most = _pass_chunks(True, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i,
+                                cw_f)
+    for c in range(nchunk):
+        b = dp_sec[c, SEC_BASE]
+        e = b + dp_sec[c, SEC_CAP]
+        _store(b, b + dp_sec[c, SEC_INT], lam, wlam, dp_ij, dp_f)
+        _store(e - dp_sec[c, SEC_CROSS], e, lam, wlam, dp_ij, dp_f)
+    _finish(vel, track, sweeps)
+    return sweeps
+
+
+@njit(cache=True, fastmath=FASTMATH)
 def gather_compact(pos, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam, chunk,
                    dp_ij, dp_f, dp_sec):
     """Write the compact list of every chunk's live contacts (laid out by
@@ -562,15 +626,22 @@ def solve_compact_parallel(pos, vel, gp, nbs, nb, hst, wkind, wpar, wnear, wst, 
 @njit(cache=True)
 def dashpots_of(grains, contacts, walls, work, stat, tol, parallel):
     """The step's dashpot solve on the engine's containers (:mod:`sim.state`), on the compact
-    list that the step's force pass wrote: :func:`solve_list` (or, with ``parallel``,
-    :func:`solve_list_parallel`) until a full sweep moves no velocity by more than ``tol``
-    (m s-1), in at most :data:`MAX_SWEEPS` passes. Returns the number of passes. (The stepper
-    checks that the list fits when it starts and at every rebuild: ``OVERFLOW_DASHPOT``.)"""
+    list that the step's force pass wrote, until a full sweep moves no velocity by more than
+    ``tol`` (m s-1), in at most :data:`MAX_SWEEPS` passes: :func:`solve_list_parallel` with
+    ``parallel``, else :func:`solve_list_chunks` for an engine of several row chunks (the
+    same numbers on one thread) and :func:`solve_list` for one. Returns the number of passes.
+    (The stepper checks that the list fits when it starts and at every rebuild:
+    ``OVERFLOW_DASHPOT``.)"""
     if parallel:
         return solve_list_parallel(grains.tq[1], grains.gp, contacts.lam, walls.wlam,
                                    stat.track, tol, MAX_SWEEPS, work.chunk, work.cw_i,
                                    work.cw_f, work.dp_ij, work.dp_f, work.dp_sec, work.dp_chg,
                                    work.dp_rows)
+    if work.chunk.shape[0] > 1:
+        return solve_list_chunks(grains.tq[1], grains.gp, contacts.lam, walls.wlam,
+                                 stat.track, tol, MAX_SWEEPS, work.chunk, work.cw_i,
+                                 work.cw_f, work.dp_ij, work.dp_f, work.dp_sec, work.dp_chg,
+                                 work.dp_rows)
     return solve_list(grains.tq[1], grains.gp, contacts.lam, walls.wlam, stat.track, tol,
                       MAX_SWEEPS, work.dp_ij, work.dp_f, work.dp_sec, work.dp_chg,
                       work.dp_rows)
