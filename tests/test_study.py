@@ -166,6 +166,12 @@ REJECTIONS = [
     ("[execution]\nmax_tasks = 3\n[grid]\nD = [6, 8]\nalpha = [45, 60]", "grid",
      "4 grid points × 1 replica = 4 tasks, more than [execution] max_tasks = 3"),
     ("[execution]\nmax_tasks = 0", "execution.max_tasks", "expected ≥ 1, got 0"),
+    ("[protocol]\nchunks = 0", "protocol.chunks", "expected from 1 to 256, got 0"),
+    ("[execution]\nthreads_per_task = 4", "execution.threads_per_task",
+     "expected at most protocol.chunks = 2 (a chunk of the engine runs on one thread at a "
+     "time), got 4"),
+    ("[execution]\nthreads_per_task = 4\n[grid]\n\"protocol.chunks\" = [4, 3]",
+     "execution.threads_per_task", "expected at most protocol.chunks = 3"),
 ]
 
 

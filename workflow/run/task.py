@@ -395,7 +395,7 @@ def run_task(params: dict, task_dir, name: str, progress=None,
         if progress is not None:
             progress({"task": name, **d})
 
-    most = numba.config.NUMBA_NUM_THREADS
+    most = min(numba.config.NUMBA_NUM_THREADS, cfg.chunks)   # (the engine's row chunks)
 
     def threads_request():
         """The threads the run asks for now (``<name>.threads``), or None."""

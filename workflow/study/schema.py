@@ -21,6 +21,7 @@ from typing import Any, Callable
 from sim import DASHPOT_TOLERANCE_RANGE as TOL_V_RANGE, DEFAULT_DASHPOT_TOLERANCE as TOL_V
 from sim.kernels.contact import REGIMES, SPRING_RULES
 from sim.hopper import MIN_LATTICE_SPACING
+from sim.simulation import DEFAULT_CHUNKS, MAX_CHUNKS
 from sim.hopper_config import min_silo_diameter
 
 __all__ = [
@@ -238,6 +239,12 @@ FIELDS: tuple[Field, ...] = (
       "implicit integrator only: the dashpot solve (projected Gauss–Seidel) stops when a sweep "
       "moves no velocity by more than this; the error of a velocity is then about a tenth of "
       "it (a numerical option, see the README)", added_later=True, engine="dashpot_tolerance"),
+    F("protocol.chunks", int, DEFAULT_CHUNKS, "1",
+      _num(f"from 1 to {MAX_CHUNKS}", lambda v: 1 <= v <= MAX_CHUNKS),
+      "row chunks of the engine's kernels: they fix the order of every sum, so a task gives "
+      "the same numbers, bit for bit, on any number of threads up to `chunks` (one, two, or "
+      "moved onto an idle core half-way); at least `execution.threads_per_task` (a numerical "
+      "option: other values change a run by round-off)", added_later=True, engine="chunks"),
     F("protocol.lattice_spacing", float, 3.5, "R", POSITIVE,
       "spacing of the initial cubic lattice; at least 2·(1+p)·1.05", engine="lattice_spacing"),
     F("protocol.settle_time", float, 0.5, "s", NON_NEGATIVE,
@@ -284,7 +291,8 @@ FIELDS: tuple[Field, ...] = (
     F("execution.workers", int, 2, "1", _num("≥ 1", lambda v: v >= 1),
       "worker processes of the local cluster (1 thread each); `--workers` overrides"),
     F("execution.threads_per_task", int, 1, "1", _num("≥ 1", lambda v: v >= 1),
-      "threads the engine may use inside one task"),
+      "threads the engine may use inside one task; at most `protocol.chunks` (the numbers "
+      "do not depend on it)"),
     F("execution.scheduler", str, "", "—", SCHEDULER,
       "address of an existing dask scheduler (or scheduler file); `--scheduler` overrides"),
     F("execution.checkpoint_interval", float, 600.0, "s", POSITIVE,

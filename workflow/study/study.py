@@ -641,6 +641,14 @@ def parse_study(data: dict, path: str | os.PathLike = "<study>") -> Study:
             f"max_tasks = {limit}; expected at most {limit} tasks (raise max_tasks for a "
             "study that means it)")
 
+    # ---- threads: a task runs on at most its engine's row chunks
+    chunk_values = swept.get("protocol.chunks", [base.get("protocol.chunks")])
+    if None not in chunk_values and execution["threads_per_task"] > min(chunk_values):
+        bad("execution.threads_per_task",
+            f"expected at most protocol.chunks = {min(chunk_values)} (a chunk of the engine "
+            f"runs on one thread at a time), got {execution['threads_per_task']}; raise "
+            "protocol.chunks to use more threads (it changes the numbers by round-off)")
+
     # ---- cross-field rules, on the scalar fields and on every grid point
     if not problems:
         seen: set[tuple[str, str]] = set()
