@@ -105,14 +105,21 @@ def _time_phase(s, steps, repeats):
     return rates
 
 
+def bench_simulation(pos, rad, height, n_grains, threads=1, integrator=DEFAULT_INTEGRATOR,
+                     dt=DEFAULT_DT, dashpot_tolerance=TOL_V, chunks=None):
+    """The engine on the settled standard bed (:func:`settled_bed`), lid closed."""
+    cfg = standard_config(n_grains)
+    cone, lid = hopper_walls(cfg, height)
+    return sim.Simulation(pos, rad, cfg.model, walls=[cone, lid], dt=dt, integrator=integrator,
+                          threads=threads, dashpot_tolerance=dashpot_tolerance, chunks=chunks)
+
+
 def _phases(pos, rad, height, n_grains, steps, repeats, threads, integrator=DEFAULT_INTEGRATOR,
             dt=DEFAULT_DT, dashpot_tolerance=TOL_V):
     """Time the settled and the flowing phase; returns (settled rates, flowing rates, settled
     (pair, wall) contacts, neighbour-list rebuilds while flowing was timed, sim)."""
-    cfg = standard_config(n_grains)
-    cone, lid = hopper_walls(cfg, height)
-    s = sim.Simulation(pos, rad, cfg.model, walls=[cone, lid], dt=dt, integrator=integrator,
-                       threads=threads, dashpot_tolerance=dashpot_tolerance)
+    s = bench_simulation(pos, rad, height, n_grains, threads, integrator, dt, dashpot_tolerance)
+    lid = s.walls[1]
     s.run(200)                                            # warm-up
     settled = _time_phase(s, steps, repeats)
     contacts_settled = s.n_contacts
@@ -155,6 +162,7 @@ def run_bench(n_grains=20000, steps=1000, repeats=5, threads=1, log=print,
         "repeats": repeats,
         "integrator": integrator,
         "threads": threads,
+        "chunks": s.chunks,
         "dt": dt,
         **({"dashpot_tolerance": dashpot_tolerance} if integrator == "implicit" else {}),
         "simulated_s_per_wall_s": statistics.median(flowing) * dt / n_grains,
