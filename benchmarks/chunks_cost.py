@@ -1,9 +1,10 @@
 """What the fixed row chunks cost: one thread running two chunks against the serial engine.
 
 Since a run's numbers no longer depend on its threads, an engine on one thread runs the same
-two row chunks (``Simulation(chunks=2)``, the default) as one on two threads, through the
-threaded kernels with one Numba thread, instead of the serial kernels on one chunk
-(``chunks=1``). This script times both on the ``hopper bench`` standard bed (alpha = 60 deg,
+two row chunks (``Simulation(chunks=2)``, the default) as one on two threads: the serial
+kernels visit the two chunks in turn, in the order the threads would, where with
+``chunks=1`` they run over all rows at once (the forces on a later chunk's grains go through
+its spill buffer, the dashpot solve sweeps chunk by chunk, then the pairs across). This script times both on the ``hopper bench`` standard bed (alpha = 60 deg,
 D = 8R, the settled bed of ``--grains`` grains, the lid removed and 2000 steps of flow run
 first), in turn, ``--steps`` steps at a time, so that a changing load on the machine hits both
 alike; with ``--threads 2`` it adds the two-chunk engine on two threads. It prints each
