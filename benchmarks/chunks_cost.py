@@ -4,13 +4,14 @@ Since a run's numbers no longer depend on its threads, an engine on one thread r
 two row chunks (``Simulation(chunks=2)``, the default) as one on two threads: the serial
 kernels visit the two chunks in turn, in the order the threads would, where with
 ``chunks=1`` they run over all rows at once (the forces on a later chunk's grains go through
-its spill buffer, the dashpot solve sweeps chunk by chunk, then the pairs across). This script times both on the ``hopper bench`` standard bed (alpha = 60 deg,
-D = 8R, the settled bed of ``--grains`` grains, the lid removed and 2000 steps of flow run
-first), in turn, ``--steps`` steps at a time, so that a changing load on the machine hits both
-alike; with ``--threads 2`` it adds the two-chunk engine on two threads. It prints each
-timing, the medians in particle-steps per second, and the median of the ratios of
-back-to-back pairs against ``chunks = 1`` (the robust figure on a shared machine), in wall
-time and in the process's CPU time.
+its spill buffer, the dashpot solve sweeps chunk by chunk, then the pairs across). This
+script times both on the ``hopper bench`` standard bed (alpha = 60 deg, D = 8R, the settled
+bed of ``--grains`` grains, the lid removed and 2000 steps of flow run first), in turn,
+``--steps`` steps at a time, so that a changing load on the machine hits both alike; with
+``--threads 2`` it adds the two-chunk engine on two threads. It prints each timing, the
+medians in particle-steps per second, and the median of the ratios of back-to-back pairs
+against ``chunks = 1`` (the robust figure on a shared machine), in wall time and in the
+process's CPU time.
 
 Usage::
 
