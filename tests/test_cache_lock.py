@@ -110,3 +110,22 @@ def test_an_unwritable_cache_folder_saves_unlocked(tmp_path):
     with cache_lock.index_lock(str(tmp_path / "missing" / "kernel.nbi")):
         ran.append(True)
     assert ran == [True]
+
+
+def _threads_launched_after(statement):
+    """Whether Numba's threading layer has started after ``statement`` in a fresh process."""
+    import subprocess
+    import sys
+    code = (f"{statement}\nfrom numba.np.ufunc import parallel\n"
+            "print(parallel._is_initialized)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300, check=True)
+    return out.stdout.strip().splitlines()[-1] == "True"
+
+
+def test_importing_the_kernels_starts_numbas_threads():
+    """A serial kernel that calls a parallel one can come from the cache referring to the
+    threading layer's entry points, which Numba fills in only when it launches its threads
+    (numba/numba 8578): importing the kernels launches them, where importing Numba does not."""
+    assert not _threads_launched_after("import numba")
+    assert _threads_launched_after("import sim.kernels")

@@ -9,6 +9,13 @@ sources and, when ``NUMBA_CACHE_DIR`` is set, in the folder Numba keeps for this
 Importing the package also puts Numba's cache saves under a file lock
 (:mod:`sim.cache_lock`), so that processes compiling at once from a cold cache (a
 study's dask workers) cannot leave an index that pairs a signature with another one's code.
+
+And it starts Numba's threading layer (:func:`launch_numba_threads`) before any kernel runs: a
+serial kernel that calls a parallel one (``prepare_rebuild`` and its permutation, the force
+and solve dispatchers) can be loaded from the cache with references to the threading layer's
+entry points, which Numba fills in only when it launches its threads; a process that ran such
+a kernel first called a null pointer and died (numba/numba issues 8578 and 4807; seen as
+every dask worker of a fresh clone segfaulting in its first rebuild).
 """
 from __future__ import annotations
 
@@ -61,8 +68,15 @@ def invalidate_stale_cache(here: Path, cache: Path | None = None) -> bool:
     return True
 
 
+def launch_numba_threads() -> int:
+    """Start Numba's threading layer now (idempotent); returns its thread count."""
+    import numba
+    return numba.get_num_threads()          # launches the threads on its first call
+
+
 from ..cache_lock import install as _install_cache_lock   # noqa: E402
 
 _install_cache_lock()
+launch_numba_threads()
 for _cache in cache_dirs(Path(__file__).resolve().parent):
     invalidate_stale_cache(Path(__file__).resolve().parent, _cache)
