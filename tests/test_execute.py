@@ -22,7 +22,7 @@ from workflow.run.execute import run_study
 from workflow.run.layout import task_state
 from workflow.run.plan import format_plan, plan
 from workflow.run.progress import ProgressBoard
-from workflow.study.study import load_study
+from workflow.study.study import RunError, load_study
 
 
 def _calls(out: Path, name: str = "t") -> list[str]:
@@ -421,3 +421,28 @@ def test_the_dashboard_address_is_given_where_a_dashboard_runs():
     assert dashboard_address(Client({"dashboard": 8787}), None) == "http://10.0.0.5:8787/status"
     assert dashboard_address(Client({}), None) is None
     assert dashboard_address(Client(None), None) is None
+
+
+def test_a_local_cluster_that_loses_every_worker_stops_the_run(tmp_path, make_study,
+                                                               monkeypatch):
+    """Every worker of the run's own local cluster gone (seen: each one segfaulting at its
+    first task) is a run failure with a diagnosis once WORKERLESS_LIMIT_S has passed, not a
+    wait for ever. The worker count is faked to zero after the first count."""
+    import workflow.run.execute as ex
+    real = ex._count_slots
+    counts = []
+
+    def vanishing(client):
+        counts.append(1)
+        return real(client) if len(counts) == 1 else (None, "no workers")
+
+    monkeypatch.setattr(ex, "_count_slots", vanishing)
+    monkeypatch.setattr(ex, "SLOT_RECOUNT_S", 0.1)
+    monkeypatch.setattr(ex, "WORKERLESS_LIMIT_S", 1.0)
+    study = load_study(make_study())
+    t0 = time.monotonic()
+    with pytest.raises(RunError, match="has had no worker for 1 s with 4 tasks left: its "
+                                       "worker processes died"):
+        run_study(study, tmp_path / "out", workers=1, task_fn=fake_task.gated_task,
+                  stream=None)
+    assert time.monotonic() - t0 < 30 and len(counts) > 5

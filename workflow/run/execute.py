@@ -59,6 +59,10 @@ __all__ = ["RunResult", "TaskRecord", "Interrupted", "run_study", "resolve_task_
 
 CONNECT_TIMEOUT = "20s"       # how long to try reaching an existing scheduler
 SLOT_RECOUNT_S = 5.0          # how often a run recounts the worker threads (for the ETA)
+#: a run on its own local cluster stops, with a diagnosis, once the cluster has had no worker
+#: for this long (s): its worker processes died and were not replaced (seen: every worker
+#: crashing in native code), and waiting longer would wait forever
+WORKERLESS_LIMIT_S = 120.0
 #: test hook: the environment variable naming a ``module:function`` to run instead of
 #: :func:`workflow.run.task.run_task` (the CLI tests run fake tasks through it, in-process and in
 #: subprocesses); unset in production
@@ -354,6 +358,15 @@ def _count_slots(client) -> tuple[int | None, str]:
     return n, ""
 
 
+def _workerless(seconds: float, left: int) -> str:
+    """Why a run on its own local cluster stopped: the cluster lost every worker."""
+    return (f"has had no worker for {seconds:.0f} s with {left} task{'s' * (left != 1)} "
+            "left: its worker processes died and were not replaced (a crash in native code, "
+            "such as a segmentation fault, or the machine out of memory: see the system log, "
+            "e.g. dmesg). Finished tasks and checkpoints are kept: run the same command "
+            "again to continue")
+
+
 def _note(stream: TextIO | None, text: str) -> None:
     """A warning before the progress display exists: to ``stream``, else to the log."""
     if stream is None:
@@ -558,10 +571,18 @@ def _run_tasks(study: Study, sdir: Path, *, workers, scheduler, force, task_fn, 
         for t in todo:
             submit(t)
         counted = time.monotonic()
+        workerless_since = None
         while pending:
             if time.monotonic() - counted > SLOT_RECOUNT_S:   # workers join and leave
                 counted = time.monotonic()
-                board.set_slots(_count_slots(client)[0])
+                now_slots = _count_slots(client)[0]
+                board.set_slots(now_slots)
+                workerless_since = (None if now_slots else
+                                    counted if workerless_since is None else workerless_since)
+                if cluster is not None and workerless_since is not None and \
+                        counted - workerless_since > WORKERLESS_LIMIT_S:
+                    raise RunError("the local dask cluster", None, _workerless(
+                        counted - workerless_since, len(pending)))
             done_now = [f for f in list(pending) if f.done()]
             for fut in done_now:
                 t = pending.pop(fut)
