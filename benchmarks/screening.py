@@ -29,6 +29,9 @@ firmly it states them:
    difference (the paper's largest, 2.176(5), is D = 24R at 60 deg);
 5. the centre exponent is about 2 (within 1.8-2.2) at both;
 6. I_MF is about 0.75: within 0.71-0.77 at both (default window).
+
+Where a reading has run at D = 8R at all three wall angles, a second table says whether the
+angles' I_LMF curves are the same, as the paper finds (:func:`angle_verdicts`).
 """
 from __future__ import annotations
 
@@ -194,6 +197,30 @@ def verdicts(rows: list[dict]) -> list[dict]:
     return out
 
 
+#: the wall angles of the paper's statement that the I_LMF curves at D = 8R are the same
+ANGLES = (45.0, 60.0, 75.0)
+
+
+def angle_verdicts(rows: list[dict]) -> list[dict]:
+    """Per reading with D = 8R rows at all three :data:`ANGLES`: whether the three angles'
+    I_LMF ends (near the orifice and at the top of the window) agree, every pair within twice
+    the error of its difference (the paper: the same curves within their fluctuations)."""
+    by = {}
+    for r in rows:
+        if r["D"] == 8.0 and r["alpha"] in ANGLES:
+            by.setdefault(r["reading"], {})[r["alpha"]] = r
+    out = []
+    for reading, cases in by.items():
+        if len(cases) < len(ANGLES):
+            continue
+        same = all(abs(cases[a][k] - cases[b][k])
+                   <= 2 * math.hypot(_err(cases[a], k), _err(cases[b], k))
+                   for k in ("I_LMF_low", "I_LMF_top")
+                   for a, b in itertools.combinations(ANGLES, 2))
+        out.append({"reading": reading, "cases": cases, "same": same})
+    return out
+
+
 def _fmt(v, e=np.nan):
     if not np.isfinite(v):
         return "–"
@@ -221,6 +248,20 @@ def markdown(rows: list[dict]) -> str:
         for r in sorted(v, key=lambda r: -r["met"]):
             out.append("| " + " | ".join([r["reading"]] + [
                 "✓" if r[f"S{n}"] else "✗" for n, _, _ in STATEMENTS] + [str(r["met"])]) + " |")
+    a = angle_verdicts(rows)
+    if a:
+        out += ["", "The three angles at D = 8R (the paper: the same I_LMF curves within their "
+                "fluctuations; ✓ when every pair of ends agrees within 2σ):", "",
+                "| reading | " + " | ".join(f"I_LMF low, {x:g}°" for x in ANGLES) + " | "
+                + " | ".join(f"I_LMF top, {x:g}°" for x in ANGLES) + " | the same |",
+                "|" + "---|" * (2 * len(ANGLES) + 2)]
+        for r in a:
+            c = r["cases"]
+            out.append("| " + " | ".join(
+                [r["reading"]]
+                + [_fmt(c[x]["I_LMF_low"], c[x]["I_LMF_low_err"]) for x in ANGLES]
+                + [_fmt(c[x]["I_LMF_top"], c[x]["I_LMF_top_err"]) for x in ANGLES]
+                + ["✓" if r["same"] else "✗"]) + " |")
     return "\n".join(out) + "\n"
 
 

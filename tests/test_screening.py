@@ -70,3 +70,24 @@ def test_kept_rows_come_back_from_the_csv_and_yield_to_fresh_ones(tmp_path):
     fresh = dict(rows[1], n_wall=2.5)
     merged = screening.merge_rows(kept, [fresh])
     assert [r["task"] for r in merged] == ["a", "b"] and merged[1]["n_wall"] == 2.5
+
+
+def test_the_three_angles_are_the_same_only_within_their_errors():
+    """The paper's three angles at D = 8R: I_LMF ends that differ by less than twice the
+    error of the difference are the same; a 45 deg low end 0.18 below the 75 deg one, with
+    errors of 0.04, is not; a reading without all three angles gets no verdict."""
+    rest = dict.fromkeys(["n_center_err", "n_wall_err", "n_wall_first", "n_wall_second",
+                          "I_MF_err", "I_MF_orifice", "I_MF_orifice_err", "W", "W_err"],
+                         float("nan"))
+
+    def at(alpha, low, top):
+        return _row(8.0, alpha=alpha, I_LMF_low=low, I_LMF_low_err=0.04, I_LMF_top=top,
+                    I_LMF_top_err=0.04, **rest)
+    same = [at(45.0, 0.80, 0.95), at(60.0, 0.85, 0.97), at(75.0, 0.83, 0.99)]
+    apart = [at(45.0, 0.69, 0.95), at(60.0, 0.79, 0.97), at(75.0, 0.87, 0.99)]
+    (v,) = screening.angle_verdicts(same)
+    assert v["same"]
+    (v,) = screening.angle_verdicts(apart)
+    assert not v["same"]
+    assert screening.angle_verdicts(same[:2]) == []
+    assert "| r | 0.80(4) | 0.85(4) | 0.83(4) |" in screening.markdown(same)
