@@ -446,3 +446,16 @@ def test_a_local_cluster_that_loses_every_worker_stops_the_run(tmp_path, make_st
         run_study(study, tmp_path / "out", workers=1, task_fn=fake_task.gated_task,
                   stream=None)
     assert time.monotonic() - t0 < 30 and len(counts) > 5
+
+
+def test_a_local_cluster_keeps_a_frozen_worker():
+    """The run's own local cluster has no heartbeat deadline (dask's default drops a worker
+    silent for 5 minutes: a laptop that slept through a run would restart its tasks)."""
+    from workflow.run.execute import open_client
+    client, cluster = open_client("", 1)
+    try:
+        assert client.run_on_scheduler(lambda dask_scheduler: dask_scheduler.worker_ttl) \
+            is None
+    finally:
+        client.close()
+        cluster.close()

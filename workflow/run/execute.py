@@ -248,6 +248,11 @@ class RunResult:
 #: resource plots update every 5 s. A cluster of your own (``--scheduler``) keeps its config:
 #: the same keys in a dask YAML file or as ``DASK_DISTRIBUTED__...`` variables do the same.
 LOCAL_CLUSTER_CONFIG = {
+    # no heartbeat deadline: a local worker that dies is seen at once (its process ends),
+    # while one that is merely frozen (a laptop asleep, a stopped process) for more than
+    # dask's default 5 minutes would otherwise be dropped and its task restarted from its
+    # last checkpoint, losing the work since
+    "distributed.scheduler.worker-ttl": None,
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
     "distributed.admin.system-monitor.interval": "5s",
