@@ -31,10 +31,10 @@ Threads: with C chunks of rows (``chunk[c] = [lo, hi, spill]``, from
 with both grains in ``lo:hi`` and the wall contacts of those rows (no two threads touch the same
 grain or slot), then, serially, the pairs that cross into a later chunk (few: the grains are
 sorted by cell). The result does not depend on thread timing, nor on the number of threads:
-:func:`solve_list_chunks` makes the same visits in the same order on one thread. It differs
+:func:`solve_list_chunked` makes the same visits in the same order on one thread. It differs
 from the one-chunk sweep only by the visiting order, within the tolerance.
 
-Two implementations of that solve: :func:`solve_list` / :func:`solve_list_parallel`, which
+Two implementations of that solve: :func:`solve_list` / :func:`solve_list_chunked`, which
 the stepper uses (:func:`dashpots_of`: on the compact list of the step's contacts that the force
 pass writes, :mod:`sim.kernels.dashlist`, warm started from the last step's impulses), and the
 slot-order :func:`solve_dashpots` / :func:`solve_dashpots_parallel`, the slow reference the
@@ -454,138 +454,170 @@ def solve_list(vel, gp, lam, wlam, track, tol, max_sweeps, dp_ij, dp_f, dp_sec, 
     return sweeps
 
 
-@njit(cache=True, fastmath=FASTMATH, parallel=True)
-def _pass_parallel(full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f):
-    """One pass of :func:`solve_list_parallel`: every chunk's internal entries (or their
-    worklist, ``cw_i[c, CW_ACTIVE_INT]`` rows) in parallel, then the crossing ones (or their
-    worklist, ``cw_i[c, CW_ACTIVE_CROSS]``) serially; the speed changes ``chg`` start from
-    zero, chunk by chunk on its own thread (the worklists of this pass were read from them
-    before, in a separate parallel region: Numba fuses adjacent parallel loops over the same
-    range, which would let one chunk zero what another still reads). Returns the largest
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _chunk_sweep(c, full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i):
+    """Chunk c's share of a pass: its grains' speed changes ``chg`` zeroed, then its internal
+    entries (or their worklist, ``cw_i[c, CW_ACTIVE_INT]`` rows) swept. Returns its largest
     change, m s-1."""
-    nchunk = dp_sec.shape[0]
-    for c in prange(nchunk):
-        _zero(chg, chunk[c, 0], chunk[c, 1])
-        b = dp_sec[c, SEC_BASE]
-        count = dp_sec[c, SEC_INT] if full else cw_i[c, CW_ACTIVE_INT]
-        cw_f[c, 6] = _sweep_list(b, count, rows, full, vel, gp, dp_ij, dp_f, chg)
+    _zero(chg, chunk[c, 0], chunk[c, 1])
+    count = dp_sec[c, SEC_INT] if full else cw_i[c, CW_ACTIVE_INT]
+    return _sweep_list(dp_sec[c, SEC_BASE], count, rows, full, vel, gp, dp_ij, dp_f, chg)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _crossing_sweeps(full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, cw_i, cw_f):
+    """The serial end of a pass: the entries across chunk boundaries (or their worklists,
+    ``cw_i[c, CW_ACTIVE_CROSS]``), chunk after chunk. Returns the pass's largest change, the
+    chunks' own ones (``cw_f[c, 6]``) included."""
     most = 0.0
-    for c in range(nchunk):
+    for c in range(dp_sec.shape[0]):
         most = max(most, cw_f[c, 6])
         x = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP] - dp_sec[c, SEC_CROSS]
         count = dp_sec[c, SEC_CROSS] if full else cw_i[c, CW_ACTIVE_CROSS]
         most = max(most, _sweep_list(x, count, rows, full, vel, gp, dp_ij, dp_f, chg))
     return most
+
+
+@njit(cache=True, inline="always")
+def _chunk_worklists(c, eps, dp_ij, dp_sec, chg, rows, cw_i):
+    """Chunk c's worklists of the next pass (:func:`_active_rows`), internal and crossing,
+    counted in ``cw_i[c, CW_ACTIVE_INT]``, ``cw_i[c, CW_ACTIVE_CROSS]``. Only reads ``chg``."""
+    b = dp_sec[c, SEC_BASE]
+    x = b + dp_sec[c, SEC_CAP] - dp_sec[c, SEC_CROSS]
+    cw_i[c, CW_ACTIVE_INT] = _active_rows(b, b + dp_sec[c, SEC_INT], dp_ij, chg, eps, rows)
+    cw_i[c, CW_ACTIVE_CROSS] = _active_rows(x, x + dp_sec[c, SEC_CROSS], dp_ij, chg, eps, rows)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _chunk_warm(c, vel, gp, dp_ij, dp_f, dp_sec):
+    """Chunk c's internal entries: their impulses applied to the velocities (warm start)."""
+    b = dp_sec[c, SEC_BASE]
+    _warm(b, b + dp_sec[c, SEC_INT], vel, gp, dp_ij, dp_f)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _crossing_warm(vel, gp, dp_ij, dp_f, dp_sec):
+    """The entries across chunk boundaries, warm started chunk after chunk."""
+    for c in range(dp_sec.shape[0]):
+        e = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP]
+        _warm(e - dp_sec[c, SEC_CROSS], e, vel, gp, dp_ij, dp_f)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _chunk_store(c, lam, wlam, dp_ij, dp_f, dp_sec):
+    """Chunk c's impulses, internal and crossing, kept in their slots (:func:`_store`)."""
+    b = dp_sec[c, SEC_BASE]
+    e = b + dp_sec[c, SEC_CAP]
+    _store(b, b + dp_sec[c, SEC_INT], lam, wlam, dp_ij, dp_f)
+    _store(e - dp_sec[c, SEC_CROSS], e, lam, wlam, dp_ij, dp_f)
+
+
+# Each step of the chunked solve comes twice, as a loop over the chunks on Numba's threads
+# (prange) and the same loop on one thread (range), around the one body above: the same
+# visits in the same order, so the same numbers whatever the threads.
+@njit(cache=True, fastmath=FASTMATH, parallel=True)
+def _pass_parallel(full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f):
+    """One pass of :func:`solve_list_chunked`: every chunk's share (:func:`_chunk_sweep`) in
+    parallel, then :func:`_crossing_sweeps` serially. The worklists of the pass were read
+    from ``chg`` before, in a separate parallel region: Numba fuses adjacent parallel loops
+    over the same range, which would let one chunk zero what another still reads. Returns
+    the largest change, m s-1."""
+    for c in prange(dp_sec.shape[0]):
+        cw_f[c, 6] = _chunk_sweep(c, full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i)
+    return _crossing_sweeps(full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, cw_i, cw_f)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _pass_serial(full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f):
+    """:func:`_pass_parallel` on one thread."""
+    for c in range(dp_sec.shape[0]):
+        cw_f[c, 6] = _chunk_sweep(c, full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i)
+    return _crossing_sweeps(full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, cw_i, cw_f)
 
 
 @njit(cache=True, parallel=True)
 def _worklists_parallel(eps, dp_ij, dp_sec, chg, rows, cw_i):
-    """Every chunk's worklists of the next pass (:func:`_active_rows`), internal and
-    crossing, counted in ``cw_i[c, CW_ACTIVE_INT]``, ``cw_i[c, CW_ACTIVE_CROSS]``. Only reads
-    ``chg``: the next pass zeroes it (:func:`_pass_parallel`)."""
-    nchunk = dp_sec.shape[0]
-    for c in prange(nchunk):
-        b = dp_sec[c, SEC_BASE]
-        x = b + dp_sec[c, SEC_CAP] - dp_sec[c, SEC_CROSS]
-        cw_i[c, CW_ACTIVE_INT] = _active_rows(b, b + dp_sec[c, SEC_INT], dp_ij, chg, eps, rows)
-        cw_i[c, CW_ACTIVE_CROSS] = _active_rows(x, x + dp_sec[c, SEC_CROSS], dp_ij, chg, eps,
-                                                rows)
-
-
-@njit(cache=True, fastmath=FASTMATH, parallel=True)
-def solve_list_parallel(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_i, cw_f, dp_ij,
-                        dp_f, dp_sec, chg, rows):
-    """:func:`solve_list` on the chunks' threads. Per pass: each chunk's internal entries
-    (pairs within its rows, its rows' wall contacts), or their worklist, in parallel, then
-    the pairs across chunk boundaries serially (``cw_f[c, 6]`` holds chunk c's largest
-    change of the pass; ``cw_i[c, CW_ACTIVE_*]`` its worklists' lengths)."""
-    nchunk = chunk.shape[0]
-    eps = ACTIVE_FRACTION * tol
-    for c in prange(nchunk):
-        b = dp_sec[c, SEC_BASE]
-        _warm(b, b + dp_sec[c, SEC_INT], vel, gp, dp_ij, dp_f)
-    for c in range(nchunk):
-        e = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP]
-        _warm(e - dp_sec[c, SEC_CROSS], e, vel, gp, dp_ij, dp_f)
-    most = _pass_parallel(True, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f)
-    sweeps = 1
-    while most > tol and sweeps < max_sweeps:
-        _worklists_parallel(eps, dp_ij, dp_sec, chg, rows, cw_i)
-        sweeps += 1
-        most = _pass_parallel(False, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i,
-                              cw_f)
-        if most <= tol and sweeps < max_sweeps:      # quiet: a full sweep checks
-            sweeps += 1
-            most = _pass_parallel(True, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i,
-                                  cw_f)
-    for c in prange(nchunk):
-        b = dp_sec[c, SEC_BASE]
-        e = b + dp_sec[c, SEC_CAP]
-        _store(b, b + dp_sec[c, SEC_INT], lam, wlam, dp_ij, dp_f)
-        _store(e - dp_sec[c, SEC_CROSS], e, lam, wlam, dp_ij, dp_f)
-    _finish(vel, track, sweeps)
-    return sweeps
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def _pass_chunks(full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f):
-    """:func:`_pass_parallel` on one thread: the same visits in the same order (chunk by
-    chunk the internal entries, then the crossing ones), so the same numbers."""
-    nchunk = dp_sec.shape[0]
-    for c in range(nchunk):
-        _zero(chg, chunk[c, 0], chunk[c, 1])
-        b = dp_sec[c, SEC_BASE]
-        count = dp_sec[c, SEC_INT] if full else cw_i[c, CW_ACTIVE_INT]
-        cw_f[c, 6] = _sweep_list(b, count, rows, full, vel, gp, dp_ij, dp_f, chg)
-    most = 0.0
-    for c in range(nchunk):
-        most = max(most, cw_f[c, 6])
-        x = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP] - dp_sec[c, SEC_CROSS]
-        count = dp_sec[c, SEC_CROSS] if full else cw_i[c, CW_ACTIVE_CROSS]
-        most = max(most, _sweep_list(x, count, rows, full, vel, gp, dp_ij, dp_f, chg))
-    return most
+    """Every chunk's worklists of the next pass (:func:`_chunk_worklists`) in parallel."""
+    for c in prange(dp_sec.shape[0]):
+        _chunk_worklists(c, eps, dp_ij, dp_sec, chg, rows, cw_i)
 
 
 @njit(cache=True)
-def _worklists_chunks(eps, dp_ij, dp_sec, chg, rows, cw_i):
+def _worklists_serial(eps, dp_ij, dp_sec, chg, rows, cw_i):
     """:func:`_worklists_parallel` on one thread."""
     for c in range(dp_sec.shape[0]):
-        b = dp_sec[c, SEC_BASE]
-        x = b + dp_sec[c, SEC_CAP] - dp_sec[c, SEC_CROSS]
-        cw_i[c, CW_ACTIVE_INT] = _active_rows(b, b + dp_sec[c, SEC_INT], dp_ij, chg, eps, rows)
-        cw_i[c, CW_ACTIVE_CROSS] = _active_rows(x, x + dp_sec[c, SEC_CROSS], dp_ij, chg, eps,
-                                                rows)
+        _chunk_worklists(c, eps, dp_ij, dp_sec, chg, rows, cw_i)
+
+
+@njit(cache=True, fastmath=FASTMATH, parallel=True)
+def _warm_parallel(vel, gp, dp_ij, dp_f, dp_sec):
+    """The warm start: the chunks' internal entries in parallel, then the crossing ones."""
+    for c in prange(dp_sec.shape[0]):
+        _chunk_warm(c, vel, gp, dp_ij, dp_f, dp_sec)
+    _crossing_warm(vel, gp, dp_ij, dp_f, dp_sec)
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def solve_list_chunks(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_i, cw_f, dp_ij,
-                      dp_f, dp_sec, chg, rows):
-    """:func:`solve_list_parallel` on one thread, chunk after chunk: the same visits in the
-    same order, so the same impulses and velocities, bit for bit, as on the chunks' threads
-    (without the cost of starting a parallel region at every pass, some 40 a step)."""
-    nchunk = chunk.shape[0]
+def _warm_serial(vel, gp, dp_ij, dp_f, dp_sec):
+    """:func:`_warm_parallel` on one thread."""
+    for c in range(dp_sec.shape[0]):
+        _chunk_warm(c, vel, gp, dp_ij, dp_f, dp_sec)
+    _crossing_warm(vel, gp, dp_ij, dp_f, dp_sec)
+
+
+@njit(cache=True, fastmath=FASTMATH, parallel=True)
+def _store_parallel(lam, wlam, dp_ij, dp_f, dp_sec):
+    """Every chunk's impulses kept in their slots (:func:`_chunk_store`), in parallel."""
+    for c in prange(dp_sec.shape[0]):
+        _chunk_store(c, lam, wlam, dp_ij, dp_f, dp_sec)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _store_serial(lam, wlam, dp_ij, dp_f, dp_sec):
+    """:func:`_store_parallel` on one thread."""
+    for c in range(dp_sec.shape[0]):
+        _chunk_store(c, lam, wlam, dp_ij, dp_f, dp_sec)
+
+
+@njit(cache=True, inline="always")
+def _pass(parallel, full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f):
+    if parallel:
+        return _pass_parallel(full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f)
+    return _pass_serial(full, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def solve_list_chunked(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_i, cw_f, dp_ij,
+                       dp_f, dp_sec, chg, rows, parallel):
+    """:func:`solve_list` over the row chunks ``chunk``, on Numba's threads with ``parallel``,
+    else on one thread chunk after chunk, with the same numbers either way. Per pass: each
+    chunk's internal entries (pairs within its rows, its rows' wall contacts), or their
+    worklist, then the pairs across chunk boundaries serially (``cw_f[c, 6]`` holds chunk c's
+    largest change of the pass; ``cw_i[c, CW_ACTIVE_*]`` its worklists' lengths). On one
+    thread the chunks cost no parallel region per pass (some 40 a step)."""
     eps = ACTIVE_FRACTION * tol
-    for c in range(nchunk):
-        b = dp_sec[c, SEC_BASE]
-        _warm(b, b + dp_sec[c, SEC_INT], vel, gp, dp_ij, dp_f)
-    for c in range(nchunk):
-        e = dp_sec[c, SEC_BASE] + dp_sec[c, SEC_CAP]
-        _warm(e - dp_sec[c, SEC_CROSS], e, vel, gp, dp_ij, dp_f)
-    most = _pass_chunks(True, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f)
+    if parallel:
+        _warm_parallel(vel, gp, dp_ij, dp_f, dp_sec)
+    else:
+        _warm_serial(vel, gp, dp_ij, dp_f, dp_sec)
+    most = _pass(parallel, True, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f)
     sweeps = 1
     while most > tol and sweeps < max_sweeps:
-        _worklists_chunks(eps, dp_ij, dp_sec, chg, rows, cw_i)
+        if parallel:
+            _worklists_parallel(eps, dp_ij, dp_sec, chg, rows, cw_i)
+        else:
+            _worklists_serial(eps, dp_ij, dp_sec, chg, rows, cw_i)
         sweeps += 1
-        most = _pass_chunks(False, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i, cw_f)
+        most = _pass(parallel, False, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i,
+                     cw_f)
         if most <= tol and sweeps < max_sweeps:      # quiet: a full sweep checks
             sweeps += 1
-            most = _pass_chunks(True, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i,
-                                cw_f)
-    for c in range(nchunk):
-        b = dp_sec[c, SEC_BASE]
-        e = b + dp_sec[c, SEC_CAP]
-        _store(b, b + dp_sec[c, SEC_INT], lam, wlam, dp_ij, dp_f)
-        _store(e - dp_sec[c, SEC_CROSS], e, lam, wlam, dp_ij, dp_f)
+            most = _pass(parallel, True, vel, gp, dp_ij, dp_f, dp_sec, chg, rows, chunk, cw_i,
+                         cw_f)
+    if parallel:
+        _store_parallel(lam, wlam, dp_ij, dp_f, dp_sec)
+    else:
+        _store_serial(lam, wlam, dp_ij, dp_f, dp_sec)
     _finish(vel, track, sweeps)
     return sweeps
 
@@ -616,32 +648,27 @@ def solve_compact(pos, vel, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, l
 def solve_compact_parallel(pos, vel, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam,
                            wlam, track, tol, max_sweeps, chunk, cw_i, cw_f, dp_ij, dp_f,
                            dp_sec, chg, rows):
-    """:func:`gather_compact` then :func:`solve_list_parallel` on ``chunk``."""
+    """:func:`gather_compact` then :func:`solve_list_chunked` on ``chunk``, on Numba's
+    threads."""
     gather_compact(pos, gp, nbs, nb, hst, wkind, wpar, wnear, wst, mp, dt, lam, wlam, chunk,
                    dp_ij, dp_f, dp_sec)
-    return solve_list_parallel(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_i, cw_f,
-                               dp_ij, dp_f, dp_sec, chg, rows)
+    return solve_list_chunked(vel, gp, lam, wlam, track, tol, max_sweeps, chunk, cw_i, cw_f,
+                              dp_ij, dp_f, dp_sec, chg, rows, True)
 
 
 @njit(cache=True)
 def dashpots_of(grains, contacts, walls, work, stat, tol, parallel):
     """The step's dashpot solve on the engine's containers (:mod:`sim.state`), on the compact
     list that the step's force pass wrote, until a full sweep moves no velocity by more than
-    ``tol`` (m s-1), in at most :data:`MAX_SWEEPS` passes: :func:`solve_list_parallel` with
-    ``parallel``, else :func:`solve_list_chunks` for an engine of several row chunks (the
-    same numbers on one thread) and :func:`solve_list` for one. Returns the number of passes.
-    (The stepper checks that the list fits when it starts and at every rebuild:
-    ``OVERFLOW_DASHPOT``.)"""
-    if parallel:
-        return solve_list_parallel(grains.tq[1], grains.gp, contacts.lam, walls.wlam,
-                                   stat.track, tol, MAX_SWEEPS, work.chunk, work.cw_i,
-                                   work.cw_f, work.dp_ij, work.dp_f, work.dp_sec, work.dp_chg,
-                                   work.dp_rows)
-    if work.chunk.shape[0] > 1:
-        return solve_list_chunks(grains.tq[1], grains.gp, contacts.lam, walls.wlam,
-                                 stat.track, tol, MAX_SWEEPS, work.chunk, work.cw_i,
-                                 work.cw_f, work.dp_ij, work.dp_f, work.dp_sec, work.dp_chg,
-                                 work.dp_rows)
+    ``tol`` (m s-1), in at most :data:`MAX_SWEEPS` passes: :func:`solve_list_chunked` for an
+    engine of several row chunks (on Numba's threads with ``parallel``; the same numbers on
+    one thread) and :func:`solve_list` for one. Returns the number of passes. (The stepper
+    checks that the list fits when it starts and at every rebuild: ``OVERFLOW_DASHPOT``.)"""
+    if parallel or work.chunk.shape[0] > 1:
+        return solve_list_chunked(grains.tq[1], grains.gp, contacts.lam, walls.wlam,
+                                  stat.track, tol, MAX_SWEEPS, work.chunk, work.cw_i,
+                                  work.cw_f, work.dp_ij, work.dp_f, work.dp_sec, work.dp_chg,
+                                  work.dp_rows, parallel)
     return solve_list(grains.tq[1], grains.gp, contacts.lam, walls.wlam, stat.track, tol,
                       MAX_SWEEPS, work.dp_ij, work.dp_f, work.dp_sec, work.dp_chg,
                       work.dp_rows)

@@ -42,7 +42,7 @@ from .wallkin import grain_motion, wall_contact_velocity, wall_sliding
 
 
 #: per-chunk work array columns (int64); the last two: the lengths of the chunk's worklists
-#: in a dashpot solve (:func:`sim.kernels.dissipation.solve_list_parallel`)
+#: in a dashpot solve (:func:`sim.kernels.dissipation.solve_list_chunked`)
 CW_CODE, CW_I, CW_J, CW_PAIRS, CW_WALLS, CW_ACTIVE_INT, CW_ACTIVE_CROSS = range(7)
 CW_SIZE = 8
 
