@@ -147,15 +147,13 @@ class Simulation:
         if grav.shape != (3,) or not np.all(np.isfinite(grav)):
             raise ValueError("gravity: expected 3 finite components in m s-2")
 
-        self.threads = check_threads(threads)
-        self.chunks = max(DEFAULT_CHUNKS, self.threads) if chunks is None else chunks
+        threads = check_threads(threads)
+        self.chunks = max(DEFAULT_CHUNKS, threads) if chunks is None else chunks
         if not (isinstance(self.chunks, (int, np.integer)) and not isinstance(self.chunks, bool)
                 and 1 <= self.chunks <= MAX_CHUNKS):
             raise ValueError(f"chunks = {chunks!r}: expected an integer from 1 to {MAX_CHUNKS}")
         self.chunks = int(self.chunks)
-        if self.threads > self.chunks:
-            raise ValueError(f"threads = {self.threads} exceeds chunks = {self.chunks}: a "
-                             f"chunk runs on one thread at a time, so raise chunks")
+        self.set_threads(threads)
         self.n = n
         self.dt = float(dt)
         self.density = float(density)
@@ -277,7 +275,8 @@ class Simulation:
         the chunks, and so every number of the run, stay as they were."""
         threads = check_threads(threads)
         if threads > self.chunks:
-            raise ValueError(f"threads = {threads} exceeds chunks = {self.chunks}")
+            raise ValueError(f"threads = {threads} exceeds chunks = {self.chunks}: a chunk runs "
+                             "on one thread at a time, so raise chunks")
         self.threads = threads
 
     def run(self, n_steps):
