@@ -113,6 +113,9 @@ class HopperResult:
     #: since the run began, settling included) from which it ran on that many threads; one
     #: entry when the count never changed (checkpoints and resumes included)
     thread_log: list = None
+    #: the neighbour list's skin (m) and look-ahead (steps; :class:`sim.Simulation`)
+    skin: float = float("nan")
+    skin_lookahead: int = 0
 
 
 # -------------------------------------------------------------------- the run
@@ -501,7 +504,8 @@ class HopperRun:
             config=cfg, rho_edges=self.rho_edges, r_edges=self.r_edges, z_edges=self.z_edges,
             phi_edges=self.phi_edges, **self.acc._asdict(), **self.wall_acc._asdict(),
             final_position=self.sim.position, final_velocity=self.sim.velocity,
-            grain_radius=self.sim.radius,
+            grain_radius=self.sim.radius, skin=self.sim.skin,
+            skin_lookahead=self.sim.skin_lookahead,
             time=np.array(self.series["time"]),
             discharged_mass=np.array(self.series["discharged_mass"]),
             n_inside=np.array(self.series["n_inside"], dtype=np.int64),

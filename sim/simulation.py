@@ -34,6 +34,8 @@ GEAR_C = (19.0 / 90.0, 3.0 / 4.0, 1.0, 1.0 / 2.0, 1.0 / 12.0)
 DEFAULT_CHUNKS = 2
 #: the most row chunks an engine may have
 MAX_CHUNKS = 256
+#: steps a fast grain's half skin should last at its speed (``Simulation(skin_lookahead=)``)
+DEFAULT_SKIN_LOOKAHEAD = 40
 
 
 def check_threads(threads):
@@ -79,6 +81,14 @@ class Simulation:
         step limit.
     skin : float, m, optional
         Verlet-list skin; default 0.2 x the mean radius.
+    skin_lookahead : int
+        Steps that a fast grain's share of the skin should last at its speed at the rebuild
+        (default :data:`DEFAULT_SKIN_LOOKAHEAD`; 0 gives every grain ``skin/2``): grain i gets
+        the half skin ``h_i = min(h_max, max(skin/2, |v_i| dt skin_lookahead))`` within the
+        room the cells leave, the list holds the pairs closer than ``R_i + R_j + h_i + h_j``,
+        and it is rebuilt when a grain has moved its own ``h_i``. The list still holds every
+        contact; what changes is how often it is rebuilt, and so the grains' slot order and the
+        round-off of the sums.
     gear_c0 : float
         Gear corrector coefficient c0 (19/90 default; 19/120 as in Allen & Tildesley).
     rebuild_every_step : bool
@@ -112,7 +122,8 @@ class Simulation:
     def __init__(self, position, radius, model=None, density=8000.0, velocity=None,
                  angular_velocity=None, walls=(), gravity=(0.0, 0.0, -10.0), dt=1e-6,
                  integrator="gear4", skin=None, gear_c0=GEAR_C[0], rebuild_every_step=False,
-                 rotation=True, threads=1, dashpot_tolerance=TOL_V, chunks=None):
+                 rotation=True, threads=1, dashpot_tolerance=TOL_V, chunks=None,
+                 skin_lookahead=None):
         pos = np.array(position, dtype=np.float64)
         if pos.ndim != 2 or pos.shape[1] != 3 or pos.shape[0] < 1:
             raise ValueError(f"position: expected shape (N, 3) with N >= 1, got {pos.shape}")
@@ -164,6 +175,13 @@ class Simulation:
         self.skin = float(skin) if skin is not None else 0.2 * float(rad.mean())
         if not (self.skin > 0):
             raise ValueError("skin: expected > 0 m")
+        look = DEFAULT_SKIN_LOOKAHEAD if skin_lookahead is None else skin_lookahead
+        if not (isinstance(look, (int, np.integer)) and not isinstance(look, bool)
+                and 0 <= look <= 10_000):
+            raise ValueError(f"skin_lookahead = {skin_lookahead!r}: expected a whole number of "
+                             "steps from 0 to 10000")
+        self.skin_lookahead = int(look)
+        self._look = self.skin_lookahead * float(dt)       # s
         self.rebuild_every_step = bool(rebuild_every_step)
         self.gc = np.array((gear_c0,) + GEAR_C[1:], dtype=np.float64)
         self.step = 0
@@ -227,7 +245,8 @@ class Simulation:
     def _finish_rebuild(self):
         st = self.state
         while True:
-            code = nbk.build_and_scatter(*st.containers(), self.skin)
+            code = nbk.build_and_scatter(*st.containers(), self.skin, self._look,
+                                         1.0 / self._vunit)
             if code == kstatus.OVERFLOW_NEIGHBORS:
                 need = int(st.status.status[kstatus.ST_NEED_K])
                 if need > st.contacts.nb.shape[0]:
@@ -294,7 +313,8 @@ class Simulation:
             status = st.status.status
             done = run_steps(self._method, left, self.dt, self.gc, self.mp,
                              self.dashpot_tolerance, self.gravity,
-                             self.skin, cutoff, st.max_cells, *st.containers(), force,
+                             self.skin, self._look, cutoff, st.max_cells, *st.containers(),
+                             force,
                              self.rebuild_every_step, self.threads > 1,
                              bool(status[kstatus.ST_PREDICTED]))
             self.step += done

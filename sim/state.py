@@ -192,6 +192,10 @@ class Work(NamedTuple):
         Sections of the list's arrays in which the T equal row blocks of a rebuild write their
         entries, ``[first entry, entries allowed]``, before they are packed
         (:func:`sim.kernels.neighbors.build_and_scatter`); laid out again on overflow.
+    hskin : (N,) float64
+        Each slot's half skin at the last rebuild, m: the list holds the pairs closer than
+        ``R_i + R_j + h_i + h_j`` and stays valid while every grain is within its ``h_i`` of
+        ``grains.xref`` (:func:`sim.kernels.neighbors.half_skins`; a checkpoint holds it).
     """
     grid: np.ndarray
     cell_start: np.ndarray
@@ -215,6 +219,7 @@ class Work(NamedTuple):
     cw_i: np.ndarray
     cw_f: np.ndarray
     nbsec: np.ndarray
+    hskin: np.ndarray
 
 
 class Status(NamedTuple):
@@ -247,11 +252,11 @@ CHECKPOINT = {
     "grains": Grains._fields,
     "contacts": Contacts._fields,
     "walls": ("wact", "wnear", "whist", "wst", "wlam"),
-    "work": ("grid", "chunk"),
+    "work": ("grid", "chunk", "hskin"),
     "status": ("status", "track"),
 }
 #: checkpoint fields that older checkpoints lack (their arrays then keep their zeros)
-OPTIONAL = ("wlam",)
+OPTIONAL = ("wlam", "hskin")
 
 
 @dataclass(frozen=True)
@@ -362,7 +367,7 @@ class EngineState:
                          spf=np.zeros((chunks, rows, 3)), spt=np.zeros((chunks, rows, 3)),
                          chunk=chunk, cw_i=np.zeros((chunks, CW_SIZE), dtype=np.int64),
                          cw_f=np.zeros((chunks, CW_SIZE)),
-                         nbsec=np.zeros((chunks, 2), dtype=np.int64))
+                         nbsec=np.zeros((chunks, 2), dtype=np.int64), hskin=np.zeros(n))
         even_sections(self.work.nbsec, e)
         self.status = Status(status=np.zeros(kstatus.STATUS_SIZE, dtype=np.int64),
                              errval=np.zeros(4), track=np.zeros(4))

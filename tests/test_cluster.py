@@ -108,6 +108,111 @@ def test_neighbour_list_rows_equal_a_numpy_reference_entry_for_entry(max_cells):
         assert nbs[len(pos)] == sum(len(r) for r in ref) > 2 * len(pos)
 
 
+def _half_skin_reference(vel, rad, skin, look, cell):
+    """NumPy reference of the per-grain half skins: min(h_max, max(skin/2, |v| look)) with
+    h_max = max(skin/2, (cell - 2 R_max)/2)."""
+    h_max = max(0.5 * skin, 0.5 * (cell - 2.0 * rad.max()))
+    return np.minimum(h_max, np.maximum(0.5 * skin, np.linalg.norm(vel, axis=1) * look))
+
+
+def test_per_grain_half_skins_and_rows_equal_a_numpy_reference():
+    """With a look-ahead (``skin_lookahead``) each grain's half skin follows its speed within
+    the room of the cells (3 x 3 x 3 cells of ~6R here), and row p holds every q > p closer
+    than R_p + R_q + h_p + h_q, entry for entry; the wall candidates use R + 2 h."""
+    pos, rad, vel, omg = dense_cluster(speed=2.0, seed=6)
+    pos[:, 2] += 1.1 * R
+    skin = 0.1 * R
+    s = sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
+                       angular_velocity=omg, gravity=(0, 0, 0), dt=2e-6, integrator="verlet",
+                       skin=skin, skin_lookahead=400, walls=[sim.Plane()])
+    st = s.state
+    st.max_cells = 27
+    for _ in range(3):
+        s.run(40)
+        s._rebuild_now()
+        slot_pos, slot_rad = st.grains.tq[0], st.grains.gp[:, 0]
+        h = _half_skin_reference(st.grains.tq[1], slot_rad, skin, 400 * s.dt, st.work.grid[3])
+        assert np.allclose(st.work.hskin, h, rtol=1e-14, atol=0)
+        assert (h > 0.5 * skin).mean() > 0.5 and h.max() <= 0.5 * (st.work.grid[3]
+                                                                     - 2 * slot_rad.max())
+        d = np.linalg.norm(slot_pos[:, None, :] - slot_pos[None, :, :], axis=-1)
+        near = d < slot_rad[:, None] + slot_rad[None, :] + h[:, None] + h[None, :]
+        nbs, nb = st.contacts.nbs, st.contacts.nb
+        for p in range(len(pos)):
+            assert np.array_equal(nb[nbs[p]:nbs[p + 1]], np.flatnonzero(near[p, p + 1:]) + p + 1)
+        wall_near = slot_pos[:, 2] < slot_rad + 2 * h        # the plane z = 0
+        assert np.array_equal(st.walls.wnear[:, 0].astype(bool), wall_near)
+
+
+@pytest.mark.parametrize("integrator", ["verlet", "implicit", "gear4"])
+def test_per_grain_skins_keep_every_contact_with_fewer_rebuilds(integrator):
+    """A loose cluster (gaps of 0.6R) of grains at about 1 m/s, a dozen at 5 m/s: with the
+    look-ahead the list must still hold every contact at every step (the forces' contacts
+    equal an O(N^2) search on the evaluated positions: Verlet and the implicit scheme evaluate
+    at the positions they report, Gear at its predicted ones) while the grains close their
+    gaps and collide, and be rebuilt less often than with skin/2 alone."""
+    pos, rad, vel, omg = dense_cluster(spacing=2.6, speed=0.6, seed=8)
+    rng = np.random.default_rng(8)
+    fast = rng.choice(len(pos), 12, replace=False)
+    vel[fast] *= 5.0 / np.linalg.norm(vel[fast], axis=1)[:, None]
+    rebuilds, checked = {}, 0
+    for look in (0, 400):
+        s = sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
+                           angular_velocity=omg, gravity=(0, 0, 0), dt=2e-6,
+                           integrator=integrator, skin=0.1 * R, skin_lookahead=look)
+        s.state.max_cells = 64          # cells of ~18 mm: room for half skins up to 3.5 mm
+        s._needs_rebuild = True
+        for _ in range(3000):
+            if integrator == "gear4":
+                q = s.state.grains.tq
+                evaluated = np.empty_like(q[0])
+                evaluated[s.state.grains.ids] = q[0] + q[1] + q[2] + q[3] + q[4]
+            s.run(1)
+            if integrator != "gear4":
+                evaluated = s.position
+            ref = _sorted_pairs(brute_force_contacts(evaluated, s.radius))
+            assert np.array_equal(s.contacts(), ref)
+            checked += len(ref)
+        rebuilds[look] = s.stats().rebuilds
+    assert checked > 2000                       # the grains did collide
+    assert rebuilds[400] <= 0.5 * rebuilds[0], rebuilds
+
+
+@pytest.mark.parametrize("integrator", ["verlet", "implicit", "gear4"])
+@pytest.mark.parametrize("look", [0, 400])
+def test_head_on_pair_just_outside_the_list_is_found_at_first_touch(integrator, look):
+    """Two grains at 1 m/s towards each other, their gap 5 % wider than h_1 + h_2 (not in the
+    list): the list must be rebuilt before they touch and the contact be there at the first
+    step it exists (a rebuild test only 1.5 times too lax misses it). A third grain far away
+    makes the cells wide enough for the look-ahead's half skins (0.8 mm; skin/2 = 0.25 mm)."""
+    skin, dt, v = 0.1 * R, 2e-6, 1.0
+    h = 0.5 * skin if look == 0 else v * look * dt
+    gap = 2.0 * h * 1.05
+    pos = np.array([[0.0, 0.0, 0.0], [2 * R + gap, 0.0, 0.0], [0.1, 0.0, 0.0]])
+    vel = np.array([[v, 0.0, 0.0], [-v, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    s = sim.Simulation(pos, np.full(3, R), sim.ContactModel(max_overlap=0.5), velocity=vel,
+                       gravity=(0, 0, 0), dt=dt, integrator=integrator, skin=skin,
+                       skin_lookahead=look)
+    s.state.max_cells = 2
+    s._needs_rebuild = True
+    s.run(1)
+    assert np.allclose(np.sort(s.state.work.hskin)[1:], h, rtol=1e-9)
+    first = None
+    for step in range(1, int(1.5 * gap / (2 * v * dt))):
+        if integrator == "gear4":
+            q = s.state.grains.tq
+            evaluated = np.empty_like(q[0])
+            evaluated[s.state.grains.ids] = q[0] + q[1] + q[2] + q[3] + q[4]
+        s.run(1)
+        if integrator != "gear4":
+            evaluated = s.position
+        ref = _sorted_pairs(brute_force_contacts(evaluated, s.radius))
+        assert np.array_equal(s.contacts(), ref), step
+        if first is None and len(ref):
+            first = step
+    assert first is not None and first > 0.9 * gap / (2 * v * dt)
+
+
 def test_gear_contacts_match_brute_force_on_predicted_positions():
     pos, rad, vel, omg = dense_cluster(speed=2.0, seed=3)
     s = sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,

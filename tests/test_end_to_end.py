@@ -2,6 +2,8 @@
 dask cluster, to the cube, the tables and the figures; a second run reuses everything."""
 
 import numpy as np
+
+import sim.simulation
 import pytest
 import xarray as xr
 
@@ -61,7 +63,11 @@ def test_run_produces_cube_tables_and_figures(tiny_run):
     assert (root / "study.toml").exists()
     assert not list((root / "tasks").glob("*.ckpt"))     # checkpoints are removed when done
     for f in (root / "tasks").glob("*.nc"):              # Gear at 1e-6 s: a validated step
-        assert xr.open_dataset(f).attrs["step_warning"] == ""
+        attrs = xr.open_dataset(f).attrs
+        assert attrs["step_warning"] == ""
+        # the neighbour list's settings: the default skin (0.2 R) and look-ahead
+        assert np.isclose(attrs["engine_skin_m"], 0.2 * attrs["grains.radius"], rtol=0.02)
+        assert attrs["engine_skin_lookahead_steps"] == sim.simulation.DEFAULT_SKIN_LOOKAHEAD
 
 
 def test_second_run_reuses_every_task(tiny_run, capsys):

@@ -92,6 +92,9 @@ def test_parallel_rebuild_builds_the_serial_list_slot_for_slot():
     a.run(300)
     b.run(300)
     assert np.array_equal(a.position, b.position)          # the same state to start from
+    look = 5000 * a.dt                  # per-grain half skins (0.3 m/s: up to 1.5 mm), in
+    for s in (a, b):                    # the room that 3 x 3 x 3 cells of ~6R leave
+        s.state.max_cells = 27
     for s, build in ((a, nbk.build_and_scatter), (b, nbk.build_and_scatter_parallel)):
         st = s.state
         assert nbk.prepare_rebuild(*st.containers(), s.cutoff, st.max_cells,
@@ -99,11 +102,17 @@ def test_parallel_rebuild_builds_the_serial_list_slot_for_slot():
         assert st.status.status[ks.ST_BUFFERED] > 300     # live springs to carry over
         if s is b:      # sections too small: the blocks count, the sections are laid out again
             st.work.nbsec[:, 1] = 5
-            assert build(*st.containers(), s.skin) == ks.OVERFLOW_NEIGHBORS
+            assert build(*st.containers(), s.skin, look, 1.0) == ks.OVERFLOW_NEIGHBORS
             assert st.work.nbsec[1, 0] >= st.work.nbsec[0, 1] > 5
-        assert build(*st.containers(), s.skin) == ks.OK
+        code = build(*st.containers(), s.skin, look, 1.0)
+        while code == ks.OVERFLOW_NEIGHBORS:             # the wider skins need more entries
+            st.grow_neighbors(max(st.status.status[ks.ST_NEED_K], st.contacts.nb.shape[0]))
+            code = build(*st.containers(), s.skin, look, 1.0)
+        assert code == ks.OK
     ca, cb = a.state.contacts, b.state.contacts
     wa, wb = a.state.walls, b.state.walls
+    assert np.array_equal(a.state.work.hskin, b.state.work.hskin)
+    assert a.state.work.hskin.max() > 0.5 * a.skin         # some grains got more than skin/2
     assert np.array_equal(ca.nbs, cb.nbs)
     used = ca.nbs[-1]
     assert np.array_equal(ca.nb[:used], cb.nb[:used])

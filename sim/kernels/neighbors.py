@@ -1,10 +1,14 @@
 """Neighbour search in O(N): cell list, spatial sorting and a Verlet half list with a skin.
 
 The half list holds, for each grain i, the grains j > i whose centres are closer than
-``R_i + R_j + skin``; it is valid while no grain has moved more than ``skin/2`` since it was
-built. Every rebuild also sorts the grains by cell (memory locality): all per-grain arrays are
-permuted and the contact histories are carried over to the new slots, so a contact keeps its
-spring through any number of rebuilds.
+``R_i + R_j + h_i + h_j``, with each grain's half skin ``h_i`` (``Work.hskin``) set at the
+rebuild; it is valid while no grain has moved more than its ``h_i`` since it was built (a pair
+then cannot have closed the gap ``h_i + h_j``). By default every ``h_i = skin/2``; with a
+look-ahead time (``look``, s) a fast grain gets ``h_i = |v_i| look``, up to what the cells
+allow (:func:`half_skins`), so that the few fast grains (those falling below the orifice) no
+longer force a rebuild every few steps. Every rebuild also sorts the grains by cell (memory
+locality): all per-grain arrays are permuted and the contact histories are carried over to
+the new slots, so a contact keeps its spring through any number of rebuilds.
 
 The kernels take the engine's containers (:mod:`sim.state`: Grains, Contacts, Walls, Work,
 Status), whose docstrings describe every array.
@@ -252,6 +256,46 @@ def prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells, para
 
 
 @njit(cache=True)
+def half_skins(gp, vel, inv_vunit, look, skin, cell, hskin):
+    """Each grain's half skin for the list about to be built, m, into ``hskin`` (N,):
+
+        h_i = min(h_max, max(skin/2, |v_i| look)),   h_max = max(skin/2, (cell - 2 R_max)/2)
+
+    so that a pair's reach ``R_i + R_j + h_i + h_j`` never exceeds the cell side ``cell`` (m)
+    and the 27-cell stencil still finds it. ``vel`` (N, 3) is the stored velocity (m s-1 times
+    ``1/inv_vunit``: Gear stores ``dt v``); ``look`` (s) is the time a grain's skin should last
+    at its current speed, 0 for the uniform ``skin/2``."""
+    n = gp.shape[0]
+    half = 0.5 * skin
+    if look <= 0.0:
+        for i in range(n):
+            hskin[i] = half
+        return
+    rmax = 0.0
+    for i in range(n):
+        rmax = max(rmax, gp[i, 0])
+    hmax = max(half, 0.5 * (cell - 2.0 * rmax))
+    for i in range(n):
+        v = np.sqrt(vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1] + vel[i, 2] * vel[i, 2])
+        hskin[i] = min(hmax, max(half, v * inv_vunit * look))
+
+
+@njit(cache=True)
+def list_expired(pos, vel, inv_vunit, xref, hskin, ahead_dt):
+    """Whether some grain may have moved more than its half skin by the step's force
+    evaluation: ``|x_i - xref_i| + ahead_dt |v_i| > h_i`` for some i (``ahead_dt`` in s; the
+    arrays as in :func:`half_skins`). Stops at the first such grain."""
+    for i in range(pos.shape[0]):
+        dx = pos[i, 0] - xref[i, 0]
+        dy = pos[i, 1] - xref[i, 1]
+        dz = pos[i, 2] - xref[i, 2]
+        v2 = vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1] + vel[i, 2] * vel[i, 2]
+        if np.sqrt(dx * dx + dy * dy + dz * dz) + ahead_dt * inv_vunit * np.sqrt(v2) > hskin[i]:
+            return True
+    return False
+
+
+@njit(cache=True)
 def even_sections(nbsec, capacity):
     """Lay the T = ``nbsec.shape[0]`` build sections evenly over a list of ``capacity``
     entries: ``nbsec[b] = [first entry, entries allowed]``."""
@@ -262,7 +306,7 @@ def even_sections(nbsec, capacity):
 
 
 @njit(cache=True, inline="always")
-def _build_rows(lo, hi, pos, gp, nbs, nb, first, allowed, grid, cell_start, skin, counts):
+def _build_rows(lo, hi, pos, gp, nbs, nb, first, allowed, grid, cell_start, hskin, counts):
     """The half-list rows lo:hi (see :func:`build_and_scatter`), written from entry ``first``
     on, at most ``allowed`` entries; ``nbs[p]`` gets row p's first entry and ``counts[p]`` its
     length (the entries past the section, or past the arrays, are counted, not written)."""
@@ -278,6 +322,7 @@ def _build_rows(lo, hi, pos, gp, nbs, nb, first, allowed, grid, cell_start, skin
         yp = pos[p, 1]
         zp = pos[p, 2]
         rp = gp[p, 0]
+        hp = hskin[p]
         cx = int((xp - grid[0]) / cell)
         cy = int((yp - grid[1]) / cell)
         cz = int((zp - grid[2]) / cell)
@@ -300,7 +345,7 @@ def _build_rows(lo, hi, pos, gp, nbs, nb, first, allowed, grid, cell_start, skin
                 ddx = xp - pos[q, 0]
                 ddy = yp - pos[q, 1]
                 ddz = zp - pos[q, 2]
-                rc = rp + gp[q, 0] + skin
+                rc = rp + gp[q, 0] + (hp + hskin[q])
                 if ddx * ddx + ddy * ddy + ddz * ddz < rc * rc:
                     if w < end:
                         nb[w] = q
@@ -310,15 +355,16 @@ def _build_rows(lo, hi, pos, gp, nbs, nb, first, allowed, grid, cell_start, skin
 
 
 @njit(cache=True, inline="always")
-def _wall_rows(lo, hi, pos, gp, xref, wkind, wpar, wact, wnear, wst, skin):
-    """Grain–wall candidates and the displacement reference of rows lo:hi."""
+def _wall_rows(lo, hi, pos, gp, xref, wkind, wpar, wact, wnear, wst, hskin):
+    """Grain–wall candidates (within ``R + 2 h`` of an active wall, the wall's share of the
+    skin included) and the displacement reference of rows lo:hi."""
     nw = wkind.shape[0]
     for p in range(lo, hi):
         for w in range(nw):
             near = 0
             if wact[w] != 0:
                 d, _, _, _ = wall_distance(wkind, wpar, w, pos[p, 0], pos[p, 1], pos[p, 2])
-                if d < gp[p, 0] + skin or wst[p, w] != 0:
+                if d < gp[p, 0] + 2.0 * hskin[p] or wst[p, w] != 0:
                     near = 1
             wnear[p, w] = near
         xref[p, 0] = pos[p, 0]
@@ -392,16 +438,18 @@ def _restore_parallel(nblock, m, pos, gp, nbs, nb, hist, hst, lam, carry_lam, cb
 
 
 @njit(cache=True)
-def build_and_scatter(grains, contacts, walls, work, stat, skin):
+def build_and_scatter(grains, contacts, walls, work, stat, skin, look, inv_vunit):
     """Second half of a rebuild: build the half list on the sorted grains, restore histories.
 
     Grains in a cell are contiguous after :func:`prepare_rebuild`, so each cell is the slot
-    range ``cell_start[c+1]:cell_start[c+2]``. A pair (p, q > p) enters row p when
-    ``|x_p - x_q| < R_p + R_q + skin`` (``skin`` in m). The rows of the T equal blocks go to
-    their sections ``work.nbsec``, which are then packed into compressed rows. Grain–wall
-    candidates (``walls.wnear``) are those within ``R + skin`` of an active wall. Writes
-    ``contacts``, ``walls.wnear`` and ``grains.xref`` (containers of :mod:`sim.state`);
-    ``work.iscratch`` holds the row lengths meanwhile.
+    range ``cell_start[c+1]:cell_start[c+2]``. First each grain's half skin ``work.hskin``
+    (:func:`half_skins`, from ``skin`` (m), the look-ahead ``look`` (s) and the stored
+    velocities, ``inv_vunit`` converting them to m s-1); then a pair (p, q > p) enters row p
+    when ``|x_p - x_q| < R_p + R_q + h_p + h_q``. The rows of the T equal blocks go to their
+    sections ``work.nbsec``, which are then packed into compressed rows. Grain–wall
+    candidates (``walls.wnear``) are those within ``R + 2 h`` of an active wall. Writes
+    ``contacts``, ``walls.wnear``, ``work.hskin`` and ``grains.xref`` (containers of
+    :mod:`sim.state`); ``work.iscratch`` holds the row lengths meanwhile.
 
     Returns ``OK``, ``OVERFLOW_NEIGHBORS`` (a section was too small: ``work.nbsec`` is laid
     out again for the entries found and ``status[ST_NEED_K]`` is the entries it needs; call
@@ -410,44 +458,46 @@ def build_and_scatter(grains, contacts, walls, work, stat, skin):
     cutoff).
     """
     c = contacts
-    pos, gp, sec = grains.tq[0], grains.gp, work.nbsec
+    pos, gp, sec, hskin = grains.tq[0], grains.gp, work.nbsec, work.hskin
+    half_skins(gp, grains.tq[1], inv_vunit, look, skin, work.grid[3], hskin)
     n = gp.shape[0]
     nblock = sec.shape[0]
     for b in range(nblock):
         lo, hi = block_rows(b, nblock, n)
         _build_rows(lo, hi, pos, gp, c.nbs, c.nb, sec[b, 0], sec[b, 1], work.grid,
-                    work.cell_start, skin, work.iscratch)
-    return _after_build(grains, contacts, walls, work, stat, skin, work.iscratch, False)
+                    work.cell_start, hskin, work.iscratch)
+    return _after_build(grains, contacts, walls, work, stat, work.iscratch, False)
 
 
 @njit(cache=True)
-def build_and_scatter_parallel(grains, contacts, walls, work, stat, skin):
+def build_and_scatter_parallel(grains, contacts, walls, work, stat, skin, look, inv_vunit):
     """:func:`build_and_scatter` with the row blocks and the wall candidates on Numba's
     threads (each block writes only its own rows and section), and the spring restore too;
-    the same list, entry for entry. The packing stays serial."""
+    the same list, entry for entry. The half skins and the packing stay serial."""
     c = contacts
+    half_skins(grains.gp, grains.tq[1], inv_vunit, look, skin, work.grid[3], work.hskin)
     _build_list_parallel(grains.tq[0], grains.gp, c.nbs, c.nb, work.nbsec, work.grid,
-                         work.cell_start, skin, work.iscratch)
-    return _after_build(grains, contacts, walls, work, stat, skin, work.iscratch, True)
+                         work.cell_start, work.hskin, work.iscratch)
+    return _after_build(grains, contacts, walls, work, stat, work.iscratch, True)
 
 
 @njit(cache=True, parallel=True)
-def _build_list_parallel(pos, gp, nbs, nb, sec, grid, cell_start, skin, counts):
+def _build_list_parallel(pos, gp, nbs, nb, sec, grid, cell_start, hskin, counts):
     """The rows of each build block ``b`` into its section ``sec[b]``, on Numba's threads."""
     n = gp.shape[0]
     nblock = sec.shape[0]
     for b in prange(nblock):
         lo, hi = block_rows(b, nblock, n)
-        _build_rows(lo, hi, pos, gp, nbs, nb, sec[b, 0], sec[b, 1], grid, cell_start, skin,
+        _build_rows(lo, hi, pos, gp, nbs, nb, sec[b, 0], sec[b, 1], grid, cell_start, hskin,
                     counts)
 
 
 @njit(cache=True, parallel=True)
-def _wall_rows_parallel(n, nblock, pos, gp, xref, wkind, wpar, wact, wnear, wst, skin):
+def _wall_rows_parallel(n, nblock, pos, gp, xref, wkind, wpar, wact, wnear, wst, hskin):
     """:func:`_wall_rows` over all rows in ``nblock`` equal blocks on Numba's threads."""
     for b in prange(nblock):
         lo, hi = block_rows(b, nblock, n)
-        _wall_rows(lo, hi, pos, gp, xref, wkind, wpar, wact, wnear, wst, skin)
+        _wall_rows(lo, hi, pos, gp, xref, wkind, wpar, wact, wnear, wst, hskin)
 
 
 @njit(cache=True)
@@ -499,7 +549,7 @@ def _pack(nbs, nb, sec, counts, n):
 
 
 @njit(cache=True)
-def _after_build(grains, contacts, walls, work, stat, skin, counts, parallel):
+def _after_build(grains, contacts, walls, work, stat, counts, parallel):
     """The rest of a rebuild after the rows are built: overflow check, packing, spring
     restore, wall candidates and displacement reference."""
     gp, xref = grains.gp, grains.xref
@@ -533,10 +583,10 @@ def _after_build(grains, contacts, walls, work, stat, skin, counts, parallel):
     status[ST_BUFFERED] = 0
     if parallel:
         _wall_rows_parallel(n, sec.shape[0], pos, gp, xref, walls.wkind, walls.wpar,
-                            walls.wact, walls.wnear, walls.wst, skin)
+                            walls.wact, walls.wnear, walls.wst, work.hskin)
     else:
         _wall_rows(0, n, pos, gp, xref, walls.wkind, walls.wpar, walls.wact, walls.wnear,
-                   walls.wst, skin)
+                   walls.wst, work.hskin)
     status[ST_CODE] = OK
     return OK
 

@@ -6,9 +6,13 @@ Python grows it and calls again) or when the run went wrong (an ERR code: Python
 SimulationError that names the step, the grains and the values).
 
 The neighbour list is rebuilt at the start of a step when a grain may have moved more than
-half the skin by the step's force evaluation: ``sqrt(max |x - x_ref|^2) + ahead v_max dt >
-skin/2``, with ``ahead = 1`` for IMPLICIT (its drift is ``dt v`` with the velocities the last
-solve left) and 2 for Gear and Verlet (a margin for their predictor and half kick).
+its half skin ``h_i`` (:mod:`sim.kernels.neighbors`) by the step's force evaluation:
+``|x_i - x_ref,i| + ahead |v_i| dt > h_i``, with ``ahead = 1`` for IMPLICIT (its drift is
+``dt v`` with the velocities the last solve left) and 2 for Gear and Verlet (a margin for
+their predictor and half kick). Every ``h_i >= skin/2``, so the integrators' maxima answer
+first, for free: ``sqrt(max |x - x_ref|^2) + ahead v_max dt <= skin/2`` needs no rebuild;
+only past that bound, and with a look-ahead (per-grain half skins), is each grain checked
+(:func:`sim.kernels.neighbors.list_expired`).
 
 The arrays come in the engine's five containers (:mod:`sim.state`). With ``parallel`` the
 force kernels run in T = ``work.cw_i.shape[0]`` chunks of about equal work on Numba's threads
@@ -29,7 +33,8 @@ from .dissipation import dashpots_of
 from .integrators import (gear_correct, gear_correct_parallel, gear_predict,
                           gear_predict_parallel, verlet_first_half, verlet_first_half_parallel,
                           verlet_second_half, verlet_second_half_parallel)
-from .neighbors import build_and_scatter, build_and_scatter_parallel, prepare_rebuild
+from .neighbors import (build_and_scatter, build_and_scatter_parallel, list_expired,
+                        prepare_rebuild)
 from .status import (ERR_NAN, OK, OVERFLOW_DASHPOT, OVERFLOW_SPILL, ST_CODE, ST_I, ST_NEED_D,
                      ST_NEED_S, ST_PREDICTED, ST_STEP)
 
@@ -39,7 +44,7 @@ IMPLICIT = 2        # leapfrog on the elastic and tangential forces + implicit d
 
 
 @njit(cache=True)
-def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
+def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, look, cutoff, max_cells,
               grains, contacts, walls, work, stat,
               force_rebuild, rebuild_every_step, parallel, predicted):
     """Advance the state by up to ``n_steps`` steps of ``dt`` (s) with ``method`` (GEAR,
@@ -62,6 +67,9 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
         Gravity, m s-2.
     skin, cutoff : float
         Verlet skin and smallest cell side, m.
+    look : float
+        The skin's look-ahead time, s (0: every half skin is ``skin/2``;
+        :func:`sim.kernels.neighbors.half_skins`).
     max_cells : int
         Most cells of the rebuild grid.
     grains, contacts, walls, work, stat : Grains, Contacts, Walls, Work, Status
@@ -86,6 +94,7 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
     # left (v_max = sqrt(track[1]), raised by the solve), so 1; Verlet's drift adds half a
     # kick and Gear's predictor the higher derivatives, so 2 leaves them a margin
     ahead = 1.0 if method == IMPLICIT else 2.0
+    inv_vunit = 1.0 / dt if method == GEAR else 1.0     # Gear stores dt v
     if listing and not (force_rebuild or rebuild_every_step):
         # lay it out (only a rebuild changes the layout, and it lays it out again)
         rows = dashpot_list_need(contacts.nbs, walls.wnear, work.chunk, work.dp_sec)
@@ -98,6 +107,8 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
         need = force_rebuild or rebuild_every_step
         if not need:
             need = math.sqrt(track[0]) + ahead * math.sqrt(track[1]) * dt > 0.5 * skin
+            if need and look > 0.0:
+                need = list_expired(tq[0], tq[1], inv_vunit, xref, work.hskin, ahead * dt)
         if need:
             code = prepare_rebuild(grains, contacts, walls, work, stat, cutoff, max_cells,
                                    parallel)
@@ -105,9 +116,11 @@ def run_steps(method, n_steps, dt, gc, mp, tol_v, grav, skin, cutoff, max_cells,
                 status[ST_STEP] = s
                 return s
             if parallel:
-                code = build_and_scatter_parallel(grains, contacts, walls, work, stat, skin)
+                code = build_and_scatter_parallel(grains, contacts, walls, work, stat, skin,
+                                                  look, inv_vunit)
             else:
-                code = build_and_scatter(grains, contacts, walls, work, stat, skin)
+                code = build_and_scatter(grains, contacts, walls, work, stat, skin, look,
+                                         inv_vunit)
             if code != OK:
                 status[ST_STEP] = s
                 return s

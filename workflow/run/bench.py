@@ -106,12 +106,13 @@ def _time_phase(s, steps, repeats):
 
 
 def bench_simulation(pos, rad, height, n_grains, threads=1, integrator=DEFAULT_INTEGRATOR,
-                     dt=DEFAULT_DT, dashpot_tolerance=TOL_V, chunks=None):
+                     dt=DEFAULT_DT, dashpot_tolerance=TOL_V, chunks=None, skin_lookahead=None):
     """The engine on the settled standard bed (:func:`settled_bed`), lid closed."""
     cfg = standard_config(n_grains)
     cone, lid = hopper_walls(cfg, height)
     return sim.Simulation(pos, rad, cfg.model, walls=[cone, lid], dt=dt, integrator=integrator,
-                          threads=threads, dashpot_tolerance=dashpot_tolerance, chunks=chunks)
+                          threads=threads, dashpot_tolerance=dashpot_tolerance, chunks=chunks,
+                          skin_lookahead=skin_lookahead)
 
 
 def _phases(pos, rad, height, n_grains, steps, repeats, threads, integrator=DEFAULT_INTEGRATOR,

@@ -254,6 +254,8 @@ def result_to_dataset(res: HopperResult, params: dict, coords: dict | None = Non
         "resumed_from_checkpoint": int(res.resumed),
         "engine_threads": describe_threads(res.thread_log),
         "engine_thread_changes": max(len(res.thread_log or []) - 1, 0),
+        "engine_skin_m": float(res.skin),
+        "engine_skin_lookahead_steps": int(res.skin_lookahead),
         # "" when the collision tests validate the step (sim.validity), else why not
         "step_warning": "; ".join(step_warnings(cfg)),
     })
