@@ -5,6 +5,7 @@ each trend the paper claims.
 
     python -m benchmarks.paper_study studies/paper-fast.toml [--output outputs]
                                           [--write docs/paper-study/comparison.md]
+                                          [--against docs/paper-study/tables]
 
 A partial study is fine: unfinished tasks are listed as such. The paper is F. G. R.
 Magalhaes, A. P. F. Atman, J. G. Moreira, H. J. Herrmann, arXiv:1507.06223; what it states is
@@ -14,6 +15,7 @@ read from its text (section 3 and the captions of figures 3 and 4), summarised i
 from __future__ import annotations
 
 import argparse
+import csv
 import sys
 from pathlib import Path
 
@@ -200,8 +202,62 @@ def trends(rows: list[dict]) -> list[str]:
     return out
 
 
+#: the quantities of a law-against-law comparison: (label, this study's row key, the other
+#: study's table file and column)
+AGAINST = (("n centre", "n_center", "exponents.csv", "exponent_center"),
+           ("n wall", "n_wall", "exponents.csv", "exponent_wall"),
+           ("I_MF", "I_MF", "imf.csv", "I_MF"),
+           ("W (kg/s)", "W", "flow_rate.csv", "flow_rate"))
+
+
+def read_tables(tables: Path) -> dict:
+    """Another study's committed tables (``hopper analyze``'s exponents.csv, imf.csv and
+    flow_rate.csv in ``tables``), as {(D, alpha): {column: float}} of the grid profile."""
+    out: dict = {}
+    for name in sorted({t for _, _, t, _ in AGAINST}):
+        with open(tables / name, newline="") as fh:
+            for rec in csv.DictReader(fh):
+                if rec.get("profile", "grid") != "grid":
+                    continue
+                key = (float(rec["D"]), float(rec["alpha"]))
+                vals = out.setdefault(key, {})
+                for col, text in rec.items():
+                    if col not in ("profile", "D", "alpha", "regime", "ilmf_regime"):
+                        vals[col] = float(text) if text not in ("", "nan") else np.nan
+    return out
+
+
+def against_lines(rows: list[dict], other: dict) -> list[str]:
+    """Per case: each quantity of :data:`AGAINST` in this study → in the other (``other``
+    from :func:`read_tables`), with their difference in units of the combined error
+    (z). Markdown table lines; a clogged case in either study shows only W."""
+    grid = sorted((r for r in rows if r["profile"] == "grid"),
+                  key=lambda r: (r["alpha"], r["D"]))
+    head = ["D (R)", "α (°)"] + [f"{label}: other → this (z)" for label, *_ in AGAINST]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in grid:
+        o = other.get((r["D"], r["alpha"]))
+        if o is None:
+            continue
+        clogged = (np.isfinite(r.get("flow_stopped_at", np.nan))
+                   or np.isfinite(o.get("flow_stopped_at", np.nan)))
+        cells = []
+        for _, key, _, col in AGAINST:
+            v, e = r[key], r[f"{key}_err"]
+            ov, oe = o.get(col, np.nan), o.get(f"{col}_err", np.nan)
+            if clogged and key != "W" or not (np.isfinite(v) and np.isfinite(ov)):
+                cells.append("–")
+                continue
+            z = (v - ov) / np.hypot(e, oe) if np.isfinite(e) and np.isfinite(oe) else np.nan
+            cells.append(f"{_fmt(ov, oe)} → {_fmt(v, e)}"
+                         + (f" ({z:+.1f})" if np.isfinite(z) else ""))
+        out.append("| " + " | ".join([f"{r['D']:g}", f"{r['alpha']:g}", *cells]) + " |")
+    return out
+
+
 def markdown(name: str, rows: list[dict], missing: list[tuple],
-             half: list[str] = (), summary: list[str] = ()) -> str:
+             half: list[str] = (), summary: list[str] = (), against: list[str] = (),
+             against_name: str = "") -> str:
     head = ["D (R)", "α (°)", "profile", "flow", "n centre", "n wall", "I_MF", "I_LMF low",
             "I_LMF top", "W (kg/s)", "the paper"]
     out = [f"### {name} beside the paper", "",
@@ -235,6 +291,10 @@ def markdown(name: str, rows: list[dict], missing: list[tuple],
                 "window; in brackets their difference in units of twice the whole window's "
                 "batch-means error, which for equal halves is the z-score of one half against "
                 "the other:", "", *half]
+    if against:
+        out += ["", f"Against {against_name} (the same cases, grid profiles, the default "
+                "window): each quantity there → here, in brackets the difference in units "
+                "of the two errors combined:", "", *against]
     return "\n".join(out) + "\n"
 
 
@@ -243,11 +303,18 @@ def main(argv=None) -> int:
     ap.add_argument("study")
     ap.add_argument("--output", default="outputs", help="the studies' output folder")
     ap.add_argument("--write", type=Path, default=None, help="also write the Markdown here")
+    ap.add_argument("--against", type=Path, default=None, metavar="TABLES",
+                    help="another study's tables folder (exponents.csv, imf.csv, "
+                         "flow_rate.csv), e.g. docs/paper-study/tables: a law against a law")
+    ap.add_argument("--against-name", default="the other study",
+                    help="how the comparison names that study")
     args = ap.parse_args(argv)
     study = load_study(args.study)
     rows, missing = comparison_rows(args.study, args.output)
     (_, second, times), half = half_window(args.study, args.output, rows)
-    md = markdown(study.name, rows, missing, half, summary_lines(rows, second, times, missing))
+    against = against_lines(rows, read_tables(args.against)) if args.against else []
+    md = markdown(study.name, rows, missing, half, summary_lines(rows, second, times, missing),
+                  against, args.against_name)
     print(md)
     if args.write is not None:
         args.write.parent.mkdir(parents=True, exist_ok=True)
