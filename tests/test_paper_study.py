@@ -78,3 +78,31 @@ def test_summary_has_a_line_per_case_with_the_second_half_and_the_paper():
     later = paper_study.summary_lines(rows, second, times, missing=[(16.0, 60.0)])
     assert later[4] == ("| 16R, 60° | not run yet | – | – | – | – | – | – | "
                         "v_c above v_w, same slopes; I_MF 0.71–0.77 |")
+
+
+def test_against_reads_another_studys_tables_and_gives_z(tmp_path):
+    """--against: the other study's exponents, I_MF and W from its CSV tables (grid profile
+    only), beside this study's, with z = difference / combined error; a clogged case in
+    either shows only W."""
+    (tmp_path / "exponents.csv").write_text(
+        "profile,D,alpha,fit_rho_min,fit_rho_max,exponent_center,exponent_center_err,"
+        "exponent_wall,exponent_wall_err,flow_stopped_at\n"
+        "grid,8,60,0.06,0.3,1.9,0.03,2.5,0.04,\n"
+        "band,8,60,0.06,0.3,9.0,0.03,9.0,0.04,\n"
+        "grid,6,45,0.05,0.2,1.6,0.5,2.5,0.6,1.555\n")
+    (tmp_path / "imf.csv").write_text(
+        "profile,D,alpha,fit_rho_min,fit_rho_max,I_MF,I_MF_err,flow_stopped_at,regime,"
+        "ilmf_regime\ngrid,8,60,0.06,0.3,0.55,0.01,,mass flow,funnel flow\n"
+        "grid,6,45,0.05,0.2,0.5,0.1,1.555,none (clogged),none (clogged)\n")
+    (tmp_path / "flow_rate.csv").write_text(
+        "D,alpha,flow_rate,flow_rate_err,flow_stopped_at\n8,60,1.9,0.1,\n6,45,0.0,0.03,1.555\n")
+    other = paper_study.read_tables(tmp_path)
+    assert other[(8.0, 60.0)]["exponent_wall"] == 2.5            # the grid row, not the band
+    lines = paper_study.against_lines([_row(8, 60), _row(6, 45)], other)
+    d8 = next(line for line in lines if line.startswith("| 8 | 60 |"))
+    # n wall 2.5(4) -> 2.10(5): z = -0.4 / hypot(0.04, 0.05) = -6.2; I_MF 0.55 -> 0.70: +6.7
+    assert "(-6.2)" in d8 and "(+6.7)" in d8
+    d6 = next(line for line in lines if line.startswith("| 6 | 45 |"))
+    assert d6.count("–") == 3 and "0.00(3) → 3.00(10)" in d6    # clogged there: W only
+    md = paper_study.markdown("s", [_row(8, 60)], [], against=lines, against_name="the law")
+    assert "Against the law" in md
