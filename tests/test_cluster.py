@@ -213,6 +213,19 @@ def test_head_on_pair_just_outside_the_list_is_found_at_first_touch(integrator, 
     assert first is not None and first > 0.9 * gap / (2 * v * dt)
 
 
+@pytest.mark.parametrize("bad", [-1, 2.5, True, "40", 10_001])
+def test_skin_lookahead_is_validated(bad):
+    with pytest.raises(ValueError, match="skin_lookahead.*whole number of steps"):
+        sim.Simulation([[0.0, 0.0, 0.0]], [R], skin_lookahead=bad)
+
+
+def test_skin_lookahead_default_and_zero():
+    s = sim.Simulation([[0.0, 0.0, 0.0]], [R], velocity=[[3.0, 0.0, 0.0]])
+    assert s.skin_lookahead == sim.simulation.DEFAULT_SKIN_LOOKAHEAD > 0
+    flat = sim.Simulation([[0.0, 0.0, 0.0]], [R], velocity=[[3.0, 0.0, 0.0]], skin_lookahead=0)
+    assert np.all(flat.state.work.hskin == 0.5 * flat.skin)
+
+
 def test_gear_contacts_match_brute_force_on_predicted_positions():
     pos, rad, vel, omg = dense_cluster(speed=2.0, seed=3)
     s = sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
