@@ -6,7 +6,8 @@ repetitions; every ratio is of two figures measured in this run):
 
 1. ``hopper bench`` on the 20000-grain flowing bed, one thread, for each integrator at its
    step (Gear 1e-6 s, the paper's; Verlet 5e-6 s; the implicit preset at the step and
-   ``protocol.dashpot_tolerance`` of ``studies/paper-fast.toml``), with each scheme's
+   ``protocol.dashpot_tolerance`` of ``studies/paper-fast.toml``, and the same at 5e-5 s,
+   :data:`IMPLICIT_LONG_DT`), with each scheme's
    simulated seconds per wall hour over Verlet's (the engine ratio). These become
    the entries of ``OUT/bench/.bench.json``, and ``hopper plan`` turns them into the wall time
    of the paper's study (``studies/paper.toml``, its Verlet variant, ``studies/paper-fast.toml``;
@@ -47,11 +48,16 @@ from workflow.study.study import load_study  # noqa: E402
 
 PRESET = ROOT / "studies" / "paper-fast.toml"
 _PRESET_DT = float(load_study(PRESET).base["protocol.dt"])
-#: (integrator, dt in s, label) of the table's rows
-SCHEMES = [("gear4", 1e-6, "Gear, dt = 1e-6 s (the paper's)"),
-           ("verlet", 5e-6, "velocity Verlet, dt = 5e-6 s"),
-           ("implicit", _PRESET_DT,
-            f"implicit preset, dt = {_PRESET_DT:g} s (studies/paper-fast.toml)")]
+#: the implicit scheme at twice the preset's step: is it worth moving the preset there?
+IMPLICIT_LONG_DT = 5e-5
+#: (key, integrator, dt in s, label) of the table's rows; the implicit rows run with the
+#: preset's dashpot tolerance
+SCHEMES = [("gear4", "gear4", 1e-6, "Gear, dt = 1e-6 s (the paper's)"),
+           ("verlet", "verlet", 5e-6, "velocity Verlet, dt = 5e-6 s"),
+           ("implicit", "implicit", _PRESET_DT,
+            f"implicit preset, dt = {_PRESET_DT:g} s (studies/paper-fast.toml)"),
+           ("implicit_long", "implicit", IMPLICIT_LONG_DT,
+            f"implicit, dt = {IMPLICIT_LONG_DT:g} s (the preset at twice its step)")]
 BEGIN, END = "<!-- perf:begin -->", "<!-- perf:end -->"
 
 
@@ -208,16 +214,16 @@ def main(argv=None) -> int:
     log(f"[perf] {started}: {grains} grains")
     with tempfile.TemporaryDirectory() as td:
         tmp = Path(td)
-        for integ, dt, label in SCHEMES:
+        for key, integ, dt, label in SCHEMES:
             st, rp = (steps // 2, max(2, repeats - 2)) if integ == "implicit" else (steps,
                                                                                    repeats)
             src = PRESET if integ == "implicit" else ROOT / "studies" / "paper.toml"
             tol = (load_study(src).base.get("protocol.dashpot_tolerance")
                    if integ == "implicit" else None)       # the preset's, if it sets one
             b = bench(out / "bench", integ, dt, grains, 1, st, rp, tol)
-            variant = study_variant(src, tmp / f"paper-{integ}.toml", integ, dt)
+            variant = study_variant(src, tmp / f"paper-{key}.toml", integ, dt)
             wall, n, source = study_wall(variant, out / "bench")
-            result["schemes"][integ] = {
+            result["schemes"][key] = {
                 "label": label, "dt": dt, "particle_steps_per_s": b["particle_steps_per_s"],
                 "simulated_s_per_wall_hour": b["simulated_s_per_wall_s"] * 3600,
                 "paper_study_wall_s": wall, "paper_study_tasks": n, "plan_throughput": source,

@@ -11,7 +11,9 @@ def _result():
             "schemes": {"gear4": dict(scheme, label="Gear"),
                         "verlet": dict(scheme, label="Verlet", simulated_s_per_wall_hour=8.0),
                         "implicit": dict(scheme, label="implicit",
-                                         simulated_s_per_wall_hour=20.0)},
+                                         simulated_s_per_wall_hour=20.0),
+                        "implicit_long": dict(scheme, label="implicit 5e-5",
+                                              simulated_s_per_wall_hour=26.0)},
             "threads2": dict(particle_steps_per_s=17e6, serial_particle_steps_per_s=9e6,
                              threads_speedup=1.9, threads_speedup_settled=1.8),
             "in_task": dict(flow_particle_steps_per_s=15e6, ratio_to_bench=0.9,
@@ -24,6 +26,16 @@ def test_table_has_provenance_and_the_ratio_over_verlet():
     assert "commit abc1234" in text and "Some CPU" in text and "2026-12-16" in text
     assert "| implicit | 8.00 | 20.0 | 2.50x | 2.0 h | 700 B/grain |" in text
     assert "| Verlet | 8.00 | 8.0 | 1.00x |" in text
+    assert "| implicit 5e-5 | 8.00 | 26.0 | 3.25x |" in text
+
+
+def test_the_table_measures_the_preset_and_twice_its_step():
+    """Both implicit rows, with distinct keys (one bench record each), the preset's step and
+    5e-5 s."""
+    rows = {key: (integ, dt) for key, integ, dt, _ in perf_table.SCHEMES}
+    assert len(rows) == len(perf_table.SCHEMES)
+    assert rows["implicit"] == ("implicit", perf_table._PRESET_DT)
+    assert rows["implicit_long"] == ("implicit", 5e-5)
 
 
 def test_update_replaces_only_the_marked_block(tmp_path):
