@@ -213,6 +213,27 @@ def test_head_on_pair_just_outside_the_list_is_found_at_first_touch(integrator, 
     assert first is not None and first > 0.9 * gap / (2 * v * dt)
 
 
+def test_half_skins_never_exceed_the_room_of_the_cells():
+    """Cells of exactly the cutoff (2 R_max + skin) leave no room: every half skin is skin/2
+    however fast the grain; wider cells let the fast grains have up to (cell - 2 R_max)/2;
+    Gear's stored dt v is converted by inv_vunit."""
+    from sim.kernels.neighbors import half_skins
+    gp = np.array([[R, 1.0, 1.0], [1.05 * R, 1.0, 1.0], [0.95 * R, 1.0, 1.0]])
+    vel = np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0, 0.6, 0.8]])      # 0, 10, 1 m/s
+    skin, look = 0.2 * R, 1e-3
+    h = np.empty(3)
+    half_skins(gp, vel, 1.0, look, skin, 2 * 1.05 * R + skin, h)
+    assert np.all(h == 0.5 * skin)
+    cell = 2 * 1.05 * R + 6 * skin
+    half_skins(gp, vel, 1.0, look, skin, cell, h)
+    assert np.allclose(h, [0.5 * skin, 0.5 * (cell - 2 * 1.05 * R), 1e-3], rtol=1e-12)
+    dt = 1e-6
+    half_skins(gp, vel * dt, 1.0 / dt, look, skin, cell, h)           # Gear's scaled storage
+    assert np.allclose(h, [0.5 * skin, 0.5 * (cell - 2 * 1.05 * R), 1e-3], rtol=1e-9)
+    half_skins(gp, vel, 1.0, 0.0, skin, cell, h)                       # no look-ahead
+    assert np.all(h == 0.5 * skin)
+
+
 @pytest.mark.parametrize("bad", [-1, 2.5, True, "40", 10_001])
 def test_skin_lookahead_is_validated(bad):
     with pytest.raises(ValueError, match="skin_lookahead.*whole number of steps"):
