@@ -26,6 +26,21 @@ def _sorted_pairs(pairs):
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
 
+def _step_and_reference(s):
+    """Run ``s`` one step; return the O(N^2) contacts at the positions its forces were
+    evaluated at: the reported ones for Verlet and the implicit scheme, Gear's predicted ones
+    (q0 + q1 + q2 + q3 + q4 of the state before the step) for Gear."""
+    if s.integrator == "gear4":
+        q = s.state.grains.tq
+        evaluated = np.empty_like(q[0])
+        evaluated[s.state.grains.ids] = q[0] + q[1] + q[2] + q[3] + q[4]
+        s.run(1)
+    else:
+        s.run(1)
+        evaluated = s.position
+    return _sorted_pairs(brute_force_contacts(evaluated, s.radius))
+
+
 def _linear_momentum(s):
     return (s.mass[:, None] * s.velocity).sum(axis=0)
 
@@ -163,14 +178,7 @@ def test_per_grain_skins_keep_every_contact_with_fewer_rebuilds(integrator):
         s.state.max_cells = 64          # cells of ~18 mm: room for half skins up to 3.5 mm
         s._needs_rebuild = True
         for _ in range(3000):
-            if integrator == "gear4":
-                q = s.state.grains.tq
-                evaluated = np.empty_like(q[0])
-                evaluated[s.state.grains.ids] = q[0] + q[1] + q[2] + q[3] + q[4]
-            s.run(1)
-            if integrator != "gear4":
-                evaluated = s.position
-            ref = _sorted_pairs(brute_force_contacts(evaluated, s.radius))
+            ref = _step_and_reference(s)
             assert np.array_equal(s.contacts(), ref)
             checked += len(ref)
         rebuilds[look] = s.stats().rebuilds
@@ -199,14 +207,7 @@ def test_head_on_pair_just_outside_the_list_is_found_at_first_touch(integrator, 
     assert np.allclose(np.sort(s.state.work.hskin)[1:], h, rtol=1e-9)
     first = None
     for step in range(1, int(1.5 * gap / (2 * v * dt))):
-        if integrator == "gear4":
-            q = s.state.grains.tq
-            evaluated = np.empty_like(q[0])
-            evaluated[s.state.grains.ids] = q[0] + q[1] + q[2] + q[3] + q[4]
-        s.run(1)
-        if integrator != "gear4":
-            evaluated = s.position
-        ref = _sorted_pairs(brute_force_contacts(evaluated, s.radius))
+        ref = _step_and_reference(s)
         assert np.array_equal(s.contacts(), ref), step
         if first is None and len(ref):
             first = step
@@ -252,11 +253,7 @@ def test_gear_contacts_match_brute_force_on_predicted_positions():
     s = sim.Simulation(pos, rad, sim.ContactModel(max_overlap=0.5), velocity=vel,
                        angular_velocity=omg, gravity=(0, 0, 0), dt=1e-6, skin=0.1 * R)
     for _ in range(100):
-        q = s.state.grains.tq
-        predicted = np.empty_like(q[0])
-        predicted[s.state.grains.ids] = q[0] + q[1] + q[2] + q[3] + q[4]     # Gear predictor
-        s.run(1)
-        ref = _sorted_pairs(brute_force_contacts(predicted, s.radius))
+        ref = _step_and_reference(s)                # at Gear's predicted positions
         assert np.array_equal(s.contacts(), ref)
 
 
